@@ -1,0 +1,2 @@
+//! swatch: a colour-accurate material-preview renderer of the simple lighting model.
+pub mod scene;

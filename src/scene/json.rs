@@ -1,0 +1,717 @@
+//! The wire form of a render request and its lowering into a validated [`Scene`].
+//!
+//! Parsing happens in three passes so each failure gets the right kind:
+//! 1. syntax only (`IgnoredAny`): a body that is not JSON is [`ErrorKind::Syntax`]
+//!    with line and column; numbers are scanned, not converted, so `1e999` passes;
+//! 2. typed deserialisation with path tracking: wrong types, unknown fields and
+//!    numbers outside f64 (`1e999`) are [`ErrorKind::Invalid`] with their path;
+//! 3. lowering: every range of the contract, with the path of the field.
+
+use glam::DVec3;
+use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
+use serde::Deserialize;
+
+use super::colour::decode_hex;
+use super::{
+    Attenuation, Bits, Camera, Compression, Error, ErrorKind, Format, Light, Material, Output,
+    Precision, Preset, Rgb, Samples, Scene,
+};
+
+/// Size bounds a request must keep; the service sets them from its configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Limits {
+    /// Largest `width x height x samples` (rays per image).
+    pub max_rays: u64,
+    /// Largest width or height in pixels.
+    pub max_dimension: u32,
+    /// Largest number of lights.
+    pub max_lights: usize,
+    /// Largest fixed sample count, and the cap for `samples: "auto"`.
+    pub max_samples: u32,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_rays: 64 * 1024 * 1024,
+            max_dimension: 8192,
+            max_lights: 64,
+            max_samples: 1024,
+        }
+    }
+}
+
+/// Parses and validates a request body with the default [`Limits`].
+pub fn parse(body: &[u8]) -> Result<Scene, Error> {
+    parse_with_limits(body, &Limits::default())
+}
+
+/// Parses and validates a request body against `limits`.
+pub fn parse_with_limits(body: &[u8], limits: &Limits) -> Result<Scene, Error> {
+    if let Err(e) = serde_json::from_slice::<IgnoredAny>(body) {
+        return Err(Error {
+            kind: ErrorKind::Syntax,
+            path: None,
+            message: format!("the body is not valid JSON: {e}"),
+        });
+    }
+    let mut deserializer = serde_json::Deserializer::from_slice(body);
+    let wire: WireRequest = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." { String::new() } else { path };
+        Error::invalid(path, e.into_inner().to_string())
+    })?;
+    wire.lower(limits)
+}
+
+// ---------------------------------------------------------------------------
+// Wire structs: every field optional, unknown fields refused.
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct WireRequest {
+    geometry: Option<Preset>,
+    floor: Option<WireFloor>,
+    width: Option<u32>,
+    height: Option<u32>,
+    samples: Option<WireSamples>,
+    tolerance: Option<f64>,
+    camera: Option<WireCamera>,
+    ambient: Option<WireColour>,
+    material: Option<WireMaterial>,
+    lights: Option<Vec<WireLight>>,
+    background: Option<WireBackground>,
+    output: Option<WireOutput>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct WireFloorObject {
+    material: Option<WireMaterial>,
+}
+
+/// `floor`: `true`/`false` or `{ "material": ... }`.
+enum WireFloor {
+    Flag(bool),
+    Object(WireFloorObject),
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct WireCamera {
+    position: Option<[f64; 3]>,
+    target: Option<[f64; 3]>,
+    up: Option<[f64; 3]>,
+    fov_deg: Option<f64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct WireMaterial {
+    ka: Option<WireColour>,
+    kd: Option<WireColour>,
+    ks: Option<WireColour>,
+    ns: Option<f64>,
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum LightKind {
+    Point,
+    Spot,
+    Directional,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireLight {
+    kind: Option<LightKind>,
+    position: Option<[f64; 3]>,
+    direction: Option<[f64; 3]>,
+    intensity: Option<WireColour>,
+    attenuation: Option<[f64; 3]>,
+    cutoff_deg: Option<f64>,
+    exponent: Option<f64>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct WireOutput {
+    format: Option<WireFormat>,
+    exposure: Option<f64>,
+    bits: Option<u32>,
+    precision: Option<WirePrecision>,
+    compression: Option<Compression>,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum WireFormat {
+    Png,
+    Exr,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum WirePrecision {
+    Float,
+    Half,
+}
+
+/// A colour in any of the contract's three forms, already decoded to linear.
+struct WireColour([f64; 3]);
+
+/// `samples`: a positive integer or `"auto"`.
+enum WireSamples {
+    Count(u64),
+    Auto,
+}
+
+/// `background`: `[r, g, b, a]` (straight alpha) or `[r, g, b]` (opaque).
+struct WireBackground([f64; 4]);
+
+impl<'de> Deserialize<'de> for WireFloor {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = WireFloor;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("true, false or an object { \"material\": ... }")
+            }
+            fn visit_bool<E: de::Error>(self, v: bool) -> Result<WireFloor, E> {
+                Ok(WireFloor::Flag(v))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<WireFloor, A::Error> {
+                WireFloorObject::deserialize(de::value::MapAccessDeserializer::new(map))
+                    .map(WireFloor::Object)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl<'de> Deserialize<'de> for WireColour {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = WireColour;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a colour: [r, g, b] (linear), a number, or \"#rrggbb\" / \"#rgb\" (sRGB)")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<WireColour, E> {
+                Ok(WireColour([v; 3]))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<WireColour, E> {
+                Ok(WireColour([v as f64; 3]))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<WireColour, E> {
+                Ok(WireColour([v as f64; 3]))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<WireColour, E> {
+                decode_hex(v).map(WireColour).map_err(E::custom)
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<WireColour, A::Error> {
+                let values = <[f64; 3]>::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
+                Ok(WireColour(values))
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl<'de> Deserialize<'de> for WireSamples {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = WireSamples;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a positive integer or \"auto\"")
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<WireSamples, E> {
+                Ok(WireSamples::Count(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<WireSamples, E> {
+                Err(E::invalid_value(de::Unexpected::Signed(v), &self))
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<WireSamples, E> {
+                Err(E::invalid_type(de::Unexpected::Float(v), &self))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<WireSamples, E> {
+                if v == "auto" {
+                    Ok(WireSamples::Auto)
+                } else {
+                    Err(E::invalid_value(de::Unexpected::Str(v), &self))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl<'de> Deserialize<'de> for WireBackground {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let values = Vec::<f64>::deserialize(d)?;
+        match values[..] {
+            [r, g, b, a] => Ok(WireBackground([r, g, b, a])),
+            [r, g, b] => Ok(WireBackground([r, g, b, 1.0])),
+            _ => Err(de::Error::invalid_length(
+                values.len(),
+                &"[r, g, b, a] (linear, straight alpha) or [r, g, b]",
+            )),
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------
+// Lowering: defaults and ranges.
+
+/// The default camera frames the radius-1 sphere with a margin (it spans ~72% of the height).
+const DEFAULT_CAMERA_POSITION: [f64; 3] = [0.0, 0.0, 4.0];
+const DEFAULT_FOV_DEG: f64 = 40.0;
+/// Default light position (point and spot): above, right of and in front of the object.
+const DEFAULT_LIGHT_POSITION: [f64; 3] = [3.0, 3.0, 4.0];
+const DEFAULT_SPOT_CUTOFF_DEG: f64 = 30.0;
+const DEFAULT_DIRECTIONAL_DIRECTION: [f64; 3] = [0.0, -1.0, -1.0];
+
+/// The contract's example material: red plastic with a white highlight.
+const DEFAULT_MATERIAL: Material = Material {
+    ka: [1.0, 1.0, 1.0],
+    kd: [0.8, 0.1, 0.1],
+    ks: [0.5, 0.5, 0.5],
+    ns: 64.0,
+};
+
+/// The contract's floor material: ka = kd = 0.5, ks = 0.
+const DEFAULT_FLOOR_MATERIAL: Material = Material {
+    ka: [0.5, 0.5, 0.5],
+    kd: [0.5, 0.5, 0.5],
+    ks: [0.0, 0.0, 0.0],
+    ns: 1.0,
+};
+
+/// Default lights when `lights` is absent: a white key light up and to the right,
+/// and a dim fill from the upper left so the shadow side keeps its shape.
+fn default_lights() -> Vec<Light> {
+    vec![
+        Light::Point {
+            position: DVec3::from(DEFAULT_LIGHT_POSITION),
+            intensity: [1.0; 3],
+            attenuation: Attenuation::NONE,
+        },
+        Light::Directional {
+            direction: DVec3::new(1.0, -0.5, -1.0).normalize(),
+            intensity: [0.2; 3],
+        },
+    ]
+}
+
+fn join(parent: &str, field: &str) -> String {
+    if parent.is_empty() {
+        field.to_owned()
+    } else {
+        format!("{parent}.{field}")
+    }
+}
+
+/// A finite f64 that also fits f32, the precision the shading works in.
+fn finite_f32(path: &str, v: f64) -> Result<f32, Error> {
+    if !v.is_finite() || v.abs() > f64::from(f32::MAX) {
+        return Err(Error::invalid(path, format!("must be a finite number, got {v}")));
+    }
+    Ok(v as f32)
+}
+
+fn colour_in(path: &str, c: &WireColour, lo: f64, hi: Option<f64>) -> Result<Rgb, Error> {
+    let mut out = [0.0f32; 3];
+    for (i, (&v, o)) in c.0.iter().zip(&mut out).enumerate() {
+        let p = format!("{path}[{i}]");
+        let value = finite_f32(&p, v)?;
+        let ok = v >= lo && hi.is_none_or(|hi| v <= hi);
+        if !ok {
+            let range = match hi {
+                Some(hi) => format!("in [{lo}, {hi}]"),
+                None => format!(">= {lo}"),
+            };
+            return Err(Error::invalid(p, format!("must be {range}, got {v}")));
+        }
+        *o = value;
+    }
+    Ok(out)
+}
+
+fn vector(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
+    for (i, &x) in v.iter().enumerate() {
+        if !x.is_finite() || x.abs() > 1e12 {
+            return Err(Error::invalid(
+                format!("{path}[{i}]"),
+                format!("must be a finite number of magnitude at most 1e12, got {x}"),
+            ));
+        }
+    }
+    Ok(DVec3::from(v))
+}
+
+fn direction(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
+    let d = vector(path, v)?;
+    // Below this length normalisation loses all precision; such a vector has no direction.
+    if d.length() < 1e-12 {
+        return Err(Error::invalid(path, format!("must be a non-zero vector, got {v:?}")));
+    }
+    Ok(d.normalize())
+}
+
+fn non_negative(path: &str, v: f64) -> Result<f64, Error> {
+    if !v.is_finite() || v < 0.0 || v > f64::from(f32::MAX) {
+        return Err(Error::invalid(path, format!("must be finite and >= 0, got {v}")));
+    }
+    Ok(v)
+}
+
+impl WireMaterial {
+    fn lower(&self, path: &str, default: Material) -> Result<Material, Error> {
+        let coefficient = |field: &str, c: &Option<WireColour>, d: Rgb| -> Result<Rgb, Error> {
+            c.as_ref()
+                .map_or(Ok(d), |c| colour_in(&join(path, field), c, 0.0, Some(1.0)))
+        };
+        Ok(Material {
+            ka: coefficient("ka", &self.ka, default.ka)?,
+            kd: coefficient("kd", &self.kd, default.kd)?,
+            ks: coefficient("ks", &self.ks, default.ks)?,
+            ns: match self.ns {
+                Some(ns) => non_negative(&join(path, "ns"), ns)? as f32,
+                None => default.ns,
+            },
+        })
+    }
+}
+
+impl WireCamera {
+    fn lower(&self) -> Result<Camera, Error> {
+        let position = vector("camera.position", self.position.unwrap_or(DEFAULT_CAMERA_POSITION))?;
+        let target = vector("camera.target", self.target.unwrap_or([0.0; 3]))?;
+        let up = direction("camera.up", self.up.unwrap_or([0.0, 1.0, 0.0]))?;
+        let fov_deg = self.fov_deg.unwrap_or(DEFAULT_FOV_DEG);
+        if !(fov_deg > 0.0 && fov_deg < 180.0) {
+            return Err(Error::invalid(
+                "camera.fov_deg",
+                format!("must be in (0, 180), got {fov_deg}"),
+            ));
+        }
+        let to_target = target - position;
+        if to_target.length() < 1e-9 * position.length().max(1.0) {
+            return Err(Error::invalid(
+                "camera.target",
+                "must differ from camera.position (the camera has no view direction)",
+            ));
+        }
+        let forward = to_target.normalize();
+        let side = forward.cross(up);
+        // |f x up| is the sine of the angle between them; near 0 the right vector is noise.
+        if side.length() < 1e-6 {
+            return Err(Error::invalid(
+                "camera.up",
+                "must not be parallel to the view direction (target - position)",
+            ));
+        }
+        let right = side.normalize();
+        Ok(Camera {
+            position,
+            forward,
+            right,
+            up: right.cross(forward),
+            tan_half_fov: (fov_deg.to_radians() / 2.0).tan(),
+        })
+    }
+}
+
+impl WireLight {
+    fn lower(&self, path: &str) -> Result<Light, Error> {
+        let kind = self.kind.unwrap_or(LightKind::Point);
+        let kind_name = match kind {
+            LightKind::Point => "point",
+            LightKind::Spot => "spot",
+            LightKind::Directional => "directional",
+        };
+        let not_for = |field: &str, present: bool| -> Result<(), Error> {
+            if present {
+                return Err(Error::invalid(
+                    join(path, field),
+                    format!("does not apply to a {kind_name} light"),
+                ));
+            }
+            Ok(())
+        };
+        let intensity = match &self.intensity {
+            Some(c) => colour_in(&join(path, "intensity"), c, 0.0, None)?,
+            None => [1.0; 3],
+        };
+        let attenuation = || -> Result<Attenuation, Error> {
+            let Some(a) = self.attenuation else {
+                return Ok(Attenuation::NONE);
+            };
+            let p = join(path, "attenuation");
+            for (i, &x) in a.iter().enumerate() {
+                non_negative(&format!("{p}[{i}]"), x)?;
+            }
+            if a == [0.0; 3] {
+                return Err(Error::invalid(p, "must not be all zero (the light would be infinite)"));
+            }
+            Ok(Attenuation { a0: a[0], a1: a[1], a2: a[2] })
+        };
+        let position = || vector(&join(path, "position"), self.position.unwrap_or(DEFAULT_LIGHT_POSITION));
+        match kind {
+            LightKind::Point => {
+                not_for("direction", self.direction.is_some())?;
+                not_for("cutoff_deg", self.cutoff_deg.is_some())?;
+                not_for("exponent", self.exponent.is_some())?;
+                Ok(Light::Point { position: position()?, intensity, attenuation: attenuation()? })
+            }
+            LightKind::Spot => {
+                let position = position()?;
+                // By default a spot aims at the object at the origin.
+                let aim = self.direction.unwrap_or((-position).to_array());
+                let direction = direction(&join(path, "direction"), aim)?;
+                let cutoff_deg = self.cutoff_deg.unwrap_or(DEFAULT_SPOT_CUTOFF_DEG);
+                if !(cutoff_deg > 0.0 && cutoff_deg <= 90.0) {
+                    return Err(Error::invalid(
+                        join(path, "cutoff_deg"),
+                        format!("must be in (0, 90], got {cutoff_deg}"),
+                    ));
+                }
+                let exponent = non_negative(&join(path, "exponent"), self.exponent.unwrap_or(1.0))?;
+                Ok(Light::Spot {
+                    position,
+                    direction,
+                    intensity,
+                    attenuation: attenuation()?,
+                    // Exactly 0 at 90 degrees, so the cone is the closed half-space.
+                    cos_cutoff: if cutoff_deg == 90.0 { 0.0 } else { cutoff_deg.to_radians().cos() },
+                    exponent,
+                })
+            }
+            LightKind::Directional => {
+                not_for("position", self.position.is_some())?;
+                not_for("attenuation", self.attenuation.is_some())?;
+                not_for("cutoff_deg", self.cutoff_deg.is_some())?;
+                not_for("exponent", self.exponent.is_some())?;
+                let direction = direction(
+                    &join(path, "direction"),
+                    self.direction.unwrap_or(DEFAULT_DIRECTIONAL_DIRECTION),
+                )?;
+                Ok(Light::Directional { direction, intensity })
+            }
+        }
+    }
+}
+
+impl WireOutput {
+    fn lower(&self) -> Result<Output, Error> {
+        let exposure = self.exposure.unwrap_or(0.0);
+        // 2^±126 keeps the scale factor a normal f32.
+        if !(exposure.is_finite() && exposure.abs() <= 126.0) {
+            return Err(Error::invalid(
+                "output.exposure",
+                format!("must be in [-126, 126] stops, got {exposure}"),
+            ));
+        }
+        let bits = match self.bits.unwrap_or(8) {
+            8 => Bits::Eight,
+            16 => Bits::Sixteen,
+            other => return Err(Error::invalid("output.bits", format!("must be 8 or 16, got {other}"))),
+        };
+        Ok(Output {
+            format: self.format.map(|f| match f {
+                WireFormat::Png => Format::Png,
+                WireFormat::Exr => Format::Exr,
+            }),
+            exposure: exposure as f32,
+            bits,
+            precision: match self.precision.unwrap_or(WirePrecision::Float) {
+                WirePrecision::Float => Precision::Float,
+                WirePrecision::Half => Precision::Half,
+            },
+            compression: self.compression.unwrap_or(Compression::None),
+        })
+    }
+}
+
+/// Default adaptive tolerance: half an 8-bit code in display space.
+const DEFAULT_AUTO_TOLERANCE: f64 = 0.5 / 255.0;
+
+impl WireRequest {
+    fn lower(self, limits: &Limits) -> Result<Scene, Error> {
+        let dimension = |name: &str, v: Option<u32>| -> Result<u32, Error> {
+            let v = v.unwrap_or(512);
+            if v == 0 || v > limits.max_dimension {
+                return Err(Error::invalid(
+                    name,
+                    format!("must be in [1, {}], got {v}", limits.max_dimension),
+                ));
+            }
+            Ok(v)
+        };
+        let width = dimension("width", self.width)?;
+        let height = dimension("height", self.height)?;
+        let samples = match self.samples.unwrap_or(WireSamples::Count(1)) {
+            WireSamples::Count(n) => {
+                if n == 0 || n > u64::from(limits.max_samples) {
+                    return Err(Error::invalid(
+                        "samples",
+                        format!("must be in [1, {}] or \"auto\", got {n}", limits.max_samples),
+                    ));
+                }
+                if self.tolerance.is_some() {
+                    return Err(Error::invalid("tolerance", "only applies to samples: \"auto\""));
+                }
+                Samples::Fixed(n as u32)
+            }
+            WireSamples::Auto => {
+                let tolerance = self.tolerance.unwrap_or(DEFAULT_AUTO_TOLERANCE);
+                if !(tolerance.is_finite() && tolerance > 0.0 && tolerance <= 1.0) {
+                    return Err(Error::invalid(
+                        "tolerance",
+                        format!("must be in (0, 1] (display-space units), got {tolerance}"),
+                    ));
+                }
+                Samples::Auto { tolerance: tolerance as f32, max: limits.max_samples.min(64) }
+            }
+        };
+        let floor = match self.floor {
+            None | Some(WireFloor::Flag(false)) => None,
+            Some(WireFloor::Flag(true)) => Some(DEFAULT_FLOOR_MATERIAL),
+            Some(WireFloor::Object(f)) => Some(match f.material {
+                Some(m) => m.lower("floor.material", DEFAULT_FLOOR_MATERIAL)?,
+                None => DEFAULT_FLOOR_MATERIAL,
+            }),
+        };
+        let camera = self.camera.unwrap_or_default().lower()?;
+        let ambient = match &self.ambient {
+            Some(c) => colour_in("ambient", c, 0.0, None)?,
+            None => [0.05; 3],
+        };
+        let material = match &self.material {
+            Some(m) => m.lower("material", DEFAULT_MATERIAL)?,
+            None => DEFAULT_MATERIAL,
+        };
+        let lights = match &self.lights {
+            None => default_lights(),
+            Some(list) => {
+                if list.len() > limits.max_lights {
+                    return Err(Error::invalid(
+                        "lights",
+                        format!("at most {} lights, got {}", limits.max_lights, list.len()),
+                    ));
+                }
+                list.iter()
+                    .enumerate()
+                    .map(|(i, l)| l.lower(&format!("lights[{i}]")))
+                    .collect::<Result<_, _>>()?
+            }
+        };
+        let background = match self.background {
+            None => [0.0; 4],
+            Some(WireBackground(v)) => {
+                let mut out = [0.0f32; 4];
+                for (i, (&x, o)) in v.iter().zip(&mut out).enumerate() {
+                    let p = format!("background[{i}]");
+                    *o = non_negative(&p, x)? as f32;
+                    if i == 3 && x > 1.0 {
+                        return Err(Error::invalid(p, format!("alpha must be in [0, 1], got {x}")));
+                    }
+                }
+                out
+            }
+        };
+        let output = self.output.unwrap_or_default().lower()?;
+
+        let rays = u64::from(width) * u64::from(height) * u64::from(samples.max_per_pixel());
+        if rays > limits.max_rays {
+            return Err(Error {
+                kind: ErrorKind::OverLimit,
+                path: None,
+                message: format!(
+                    "width x height x samples = {rays} is over the budget of {} rays",
+                    limits.max_rays
+                ),
+            });
+        }
+        Ok(Scene {
+            geometry: self.geometry.unwrap_or(Preset::Sphere),
+            floor,
+            width,
+            height,
+            samples,
+            camera,
+            ambient,
+            material,
+            lights,
+            background,
+            output,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn error(body: &str) -> Error {
+        match parse(body.as_bytes()) {
+            Ok(_) => panic!("{body} must be refused"),
+            Err(e) => e,
+        }
+    }
+
+    #[test]
+    fn an_empty_request_is_a_default_sphere() {
+        let scene = parse(b"{}").expect("{} is valid");
+        assert_eq!(scene.geometry, Preset::Sphere);
+        assert_eq!((scene.width, scene.height), (512, 512));
+        assert_eq!(scene.lights.len(), 2);
+    }
+
+    #[test]
+    fn syntax_errors_give_line_and_column() {
+        let e = error("{\n  \"width\": 12,,\n}");
+        assert_eq!(e.kind, ErrorKind::Syntax);
+        assert!(e.message.contains("line 2"), "{}", e.message);
+        assert_eq!(error("").kind, ErrorKind::Syntax);
+    }
+
+    #[test]
+    fn paths_name_the_offending_field() {
+        let cases = [
+            (r#"{"lights":[{}, {"kind":"spot","cutoff_deg":120}]}"#, "lights[1].cutoff_deg"),
+            (r#"{"material":{"kd":[0.5, 2, 0]}}"#, "material.kd[1]"),
+            (r##"{"material":{"kd":"#12"}}"##, "material.kd"),
+            (r#"{"camera":{"fov_deg":"wide"}}"#, "camera.fov_deg"),
+            (r#"{"geometry":"teapot"}"#, "geometry"),
+            (r#"{"width":-3}"#, "width"),
+            (r#"{"lights":[{"kind":"directional","attenuation":[1,0,0]}]}"#, "lights[0].attenuation"),
+            (r#"{"lights":[{"attenuation":[0,0,0]}]}"#, "lights[0].attenuation"),
+            (r#"{"ambient":1e999}"#, "ambient"),
+            (r#"{"floor":{"material":{"ns":-1}}}"#, "floor.material.ns"),
+            (r#"{"output":{"bits":12}}"#, "output.bits"),
+        ];
+        for (body, path) in cases {
+            let e = error(body);
+            assert_eq!(e.kind, ErrorKind::Invalid, "{body}: {e}");
+            assert_eq!(e.path.as_deref(), Some(path), "{body}: {e}");
+        }
+    }
+
+    #[test]
+    fn unknown_fields_are_refused_with_their_path() {
+        let e = error(r#"{"camera":{"fov":30}}"#);
+        assert_eq!(e.kind, ErrorKind::Invalid);
+        assert!(e.message.contains("unknown field `fov`"), "{e}");
+        assert_eq!(e.path.as_deref(), Some("camera.fov"));
+    }
+
+    #[test]
+    fn the_pixel_budget_is_over_limit_not_invalid() {
+        let limits = Limits { max_rays: 1000, ..Limits::default() };
+        let e = parse_with_limits(br#"{"width":100,"height":100}"#, &limits).unwrap_err();
+        assert_eq!(e.kind, ErrorKind::OverLimit);
+    }
+}
