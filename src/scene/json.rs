@@ -196,7 +196,9 @@ impl<'de> Deserialize<'de> for WireColour {
         impl<'de> Visitor<'de> for V {
             type Value = WireColour;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a colour: [r, g, b] (linear), a number, or \"#rrggbb\" / \"#rgb\" (sRGB)")
+                f.write_str(
+                    "a colour: [r, g, b] (linear), a number, or \"#rrggbb\" / \"#rgb\" (sRGB)",
+                )
             }
             fn visit_f64<E: de::Error>(self, v: f64) -> Result<WireColour, E> {
                 Ok(WireColour([v; 3]))
@@ -316,7 +318,10 @@ fn join(parent: &str, field: &str) -> String {
 /// A finite f64 that also fits f32, the precision the shading works in.
 fn finite_f32(path: &str, v: f64) -> Result<f32, Error> {
     if !v.is_finite() || v.abs() > f64::from(f32::MAX) {
-        return Err(Error::invalid(path, format!("must be a finite number, got {v}")));
+        return Err(Error::invalid(
+            path,
+            format!("must be a finite number, got {v}"),
+        ));
     }
     Ok(v as f32)
 }
@@ -355,14 +360,20 @@ fn direction(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
     let d = vector(path, v)?;
     // Below this length normalisation loses all precision; such a vector has no direction.
     if d.length() < 1e-12 {
-        return Err(Error::invalid(path, format!("must be a non-zero vector, got {v:?}")));
+        return Err(Error::invalid(
+            path,
+            format!("must be a non-zero vector, got {v:?}"),
+        ));
     }
     Ok(d.normalize())
 }
 
 fn non_negative(path: &str, v: f64) -> Result<f64, Error> {
     if !v.is_finite() || v < 0.0 || v > f64::from(f32::MAX) {
-        return Err(Error::invalid(path, format!("must be finite and >= 0, got {v}")));
+        return Err(Error::invalid(
+            path,
+            format!("must be finite and >= 0, got {v}"),
+        ));
     }
     Ok(v)
 }
@@ -387,7 +398,10 @@ impl WireMaterial {
 
 impl WireCamera {
     fn lower(&self) -> Result<Camera, Error> {
-        let position = vector("camera.position", self.position.unwrap_or(DEFAULT_CAMERA_POSITION))?;
+        let position = vector(
+            "camera.position",
+            self.position.unwrap_or(DEFAULT_CAMERA_POSITION),
+        )?;
         let target = vector("camera.target", self.target.unwrap_or([0.0; 3]))?;
         let up = direction("camera.up", self.up.unwrap_or([0.0, 1.0, 0.0]))?;
         let fov_deg = self.fov_deg.unwrap_or(DEFAULT_FOV_DEG);
@@ -454,17 +468,33 @@ impl WireLight {
                 non_negative(&format!("{p}[{i}]"), x)?;
             }
             if a == [0.0; 3] {
-                return Err(Error::invalid(p, "must not be all zero (the light would be infinite)"));
+                return Err(Error::invalid(
+                    p,
+                    "must not be all zero (the light would be infinite)",
+                ));
             }
-            Ok(Attenuation { a0: a[0], a1: a[1], a2: a[2] })
+            Ok(Attenuation {
+                a0: a[0],
+                a1: a[1],
+                a2: a[2],
+            })
         };
-        let position = || vector(&join(path, "position"), self.position.unwrap_or(DEFAULT_LIGHT_POSITION));
+        let position = || {
+            vector(
+                &join(path, "position"),
+                self.position.unwrap_or(DEFAULT_LIGHT_POSITION),
+            )
+        };
         match kind {
             LightKind::Point => {
                 not_for("direction", self.direction.is_some())?;
                 not_for("cutoff_deg", self.cutoff_deg.is_some())?;
                 not_for("exponent", self.exponent.is_some())?;
-                Ok(Light::Point { position: position()?, intensity, attenuation: attenuation()? })
+                Ok(Light::Point {
+                    position: position()?,
+                    intensity,
+                    attenuation: attenuation()?,
+                })
             }
             LightKind::Spot => {
                 let position = position()?;
@@ -485,7 +515,11 @@ impl WireLight {
                     intensity,
                     attenuation: attenuation()?,
                     // Exactly 0 at 90 degrees, so the cone is the closed half-space.
-                    cos_cutoff: if cutoff_deg == 90.0 { 0.0 } else { cutoff_deg.to_radians().cos() },
+                    cos_cutoff: if cutoff_deg == 90.0 {
+                        0.0
+                    } else {
+                        cutoff_deg.to_radians().cos()
+                    },
                     exponent,
                 })
             }
@@ -498,7 +532,10 @@ impl WireLight {
                     &join(path, "direction"),
                     self.direction.unwrap_or(DEFAULT_DIRECTIONAL_DIRECTION),
                 )?;
-                Ok(Light::Directional { direction, intensity })
+                Ok(Light::Directional {
+                    direction,
+                    intensity,
+                })
             }
         }
     }
@@ -517,7 +554,12 @@ impl WireOutput {
         let bits = match self.bits.unwrap_or(8) {
             8 => Bits::Eight,
             16 => Bits::Sixteen,
-            other => return Err(Error::invalid("output.bits", format!("must be 8 or 16, got {other}"))),
+            other => {
+                return Err(Error::invalid(
+                    "output.bits",
+                    format!("must be 8 or 16, got {other}"),
+                ))
+            }
         };
         Ok(Output {
             format: self.format.map(|f| match f {
@@ -557,11 +599,17 @@ impl WireRequest {
                 if n == 0 || n > u64::from(limits.max_samples) {
                     return Err(Error::invalid(
                         "samples",
-                        format!("must be in [1, {}] or \"auto\", got {n}", limits.max_samples),
+                        format!(
+                            "must be in [1, {}] or \"auto\", got {n}",
+                            limits.max_samples
+                        ),
                     ));
                 }
                 if self.tolerance.is_some() {
-                    return Err(Error::invalid("tolerance", "only applies to samples: \"auto\""));
+                    return Err(Error::invalid(
+                        "tolerance",
+                        "only applies to samples: \"auto\"",
+                    ));
                 }
                 Samples::Fixed(n as u32)
             }
@@ -573,7 +621,10 @@ impl WireRequest {
                         format!("must be in (0, 1] (display-space units), got {tolerance}"),
                     ));
                 }
-                Samples::Auto { tolerance: tolerance as f32, max: limits.max_samples.min(64) }
+                Samples::Auto {
+                    tolerance: tolerance as f32,
+                    max: limits.max_samples.min(64),
+                }
             }
         };
         let floor = match self.floor {
@@ -616,7 +667,10 @@ impl WireRequest {
                     let p = format!("background[{i}]");
                     *o = non_negative(&p, x)? as f32;
                     if i == 3 && x > 1.0 {
-                        return Err(Error::invalid(p, format!("alpha must be in [0, 1], got {x}")));
+                        return Err(Error::invalid(
+                            p,
+                            format!("alpha must be in [0, 1], got {x}"),
+                        ));
                     }
                 }
                 out
@@ -681,14 +735,23 @@ mod tests {
     #[test]
     fn paths_name_the_offending_field() {
         let cases = [
-            (r#"{"lights":[{}, {"kind":"spot","cutoff_deg":120}]}"#, "lights[1].cutoff_deg"),
+            (
+                r#"{"lights":[{}, {"kind":"spot","cutoff_deg":120}]}"#,
+                "lights[1].cutoff_deg",
+            ),
             (r#"{"material":{"kd":[0.5, 2, 0]}}"#, "material.kd[1]"),
             (r##"{"material":{"kd":"#12"}}"##, "material.kd"),
             (r#"{"camera":{"fov_deg":"wide"}}"#, "camera.fov_deg"),
             (r#"{"geometry":"teapot"}"#, "geometry"),
             (r#"{"width":-3}"#, "width"),
-            (r#"{"lights":[{"kind":"directional","attenuation":[1,0,0]}]}"#, "lights[0].attenuation"),
-            (r#"{"lights":[{"attenuation":[0,0,0]}]}"#, "lights[0].attenuation"),
+            (
+                r#"{"lights":[{"kind":"directional","attenuation":[1,0,0]}]}"#,
+                "lights[0].attenuation",
+            ),
+            (
+                r#"{"lights":[{"attenuation":[0,0,0]}]}"#,
+                "lights[0].attenuation",
+            ),
             (r#"{"ambient":1e999}"#, "ambient"),
             (r#"{"floor":{"material":{"ns":-1}}}"#, "floor.material.ns"),
             (r#"{"output":{"bits":12}}"#, "output.bits"),
@@ -710,7 +773,10 @@ mod tests {
 
     #[test]
     fn the_pixel_budget_is_over_limit_not_invalid() {
-        let limits = Limits { max_rays: 1000, ..Limits::default() };
+        let limits = Limits {
+            max_rays: 1000,
+            ..Limits::default()
+        };
         let e = parse_with_limits(br#"{"width":100,"height":100}"#, &limits).unwrap_err();
         assert_eq!(e.kind, ErrorKind::OverLimit);
     }

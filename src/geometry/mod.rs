@@ -1,0 +1,114 @@
+//! Ray intersection with the preview shapes: one canonical shape per file.
+//!
+//! Everything here is f64 and pure. Each `intersect` returns the nearest hit with
+//! `t > 0` along a ray whose direction is unit length, with the hit point refined
+//! back onto the surface and the outward unit normal (the plane: facing the ray).
+
+mod cube;
+mod cylinder;
+mod plane;
+pub mod roots;
+mod sphere;
+mod torus;
+
+use glam::DVec3;
+
+pub use cube::Cube;
+pub use cylinder::Cylinder;
+pub use plane::{Floor, Square};
+pub use sphere::Sphere;
+pub use torus::Torus;
+
+/// A half-line `origin + t * direction`, `t > 0`; `direction` is unit length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    /// Start point, world units.
+    pub origin: DVec3,
+    /// Unit direction.
+    pub direction: DVec3,
+}
+
+impl Ray {
+    /// The point at parameter `t` (world units along the ray).
+    pub fn at(&self, t: f64) -> DVec3 {
+        self.origin + t * self.direction
+    }
+}
+
+/// Where a ray meets a surface.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hit {
+    /// Ray parameter, world units from the origin.
+    pub t: f64,
+    /// Hit point, on the surface to within a few ulps.
+    pub point: DVec3,
+    /// Unit surface normal (outward for closed shapes).
+    pub normal: DVec3,
+}
+
+/// One of the closed set of preview shapes, at the contract's size.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Shape {
+    /// Radius-1 sphere.
+    Sphere(Sphere),
+    /// The [-0.8, 0.8]^3 box.
+    Cube(Cube),
+    /// The capped cylinder.
+    Cylinder(Cylinder),
+    /// The ring torus.
+    Torus(Torus),
+    /// The two-sided square.
+    Square(Square),
+}
+
+impl Shape {
+    /// The shape of a contract preset.
+    pub fn of(preset: crate::scene::Preset) -> Shape {
+        use crate::scene::Preset;
+        match preset {
+            Preset::Sphere => Shape::Sphere(Sphere { radius: 1.0 }),
+            Preset::Cube => Shape::Cube(Cube { half: 0.8 }),
+            Preset::Cylinder => Shape::Cylinder(Cylinder {
+                radius: 0.8,
+                half_height: 1.0,
+            }),
+            Preset::Torus => Shape::Torus(Torus {
+                major: 0.75,
+                minor: 0.25,
+            }),
+            Preset::Plane => Shape::Square(Square { half: 1.0 }),
+        }
+    }
+
+    /// The nearest hit with `t > 0`, if any.
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        match self {
+            Shape::Sphere(s) => s.intersect(ray),
+            Shape::Cube(c) => c.intersect(ray),
+            Shape::Cylinder(c) => c.intersect(ray),
+            Shape::Torus(t) => t.intersect(ray),
+            Shape::Square(s) => s.intersect(ray),
+        }
+    }
+}
+
+/// Which surface a ray met first.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Surface {
+    /// The preset shape.
+    Object,
+    /// The floor plane.
+    Floor,
+}
+
+/// The nearest hit across the shape and the optional floor.
+pub fn nearest(shape: &Shape, floor: Option<&Floor>, ray: &Ray) -> Option<(Surface, Hit)> {
+    let object = shape.intersect(ray).map(|h| (Surface::Object, h));
+    let floor = floor
+        .and_then(|f| f.intersect(ray))
+        .map(|h| (Surface::Floor, h));
+    match (object, floor) {
+        (Some(o), Some(f)) => Some(if f.1.t < o.1.t { f } else { o }),
+        (o, f) => o.or(f),
+    }
+}

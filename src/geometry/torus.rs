@@ -1,0 +1,134 @@
+//! The ring torus around the y axis.
+//!
+//! Method: the quartic in t is solved by root isolation (`roots::polynomial_roots`),
+//! not by the closed-form Ferrari solution, which loses roots on grazing rays and
+//! for far cameras. Two further steps keep the quartic well conditioned: the ray's
+//! origin is first moved to where it enters the bounding sphere (radius R + r), so
+//! the coefficients are O(1) whatever the camera distance, and the search interval
+//! is that sphere's chord (length <= 2). The hit is then projected exactly onto the
+//! surface, so the normal does not inherit the root's error.
+
+use glam::DVec3;
+
+use super::roots::polynomial_roots;
+use super::sphere::Sphere;
+use super::{Hit, Ray};
+
+/// `(|p|² + R² - r²)² = 4 R² (x² + z²)`: a tube of radius `minor` around the
+/// circle of radius `major` in the xz-plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Torus {
+    /// Radius of the core circle, world units.
+    pub major: f64,
+    /// Radius of the tube, world units (< major).
+    pub minor: f64,
+}
+
+impl Torus {
+    /// The nearest hit with `t > 0`.
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let bound = Sphere {
+            radius: self.major + self.minor,
+        };
+        let (t_in, t_out) = bound.crossings(ray)?;
+        if t_out <= 0.0 {
+            return None;
+        }
+        let start = t_in.max(0.0);
+        let o = ray.at(start);
+        let d = ray.direction;
+        let (rr, big) = (self.minor * self.minor, self.major * self.major);
+
+        // With |d| = 1, k = o·d, m = |o|² + R² - r²:
+        // (s² + 2ks + m)² - 4R² ((ox + s dx)² + (oz + s dz)²) = 0.
+        let k = o.dot(d);
+        let m = o.length_squared() + big - rr;
+        let dxz = d.x * d.x + d.z * d.z;
+        let odxz = o.x * d.x + o.z * d.z;
+        let oxz = o.x * o.x + o.z * o.z;
+        let coefficients = [
+            m * m - 4.0 * big * oxz,
+            4.0 * k * m - 8.0 * big * odxz,
+            4.0 * k * k + 2.0 * m - 4.0 * big * dxz,
+            4.0 * k,
+            1.0,
+        ];
+        // A little past the chord so a root on the bounding sphere itself is kept.
+        let length = (t_out - start) * (1.0 + 1e-12) + 1e-12;
+        let roots = polynomial_roots(&coefficients, 0.0, length);
+        let s = *roots.as_slice().iter().find(|&&s| start + s > 0.0)?;
+        let t = start + s;
+
+        // Project onto the surface: nearest core-circle point, then out by r.
+        let p = o + s * d;
+        let radial = DVec3::new(p.x, 0.0, p.z);
+        let radial_len = radial.length();
+        if radial_len == 0.0 {
+            // On the axis, which is at distance R from the surface: not a real root.
+            return None;
+        }
+        let core = radial * (self.major / radial_len);
+        let offset = p - core;
+        let normal = offset / offset.length();
+        Some(Hit {
+            t,
+            point: core + normal * self.minor,
+            normal,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TORUS: Torus = Torus {
+        major: 0.75,
+        minor: 0.25,
+    };
+
+    #[test]
+    fn a_ray_down_the_axis_passes_through_the_hole() {
+        let ray = Ray {
+            origin: DVec3::new(0.0, 5.0, 0.0),
+            direction: DVec3::NEG_Y,
+        };
+        assert!(TORUS.intersect(&ray).is_none());
+    }
+
+    #[test]
+    fn a_ray_onto_the_tube_top_hits_at_the_analytic_point() {
+        let ray = Ray {
+            origin: DVec3::new(0.75, 5.0, 0.0),
+            direction: DVec3::NEG_Y,
+        };
+        let hit = TORUS.intersect(&ray).expect("hit");
+        assert!((hit.t - 4.75).abs() < 1e-12, "{}", hit.t);
+        assert!((hit.normal - DVec3::Y).length() < 1e-12);
+    }
+
+    #[test]
+    fn a_far_camera_still_finds_the_outer_wall() {
+        let ray = Ray {
+            origin: DVec3::new(0.0, 0.0, 1e6),
+            direction: DVec3::NEG_Z,
+        };
+        let hit = TORUS.intersect(&ray).expect("hit");
+        assert!((hit.t - (1e6 - 1.0)).abs() < 1e-9, "{}", hit.t);
+    }
+
+    #[test]
+    fn a_grazing_ray_over_the_tube_finds_its_close_pair_of_roots() {
+        // Tangent height is y = 0.25 over the tube at x = 0.75; just below it the ray
+        // enters the tube where sqrt(x² + z²) = R + sqrt(r² - y²), about 0.018 before z = 0.
+        let ray = Ray {
+            origin: DVec3::new(0.75, 0.25 - 1e-7, 5.0),
+            direction: DVec3::NEG_Z,
+        };
+        let hit = TORUS.intersect(&ray).expect("grazing hit");
+        let y = 0.25 - 1e-7f64;
+        let ring = 0.75 + (0.25f64.powi(2) - y * y).sqrt();
+        let expected = 5.0 - (ring * ring - 0.75f64.powi(2)).sqrt();
+        assert!((hit.t - expected).abs() < 1e-9, "{} vs {expected}", hit.t);
+    }
+}
