@@ -1,0 +1,75 @@
+//! sRGB PNG, 8 or 16 bits, straight alpha, with an sRGB chunk (perceptual) and
+//! no gAMA, cHRM or iCCP. This is the only place the sRGB OETF is applied.
+
+use rayon::prelude::*;
+
+use super::quantise::Quantiser;
+use super::EncodeError;
+use crate::film::Film;
+
+/// PNG choices of a request.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PngOptions {
+    /// Stops: the image is scaled by `2^exposure` after un-premultiplying.
+    pub exposure: f32,
+    /// 8 or 16.
+    pub sixteen_bit: bool,
+}
+
+/// Quantises a premultiplied film to straight-alpha sRGB codes, row-major RGBA.
+///
+/// Per pixel (contract section 5): `rgb / alpha` (0 where alpha = 0), times
+/// `2^exposure`, clamped to [0, 1], sRGB OETF, `floor(V * max + 0.5)`; alpha
+/// quantised the same way without the OETF.
+pub fn quantise(film: &Film, options: &PngOptions) -> Vec<u16> {
+    let q = if options.sixteen_bit {
+        Quantiser::sixteen()
+    } else {
+        Quantiser::eight()
+    };
+    let scale = options.exposure.exp2();
+    let mut out = vec![0u16; film.pixels.len() * 4];
+    out.par_chunks_mut(4 * film.width as usize)
+        .zip(film.pixels.par_chunks(film.width as usize))
+        .for_each(|(row_out, row_in)| {
+            for (o, &[r, g, b, a]) in row_out.chunks_exact_mut(4).zip(row_in) {
+                let k = if a > 0.0 { scale / a } else { 0.0 };
+                // With alpha 1 (every ray hit) `scale / a` is `scale` exactly.
+                o[0] = q.code(r * k);
+                o[1] = q.code(g * k);
+                o[2] = q.code(b * k);
+                o[3] = q.linear_code(a);
+            }
+        });
+    out
+}
+
+/// Encodes `film` as a PNG file.
+pub fn encode_png(film: &Film, options: &PngOptions) -> Result<Vec<u8>, EncodeError> {
+    let codes = quantise(film, options);
+    let bytes: Vec<u8> = if options.sixteen_bit {
+        codes.iter().flat_map(|c| c.to_be_bytes()).collect()
+    } else {
+        codes.iter().map(|&c| c as u8).collect()
+    };
+    let mut out = Vec::with_capacity(bytes.len() / 4 + 1024);
+    {
+        let mut encoder = ::png::Encoder::new(&mut out, film.width, film.height);
+        encoder.set_color(::png::ColorType::Rgba);
+        encoder.set_depth(if options.sixteen_bit {
+            ::png::BitDepth::Sixteen
+        } else {
+            ::png::BitDepth::Eight
+        });
+        // Writes only the sRGB chunk: the png crate adds gAMA/cHRM only when asked.
+        encoder.set_source_srgb(::png::SrgbRenderingIntent::Perceptual);
+        // fdeflate's fast mode with the Sub filter: smooth shading compresses well
+        // under Sub, and it is several times faster than adaptive filtering.
+        encoder.set_compression(::png::Compression::Fast);
+        encoder.set_filter(::png::Filter::Sub);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(&bytes)?;
+        writer.finish()?;
+    }
+    Ok(out)
+}

@@ -1,0 +1,263 @@
+//! The simple lighting model of the contract (section 1), per RGB channel.
+//!
+//! `I = ka Ia + sum_i AFrad_i AFang_i (kd Is_i max(N.L_i, 0) + ks Is_i (V.R_i)^ns)`,
+//! with Phong's `R = 2 (N.L) N - L` (not Blinn's half vector) and no specular
+//! when `N.L <= 0` or `V.R <= 0`. Generic over the float type so the f32 and f64
+//! variants are the same code; the renderer uses f64 by default.
+//!
+//! Per-light products that do not depend on the point (`kd Is`, `ks Is`, `ka Ia`)
+//! are formed once. Terms a scene does not need are skipped only where skipping
+//! is exact: a zero `ks Is` adds `+0`, attenuation `[1, 0, 0]` multiplies by 1,
+//! a point light's angular factor is 1, and a light with `N.L <= 0` adds 0.
+
+use glam::DVec3;
+use num_traits::Float;
+
+use crate::scene::{Light, Material, Rgb};
+
+/// The float types the shading runs in.
+pub trait Real: Float + Send + Sync + std::fmt::Debug + 'static {
+    /// Converts from f64 (rounding to nearest).
+    fn of(x: f64) -> Self;
+    /// Converts to f32 for the film (rounding to nearest).
+    fn to_f32_lossy(self) -> f32;
+}
+
+impl Real for f32 {
+    fn of(x: f64) -> Self {
+        x as f32
+    }
+    fn to_f32_lossy(self) -> f32 {
+        self
+    }
+}
+
+impl Real for f64 {
+    fn of(x: f64) -> Self {
+        x
+    }
+    fn to_f32_lossy(self) -> f32 {
+        self as f32
+    }
+}
+
+/// A 3-vector of `T`.
+pub type V3<T> = [T; 3];
+
+fn v3<T: Real>(v: DVec3) -> V3<T> {
+    [T::of(v.x), T::of(v.y), T::of(v.z)]
+}
+
+fn rgb<T: Real>(c: Rgb) -> V3<T> {
+    c.map(|x| T::of(f64::from(x)))
+}
+
+fn dot<T: Real>(a: V3<T>, b: V3<T>) -> T {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn sub<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+fn mul<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
+    [a[0] * b[0], a[1] * b[1], a[2] * b[2]]
+}
+
+/// `v / |v|` and `|v|`.
+pub fn normalize<T: Real>(v: V3<T>) -> (V3<T>, T) {
+    let len = dot(v, v).sqrt();
+    ([v[0] / len, v[1] / len, v[2] / len], len)
+}
+
+#[derive(Clone, Copy, Debug)]
+enum Emitter<T> {
+    Point {
+        position: V3<T>,
+    },
+    Spot {
+        position: V3<T>,
+        axis: V3<T>,
+        cos_cutoff: T,
+        exponent: T,
+    },
+    /// `to_light = normalize(-direction)`.
+    Directional {
+        to_light: V3<T>,
+    },
+}
+
+/// One light as seen by one material.
+#[derive(Clone, Copy, Debug)]
+struct LightTerm<T> {
+    emitter: Emitter<T>,
+    /// `kd * Is`, per channel.
+    diffuse: V3<T>,
+    /// `ks * Is`, per channel; `None` when it is zero in every channel.
+    specular: Option<V3<T>>,
+    /// `[a0, a1, a2]`; `None` for `[1, 0, 0]`.
+    attenuation: Option<V3<T>>,
+}
+
+/// A material lit by a set of lights, ready to shade points.
+#[derive(Clone, Debug)]
+pub struct Shader<T> {
+    /// `ka * Ia`, per channel.
+    ambient: V3<T>,
+    ns: T,
+    terms: Vec<LightTerm<T>>,
+}
+
+impl<T: Real> Shader<T> {
+    /// Precomputes the point-independent products for `material` under `lights`.
+    pub fn new(material: &Material, ambient: Rgb, lights: &[Light]) -> Self {
+        let terms = lights
+            .iter()
+            .map(|light| {
+                let is = rgb::<T>(light.intensity());
+                let specular = mul(rgb(material.ks), is);
+                let (emitter, attenuation) = match *light {
+                    Light::Point {
+                        position,
+                        attenuation,
+                        ..
+                    } => (
+                        Emitter::Point {
+                            position: v3(position),
+                        },
+                        Some(attenuation),
+                    ),
+                    Light::Spot {
+                        position,
+                        direction,
+                        attenuation,
+                        cos_cutoff,
+                        exponent,
+                        ..
+                    } => (
+                        Emitter::Spot {
+                            position: v3(position),
+                            axis: v3(direction),
+                            cos_cutoff: T::of(cos_cutoff),
+                            exponent: T::of(exponent),
+                        },
+                        Some(attenuation),
+                    ),
+                    Light::Directional { direction, .. } => (
+                        Emitter::Directional {
+                            to_light: v3(-direction),
+                        },
+                        None,
+                    ),
+                };
+                LightTerm {
+                    emitter,
+                    diffuse: mul(rgb(material.kd), is),
+                    specular: (specular != [T::zero(); 3]).then_some(specular),
+                    attenuation: attenuation
+                        .filter(|a| !a.is_none())
+                        .map(|a| [T::of(a.a0), T::of(a.a1), T::of(a.a2)]),
+                }
+            })
+            .collect();
+        Shader {
+            ambient: mul(rgb(material.ka), rgb(ambient)),
+            ns: T::of(f64::from(material.ns)),
+            terms,
+        }
+    }
+
+    /// The intensity leaving `point` (unit normal `normal`) towards the unit
+    /// direction `to_eye`, per channel. Finite for every finite input.
+    pub fn shade(&self, point: V3<T>, normal: V3<T>, to_eye: V3<T>) -> V3<T> {
+        let mut sum = self.ambient;
+        for term in &self.terms {
+            let (to_light, distance) = match term.emitter {
+                Emitter::Point { position } | Emitter::Spot { position, .. } => {
+                    let (l, d) = normalize(sub(position, point));
+                    // A light exactly at the point has no direction: it lights nothing.
+                    if !(d > T::zero()) {
+                        continue;
+                    }
+                    (l, d)
+                }
+                Emitter::Directional { to_light } => (to_light, T::zero()),
+            };
+            let n_dot_l = dot(normal, to_light);
+            if !(n_dot_l > T::zero()) {
+                // Below the horizon both diffuse and specular are zero.
+                continue;
+            }
+            let mut factor = T::one();
+            if let Emitter::Spot {
+                axis,
+                cos_cutoff,
+                exponent,
+                ..
+            } = term.emitter
+            {
+                // cos(phi) = (-L) . axis; phi <= cutoff  <=>  cos(phi) >= cos(cutoff).
+                let cos_phi = -dot(to_light, axis);
+                if !(cos_phi >= cos_cutoff) {
+                    continue;
+                }
+                factor = if exponent == T::one() {
+                    cos_phi
+                } else {
+                    cos_phi.powf(exponent)
+                };
+            }
+            if let Some([a0, a1, a2]) = term.attenuation {
+                let radial = T::one() / (a0 + a1 * distance + a2 * distance * distance);
+                // a0 = 0 with a light on the surface gives 1/0: cap it, so the sum stays
+                // finite and a zero angular factor still gives zero, not NaN.
+                factor = factor
+                    * if radial.is_finite() {
+                        radial
+                    } else {
+                        T::max_value()
+                    };
+            }
+            let mut light = [
+                term.diffuse[0] * n_dot_l,
+                term.diffuse[1] * n_dot_l,
+                term.diffuse[2] * n_dot_l,
+            ];
+            if let Some(ks_is) = term.specular {
+                let two_nl = n_dot_l + n_dot_l;
+                let reflected = [
+                    two_nl * normal[0] - to_light[0],
+                    two_nl * normal[1] - to_light[1],
+                    two_nl * normal[2] - to_light[2],
+                ];
+                let v_dot_r = dot(to_eye, reflected);
+                if v_dot_r > T::zero() {
+                    let highlight = v_dot_r.powf(self.ns);
+                    for c in 0..3 {
+                        light[c] = light[c] + ks_is[c] * highlight;
+                    }
+                }
+            }
+            for c in 0..3 {
+                sum[c] = sum[c] + factor * light[c];
+            }
+        }
+        sum
+    }
+}
+
+/// Converts a shaded value to the film's f32, finite and >= 0 whatever the input:
+/// only intensities near f32::MAX can overflow, and they saturate.
+pub fn to_film<T: Real>(v: T) -> f32 {
+    let x = v.to_f32_lossy();
+    if x.is_nan() {
+        0.0
+    } else {
+        x.clamp(0.0, f32::MAX)
+    }
+}
+
+/// Shading inputs from the f64 geometry.
+pub fn inputs<T: Real>(point: DVec3, normal: DVec3, eye: DVec3) -> (V3<T>, V3<T>, V3<T>) {
+    (v3(point), v3(normal), v3((eye - point).normalize()))
+}
