@@ -1,1 +1,130 @@
-fn main() {}
+//! The `swatch` binary: `swatch serve` (the default) and `swatch render`.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+
+use swatch::config::ServeConfig;
+use swatch::render::RenderOptions;
+use swatch::scene::Format;
+
+#[derive(Parser)]
+#[command(name = "swatch", version, about = "Colour-accurate HDR material previews")]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run the HTTP service (the default when no command is given).
+    Serve(ServeConfig),
+    /// Render one request to a file.
+    Render {
+        /// The request JSON file, or `-` for standard input.
+        request: PathBuf,
+        /// The output file; its extension (.png or .exr) picks the format unless
+        /// the request's `output.format` names one.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        None => serve(ServeConfig::parse_from(["swatch"])),
+        Some(Command::Serve(config)) => serve(config),
+        Some(Command::Render { request, output }) => match render(&request, &output) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(Failure::Invalid(message)) => {
+                eprintln!("swatch: invalid request: {message}");
+                ExitCode::from(2)
+            }
+            Err(Failure::Other(e)) => {
+                eprintln!("swatch: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
+    }
+}
+
+fn serve(config: ServeConfig) -> ExitCode {
+    swatch::server::init_tracing();
+    let runtime = match tokio::runtime::Runtime::new() {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("swatch: cannot start the async runtime: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(swatch::server::serve(config)) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("swatch: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+enum Failure {
+    /// The request itself is wrong: exit code 2.
+    Invalid(String),
+    /// Anything else (IO, encoding): exit code 1.
+    Other(anyhow::Error),
+}
+
+impl From<anyhow::Error> for Failure {
+    fn from(e: anyhow::Error) -> Self {
+        Failure::Other(e)
+    }
+}
+
+fn render(request: &Path, output: &Path) -> Result<(), Failure> {
+    let body = if request == Path::new("-") {
+        let mut body = Vec::new();
+        std::io::stdin().read_to_end(&mut body).context("reading the request from stdin")?;
+        body
+    } else {
+        std::fs::read(request).with_context(|| format!("reading {}", request.display()))?
+    };
+    let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
+    let format = match scene.output.format {
+        Some(format) => format,
+        None => match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("png") => Format::Png,
+            Some("exr") => Format::Exr,
+            _ => {
+                return Err(Failure::Invalid(format!(
+                    "cannot tell the format of {}: name it .png or .exr, or set output.format",
+                    output.display()
+                )))
+            }
+        },
+    };
+    let rendered = swatch::job::run(&scene, format, &RenderOptions::default())
+        .map_err(|e| Failure::Other(e.into()))?;
+    write_atomically(output, &rendered.bytes)?;
+    Ok(())
+}
+
+/// Writes through a temporary file in the same directory and renames it, so a
+/// failure never leaves a partial file under the requested name.
+fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().context("the output path has no file name")?;
+    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.with_context(|| format!("writing {}", path.display()))
+}

@@ -1,7 +1,5 @@
 //! The sphere of radius `radius` centred at the origin.
 
-use glam::DVec3;
-
 use super::roots::quadratic;
 use super::{Hit, Ray};
 
@@ -48,6 +46,8 @@ impl Sphere {
 
 #[cfg(test)]
 mod tests {
+    use glam::DVec3;
+
     use super::*;
 
     #[test]

@@ -275,9 +275,9 @@ const DEFAULT_LIGHT_POSITION: [f64; 3] = [3.0, 3.0, 4.0];
 const DEFAULT_SPOT_CUTOFF_DEG: f64 = 30.0;
 const DEFAULT_DIRECTIONAL_DIRECTION: [f64; 3] = [0.0, -1.0, -1.0];
 
-/// The contract's example material: red plastic with a white highlight.
+/// Red plastic with a white highlight; ka = kd so the ambient keeps the hue.
 const DEFAULT_MATERIAL: Material = Material {
-    ka: [1.0, 1.0, 1.0],
+    ka: [0.8, 0.1, 0.1],
     kd: [0.8, 0.1, 0.1],
     ks: [0.5, 0.5, 0.5],
     ns: 64.0,

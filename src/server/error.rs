@@ -1,0 +1,96 @@
+//! The one place errors become HTTP responses: `{ "error": ..., "path": ... }`.
+
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+
+use crate::scene::{self, ErrorKind};
+
+/// Everything a request can fail with.
+#[derive(Debug, thiserror::Error)]
+pub enum AppError {
+    /// The request body was refused by the parser.
+    #[error(transparent)]
+    Scene(#[from] scene::Error),
+    /// The body is larger than the configured limit.
+    #[error("the body is larger than the limit of {limit} bytes")]
+    BodyTooLarge {
+        /// The limit, bytes.
+        limit: usize,
+    },
+    /// The Content-Type is not JSON.
+    #[error("{0}")]
+    UnsupportedMediaType(String),
+    /// The Accept header excludes every format we can produce.
+    #[error("{0}")]
+    NotAcceptable(String),
+    /// The render queue is full.
+    #[error("the render queue is full; retry shortly")]
+    Busy,
+    /// The request's time limit passed.
+    #[error("the render did not finish within {ms} ms")]
+    Timeout {
+        /// The limit, milliseconds.
+        ms: u64,
+    },
+    /// No such route.
+    #[error("no route {0}")]
+    NotFound(String),
+    /// The route exists with other methods.
+    #[error("method {0} is not allowed here")]
+    MethodNotAllowed(String),
+    /// Reading the body failed (client went away, bad chunking).
+    #[error("could not read the request body: {0}")]
+    BadBody(String),
+    /// A bug or resource failure on our side.
+    #[error("internal error")]
+    Internal(#[source] anyhow::Error),
+}
+
+#[derive(serde::Serialize)]
+struct Body<'a> {
+    error: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    path: Option<&'a str>,
+}
+
+impl AppError {
+    /// The HTTP status of this error.
+    pub fn status(&self) -> StatusCode {
+        match self {
+            AppError::Scene(e) => match e.kind {
+                ErrorKind::Syntax => StatusCode::BAD_REQUEST,
+                ErrorKind::Invalid => StatusCode::UNPROCESSABLE_ENTITY,
+                ErrorKind::OverLimit => StatusCode::PAYLOAD_TOO_LARGE,
+            },
+            AppError::BodyTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            AppError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            AppError::NotAcceptable(_) => StatusCode::NOT_ACCEPTABLE,
+            AppError::Busy | AppError::Timeout { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            AppError::NotFound(_) => StatusCode::NOT_FOUND,
+            AppError::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
+            AppError::BadBody(_) => StatusCode::BAD_REQUEST,
+            AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+}
+
+impl IntoResponse for AppError {
+    fn into_response(self) -> Response {
+        let status = self.status();
+        let (message, path) = match &self {
+            AppError::Scene(e) => (e.message.clone(), e.path.as_deref()),
+            AppError::Internal(cause) => {
+                // Server errors answer opaquely and are logged with their cause chain.
+                tracing::error!(error = format!("{cause:#}"), "request failed");
+                (self.to_string(), None)
+            }
+            other => (other.to_string(), None),
+        };
+        let mut response = (status, Json(Body { error: message, path })).into_response();
+        if status == StatusCode::SERVICE_UNAVAILABLE {
+            response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+        }
+        response
+    }
+}

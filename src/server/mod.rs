@@ -1,0 +1,152 @@
+//! The HTTP service: a thin axum layer over [`crate::job`].
+//!
+//! This is the only module that names axum, tokio, tower or http. Rendering runs
+//! on blocking threads behind a semaphore (one slot per core by default), never on
+//! the async workers, so `/healthz` answers while renders run. Admission is
+//! bounded: past `concurrency + queue_depth` requests in flight, a render request
+//! is answered 503 at once rather than queued without bound.
+
+mod error;
+mod negotiate;
+mod routes;
+
+use std::future::Future;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Arc;
+use std::time::Duration;
+
+use axum::routing::{get, post};
+use axum::Router;
+use tokio::net::TcpListener;
+use tokio::sync::Semaphore;
+
+pub use error::AppError;
+
+use crate::config::ServeConfig;
+use crate::scene::Limits;
+
+/// Shared state of the service.
+#[derive(Clone, Debug)]
+pub struct AppState {
+    limits: Limits,
+    max_body_bytes: usize,
+    /// One permit per render that may run at once.
+    slots: Arc<Semaphore>,
+    /// Render requests admitted and not yet finished (running or waiting).
+    admitted: Arc<AtomicUsize>,
+    /// Most render requests admitted at once.
+    capacity: usize,
+    timeout: Duration,
+}
+
+impl AppState {
+    /// State for `config`.
+    pub fn new(config: &ServeConfig) -> Self {
+        let concurrency = config.concurrency();
+        AppState {
+            limits: config.limits(),
+            max_body_bytes: config.max_body_bytes,
+            slots: Arc::new(Semaphore::new(concurrency)),
+            admitted: Arc::new(AtomicUsize::new(0)),
+            capacity: concurrency + config.queue_depth,
+            timeout: config.timeout(),
+        }
+    }
+
+    /// Takes a place in the render queue, or `None` when it is full.
+    fn admit(&self) -> Option<Admission> {
+        let mut current = self.admitted.load(Ordering::Relaxed);
+        loop {
+            if current >= self.capacity {
+                return None;
+            }
+            match self.admitted.compare_exchange_weak(
+                current,
+                current + 1,
+                Ordering::AcqRel,
+                Ordering::Relaxed,
+            ) {
+                Ok(_) => return Some(Admission(self.admitted.clone())),
+                Err(now) => current = now,
+            }
+        }
+    }
+}
+
+/// A place in the render queue, given back when dropped.
+#[derive(Debug)]
+struct Admission(Arc<AtomicUsize>);
+
+impl Drop for Admission {
+    fn drop(&mut self) {
+        self.0.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
+/// The router with every route, fallback and the request log.
+pub fn app(state: AppState) -> Router {
+    Router::new()
+        .route("/v1/render", post(routes::render))
+        .route("/v1/geometry", get(routes::geometry))
+        .route("/healthz", get(routes::healthz))
+        .fallback(routes::not_found)
+        .method_not_allowed_fallback(routes::method_not_allowed)
+        .layer(axum::middleware::from_fn(routes::log_request))
+        .with_state(state)
+}
+
+/// Serves on an already bound listener until `shutdown` resolves, then stops
+/// accepting and lets in-flight requests finish.
+pub async fn run(
+    listener: TcpListener,
+    config: &ServeConfig,
+    shutdown: impl Future<Output = ()> + Send + 'static,
+) -> std::io::Result<()> {
+    axum::serve(listener, app(AppState::new(config)))
+        .with_graceful_shutdown(shutdown)
+        .await
+}
+
+/// Binds `config.addr` and serves until SIGINT or SIGTERM.
+pub async fn serve(config: ServeConfig) -> anyhow::Result<()> {
+    use anyhow::Context;
+    let listener = TcpListener::bind(config.addr)
+        .await
+        .with_context(|| format!("binding {}", config.addr))?;
+    tracing::info!(addr = %listener.local_addr()?, "swatch listening");
+    run(listener, &config, shutdown_signal()).await?;
+    tracing::info!("swatch stopped");
+    Ok(())
+}
+
+/// Resolves on Ctrl-C or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = async {
+        if tokio::signal::ctrl_c().await.is_err() {
+            std::future::pending::<()>().await;
+        }
+    };
+    #[cfg(unix)]
+    let terminate = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let terminate = std::future::pending::<()>();
+    tokio::select! {
+        () = ctrl_c => {},
+        () = terminate => {},
+    }
+    tracing::info!("shutdown signal received: finishing in-flight requests");
+}
+
+/// Logs to stderr, filtered by `RUST_LOG` (default `info`).
+pub fn init_tracing() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    let _ = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
