@@ -42,7 +42,11 @@ impl ServeConfig {
 
     /// The request limits the parser enforces.
     pub fn limits(&self) -> Limits {
-        Limits { max_rays: self.max_rays, max_dimension: self.max_dimension, ..Limits::default() }
+        Limits {
+            max_rays: self.max_rays,
+            max_dimension: self.max_dimension,
+            ..Limits::default()
+        }
     }
 
     /// Renders running at once, with 0 resolved to the number of cores.

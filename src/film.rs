@@ -1,4 +1,8 @@
 //! The rendered image: the only type the renderer and the encoders share.
+//!
+//! Values are f64, as the model computed them: the f32 (or f16) rounding of the
+//! EXR and the quantisation of the PNG then each happen once, from the exact mean,
+//! so a coverage of exactly 0.9 quantises as 0.9 and not as f32's 0.8999999762.
 
 /// Linear Rec.709 RGBA, premultiplied by coverage, row-major, top row first.
 #[derive(Clone, Debug, PartialEq)]
@@ -7,13 +11,14 @@ pub struct Film {
     pub width: u32,
     /// Height in pixels.
     pub height: u32,
-    /// `width * height` pixels; every value is finite and >= 0, alpha is in [0, 1].
-    pub pixels: Vec<[f32; 4]>,
+    /// `width * height` pixels; every value is finite, >= 0 and at most f32::MAX;
+    /// alpha is in [0, 1].
+    pub pixels: Vec<[f64; 4]>,
 }
 
 impl Film {
     /// A film of the given size filled with `value`.
-    pub fn filled(width: u32, height: u32, value: [f32; 4]) -> Film {
+    pub fn filled(width: u32, height: u32, value: [f64; 4]) -> Film {
         Film {
             width,
             height,
@@ -22,7 +27,7 @@ impl Film {
     }
 
     /// The pixel at column `x`, row `y` (row 0 at the top).
-    pub fn pixel(&self, x: u32, y: u32) -> [f32; 4] {
+    pub fn pixel(&self, x: u32, y: u32) -> [f64; 4] {
         self.pixels[y as usize * self.width as usize + x as usize]
     }
 }

@@ -47,11 +47,17 @@ pub fn encode(film: &Film, output: &Output, format: Format) -> Result<Vec<u8>, E
     match format {
         Format::Png => encode_png(
             film,
-            &PngOptions { exposure: output.exposure, sixteen_bit: output.bits == Bits::Sixteen },
+            &PngOptions {
+                exposure: output.exposure,
+                sixteen_bit: output.bits == Bits::Sixteen,
+            },
         ),
         Format::Exr => encode_exr(
             film,
-            &ExrOptions { precision: output.precision, compression: output.compression },
+            &ExrOptions {
+                precision: output.precision,
+                compression: output.compression,
+            },
         ),
     }
 }

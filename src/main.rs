@@ -12,7 +12,11 @@ use swatch::render::RenderOptions;
 use swatch::scene::Format;
 
 #[derive(Parser)]
-#[command(name = "swatch", version, about = "Colour-accurate HDR material previews")]
+#[command(
+    name = "swatch",
+    version,
+    about = "Colour-accurate HDR material previews"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -86,7 +90,9 @@ impl From<anyhow::Error> for Failure {
 fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     let body = if request == Path::new("-") {
         let mut body = Vec::new();
-        std::io::stdin().read_to_end(&mut body).context("reading the request from stdin")?;
+        std::io::stdin()
+            .read_to_end(&mut body)
+            .context("reading the request from stdin")?;
         body
     } else {
         std::fs::read(request).with_context(|| format!("reading {}", request.display()))?
@@ -94,7 +100,12 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
     let format = match scene.output.format {
         Some(format) => format,
-        None => match output.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        None => match output
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
             Some("png") => Format::Png,
             Some("exr") => Format::Exr,
             _ => {
@@ -114,9 +125,18 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
 /// Writes through a temporary file in the same directory and renames it, so a
 /// failure never leaves a partial file under the requested name.
 fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().context("the output path has no file name")?;
-    let tmp = dir.join(format!(".{}.{}.tmp", name.to_string_lossy(), std::process::id()));
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .context("the output path has no file name")?;
+    let tmp = dir.join(format!(
+        ".{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = (|| {
         let mut file = std::fs::File::create(&tmp)?;
         file.write_all(bytes)?;

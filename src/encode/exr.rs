@@ -64,7 +64,10 @@ pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<
     let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = ["R", "G", "B", "A"]
         .iter()
         .enumerate()
-        .map(|(c, name)| channel(name, px.iter().map(|p| p[c]), options.precision))
+        .map(|(c, name)| {
+            // The film is within f32's range by construction: the cast only rounds.
+            channel(name, px.iter().map(|p| p[c] as f32), options.precision)
+        })
         .collect();
     let encoding = Encoding {
         compression: compression(options.compression),

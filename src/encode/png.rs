@@ -11,7 +11,7 @@ use crate::film::Film;
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PngOptions {
     /// Stops: the image is scaled by `2^exposure` after un-premultiplying.
-    pub exposure: f32,
+    pub exposure: f64,
     /// 8 or 16.
     pub sixteen_bit: bool,
 }
@@ -33,11 +33,12 @@ pub fn quantise(film: &Film, options: &PngOptions) -> Vec<u16> {
         .zip(film.pixels.par_chunks(film.width as usize))
         .for_each(|(row_out, row_in)| {
             for (o, &[r, g, b, a]) in row_out.chunks_exact_mut(4).zip(row_in) {
-                let k = if a > 0.0 { scale / a } else { 0.0 };
-                // With alpha 1 (every ray hit) `scale / a` is `scale` exactly.
-                o[0] = q.code(r * k);
-                o[1] = q.code(g * k);
-                o[2] = q.code(b * k);
+                // (rgb / alpha) * 2^exposure, in this order, as the contract writes it:
+                // folding the two into one factor would round differently.
+                let straight = |c: f64| if a > 0.0 { c / a * scale } else { 0.0 };
+                o[0] = q.code(straight(r));
+                o[1] = q.code(straight(g));
+                o[2] = q.code(straight(b));
                 o[3] = q.linear_code(a);
             }
         });

@@ -18,8 +18,8 @@ use crate::scene::Scene;
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
 /// OETF in f32 (a decision aid only; it never reaches an output file).
-fn display(linear: f64, scale: f32) -> f32 {
-    let l = (linear as f32 * scale).clamp(0.0, 1.0);
+fn display(linear: f64, scale: f64) -> f32 {
+    let l = (linear * scale).clamp(0.0, 1.0) as f32;
     if l <= 0.003_130_8 {
         12.92 * l
     } else {
@@ -30,7 +30,7 @@ fn display(linear: f64, scale: f32) -> f32 {
 pub(super) fn run<T: Real>(
     tracer: &Tracer<T>,
     scene: &Scene,
-    tolerance: f32,
+    tolerance: f64,
     max: u32,
     cancel: Option<&AtomicBool>,
 ) -> Result<Film, Cancelled> {
@@ -75,8 +75,8 @@ pub(super) fn run<T: Real>(
                     }
                 }
                 let spread = (0..4).map(|c| hi[c] - lo[c]).fold(0.0f32, f32::max);
-                flags[x] = mixed || spread > tolerance;
-                row[x] = acc.map(|v| (v * 0.25) as f32);
+                flags[x] = mixed || f64::from(spread) > tolerance;
+                row[x] = acc.map(|v| v * 0.25);
             }
         });
     if cancelled() {
@@ -104,7 +104,7 @@ pub(super) fn run<T: Real>(
             }
             for x in 0..width {
                 if flags[x] {
-                    row[x] = tracer.pixel(x as u32, y as u32, &fine).map(|v| v as f32);
+                    row[x] = tracer.pixel(x as u32, y as u32, &fine);
                 }
             }
         });

@@ -110,7 +110,7 @@ struct Tracer<T> {
 
 impl<T: Real> Tracer<T> {
     fn new(scene: &Scene) -> Self {
-        let [r, g, b, a] = scene.background.map(f64::from);
+        let [r, g, b, a] = scene.background;
         Tracer {
             rays: RayGenerator::new(&scene.camera, scene.width, scene.height),
             shape: Shape::of(scene.geometry),
@@ -139,7 +139,7 @@ impl<T: Real> Tracer<T> {
         };
         let (p, n, v) = inputs::<T>(hit.point, hit.normal, self.eye);
         let [r, g, b] = shader.shade(p, n, v);
-        let rgba = [r, g, b].map(|c| f64::from(to_film(c)));
+        let rgba = [r, g, b].map(to_film);
         SampleValue {
             rgba: [rgba[0], rgba[1], rgba[2], 1.0],
             surface: Some(surface),
@@ -182,7 +182,7 @@ impl<T: Real> Tracer<T> {
                     return;
                 }
                 for (x, out) in row.iter_mut().enumerate() {
-                    *out = self.pixel(x as u32, y as u32, offsets).map(|v| v as f32);
+                    *out = self.pixel(x as u32, y as u32, offsets);
                 }
             });
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {

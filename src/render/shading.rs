@@ -19,16 +19,16 @@ use crate::scene::{Light, Material, Rgb};
 pub trait Real: Float + Send + Sync + std::fmt::Debug + 'static {
     /// Converts from f64 (rounding to nearest).
     fn of(x: f64) -> Self;
-    /// Converts to f32 for the film (rounding to nearest).
-    fn to_f32_lossy(self) -> f32;
+    /// Converts to f64 for the film (exact).
+    fn to_f64_exact(self) -> f64;
 }
 
 impl Real for f32 {
     fn of(x: f64) -> Self {
         x as f32
     }
-    fn to_f32_lossy(self) -> f32 {
-        self
+    fn to_f64_exact(self) -> f64 {
+        f64::from(self)
     }
 }
 
@@ -36,8 +36,8 @@ impl Real for f64 {
     fn of(x: f64) -> Self {
         x
     }
-    fn to_f32_lossy(self) -> f32 {
-        self as f32
+    fn to_f64_exact(self) -> f64 {
+        self
     }
 }
 
@@ -49,7 +49,7 @@ fn v3<T: Real>(v: DVec3) -> V3<T> {
 }
 
 fn rgb<T: Real>(c: Rgb) -> V3<T> {
-    c.map(|x| T::of(f64::from(x)))
+    c.map(T::of)
 }
 
 fn dot<T: Real>(a: V3<T>, b: V3<T>) -> T {
@@ -162,7 +162,7 @@ impl<T: Real> Shader<T> {
             .collect();
         Shader {
             ambient: mul(rgb(material.ka), rgb(ambient)),
-            ns: T::of(f64::from(material.ns)),
+            ns: T::of(material.ns),
             terms,
         }
     }
@@ -246,14 +246,15 @@ impl<T: Real> Shader<T> {
     }
 }
 
-/// Converts a shaded value to the film's f32, finite and >= 0 whatever the input:
-/// only intensities near f32::MAX can overflow, and they saturate.
-pub fn to_film<T: Real>(v: T) -> f32 {
-    let x = v.to_f32_lossy();
+/// Converts a shaded value to the film's f64, finite, >= 0 and at most f32::MAX
+/// whatever the input (so an f32 EXR can hold it): only intensities near
+/// f32::MAX reach the cap, and they saturate.
+pub fn to_film<T: Real>(v: T) -> f64 {
+    let x = v.to_f64_exact();
     if x.is_nan() {
         0.0
     } else {
-        x.clamp(0.0, f32::MAX)
+        x.clamp(0.0, f64::from(f32::MAX))
     }
 }
 

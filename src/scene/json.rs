@@ -315,19 +315,20 @@ fn join(parent: &str, field: &str) -> String {
     }
 }
 
-/// A finite f64 that also fits f32, the precision the shading works in.
-fn finite_f32(path: &str, v: f64) -> Result<f32, Error> {
+/// A finite f64 that also fits f32, so the f32 shading variant and the f32 EXR
+/// can hold every input.
+fn finite_f32(path: &str, v: f64) -> Result<f64, Error> {
     if !v.is_finite() || v.abs() > f64::from(f32::MAX) {
         return Err(Error::invalid(
             path,
             format!("must be a finite number, got {v}"),
         ));
     }
-    Ok(v as f32)
+    Ok(v)
 }
 
 fn colour_in(path: &str, c: &WireColour, lo: f64, hi: Option<f64>) -> Result<Rgb, Error> {
-    let mut out = [0.0f32; 3];
+    let mut out = [0.0f64; 3];
     for (i, (&v, o)) in c.0.iter().zip(&mut out).enumerate() {
         let p = format!("{path}[{i}]");
         let value = finite_f32(&p, v)?;
@@ -389,7 +390,7 @@ impl WireMaterial {
             kd: coefficient("kd", &self.kd, default.kd)?,
             ks: coefficient("ks", &self.ks, default.ks)?,
             ns: match self.ns {
-                Some(ns) => non_negative(&join(path, "ns"), ns)? as f32,
+                Some(ns) => non_negative(&join(path, "ns"), ns)?,
                 None => default.ns,
             },
         })
@@ -566,7 +567,7 @@ impl WireOutput {
                 WireFormat::Png => Format::Png,
                 WireFormat::Exr => Format::Exr,
             }),
-            exposure: exposure as f32,
+            exposure,
             bits,
             precision: match self.precision.unwrap_or(WirePrecision::Float) {
                 WirePrecision::Float => Precision::Float,
@@ -622,7 +623,7 @@ impl WireRequest {
                     ));
                 }
                 Samples::Auto {
-                    tolerance: tolerance as f32,
+                    tolerance,
                     max: limits.max_samples.min(64),
                 }
             }
@@ -662,10 +663,10 @@ impl WireRequest {
         let background = match self.background {
             None => [0.0; 4],
             Some(WireBackground(v)) => {
-                let mut out = [0.0f32; 4];
+                let mut out = [0.0f64; 4];
                 for (i, (&x, o)) in v.iter().zip(&mut out).enumerate() {
                     let p = format!("background[{i}]");
-                    *o = non_negative(&p, x)? as f32;
+                    *o = non_negative(&p, x)?;
                     if i == 3 && x > 1.0 {
                         return Err(Error::invalid(
                             p,

@@ -15,7 +15,7 @@ pub use error::{Error, ErrorKind};
 pub use json::{parse, parse_with_limits, Limits};
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
-pub type Rgb = [f32; 3];
+pub type Rgb = [f64; 3];
 
 /// The preview shapes of the contract (section 2), all centred at the origin.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -74,7 +74,7 @@ pub struct Material {
     /// Specular reflection coefficient, each channel in [0, 1].
     pub ks: Rgb,
     /// Phong specular exponent, finite and >= 0.
-    pub ns: f32,
+    pub ns: f64,
 }
 
 /// Radial attenuation `1 / (a0 + a1 d + a2 d^2)`: finite, >= 0, not all zero.
@@ -172,7 +172,7 @@ pub enum Samples {
     /// Adaptive: at most `max` rays, stop when the estimate is within `tolerance`.
     Auto {
         /// Target half-width of the display-space error, in 8-bit code units / 255.
-        tolerance: f32,
+        tolerance: f64,
         /// Upper bound on rays per pixel.
         max: u32,
     },
@@ -242,7 +242,7 @@ pub struct Output {
     /// The format the request named, or `None` to let `Accept` decide.
     pub format: Option<Format>,
     /// PNG only: stops of exposure, the image is scaled by `2^exposure` before the OETF.
-    pub exposure: f32,
+    pub exposure: f64,
     /// PNG only: bit depth.
     pub bits: Bits,
     /// EXR only: sample type.
@@ -273,7 +273,7 @@ pub struct Scene {
     /// The lights, possibly none.
     pub lights: Vec<Light>,
     /// Linear RGBA for rays that miss, straight alpha in [0, 1].
-    pub background: [f32; 4],
+    pub background: [f64; 4],
     /// Encoding choices.
     pub output: Output,
 }

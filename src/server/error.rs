@@ -87,9 +87,18 @@ impl IntoResponse for AppError {
             }
             other => (other.to_string(), None),
         };
-        let mut response = (status, Json(Body { error: message, path })).into_response();
+        let mut response = (
+            status,
+            Json(Body {
+                error: message,
+                path,
+            }),
+        )
+            .into_response();
         if status == StatusCode::SERVICE_UNAVAILABLE {
-            response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
         }
         response
     }

@@ -42,7 +42,10 @@ pub fn choose(requested: Option<Format>, accept: Option<&str>) -> Result<Format,
         return Ok(requested.unwrap_or(Format::Png));
     };
     let q = |format: Format| {
-        MEDIA.iter().find(|(f, _)| *f == format).map_or(0.0, |(_, m)| quality(accept, m))
+        MEDIA
+            .iter()
+            .find(|(f, _)| *f == format)
+            .map_or(0.0, |(_, m)| quality(accept, m))
     };
     if let Some(format) = requested {
         if q(format) > 0.0 {
@@ -55,7 +58,9 @@ pub fn choose(requested: Option<Format>, accept: Option<&str>) -> Result<Format,
     }
     let (png, exr) = (q(Format::Png), q(Format::Exr));
     if png <= 0.0 && exr <= 0.0 {
-        return Err(format!("the Accept header ({accept}) allows neither image/png nor image/x-exr"));
+        return Err(format!(
+            "the Accept header ({accept}) allows neither image/png nor image/x-exr"
+        ));
     }
     Ok(if exr > png { Format::Exr } else { Format::Png })
 }
@@ -69,8 +74,14 @@ mod tests {
         assert_eq!(choose(None, None), Ok(Format::Png));
         assert_eq!(choose(None, Some("image/x-exr")), Ok(Format::Exr));
         assert_eq!(choose(None, Some("*/*")), Ok(Format::Png));
-        assert_eq!(choose(None, Some("image/png;q=0.5, image/x-exr")), Ok(Format::Exr));
-        assert_eq!(choose(None, Some("image/*, image/png;q=0")), Ok(Format::Exr));
+        assert_eq!(
+            choose(None, Some("image/png;q=0.5, image/x-exr")),
+            Ok(Format::Exr)
+        );
+        assert_eq!(
+            choose(None, Some("image/*, image/png;q=0")),
+            Ok(Format::Exr)
+        );
         assert!(choose(None, Some("application/json")).is_err());
         assert!(choose(None, Some("image/*;q=0")).is_err());
     }

@@ -41,7 +41,9 @@ pub(super) async fn log_request(request: Request, next: Next) -> Response {
             render_ms = format!("{:.2}", s.render_ms), encode_ms = format!("{:.2}", s.encode_ms),
             total_ms = format!("{total_ms:.2}"), "request"
         ),
-        None => tracing::info!(%method, path, status, total_ms = format!("{total_ms:.2}"), "request"),
+        None => {
+            tracing::info!(%method, path, status, total_ms = format!("{total_ms:.2}"), "request")
+        }
     }
     response
 }
@@ -63,7 +65,9 @@ pub(super) async fn geometry() -> Json<serde_json::Value> {
         .iter()
         .map(|&p| serde_json::json!({ "name": p.name(), "definition": describe(p), "floor_y": p.y_min() }))
         .collect();
-    Json(serde_json::json!({ "presets": presets, "units": "world units, right-handed, y up, centred at the origin" }))
+    Json(
+        serde_json::json!({ "presets": presets, "units": "world units, right-handed, y up, centred at the origin" }),
+    )
 }
 
 pub(super) async fn not_found(uri: Uri) -> AppError {
@@ -75,8 +79,16 @@ pub(super) async fn method_not_allowed(method: Method) -> AppError {
 }
 
 fn require_json(headers: &HeaderMap) -> Result<(), AppError> {
-    let content_type = headers.get(header::CONTENT_TYPE).and_then(|v| v.to_str().ok());
-    let essence = content_type.map(|c| c.split(';').next().unwrap_or("").trim().to_ascii_lowercase());
+    let content_type = headers
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok());
+    let essence = content_type.map(|c| {
+        c.split(';')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_ascii_lowercase()
+    });
     if essence.as_deref() == Some("application/json") {
         return Ok(());
     }
@@ -108,7 +120,10 @@ async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Byte
 /// A strong validator: the same canonical request (validated scene, resolved
 /// format, renderer version) always renders to the same bytes.
 fn etag(scene: &Scene, format: Format) -> String {
-    let canonical = format!("swatch {}\n{format:?}\n{scene:?}", env!("CARGO_PKG_VERSION"));
+    let canonical = format!(
+        "swatch {}\n{format:?}\n{scene:?}",
+        env!("CARGO_PKG_VERSION")
+    );
     let digest = Sha256::digest(canonical.as_bytes());
     let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
     format!("\"{hex}\"")
@@ -149,14 +164,20 @@ pub(super) async fn render(
         let cancel = cancel.clone();
         let slots = state.slots.clone();
         async move {
-            let permit = slots.acquire_owned().await.map_err(|e| AppError::Internal(e.into()))?;
+            let permit = slots
+                .acquire_owned()
+                .await
+                .map_err(|e| AppError::Internal(e.into()))?;
             let span = tracing::Span::current();
             let task = tokio::task::spawn_blocking(move || {
                 let _in_span = span.enter();
                 // Both are held until the render really stops, timed out or not,
                 // so abandoned renders still count against the queue.
                 let (_permit, _admission) = (permit, admission);
-                let options = RenderOptions { cancel: Some(&cancel), ..RenderOptions::default() };
+                let options = RenderOptions {
+                    cancel: Some(&cancel),
+                    ..RenderOptions::default()
+                };
                 job::run(&scene, format, &options)
             });
             task.await.map_err(|e| AppError::Internal(e.into()))
@@ -166,13 +187,17 @@ pub(super) async fn render(
         Ok(result) => result?,
         Err(_elapsed) => {
             cancel.store(true, Ordering::Relaxed);
-            return Err(AppError::Timeout { ms: state.timeout.as_millis() as u64 });
+            return Err(AppError::Timeout {
+                ms: state.timeout.as_millis() as u64,
+            });
         }
     };
     let rendered = match rendered {
         Ok(r) => r,
         Err(JobError::Cancelled(_)) => {
-            return Err(AppError::Timeout { ms: state.timeout.as_millis() as u64 })
+            return Err(AppError::Timeout {
+                ms: state.timeout.as_millis() as u64,
+            })
         }
         Err(e @ JobError::Encode(_)) => return Err(AppError::Internal(e.into())),
     };
@@ -181,10 +206,16 @@ pub(super) async fn render(
         render_ms: rendered.render_time.as_secs_f64() * 1e3,
         encode_ms: rendered.encode_time.as_secs_f64() * 1e3,
     };
-    let timing = format!("render;dur={:.3}, encode;dur={:.3}", stats.render_ms, stats.encode_ms);
+    let timing = format!(
+        "render;dur={:.3}, encode;dur={:.3}",
+        stats.render_ms, stats.encode_ms
+    );
     let mut response = (
         [
-            (header::CONTENT_TYPE, HeaderValue::from_static(rendered.content_type)),
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static(rendered.content_type),
+            ),
             (header::ETAG, etag_value),
         ],
         rendered.bytes,

@@ -1,0 +1,359 @@
+//! Every fixture against the references made by `fixtures/generate.py`
+//! (colour-science for colour conversions, an independent numpy float64
+//! implementation of the contract for channel math and whole renders).
+
+use std::path::{Path, PathBuf};
+
+use swatch::encode::quantise::Quantiser;
+use swatch::film::Film;
+use swatch::render::shading::Shader;
+use swatch::render::{render_with, RenderOptions, ShadingPrecision};
+use swatch::scene::{self, Format, Precision, Scene};
+
+fn fixtures() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures")
+}
+
+fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&read(path)).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+fn f64s(bytes: &[u8]) -> Vec<f64> {
+    bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect()
+}
+
+fn u16s(bytes: &[u8]) -> Vec<u16> {
+    bytes
+        .chunks_exact(2)
+        .map(|c| u16::from_le_bytes([c[0], c[1]]))
+        .collect()
+}
+
+/// The contract's render metric: absolute below 1, relative above.
+fn linear_error(ours: f64, reference: f64) -> f64 {
+    (ours - reference).abs() / reference.abs().max(1.0)
+}
+
+fn valid_scenes() -> Vec<(String, Vec<u8>)> {
+    let mut out: Vec<_> = std::fs::read_dir(fixtures().join("scenes/valid"))
+        .expect("fixtures/scenes/valid")
+        .map(|e| e.expect("entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .map(|p| {
+            (
+                p.file_stem().expect("stem").to_string_lossy().into_owned(),
+                read(&p),
+            )
+        })
+        .collect();
+    out.sort();
+    assert!(out.len() >= 12, "expected a dozen fixtures or more");
+    out
+}
+
+fn vec3(v: &serde_json::Value) -> glam::DVec3 {
+    let a: Vec<f64> = serde_json::from_value(v.clone()).expect("3 numbers");
+    glam::DVec3::new(a[0], a[1], a[2])
+}
+
+/// Worst error of the shading at the reference's surface points, in `precision`.
+fn shading_points_error(precision: ShadingPrecision) -> f64 {
+    let cases = json(&fixtures().join("reference/shading_points.json"));
+    let cases = cases.as_array().expect("a list");
+    assert!(cases.len() >= 100);
+    let mut worst = 0.0f64;
+    for (i, case) in cases.iter().enumerate() {
+        let body = serde_json::to_vec(&case["request"]).expect("json");
+        let scene = scene::parse(&body).unwrap_or_else(|e| panic!("case {i}: {e}"));
+        let (p, n, v) = (
+            vec3(&case["point"]),
+            vec3(&case["normal"]),
+            vec3(&case["to_eye"]),
+        );
+        let got: [f64; 3] = match precision {
+            ShadingPrecision::Double => {
+                let s = Shader::<f64>::new(&scene.material, scene.ambient, &scene.lights);
+                s.shade(p.to_array(), n.to_array(), v.to_array())
+            }
+            ShadingPrecision::Single => {
+                let s = Shader::<f32>::new(&scene.material, scene.ambient, &scene.lights);
+                let c = |d: glam::DVec3| d.as_vec3().to_array();
+                s.shade(c(p), c(n), c(v)).map(f64::from)
+            }
+        };
+        let expected: Vec<f64> =
+            serde_json::from_value(case["expected"].clone()).expect("3 numbers");
+        for c in 0..3 {
+            let e = (got[c] - expected[c]).abs() / expected[c].abs().max(1e-3);
+            assert!(e.is_finite(), "case {i}: {got:?} vs {expected:?}");
+            worst = worst.max(e);
+        }
+    }
+    worst
+}
+
+#[test]
+fn shading_at_points_matches_float64_reference_within_1e_12_relative() {
+    let worst = shading_points_error(ShadingPrecision::Double);
+    println!("f64 shading, worst relative error at 200 points: {worst:.3e}");
+    assert!(worst <= 1e-12, "worst relative error {worst:e}");
+}
+
+#[test]
+fn f32_shading_at_points_matches_float64_reference_within_1e_4_relative() {
+    // f32 shading (the chart's variant) loses ~ns * 6e-8 in (V.R)^ns: ns up to 1000 here.
+    let worst = shading_points_error(ShadingPrecision::Single);
+    println!("f32 shading, worst relative error at 200 points: {worst:.3e}");
+    assert!(worst <= 1e-4, "worst relative error {worst:e}");
+}
+
+#[test]
+fn srgb_decode_of_every_8_bit_code_matches_colour_science_within_2_ulp() {
+    let reference = json(&fixtures().join("reference/srgb.json"));
+    let decode8: Vec<f64> = serde_json::from_value(reference["decode8"].clone()).expect("list");
+    assert_eq!(decode8.len(), 256);
+    let worst = (0..256)
+        .map(|k| (scene::srgb_decode(f64::from(k) / 255.0) - decode8[k as usize]).abs())
+        .fold(0.0, f64::max);
+    println!("sRGB EOTF, worst abs error over 256 codes: {worst:.3e}");
+    assert!(worst <= 4.5e-16, "{worst:e}");
+}
+
+#[test]
+fn hex_colours_decode_to_colour_science_values_within_1e_15_relative() {
+    let reference = json(&fixtures().join("reference/srgb.json"));
+    let hexes = reference["hex"].as_object().expect("map");
+    for (hex, expected) in hexes {
+        let body = format!(r#"{{"ambient": "{hex}"}}"#);
+        let scene = scene::parse(body.as_bytes()).expect("valid hex");
+        let expected: Vec<f64> = serde_json::from_value(expected.clone()).expect("3");
+        for c in 0..3 {
+            let ours = scene.ambient[c];
+            // palette writes the EOTF as (V / 1.055 + 0.055 / 1.055)^2.4 with a fused
+            // multiply-add, colour-science as ((V + 0.055) / 1.055)^2.4: a few ulps apart.
+            assert!(
+                (ours - expected[c]).abs() <= expected[c] * 1e-15,
+                "{hex}[{c}]: {ours} vs {}",
+                expected[c]
+            );
+        }
+    }
+}
+
+#[test]
+fn every_8_and_16_bit_code_equals_colour_science_at_codes_ties_and_breakpoints() {
+    let bytes = read(&fixtures().join("reference/srgb_codes.bin"));
+    let (q8, q16) = (Quantiser::eight(), Quantiser::sixteen());
+    let mut count = 0;
+    for r in bytes.chunks_exact(8) {
+        let l = f32::from_bits(u32::from_le_bytes([r[0], r[1], r[2], r[3]]));
+        let (c8, c16) = (
+            u16::from_le_bytes([r[4], r[5]]),
+            u16::from_le_bytes([r[6], r[7]]),
+        );
+        assert_eq!(q8.code(f64::from(l)), c8, "8-bit code of {l:e}");
+        assert_eq!(q16.code(f64::from(l)), c16, "16-bit code of {l:e}");
+        count += 1;
+    }
+    println!("{count} inputs: every 8-bit and 16-bit code identical to colour-science");
+    assert!(count > 200_000);
+}
+
+struct RenderReference {
+    linear: Vec<f64>,
+    codes: Vec<u16>,
+}
+
+fn reference_render(name: &str) -> RenderReference {
+    let dir = fixtures().join("reference");
+    RenderReference {
+        linear: f64s(&read(&dir.join(format!("{name}.linear.f64")))),
+        codes: u16s(&read(&dir.join(format!("{name}.codes.u16")))),
+    }
+}
+
+/// Worst linear error on pixels whose coverage agrees, and how many disagree.
+fn compare_linear(film: &Film, reference: &[f64]) -> (f64, usize) {
+    assert_eq!(film.pixels.len() * 4, reference.len());
+    let mut worst = 0.0f64;
+    let mut coverage_differs = 0;
+    for (ours, theirs) in film.pixels.iter().zip(reference.chunks_exact(4)) {
+        assert!(
+            ours.iter().all(|v| v.is_finite() && *v >= 0.0),
+            "non-finite pixel {ours:?}"
+        );
+        if (ours[3] - theirs[3]).abs() > 1e-9 {
+            coverage_differs += 1;
+            continue;
+        }
+        for c in 0..4 {
+            worst = worst.max(linear_error(ours[c], theirs[c]));
+        }
+    }
+    (worst, coverage_differs)
+}
+
+fn check_render(name: &str, scene: &Scene, precision: ShadingPrecision, bound: f64) -> Film {
+    let reference = reference_render(name);
+    let film = render_with(
+        scene,
+        &RenderOptions {
+            precision,
+            ..RenderOptions::default()
+        },
+    )
+    .expect("not cancelled");
+    let (worst, differs) = compare_linear(&film, &reference.linear);
+    let pixels = film.pixels.len();
+    println!("{name:40} {precision:?}: max linear error {worst:.2e}, coverage differs on {differs}/{pixels}");
+    assert!(
+        worst <= bound,
+        "{name}: max linear error {worst:e} > {bound:e}"
+    );
+    // Silhouette pixels where f64 root finders of different methods disagree on a
+    // tangent ray: allowed on at most 0.5% of pixels.
+    assert!(
+        differs * 200 <= pixels,
+        "{name}: coverage differs on {differs} of {pixels} pixels"
+    );
+    film
+}
+
+#[test]
+fn renders_match_float64_reference_within_5e_5_linear() {
+    for (name, body) in valid_scenes() {
+        let scene = scene::parse(&body).unwrap_or_else(|e| panic!("{name}: {e}"));
+        check_render(&name, &scene, ShadingPrecision::Double, 5e-5);
+    }
+}
+
+#[test]
+fn f32_shaded_renders_match_float64_reference_within_5e_5_linear() {
+    for (name, body) in valid_scenes() {
+        let scene = scene::parse(&body).unwrap_or_else(|e| panic!("{name}: {e}"));
+        check_render(&name, &scene, ShadingPrecision::Single, 5e-5);
+    }
+}
+
+fn decode_png(bytes: &[u8]) -> (png::Info<'static>, Vec<u16>) {
+    let decoder = png::Decoder::new(std::io::Cursor::new(bytes.to_vec()));
+    let mut reader = decoder.read_info().expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let frame = reader.next_frame(&mut buf).expect("png frame");
+    let data = &buf[..frame.buffer_size()];
+    let values = match frame.bit_depth {
+        png::BitDepth::Sixteen => data
+            .chunks_exact(2)
+            .map(|c| u16::from_be_bytes([c[0], c[1]]))
+            .collect(),
+        _ => data.iter().map(|&b| u16::from(b)).collect(),
+    };
+    (reader.info().clone(), values)
+}
+
+#[test]
+fn png_codes_equal_colour_science_on_999_per_mille_and_never_differ_by_more_than_one() {
+    for (name, body) in valid_scenes() {
+        let scene = scene::parse(&body).expect("valid");
+        let film = swatch::render::render(&scene);
+        let bytes = swatch::job::encode(&film, &scene.output, Format::Png).expect("encode");
+        let (info, codes) = decode_png(&bytes);
+        assert_eq!(info.color_type, png::ColorType::Rgba, "{name}");
+        assert!(info.srgb.is_some(), "{name}: no sRGB chunk");
+        assert!(
+            info.gama_chunk.is_none() && info.chrm_chunk.is_none() && info.icc_profile.is_none(),
+            "{name}: gAMA/cHRM/iCCP present"
+        );
+        let reference = reference_render(&name);
+        assert_eq!(codes.len(), reference.codes.len(), "{name}");
+        let mut differ = 0usize;
+        let mut worst = 0i32;
+        for (px_ours, px_ref) in codes.chunks_exact(4).zip(reference.codes.chunks_exact(4)) {
+            let d = px_ours
+                .iter()
+                .zip(px_ref)
+                .map(|(&a, &b)| (i32::from(a) - i32::from(b)).abs())
+                .max()
+                .unwrap_or(0);
+            worst = worst.max(d);
+            differ += usize::from(d > 0);
+        }
+        let pixels = codes.len() / 4;
+        println!("{name:40} PNG: {differ}/{pixels} pixels differ, max code difference {worst}");
+        assert!(
+            differ * 1000 <= pixels,
+            "{name}: {differ} of {pixels} pixels differ"
+        );
+        assert!(worst <= 1, "{name}: a code differs by {worst}");
+    }
+}
+
+#[test]
+fn exr_round_trip_keeps_values_channels_and_chromaticities() {
+    use exr::prelude::*;
+    for (name, body) in valid_scenes() {
+        let scene = scene::parse(&body).expect("valid");
+        let film = swatch::render::render(&scene);
+        let bytes = swatch::job::encode(&film, &scene.output, Format::Exr).expect("encode");
+        let image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(std::io::Cursor::new(bytes))
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let c = image
+            .attributes
+            .chromaticities
+            .expect("chromaticities attribute");
+        assert_eq!(
+            (c.red, c.green, c.blue, c.white),
+            (
+                Vec2(0.64, 0.33),
+                Vec2(0.30, 0.60),
+                Vec2(0.15, 0.06),
+                Vec2(0.3127, 0.3290)
+            )
+        );
+        let layer = &image.layer_data;
+        assert_eq!(layer.size, Vec2(film.width as usize, film.height as usize));
+        let names: Vec<String> = layer
+            .channel_data
+            .list
+            .iter()
+            .map(|ch| ch.name.to_string())
+            .collect();
+        assert_eq!(names, ["A", "B", "G", "R"], "{name}");
+        for (channel, index) in layer.channel_data.list.iter().zip([3usize, 2, 1, 0]) {
+            let half = scene.output.precision == Precision::Half;
+            match (&channel.sample_data, half) {
+                (FlatSamples::F32(v), false) => {
+                    for (x, p) in v.iter().zip(&film.pixels) {
+                        assert_eq!(
+                            *x, p[index] as f32,
+                            "{name}: f32 EXR must hold the film rounded once"
+                        );
+                    }
+                }
+                (FlatSamples::F16(v), true) => {
+                    for (x, p) in v.iter().zip(&film.pixels) {
+                        assert!(x.is_finite(), "{name}: half value {x} is not finite");
+                        assert_eq!(
+                            x.to_f32(),
+                            f16::from_f32((p[index] as f32).min(65504.0)).to_f32()
+                        );
+                    }
+                }
+                (_, half) => panic!("{name}: unexpected sample type (half expected: {half})"),
+            }
+        }
+    }
+}
