@@ -1,0 +1,91 @@
+//! The `swatch render` command: valid files for every fixture, exit code 2 and
+//! no file for an invalid request.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+fn swatch() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_swatch"))
+}
+
+fn fixture_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes")
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("swatch-cli-{name}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    dir
+}
+
+#[test]
+fn render_writes_a_readable_file_for_every_fixture_in_both_formats() {
+    let out = temp_dir("all");
+    for entry in std::fs::read_dir(fixture_dir().join("valid")).expect("dir") {
+        let path = entry.expect("entry").path();
+        let body: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+        let named = body["output"]["format"].as_str();
+        for ext in ["png", "exr"] {
+            let target = out.join(format!("{}.{ext}", path.file_stem().expect("stem").to_string_lossy()));
+            let status = swatch().arg("render").arg(&path).arg("-o").arg(&target).status().expect("run");
+            assert!(status.success(), "{}: {status}", path.display());
+            let bytes = std::fs::read(&target).expect("output written");
+            // The request's output.format wins over the extension.
+            let format = named.unwrap_or(ext);
+            match format {
+                "png" => {
+                    let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).expect("valid PNG");
+                    assert_eq!(img.width() as u64, body["width"].as_u64().unwrap_or(512));
+                }
+                _ => {
+                    assert_eq!(&bytes[..4], &[0x76, 0x2f, 0x31, 0x01], "EXR magic number");
+                    exr::prelude::read_first_rgba_layer_from_file(
+                        &target,
+                        |r, _| vec![[0f32; 4]; r.width() * r.height()],
+                        |v, p, (r, g, b, a): (f32, f32, f32, f32)| v[p.y() * p.width() + p.x()] = [r, g, b, a],
+                    )
+                    .expect("valid EXR");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn render_reads_the_request_from_stdin() {
+    let out = temp_dir("stdin").join("stdin.png");
+    let mut child = swatch()
+        .args(["render", "-", "-o"])
+        .arg(&out)
+        .stdin(Stdio::piped())
+        .spawn()
+        .expect("spawn");
+    child.stdin.take().expect("stdin").write_all(br#"{"width": 16, "height": 8}"#).expect("write");
+    assert!(child.wait().expect("wait").success());
+    let img = image::open(&out).expect("png");
+    assert_eq!((img.width(), img.height()), (16, 8));
+}
+
+#[test]
+fn an_invalid_request_exits_2_names_the_field_and_writes_nothing() {
+    let dir = temp_dir("invalid");
+    let request = fixture_dir().join("invalid/spot_cutoff_120.json");
+    let target = dir.join("never.png");
+    let output = swatch().arg("render").arg(&request).arg("-o").arg(&target).output().expect("run");
+    assert_eq!(output.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("lights[1].cutoff_deg"), "{stderr}");
+    assert!(!target.exists(), "no output file on failure");
+    let leftovers = std::fs::read_dir(&dir).expect("dir").count();
+    assert_eq!(leftovers, 0, "no temporary file left behind");
+}
+
+#[test]
+fn an_unknown_extension_without_a_format_is_an_invalid_request() {
+    let dir = temp_dir("ext");
+    let request = fixture_dir().join("valid/defaults_only_size.json");
+    let output = swatch().arg("render").arg(&request).arg("-o").arg(dir.join("x.jpg")).output().expect("run");
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains(".png or .exr"));
+}
