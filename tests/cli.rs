@@ -24,18 +24,29 @@ fn render_writes_a_readable_file_for_every_fixture_in_both_formats() {
     let out = temp_dir("all");
     for entry in std::fs::read_dir(fixture_dir().join("valid")).expect("dir") {
         let path = entry.expect("entry").path();
-        let body: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+        let body: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
         let named = body["output"]["format"].as_str();
         for ext in ["png", "exr"] {
-            let target = out.join(format!("{}.{ext}", path.file_stem().expect("stem").to_string_lossy()));
-            let status = swatch().arg("render").arg(&path).arg("-o").arg(&target).status().expect("run");
+            let target = out.join(format!(
+                "{}.{ext}",
+                path.file_stem().expect("stem").to_string_lossy()
+            ));
+            let status = swatch()
+                .arg("render")
+                .arg(&path)
+                .arg("-o")
+                .arg(&target)
+                .status()
+                .expect("run");
             assert!(status.success(), "{}: {status}", path.display());
             let bytes = std::fs::read(&target).expect("output written");
             // The request's output.format wins over the extension.
             let format = named.unwrap_or(ext);
             match format {
                 "png" => {
-                    let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png).expect("valid PNG");
+                    let img = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
+                        .expect("valid PNG");
                     assert_eq!(img.width() as u64, body["width"].as_u64().unwrap_or(512));
                 }
                 _ => {
@@ -43,7 +54,9 @@ fn render_writes_a_readable_file_for_every_fixture_in_both_formats() {
                     exr::prelude::read_first_rgba_layer_from_file(
                         &target,
                         |r, _| vec![[0f32; 4]; r.width() * r.height()],
-                        |v, p, (r, g, b, a): (f32, f32, f32, f32)| v[p.y() * p.width() + p.x()] = [r, g, b, a],
+                        |v, p, (r, g, b, a): (f32, f32, f32, f32)| {
+                            v[p.y() * p.width() + p.x()] = [r, g, b, a]
+                        },
                     )
                     .expect("valid EXR");
                 }
@@ -61,7 +74,12 @@ fn render_reads_the_request_from_stdin() {
         .stdin(Stdio::piped())
         .spawn()
         .expect("spawn");
-    child.stdin.take().expect("stdin").write_all(br#"{"width": 16, "height": 8}"#).expect("write");
+    child
+        .stdin
+        .take()
+        .expect("stdin")
+        .write_all(br#"{"width": 16, "height": 8}"#)
+        .expect("write");
     assert!(child.wait().expect("wait").success());
     let img = image::open(&out).expect("png");
     assert_eq!((img.width(), img.height()), (16, 8));
@@ -72,7 +90,13 @@ fn an_invalid_request_exits_2_names_the_field_and_writes_nothing() {
     let dir = temp_dir("invalid");
     let request = fixture_dir().join("invalid/spot_cutoff_120.json");
     let target = dir.join("never.png");
-    let output = swatch().arg("render").arg(&request).arg("-o").arg(&target).output().expect("run");
+    let output = swatch()
+        .arg("render")
+        .arg(&request)
+        .arg("-o")
+        .arg(&target)
+        .output()
+        .expect("run");
     assert_eq!(output.status.code(), Some(2));
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("lights[1].cutoff_deg"), "{stderr}");
@@ -85,7 +109,13 @@ fn an_invalid_request_exits_2_names_the_field_and_writes_nothing() {
 fn an_unknown_extension_without_a_format_is_an_invalid_request() {
     let dir = temp_dir("ext");
     let request = fixture_dir().join("valid/defaults_only_size.json");
-    let output = swatch().arg("render").arg(&request).arg("-o").arg(dir.join("x.jpg")).output().expect("run");
+    let output = swatch()
+        .arg("render")
+        .arg(&request)
+        .arg("-o")
+        .arg(dir.join("x.jpg"))
+        .output()
+        .expect("run");
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains(".png or .exr"));
 }

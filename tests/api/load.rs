@@ -1,0 +1,70 @@
+//! Saturation and time limits: shed load with 503 + Retry-After, stay healthy.
+
+use std::time::{Duration, Instant};
+
+use crate::helpers::{config, render, send, spawn_app, SLOW_RENDER};
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_full_queue_answers_503_with_retry_after_while_healthz_stays_fast() {
+    let mut config = config();
+    config.concurrency = 1;
+    config.queue_depth = 1;
+    let app = spawn_app(config).await;
+    let addr = app.addr;
+    // One render runs, one waits: the queue is full.
+    let running: Vec<_> = (0..2)
+        .map(|_| tokio::spawn(async move { render(addr, SLOW_RENDER, &[]).await }))
+        .collect();
+    tokio::time::sleep(Duration::from_millis(150)).await;
+
+    let shed = render(addr, SLOW_RENDER, &[]).await;
+    assert_eq!(shed.status, 503, "{:?}", shed.body);
+    assert_eq!(shed.header("retry-after"), Some("1"));
+    assert!(shed.json()["error"]
+        .as_str()
+        .unwrap_or("")
+        .contains("queue"));
+
+    for _ in 0..5 {
+        let start = Instant::now();
+        let health = send(addr, "GET", "/healthz", &[], "").await;
+        let took = start.elapsed();
+        assert_eq!(health.status, 200);
+        assert!(
+            took < Duration::from_millis(100),
+            "/healthz took {took:?} under load"
+        );
+    }
+    for r in running {
+        let reply = r.await.expect("join");
+        assert_eq!(reply.status, 200);
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_render_over_its_time_limit_answers_503_and_frees_its_slot() {
+    let mut config = config();
+    config.concurrency = 1;
+    config.timeout_ms = 150;
+    let app = spawn_app(config).await;
+    let start = Instant::now();
+    let slow = render(app.addr, SLOW_RENDER, &[]).await;
+    assert_eq!(slow.status, 503);
+    assert_eq!(slow.header("retry-after"), Some("1"));
+    assert!(slow.json()["error"]
+        .as_str()
+        .unwrap_or("")
+        .contains("150 ms"));
+    assert!(
+        start.elapsed() < Duration::from_millis(1000),
+        "answered at the limit, not at the end"
+    );
+    // The cancelled render gives its slot back within a row or two.
+    let quick = render(app.addr, r#"{"width": 16, "height": 16}"#, &[]).await;
+    assert_eq!(quick.status, 200);
+    assert!(
+        start.elapsed() < Duration::from_millis(1000),
+        "slot freed: {:?}",
+        start.elapsed()
+    );
+}

@@ -1,0 +1,7 @@
+//! The HTTP service, spoken to over real sockets on loopback.
+
+mod errors;
+mod helpers;
+mod load;
+mod render;
+mod shutdown;

@@ -1,0 +1,128 @@
+//! Successful renders: same bytes as the library, negotiation, caching.
+
+use swatch::render::RenderOptions;
+use swatch::scene::Format;
+
+use crate::helpers::{config, render, send, spawn_app, valid_fixtures};
+
+#[tokio::test]
+async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
+    let app = spawn_app(config()).await;
+    for (name, body) in valid_fixtures() {
+        let scene = swatch::scene::parse(&body).expect("valid");
+        let formats: &[(Format, &str)] = match scene.output.format {
+            Some(Format::Png) => &[(Format::Png, "image/png")],
+            Some(Format::Exr) => &[(Format::Exr, "image/x-exr")],
+            None => &[(Format::Png, "image/png"), (Format::Exr, "image/x-exr")],
+        };
+        for &(format, media) in formats {
+            let reply = render(app.addr, body.clone(), &[("accept", media)]).await;
+            assert_eq!(reply.status, 200, "{name}: {:?}", reply.body);
+            assert_eq!(reply.header("content-type"), Some(media), "{name}");
+            assert_eq!(
+                reply.header("content-length"),
+                Some(reply.body.len().to_string().as_str())
+            );
+            let library =
+                swatch::job::run(&scene, format, &RenderOptions::default()).expect("render");
+            assert!(
+                reply.body == library.bytes,
+                "{name} as {media}: HTTP bytes differ from the library's"
+            );
+        }
+    }
+}
+
+#[tokio::test]
+async fn the_format_comes_from_output_then_accept_then_png() {
+    let app = spawn_app(config()).await;
+    let small = r#"{"width": 8, "height": 8}"#;
+    let exr_named = r#"{"width": 8, "height": 8, "output": {"format": "exr"}}"#;
+    let cases = [
+        (small, vec![], "image/png"),
+        (small, vec![("accept", "*/*")], "image/png"),
+        (small, vec![("accept", "image/x-exr")], "image/x-exr"),
+        (
+            small,
+            vec![("accept", "image/png;q=0.4, image/x-exr;q=0.9")],
+            "image/x-exr",
+        ),
+        (exr_named, vec![], "image/x-exr"),
+        (exr_named, vec![("accept", "image/*")], "image/x-exr"),
+    ];
+    for (body, headers, media) in cases {
+        let reply = render(app.addr, body, &headers).await;
+        assert_eq!(reply.status, 200, "{headers:?}");
+        assert_eq!(
+            reply.header("content-type"),
+            Some(media),
+            "{body} {headers:?}"
+        );
+    }
+}
+
+#[tokio::test]
+async fn a_repeat_with_if_none_match_gets_304_without_a_body() {
+    let app = spawn_app(config()).await;
+    let body = r#"{"width": 32, "height": 32, "floor": true}"#;
+    let first = render(app.addr, body, &[]).await;
+    assert_eq!(first.status, 200);
+    let etag = first.header("etag").expect("an ETag").to_owned();
+    assert!(
+        etag.starts_with('"') && !etag.starts_with("W/"),
+        "strong ETag: {etag}"
+    );
+
+    let again = render(app.addr, body, &[]).await;
+    assert_eq!(
+        again.header("etag"),
+        Some(etag.as_str()),
+        "identical requests, identical tag"
+    );
+    assert_eq!(
+        again.body, first.body,
+        "identical requests, identical bytes"
+    );
+
+    let cached = render(app.addr, body, &[("if-none-match", &etag)]).await;
+    assert_eq!(cached.status, 304);
+    assert!(cached.body.is_empty());
+    assert_eq!(cached.header("etag"), Some(etag.as_str()));
+
+    // Whitespace and key order do not change the canonical request.
+    let reordered = "{ \"floor\" : true, \"height\": 32, \"width\": 32 }";
+    let cached = render(app.addr, reordered, &[("if-none-match", &etag)]).await;
+    assert_eq!(cached.status, 304);
+
+    // A different request or format is a different tag.
+    let other = render(
+        app.addr,
+        r#"{"width": 33, "height": 32, "floor": true}"#,
+        &[("if-none-match", &etag)],
+    )
+    .await;
+    assert_eq!(other.status, 200);
+    let exr = render(
+        app.addr,
+        body,
+        &[("if-none-match", &etag), ("accept", "image/x-exr")],
+    )
+    .await;
+    assert_eq!(exr.status, 200);
+}
+
+#[tokio::test]
+async fn geometry_and_health_answer() {
+    let app = spawn_app(config()).await;
+    let health = send(app.addr, "GET", "/healthz", &[], "").await;
+    assert_eq!(health.status, 200);
+    let geometry = send(app.addr, "GET", "/v1/geometry", &[], "").await;
+    assert_eq!(geometry.status, 200);
+    let names: Vec<String> = geometry.json()["presets"]
+        .as_array()
+        .expect("list")
+        .iter()
+        .map(|p| p["name"].as_str().expect("name").to_owned())
+        .collect();
+    assert_eq!(names, ["sphere", "cube", "cylinder", "torus", "plane"]);
+}
