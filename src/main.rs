@@ -35,6 +35,13 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Exit 0 if the service at `--addr` answers GET /healthz with 200 (for
+    /// container health checks: the runtime image has no curl).
+    Healthcheck {
+        /// The service's address; an unspecified IP (0.0.0.0) means this host.
+        #[arg(long, env = "SWATCH_ADDR", default_value = "127.0.0.1:8080")]
+        addr: std::net::SocketAddr,
+    },
 }
 
 fn main() -> ExitCode {
@@ -42,6 +49,13 @@ fn main() -> ExitCode {
     match cli.command {
         None => serve(ServeConfig::parse_from(["swatch"])),
         Some(Command::Serve(config)) => serve(config),
+        Some(Command::Healthcheck { addr }) => match healthcheck(addr) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("swatch: unhealthy: {e:#}");
+                ExitCode::FAILURE
+            }
+        },
         Some(Command::Render { request, output }) => match render(&request, &output) {
             Ok(()) => ExitCode::SUCCESS,
             Err(Failure::Invalid(message)) => {
@@ -147,4 +161,23 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result.with_context(|| format!("writing {}", path.display()))
+}
+
+/// One GET /healthz over a plain socket, with short timeouts.
+fn healthcheck(mut addr: std::net::SocketAddr) -> anyhow::Result<()> {
+    use std::io::Read as _;
+    use std::time::Duration;
+    if addr.ip().is_unspecified() {
+        addr.set_ip(std::net::Ipv4Addr::LOCALHOST.into());
+    }
+    let timeout = Duration::from_secs(2);
+    let mut stream = std::net::TcpStream::connect_timeout(&addr, timeout)?;
+    stream.set_read_timeout(Some(timeout))?;
+    stream.set_write_timeout(Some(timeout))?;
+    write!(stream, "GET /healthz HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n")?;
+    let mut reply = String::new();
+    stream.read_to_string(&mut reply)?;
+    let status = reply.lines().next().unwrap_or("");
+    anyhow::ensure!(status.starts_with("HTTP/1.1 200"), "GET /healthz answered {status:?}");
+    Ok(())
 }

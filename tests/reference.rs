@@ -134,14 +134,12 @@ fn hex_colours_decode_to_colour_science_values_within_1e_15_relative() {
         let body = format!(r#"{{"ambient": "{hex}"}}"#);
         let scene = scene::parse(body.as_bytes()).expect("valid hex");
         let expected: Vec<f64> = serde_json::from_value(expected.clone()).expect("3");
-        for c in 0..3 {
-            let ours = scene.ambient[c];
+        for (c, (&ours, &theirs)) in scene.ambient.iter().zip(&expected).enumerate() {
             // palette writes the EOTF as (V / 1.055 + 0.055 / 1.055)^2.4 with a fused
             // multiply-add, colour-science as ((V + 0.055) / 1.055)^2.4: a few ulps apart.
             assert!(
-                (ours - expected[c]).abs() <= expected[c] * 1e-15,
-                "{hex}[{c}]: {ours} vs {}",
-                expected[c]
+                (ours - theirs).abs() <= theirs * 1e-15,
+                "{hex}[{c}]: {ours} vs {theirs}"
             );
         }
     }

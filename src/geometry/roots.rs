@@ -102,7 +102,7 @@ impl Roots {
 pub fn polynomial_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
     let mut out = Roots::default();
     let degree = c.len().saturating_sub(1);
-    if degree == 0 || !(lo <= hi) {
+    if degree == 0 || lo.is_nan() || hi.is_nan() || lo > hi {
         return out;
     }
     if degree == 1 {

@@ -176,7 +176,8 @@ impl<T: Real> Shader<T> {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
                     let (l, d) = normalize(sub(position, point));
                     // A light exactly at the point has no direction: it lights nothing.
-                    if !(d > T::zero()) {
+                    // (Inputs are finite and bounded, so d is never NaN.)
+                    if d <= T::zero() {
                         continue;
                     }
                     (l, d)
@@ -184,7 +185,7 @@ impl<T: Real> Shader<T> {
                 Emitter::Directional { to_light } => (to_light, T::zero()),
             };
             let n_dot_l = dot(normal, to_light);
-            if !(n_dot_l > T::zero()) {
+            if n_dot_l <= T::zero() {
                 // Below the horizon both diffuse and specular are zero.
                 continue;
             }
@@ -198,7 +199,7 @@ impl<T: Real> Shader<T> {
             {
                 // cos(phi) = (-L) . axis; phi <= cutoff  <=>  cos(phi) >= cos(cutoff).
                 let cos_phi = -dot(to_light, axis);
-                if !(cos_phi >= cos_cutoff) {
+                if cos_phi < cos_cutoff {
                     continue;
                 }
                 factor = if exponent == T::one() {

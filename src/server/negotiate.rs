@@ -59,7 +59,8 @@ pub fn choose(requested: Option<Format>, accept: Option<&str>) -> Result<Format,
     let (png, exr) = (q(Format::Png), q(Format::Exr));
     if png <= 0.0 && exr <= 0.0 {
         return Err(format!(
-            "the Accept header ({accept}) allows neither image/png nor image/x-exr"
+            "the Accept header ({accept}) allows neither image/png nor image/x-exr \
+             (curl --json sends Accept: application/json: add -H 'Accept: image/png')"
         ));
     }
     Ok(if exr > png { Format::Exr } else { Format::Png })

@@ -93,7 +93,7 @@ fn require_json(headers: &HeaderMap) -> Result<(), AppError> {
         return Ok(());
     }
     Err(AppError::UnsupportedMediaType(format!(
-        "the body must be sent as Content-Type: application/json (got {}); with curl use --json or -H 'Content-Type: application/json'",
+        "the body must be sent as Content-Type: application/json (got {}); with curl: -H 'Content-Type: application/json' --data-binary @request.json",
         content_type.unwrap_or("none")
     )))
 }
