@@ -1,0 +1,20 @@
+# Build: the release binary, with the locked dependency versions.
+FROM rust:1.95-bookworm AS build
+WORKDIR /src
+COPY . .
+RUN cargo build --release --locked --bin swatch
+
+# Run: a slim Debian with the binary alone, as a non-root user.
+FROM debian:bookworm-slim
+RUN useradd --system --uid 10001 --no-create-home --shell /usr/sbin/nologin swatch
+COPY --from=build /src/target/release/swatch /usr/local/bin/swatch
+USER swatch
+ENV SWATCH_ADDR=0.0.0.0:8080 \
+    RUST_LOG=info
+EXPOSE 8080
+# The runtime image has no curl: the binary checks itself.
+HEALTHCHECK --interval=10s --timeout=3s --start-period=2s --retries=3 \
+    CMD ["/usr/local/bin/swatch", "healthcheck"]
+STOPSIGNAL SIGTERM
+ENTRYPOINT ["/usr/local/bin/swatch"]
+CMD ["serve"]
