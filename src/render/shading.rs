@@ -70,6 +70,41 @@ pub fn normalize<T: Real>(v: V3<T>) -> (V3<T>, T) {
     ([v[0] / len, v[1] / len, v[2] / len], len)
 }
 
+/// An exponent, sorted once so the per-point power is as cheap as it can be.
+#[derive(Clone, Copy, Debug)]
+enum Exponent<T> {
+    /// `x^1 = x`, exactly.
+    One,
+    /// A whole exponent: `powi` is binary exponentiation, a handful of multiplies
+    /// instead of `exp(n ln x)`, with the same accuracy class (n ulps, which the
+    /// rounding of `x` alone already costs `powf`).
+    Whole(i32),
+    /// Anything else.
+    Real(T),
+}
+
+impl<T: Real> Exponent<T> {
+    fn of(e: f64) -> Self {
+        if e == 1.0 {
+            Exponent::One
+        } else if e.fract() == 0.0 && e <= f64::from(i32::MAX) {
+            Exponent::Whole(e as i32)
+        } else {
+            Exponent::Real(T::of(e))
+        }
+    }
+
+    /// `x^e` for `x` in (0, 1].
+    #[inline]
+    fn pow(self, x: T) -> T {
+        match self {
+            Exponent::One => x,
+            Exponent::Whole(n) => x.powi(n),
+            Exponent::Real(e) => x.powf(e),
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
 enum Emitter<T> {
     Point {
@@ -79,7 +114,7 @@ enum Emitter<T> {
         position: V3<T>,
         axis: V3<T>,
         cos_cutoff: T,
-        exponent: T,
+        exponent: Exponent<T>,
     },
     /// `to_light = normalize(-direction)`.
     Directional {
@@ -104,7 +139,7 @@ struct LightTerm<T> {
 pub struct Shader<T> {
     /// `ka * Ia`, per channel.
     ambient: V3<T>,
-    ns: T,
+    ns: Exponent<T>,
     terms: Vec<LightTerm<T>>,
 }
 
@@ -139,7 +174,7 @@ impl<T: Real> Shader<T> {
                             position: v3(position),
                             axis: v3(direction),
                             cos_cutoff: T::of(cos_cutoff),
-                            exponent: T::of(exponent),
+                            exponent: Exponent::of(exponent),
                         },
                         Some(attenuation),
                     ),
@@ -162,7 +197,7 @@ impl<T: Real> Shader<T> {
             .collect();
         Shader {
             ambient: mul(rgb(material.ka), rgb(ambient)),
-            ns: T::of(material.ns),
+            ns: Exponent::of(material.ns),
             terms,
         }
     }
@@ -202,11 +237,7 @@ impl<T: Real> Shader<T> {
                 if cos_phi < cos_cutoff {
                     continue;
                 }
-                factor = if exponent == T::one() {
-                    cos_phi
-                } else {
-                    cos_phi.powf(exponent)
-                };
+                factor = exponent.pow(cos_phi);
             }
             if let Some([a0, a1, a2]) = term.attenuation {
                 let radial = T::one() / (a0 + a1 * distance + a2 * distance * distance);
@@ -233,7 +264,7 @@ impl<T: Real> Shader<T> {
                 ];
                 let v_dot_r = dot(to_eye, reflected);
                 if v_dot_r > T::zero() {
-                    let highlight = v_dot_r.powf(self.ns);
+                    let highlight = self.ns.pow(v_dot_r);
                     for c in 0..3 {
                         light[c] = light[c] + ks_is[c] * highlight;
                     }

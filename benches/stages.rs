@@ -1,0 +1,94 @@
+//! Per-stage timings of the standard scenes: `cargo bench --bench stages`.
+//!
+//! Prints one table: median wall time over repeated runs (machines are noisy:
+//! medians, not means), Mpixel/s and ns per pixel per light for the render.
+//! `cargo bench --bench stages -- 512` runs one size only.
+
+use std::hint::black_box;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use swatch::encode::exr::ExrOptions;
+use swatch::encode::png::PngOptions;
+use swatch::encode::{encode_exr, encode_png};
+use swatch::scene::{Compression, Precision};
+
+/// Median of repeated runs: at least 7, more while under ~0.4 s in total.
+fn median(mut f: impl FnMut()) -> Duration {
+    f(); // warm-up: lookup tables, page faults, thread pool
+    let mut times = Vec::new();
+    let start = Instant::now();
+    while times.len() < 7 || (start.elapsed() < Duration::from_millis(400) && times.len() < 200) {
+        let t = Instant::now();
+        f();
+        times.push(t.elapsed());
+    }
+    times.sort();
+    times[times.len() / 2]
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+fn main() {
+    let sizes: Vec<u32> = std::env::args()
+        .skip(1)
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let sizes = if sizes.is_empty() { vec![256, 512, 1024] } else { sizes };
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bench");
+    let mut names: Vec<_> = std::fs::read_dir(&dir)
+        .expect("fixtures/bench")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    names.sort();
+
+    println!(
+        "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9}",
+        "scene", "size", "parse µs", "render ms", "Mpix/s", "ns/px/light", "png8 ms", "exr32 ms", "exr16z ms"
+    );
+    for size in sizes {
+        for path in &names {
+            let mut request: serde_json::Value =
+                serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json");
+            request["width"] = size.into();
+            request["height"] = size.into();
+            let body = serde_json::to_vec(&request).expect("json");
+            let scene = swatch::scene::parse(&body).expect("valid");
+            let parse = median(|| {
+                black_box(swatch::scene::parse(black_box(&body)).ok());
+            });
+            let film = swatch::render::render(&scene);
+            let render = median(|| {
+                black_box(swatch::render::render(black_box(&scene)));
+            });
+            let png_options = PngOptions { exposure: 0.0, sixteen_bit: false };
+            let png = median(|| {
+                black_box(encode_png(&film, &png_options).ok());
+            });
+            let exr32 = median(|| {
+                let o = ExrOptions { precision: Precision::Float, compression: Compression::None };
+                black_box(encode_exr(&film, &o).ok());
+            });
+            let exr16 = median(|| {
+                let o = ExrOptions { precision: Precision::Half, compression: Compression::Zip };
+                black_box(encode_exr(&film, &o).ok());
+            });
+            let pixels = f64::from(size) * f64::from(size);
+            let lights = scene.lights.len().max(1) as f64;
+            println!(
+                "{:<30} {:>5} {:>9.1} {:>9.2} {:>8.1} {:>11.2} {:>9.2} {:>9.2} {:>9.2}",
+                path.file_stem().expect("stem").to_string_lossy(),
+                size,
+                parse.as_secs_f64() * 1e6,
+                ms(render),
+                pixels / render.as_secs_f64() / 1e6,
+                render.as_secs_f64() * 1e9 / pixels / lights,
+                ms(png),
+                ms(exr32),
+                ms(exr16),
+            );
+        }
+    }
+}
