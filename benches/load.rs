@@ -35,20 +35,30 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
 }
 
 fn main() {
-    let seconds: u64 = std::env::args().skip(1).find_map(|a| a.parse().ok()).unwrap_or(3);
+    let seconds: u64 = std::env::args()
+        .skip(1)
+        .find_map(|a| a.parse().ok())
+        .unwrap_or(3);
     let runtime = tokio::runtime::Runtime::new().expect("runtime");
     runtime.block_on(async move {
-        let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.expect("bind");
+        let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
+            .await
+            .expect("bind");
         let addr = listener.local_addr().expect("addr");
         let config = swatch::config::ServeConfig::defaults();
         tokio::spawn(async move {
-            swatch::server::run(listener, &config, std::future::pending()).await.expect("serve");
+            swatch::server::run(listener, &config, std::future::pending())
+                .await
+                .expect("serve");
         });
         let uri: hyper::Uri = format!("http://{addr}/v1/render").parse().expect("uri");
         let client = Client::builder(TokioExecutor::new()).build_http::<Full<Bytes>>();
 
         println!("POST /v1/render, 256x256 PNG, {seconds} s per level, keep-alive");
-        println!("{:>11} {:>9} {:>10} {:>8} {:>8} {:>6} {:>7}", "concurrency", "requests", "req/s", "p50 ms", "p99 ms", "503s", "failed");
+        println!(
+            "{:>11} {:>9} {:>10} {:>8} {:>8} {:>6} {:>7}",
+            "concurrency", "requests", "req/s", "p50 ms", "p99 ms", "503s", "failed"
+        );
         for concurrency in [1usize, 8, 64] {
             let tally = Arc::new(Mutex::new(Tally::default()));
             let deadline = Instant::now() + Duration::from_secs(seconds);

@@ -36,7 +36,11 @@ fn main() {
         .skip(1)
         .filter_map(|a| a.parse().ok())
         .collect();
-    let sizes = if sizes.is_empty() { vec![256, 512, 1024] } else { sizes };
+    let sizes = if sizes.is_empty() {
+        vec![256, 512, 1024]
+    } else {
+        sizes
+    };
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/bench");
     let mut names: Vec<_> = std::fs::read_dir(&dir)
         .expect("fixtures/bench")
@@ -46,7 +50,15 @@ fn main() {
 
     println!(
         "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9}",
-        "scene", "size", "parse µs", "render ms", "Mpix/s", "ns/px/light", "png8 ms", "exr32 ms", "exr16z ms"
+        "scene",
+        "size",
+        "parse µs",
+        "render ms",
+        "Mpix/s",
+        "ns/px/light",
+        "png8 ms",
+        "exr32 ms",
+        "exr16z ms"
     );
     for size in sizes {
         for path in &names {
@@ -63,16 +75,25 @@ fn main() {
             let render = median(|| {
                 black_box(swatch::render::render(black_box(&scene)));
             });
-            let png_options = PngOptions { exposure: 0.0, sixteen_bit: false };
+            let png_options = PngOptions {
+                exposure: 0.0,
+                sixteen_bit: false,
+            };
             let png = median(|| {
                 black_box(encode_png(&film, &png_options).ok());
             });
             let exr32 = median(|| {
-                let o = ExrOptions { precision: Precision::Float, compression: Compression::None };
+                let o = ExrOptions {
+                    precision: Precision::Float,
+                    compression: Compression::None,
+                };
                 black_box(encode_exr(&film, &o).ok());
             });
             let exr16 = median(|| {
-                let o = ExrOptions { precision: Precision::Half, compression: Compression::Zip };
+                let o = ExrOptions {
+                    precision: Precision::Half,
+                    compression: Compression::Zip,
+                };
                 black_box(encode_exr(&film, &o).ok());
             });
             let pixels = f64::from(size) * f64::from(size);

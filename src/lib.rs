@@ -24,7 +24,10 @@
 //! - Request data never causes a panic: the parser refuses, the renderer guards
 //!   every division that geometry can make zero.
 
-#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used, clippy::panic))]
+#![cfg_attr(
+    not(test),
+    deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
+)]
 
 pub mod config;
 pub mod encode;

@@ -174,10 +174,16 @@ fn healthcheck(mut addr: std::net::SocketAddr) -> anyhow::Result<()> {
     let mut stream = std::net::TcpStream::connect_timeout(&addr, timeout)?;
     stream.set_read_timeout(Some(timeout))?;
     stream.set_write_timeout(Some(timeout))?;
-    write!(stream, "GET /healthz HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n")?;
+    write!(
+        stream,
+        "GET /healthz HTTP/1.1\r\nHost: {addr}\r\nConnection: close\r\n\r\n"
+    )?;
     let mut reply = String::new();
     stream.read_to_string(&mut reply)?;
     let status = reply.lines().next().unwrap_or("");
-    anyhow::ensure!(status.starts_with("HTTP/1.1 200"), "GET /healthz answered {status:?}");
+    anyhow::ensure!(
+        status.starts_with("HTTP/1.1 200"),
+        "GET /healthz answered {status:?}"
+    );
     Ok(())
 }

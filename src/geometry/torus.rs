@@ -5,7 +5,7 @@
 //! for far cameras. Two further steps keep the quartic well conditioned: the ray's
 //! origin is first moved to where it enters the bounding sphere (radius R + r), so
 //! the coefficients are O(1) whatever the camera distance, and the search interval
-//! is that sphere's chord (length <= 2). The hit is then projected exactly onto the
+//! is that sphere's chord (length <= 2) widened by a small margin at both ends. The hit is then projected exactly onto the
 //! surface, so the normal does not inherit the root's error.
 
 use glam::DVec3;
@@ -34,7 +34,11 @@ impl Torus {
         if t_out <= 0.0 {
             return None;
         }
-        let start = t_in.max(0.0);
+        // Start a little outside the bounding sphere: the outer equator lies on that
+        // sphere, so a root there would sit exactly at the interval's end, where the
+        // sign of p(0) is rounding noise and the root could be skipped.
+        let margin = 0.01 * self.minor;
+        let start = (t_in - margin).max(0.0);
         let o = ray.at(start);
         let d = ray.direction;
         let (rr, big) = (self.minor * self.minor, self.major * self.major);
@@ -53,8 +57,7 @@ impl Torus {
             4.0 * k,
             1.0,
         ];
-        // A little past the chord so a root on the bounding sphere itself is kept.
-        let length = (t_out - start) * (1.0 + 1e-12) + 1e-12;
+        let length = t_out + margin - start;
         let roots = polynomial_roots(&coefficients, 0.0, length);
         let s = *roots.as_slice().iter().find(|&&s| start + s > 0.0)?;
         let t = start + s;
@@ -105,6 +108,19 @@ mod tests {
         let hit = TORUS.intersect(&ray).expect("hit");
         assert!((hit.t - 4.75).abs() < 1e-12, "{}", hit.t);
         assert!((hit.normal - DVec3::Y).length() < 1e-12);
+    }
+
+    #[test]
+    fn a_ray_entering_through_the_outer_equator_keeps_its_first_root() {
+        // The outer equator lies on the bounding sphere: the entry root sits at the
+        // start of the search interval unless that interval starts outside it.
+        let ray = Ray {
+            origin: DVec3::new(0.500_001, 0.0, 5.0),
+            direction: DVec3::NEG_Z,
+        };
+        let hit = TORUS.intersect(&ray).expect("hit");
+        let expected = 5.0 - (1.0 - 0.500_001f64.powi(2)).sqrt();
+        assert!((hit.t - expected).abs() < 1e-9, "{} vs {expected}", hit.t);
     }
 
     #[test]
