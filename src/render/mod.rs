@@ -36,6 +36,8 @@ pub struct RenderOptions<'a> {
     pub cancel: Option<&'a AtomicBool>,
     /// The float type of the shading.
     pub precision: ShadingPrecision,
+    /// Evaluate every power with `powf` instead of `powi` for whole exponents.
+    pub exact_powers: bool,
 }
 
 /// The render was stopped through [`RenderOptions::cancel`].
@@ -55,8 +57,12 @@ pub fn render(scene: &Scene) -> Film {
 /// Renders `scene`, honouring `options`.
 pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cancelled> {
     match options.precision {
-        ShadingPrecision::Double => Tracer::<f64>::new(scene).run(scene, options.cancel),
-        ShadingPrecision::Single => Tracer::<f32>::new(scene).run(scene, options.cancel),
+        ShadingPrecision::Double => {
+            Tracer::<f64>::new(scene, options.exact_powers).run(scene, options.cancel)
+        }
+        ShadingPrecision::Single => {
+            Tracer::<f32>::new(scene, options.exact_powers).run(scene, options.cancel)
+        }
     }
 }
 
@@ -109,7 +115,7 @@ struct Tracer<T> {
 }
 
 impl<T: Real> Tracer<T> {
-    fn new(scene: &Scene) -> Self {
+    fn new(scene: &Scene, exact_powers: bool) -> Self {
         let [r, g, b, a] = scene.background;
         Tracer {
             rays: RayGenerator::new(&scene.camera, scene.width, scene.height),
@@ -117,10 +123,15 @@ impl<T: Real> Tracer<T> {
             floor: scene.floor.map(|_| Floor {
                 height: scene.geometry.y_min(),
             }),
-            object: Shader::new(&scene.material, scene.ambient, &scene.lights),
+            object: Shader::with_powers(
+                &scene.material,
+                scene.ambient,
+                &scene.lights,
+                exact_powers,
+            ),
             floor_shader: scene
                 .floor
-                .map(|m| Shader::new(&m, scene.ambient, &scene.lights)),
+                .map(|m| Shader::with_powers(&m, scene.ambient, &scene.lights, exact_powers)),
             eye: scene.camera.position,
             background: [r * a, g * a, b * a, a],
         }

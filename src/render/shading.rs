@@ -84,8 +84,10 @@ enum Exponent<T> {
 }
 
 impl<T: Real> Exponent<T> {
-    fn of(e: f64) -> Self {
-        if e == 1.0 {
+    fn of(e: f64, exact_powers: bool) -> Self {
+        if exact_powers {
+            Exponent::Real(T::of(e))
+        } else if e == 1.0 {
             Exponent::One
         } else if e.fract() == 0.0 && e <= f64::from(i32::MAX) {
             Exponent::Whole(e as i32)
@@ -146,6 +148,17 @@ pub struct Shader<T> {
 impl<T: Real> Shader<T> {
     /// Precomputes the point-independent products for `material` under `lights`.
     pub fn new(material: &Material, ambient: Rgb, lights: &[Light]) -> Self {
+        Self::with_powers(material, ambient, lights, false)
+    }
+
+    /// As [`Shader::new`]; with `exact_powers` every power goes through `powf`
+    /// (the slower reference variant of the speed-accuracy chart).
+    pub fn with_powers(
+        material: &Material,
+        ambient: Rgb,
+        lights: &[Light],
+        exact_powers: bool,
+    ) -> Self {
         let terms = lights
             .iter()
             .map(|light| {
@@ -174,7 +187,7 @@ impl<T: Real> Shader<T> {
                             position: v3(position),
                             axis: v3(direction),
                             cos_cutoff: T::of(cos_cutoff),
-                            exponent: Exponent::of(exponent),
+                            exponent: Exponent::of(exponent, exact_powers),
                         },
                         Some(attenuation),
                     ),
@@ -197,7 +210,7 @@ impl<T: Real> Shader<T> {
             .collect();
         Shader {
             ambient: mul(rgb(material.ka), rgb(ambient)),
-            ns: Exponent::of(material.ns),
+            ns: Exponent::of(material.ns, exact_powers),
             terms,
         }
     }

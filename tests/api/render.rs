@@ -126,3 +126,16 @@ async fn geometry_and_health_answer() {
         .collect();
     assert_eq!(names, ["sphere", "cube", "cylinder", "torus", "plane"]);
 }
+
+#[tokio::test]
+async fn samples_auto_is_accepted_and_renders() {
+    let app = spawn_app(config()).await;
+    let reply = render(
+        app.addr,
+        r#"{"width": 32, "height": 32, "samples": "auto", "tolerance": 0.004, "floor": true}"#,
+        &[],
+    )
+    .await;
+    assert_eq!(reply.status, 200, "{:?}", reply.body);
+    assert_eq!(reply.header("content-type"), Some("image/png"));
+}

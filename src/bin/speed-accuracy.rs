@@ -1,0 +1,338 @@
+//! `cargo run --release --bin speed-accuracy`: time against error for each method
+//! variant on the standard scenes (`fixtures/bench/`, 256²), written to
+//! `docs/speed-accuracy.csv` and plotted to `docs/speed-accuracy.png`.
+//!
+//! The reference is a 256-ray (16 x 16 grid) f64 render with exact `powf`. Errors
+//! are over every channel of every pixel: max and mean absolute linear error of
+//! the premultiplied film, and the fraction of 8-bit PNG codes that differ from
+//! the exactly quantised reference. Time is the median of repeated runs of render
+//! plus 8-bit PNG encode.
+
+use std::fmt::Write as _;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use plotters::prelude::*;
+
+use swatch::encode::png::{quantise, PngOptions};
+use swatch::film::Film;
+use swatch::render::{render_with, RenderOptions, ShadingPrecision};
+use swatch::scene::{Samples, Scene};
+
+const SIZE: u32 = 256;
+
+#[derive(Clone, Copy)]
+enum Encoder {
+    /// The exact quantiser (the default).
+    Exact,
+    /// palette's f32 -> u8 lookup table.
+    PaletteLut,
+    /// A 4096-entry table indexed by round(L * 4095): a common shortcut.
+    Table4096,
+}
+
+struct Variant {
+    name: &'static str,
+    samples: Samples,
+    precision: ShadingPrecision,
+    exact_powers: bool,
+    encoder: Encoder,
+}
+
+fn variants() -> Vec<Variant> {
+    let v = |name, samples, precision, exact_powers, encoder| Variant {
+        name,
+        samples,
+        precision,
+        exact_powers,
+        encoder,
+    };
+    use Encoder::*;
+    use ShadingPrecision::*;
+    let auto = Samples::Auto {
+        tolerance: 0.5 / 255.0,
+        max: 64,
+    };
+    vec![
+        v("1 spp (default)", Samples::Fixed(1), Double, false, Exact),
+        v("4 spp", Samples::Fixed(4), Double, false, Exact),
+        v("16 spp", Samples::Fixed(16), Double, false, Exact),
+        v("64 spp", Samples::Fixed(64), Double, false, Exact),
+        v("auto (tol 0.5/255)", auto, Double, false, Exact),
+        v("1 spp f32", Samples::Fixed(1), Single, false, Exact),
+        v("16 spp f32", Samples::Fixed(16), Single, false, Exact),
+        v("1 spp exact powf", Samples::Fixed(1), Double, true, Exact),
+        v(
+            "1 spp palette u8 LUT",
+            Samples::Fixed(1),
+            Double,
+            false,
+            PaletteLut,
+        ),
+        v(
+            "1 spp 4096 LUT",
+            Samples::Fixed(1),
+            Double,
+            false,
+            Table4096,
+        ),
+    ]
+}
+
+fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
+    let options = PngOptions {
+        exposure: 0.0,
+        sixteen_bit: false,
+    };
+    match encoder {
+        Encoder::Exact => quantise(film, &options),
+        Encoder::PaletteLut | Encoder::Table4096 => {
+            use palette::encoding::{FromLinear, Srgb};
+            let table: Vec<u8> = (0..4096)
+                .map(|i| {
+                    (swatch::scene::srgb_encode(f64::from(i) / 4095.0) * 255.0 + 0.5).floor() as u8
+                })
+                .collect();
+            let mut out = Vec::with_capacity(film.pixels.len() * 4);
+            for &[r, g, b, a] in &film.pixels {
+                for c in [r, g, b] {
+                    let l = if a > 0.0 {
+                        (c / a).clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    let code = match encoder {
+                        Encoder::PaletteLut => <Srgb as FromLinear<f32, u8>>::from_linear(l as f32),
+                        _ => table[(l * 4095.0).round() as usize],
+                    };
+                    out.push(u16::from(code));
+                }
+                out.push((a.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u16);
+            }
+            out
+        }
+    }
+}
+
+fn median_time(mut f: impl FnMut()) -> Duration {
+    f();
+    let mut times: Vec<Duration> = (0..5)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed()
+        })
+        .collect();
+    times.sort();
+    times[times.len() / 2]
+}
+
+struct Row {
+    scene: String,
+    variant: &'static str,
+    time_ms: f64,
+    max_abs: f64,
+    mean_abs: f64,
+    code_fraction: f64,
+    encoder_code_fraction: f64,
+}
+
+fn errors(film: &Film, reference: &Film) -> (f64, f64) {
+    let (mut max, mut sum) = (0.0f64, 0.0f64);
+    for (a, b) in film.pixels.iter().zip(&reference.pixels) {
+        for c in 0..4 {
+            let e = (a[c] - b[c]).abs();
+            max = max.max(e);
+            sum += e;
+        }
+    }
+    (max, sum / (film.pixels.len() * 4) as f64)
+}
+
+fn fraction_differing(a: &[u16], b: &[u16]) -> f64 {
+    a.iter().zip(b).filter(|(x, y)| x != y).count() as f64 / a.len() as f64
+}
+
+fn main() -> anyhow::Result<()> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut scenes: Vec<_> = std::fs::read_dir(root.join("fixtures/bench"))?
+        .map(|e| e.map(|e| e.path()))
+        .collect::<Result<_, _>>()?;
+    scenes.sort();
+    let mut rows = Vec::new();
+    for path in &scenes {
+        let name = path
+            .file_stem()
+            .context("stem")?
+            .to_string_lossy()
+            .into_owned();
+        let mut request: serde_json::Value = serde_json::from_slice(&std::fs::read(path)?)?;
+        request["width"] = SIZE.into();
+        request["height"] = SIZE.into();
+        let base: Scene = swatch::scene::parse(&serde_json::to_vec(&request)?)?;
+        let reference = {
+            let mut s = base.clone();
+            s.samples = Samples::Fixed(256);
+            render_with(
+                &s,
+                &RenderOptions {
+                    exact_powers: true,
+                    ..RenderOptions::default()
+                },
+            )?
+        };
+        let reference_codes = encode_codes(&reference, Encoder::Exact);
+        for v in variants() {
+            let mut scene = base.clone();
+            scene.samples = v.samples;
+            let options = RenderOptions {
+                precision: v.precision,
+                exact_powers: v.exact_powers,
+                ..RenderOptions::default()
+            };
+            let film = render_with(&scene, &options)?;
+            let codes = encode_codes(&film, v.encoder);
+            let time = median_time(|| {
+                if let Ok(f) = render_with(&scene, &options) {
+                    std::hint::black_box(encode_codes(&f, v.encoder));
+                    if matches!(v.encoder, Encoder::Exact) {
+                        // The real pipeline also deflates the codes.
+                        let _ = swatch::job::encode(&f, &scene.output, swatch::scene::Format::Png);
+                    }
+                }
+            });
+            let (max_abs, mean_abs) = errors(&film, &reference);
+            rows.push(Row {
+                scene: name.clone(),
+                variant: v.name,
+                time_ms: time.as_secs_f64() * 1e3,
+                max_abs,
+                mean_abs,
+                code_fraction: fraction_differing(&codes, &reference_codes),
+                encoder_code_fraction: fraction_differing(
+                    &codes,
+                    &encode_codes(&film, Encoder::Exact),
+                ),
+            });
+            eprintln!(
+                "{name:30} {:22} {:8.2} ms  max {max_abs:.2e}  mean {mean_abs:.2e}",
+                v.name,
+                time.as_secs_f64() * 1e3
+            );
+        }
+    }
+
+    let mut csv = String::from("scene,variant,time_ms,max_abs_error,mean_abs_error,code_diff_fraction_vs_reference,code_diff_fraction_vs_exact_encode\n");
+    for r in &rows {
+        writeln!(
+            csv,
+            "{},{},{:.4},{:.4e},{:.4e},{:.6},{:.6}",
+            r.scene,
+            r.variant,
+            r.time_ms,
+            r.max_abs,
+            r.mean_abs,
+            r.code_fraction,
+            r.encoder_code_fraction
+        )?;
+    }
+    std::fs::create_dir_all(root.join("docs"))?;
+    std::fs::write(root.join("docs/speed-accuracy.csv"), csv)?;
+
+    // One point per variant: mean over the scenes.
+    let summary: Vec<Point> = variants()
+        .iter()
+        .map(|v| {
+            let mine: Vec<&Row> = rows.iter().filter(|r| r.variant == v.name).collect();
+            let n = mine.len() as f64;
+            (
+                v.name,
+                mine.iter().map(|r| r.time_ms).sum::<f64>() / n,
+                mine.iter().map(|r| r.mean_abs).sum::<f64>() / n,
+                mine.iter().map(|r| r.code_fraction).sum::<f64>() / n,
+            )
+        })
+        .collect();
+    plot(&root.join("docs/speed-accuracy.png"), &summary)?;
+    println!(
+        "{:<24} {:>10} {:>14} {:>14}",
+        "variant", "ms/frame", "mean abs err", "codes differ"
+    );
+    for (name, t, e, f) in &summary {
+        println!("{name:<24} {t:>10.2} {e:>14.3e} {:>13.3}%", f * 100.0);
+    }
+    println!("wrote docs/speed-accuracy.csv and docs/speed-accuracy.png");
+    Ok(())
+}
+
+/// One chart point: variant, ms per frame, mean abs error, fraction of codes differing.
+type Point<'a> = (&'a str, f64, f64, f64);
+
+fn plot(path: &Path, summary: &[Point]) -> anyhow::Result<()> {
+    plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
+        .map_err(|_| anyhow::anyhow!("the embedded font did not load"))?;
+    let (w, h) = (1400u32, 620u32);
+    let mut buffer = vec![0u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let panels = root.split_evenly((1, 2));
+        let floor = 1e-7;
+        let t_min = summary.iter().map(|s| s.1).fold(f64::MAX, f64::min) * 0.7;
+        let t_max = summary.iter().map(|s| s.1).fold(0.0, f64::max) * 1.5;
+        for (i, panel) in panels.iter().enumerate() {
+            let (title, pick): (&str, fn(&Point) -> f64) = if i == 0 {
+                ("mean abs linear error vs 256-ray f64 reference", |s| s.2)
+            } else {
+                ("fraction of 8-bit PNG codes differing", |s| s.3)
+            };
+            let values: Vec<f64> = summary.iter().map(|s| pick(s).max(floor)).collect();
+            let y_min = values.iter().copied().fold(f64::MAX, f64::min) * 0.5;
+            let y_max = values.iter().copied().fold(0.0, f64::max) * 2.0;
+            let mut chart = ChartBuilder::on(panel)
+                .caption(title, ("sans-serif", 20))
+                .margin(16)
+                .x_label_area_size(44)
+                .y_label_area_size(70)
+                .build_cartesian_2d((t_min..t_max).log_scale(), (y_min..y_max).log_scale())?;
+            chart
+                .configure_mesh()
+                .x_desc("time per 256² frame, render + PNG (ms, median, log)")
+                .y_desc(if i == 0 {
+                    "mean abs error (log)"
+                } else {
+                    "fraction of codes (log)"
+                })
+                .x_labels(8)
+                .y_labels(8)
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| format!("{v:.0e}"))
+                .light_line_style(WHITE)
+                .label_style(("sans-serif", 14))
+                .draw()?;
+            for (k, (s, &y)) in summary.iter().zip(&values).enumerate() {
+                let colour = Palette99::pick(k).mix(0.95);
+                chart
+                    .draw_series(std::iter::once(Circle::new((s.1, y), 7, colour.filled())))?
+                    .label(s.0)
+                    .legend(move |(x, y)| Circle::new((x, y), 6, colour.filled()));
+            }
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .background_style(WHITE.mix(0.9))
+                .border_style(BLACK.mix(0.3))
+                .label_font(("sans-serif", 14))
+                .draw()?;
+        }
+        root.present()?;
+    }
+    let file = std::fs::File::create(path)?;
+    let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), w, h);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
+    encoder.write_header()?.write_image_data(&buffer)?;
+    Ok(())
+}
