@@ -126,5 +126,9 @@ pub fn valid_fixtures() -> Vec<(String, Vec<u8>)> {
     out
 }
 
+/// Tests that saturate the cores take this first, so their timing assertions
+/// do not measure each other (tests in one binary run in parallel).
+pub static HEAVY: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
+
 /// A request that takes about a second of both cores.
 pub const SLOW_RENDER: &str = r#"{"width": 2048, "height": 2048, "samples": 4, "floor": true}"#;

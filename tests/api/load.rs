@@ -2,10 +2,11 @@
 
 use std::time::{Duration, Instant};
 
-use crate::helpers::{config, render, send, spawn_app, SLOW_RENDER};
+use crate::helpers::{config, render, send, spawn_app, HEAVY, SLOW_RENDER};
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_full_queue_answers_503_with_retry_after_while_healthz_stays_fast() {
+    let _serial = HEAVY.lock().await;
     let mut config = config();
     config.concurrency = 1;
     config.queue_depth = 1;
@@ -43,6 +44,7 @@ async fn a_full_queue_answers_503_with_retry_after_while_healthz_stays_fast() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_render_over_its_time_limit_answers_503_and_frees_its_slot() {
+    let _serial = HEAVY.lock().await;
     let mut config = config();
     config.concurrency = 1;
     config.timeout_ms = 150;

@@ -5,10 +5,11 @@ use std::net::SocketAddr;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use crate::helpers::{render, SLOW_RENDER};
+use crate::helpers::{render, HEAVY, SLOW_RENDER};
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn sigterm_during_a_render_lets_it_finish_and_exits_0() {
+    let _serial = HEAVY.lock().await;
     let mut child = Command::new(env!("CARGO_BIN_EXE_swatch"))
         .args(["serve", "--addr", "127.0.0.1:0"])
         .env("RUST_LOG", "info")
