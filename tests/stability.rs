@@ -282,7 +282,12 @@ fn specular_exponents_from_0_to_1e5_match_f64_powf_within_1e_10() {
             let vr = r[2];
             let expected = if vr > 0.0 { vr.powf(ns) } else { 0.0 };
             assert!(got.is_finite());
-            worst = worst.max((got - expected).abs() / expected.max(1e-300));
+            // Terms below 2^-64 of the light's scale are documented as skipped.
+            let error = (got - expected).abs();
+            assert!(error <= 1e-10 * expected + 2f64.powi(-64), "ns = {ns}: {got:e} vs {expected:e}");
+            if expected > 2f64.powi(-64) {
+                worst = worst.max(error / expected);
+            }
         }
         println!("ns = {ns}: worst relative error vs powf {worst:.2e}");
         // Whole exponents go through powi, whose rounding grows with n: ~3e-12 at 1e5.

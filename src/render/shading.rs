@@ -67,12 +67,14 @@ fn mul<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
 /// `v / |v|` and `|v|`.
 pub fn normalize<T: Real>(v: V3<T>) -> (V3<T>, T) {
     let len = dot(v, v).sqrt();
-    ([v[0] / len, v[1] / len, v[2] / len], len)
+    // One division and three products instead of three divisions (<= 1 ulp apart).
+    let inv = T::one() / len;
+    ([v[0] * inv, v[1] * inv, v[2] * inv], len)
 }
 
-/// An exponent, sorted once so the per-point power is as cheap as it can be.
+/// How a power is evaluated, sorted once so the per-point power is cheap.
 #[derive(Clone, Copy, Debug)]
-enum Exponent<T> {
+enum PowerKind<T> {
     /// `x^1 = x`, exactly.
     One,
     /// A whole exponent: `powi` is binary exponentiation, a handful of multiplies
@@ -83,26 +85,50 @@ enum Exponent<T> {
     Real(T),
 }
 
+/// `x^e` for `x` in [0, 1], with a cheap test for a negligible result.
+#[derive(Clone, Copy, Debug)]
+struct Exponent<T> {
+    kind: PowerKind<T>,
+    /// Below this `x`, `x^e < 2^-64`: since `ln x <= x - 1`, `x^e <= exp(-e (1 - x))`,
+    /// which is under `2^-64` once `1 - x > 64 ln 2 / e`. Such a term changes a
+    /// result by at most 5.4e-20 of its light's scale, far below every accuracy
+    /// bound, so the power is not evaluated (for ns = 500 that is every pixel
+    /// outside the highlight). Negative (never) for `e <= 44.4`.
+    negligible_below: T,
+}
+
 impl<T: Real> Exponent<T> {
     fn of(e: f64, exact_powers: bool) -> Self {
-        if exact_powers {
-            Exponent::Real(T::of(e))
+        let kind = if exact_powers {
+            PowerKind::Real(T::of(e))
         } else if e == 1.0 {
-            Exponent::One
+            PowerKind::One
         } else if e.fract() == 0.0 && e <= f64::from(i32::MAX) {
-            Exponent::Whole(e as i32)
+            PowerKind::Whole(e as i32)
         } else {
-            Exponent::Real(T::of(e))
-        }
+            PowerKind::Real(T::of(e))
+        };
+        let negligible_below = if exact_powers || e <= 0.0 {
+            T::of(-1.0)
+        } else {
+            T::of(1.0 - 64.0 * std::f64::consts::LN_2 / e)
+        };
+        Exponent { kind, negligible_below }
     }
 
-    /// `x^e` for `x` in (0, 1].
+    /// Whether `x^e` is below `2^-64` and may be taken as zero.
+    #[inline]
+    fn negligible(self, x: T) -> bool {
+        x < self.negligible_below
+    }
+
+    /// `x^e` for `x` in [0, 1].
     #[inline]
     fn pow(self, x: T) -> T {
-        match self {
-            Exponent::One => x,
-            Exponent::Whole(n) => x.powi(n),
-            Exponent::Real(e) => x.powf(e),
+        match self.kind {
+            PowerKind::One => x,
+            PowerKind::Whole(n) => x.powi(n),
+            PowerKind::Real(e) => x.powf(e),
         }
     }
 }
@@ -247,7 +273,7 @@ impl<T: Real> Shader<T> {
             {
                 // cos(phi) = (-L) . axis; phi <= cutoff  <=>  cos(phi) >= cos(cutoff).
                 let cos_phi = -dot(to_light, axis);
-                if cos_phi < cos_cutoff {
+                if cos_phi < cos_cutoff || exponent.negligible(cos_phi) {
                     continue;
                 }
                 factor = exponent.pow(cos_phi);
@@ -276,7 +302,7 @@ impl<T: Real> Shader<T> {
                     two_nl * normal[2] - to_light[2],
                 ];
                 let v_dot_r = dot(to_eye, reflected);
-                if v_dot_r > T::zero() {
+                if v_dot_r > T::zero() && !self.ns.negligible(v_dot_r) {
                     let highlight = self.ns.pow(v_dot_r);
                     for c in 0..3 {
                         light[c] = light[c] + ks_is[c] * highlight;
