@@ -284,7 +284,10 @@ fn specular_exponents_from_0_to_1e5_match_f64_powf_within_1e_10() {
             assert!(got.is_finite());
             // Terms below 2^-64 of the light's scale are documented as skipped.
             let error = (got - expected).abs();
-            assert!(error <= 1e-10 * expected + 2f64.powi(-64), "ns = {ns}: {got:e} vs {expected:e}");
+            assert!(
+                error <= 1e-10 * expected + 2f64.powi(-64),
+                "ns = {ns}: {got:e} vs {expected:e}"
+            );
             if expected > 2f64.powi(-64) {
                 worst = worst.max(error / expected);
             }

@@ -22,37 +22,69 @@ pub struct PngOptions {
 /// `2^exposure`, clamped to [0, 1], sRGB OETF, `floor(V * max + 0.5)`; alpha
 /// quantised the same way without the OETF.
 pub fn quantise(film: &Film, options: &PngOptions) -> Vec<u16> {
+    let mut out = vec![0u16; film.pixels.len() * 4];
+    quantise_with(film, options, &mut out, 1, |o, code| o[0] = code);
+    out
+}
+
+/// The quantisation loop, writing each code through `store` into `stride`
+/// elements of `out` (row-parallel; no intermediate buffer).
+fn quantise_with<E: Send>(
+    film: &Film,
+    options: &PngOptions,
+    out: &mut [E],
+    stride: usize,
+    store: impl Fn(&mut [E], u16) + Sync,
+) {
     let q = if options.sixteen_bit {
         Quantiser::sixteen()
     } else {
         Quantiser::eight()
     };
     let scale = options.exposure.exp2();
-    let mut out = vec![0u16; film.pixels.len() * 4];
-    out.par_chunks_mut(4 * film.width as usize)
+    let per_pixel = 4 * stride;
+    out.par_chunks_mut(per_pixel * film.width as usize)
         .zip(film.pixels.par_chunks(film.width as usize))
         .for_each(|(row_out, row_in)| {
-            for (o, &[r, g, b, a]) in row_out.chunks_exact_mut(4).zip(row_in) {
+            for (o, &[r, g, b, a]) in row_out.chunks_exact_mut(per_pixel).zip(row_in) {
                 // (rgb / alpha) * 2^exposure, in this order, as the contract writes it:
                 // folding the two into one factor would round differently.
-                let straight = |c: f64| if a > 0.0 { c / a * scale } else { 0.0 };
-                o[0] = q.code(straight(r));
-                o[1] = q.code(straight(g));
-                o[2] = q.code(straight(b));
-                o[3] = q.linear_code(a);
+                // Where every ray hit (a = 1, the common case) and there is no
+                // exposure, both operations are exact identities and are skipped.
+                let straight = |c: f64| {
+                    if a == 1.0 && scale == 1.0 {
+                        c
+                    } else if a > 0.0 {
+                        c / a * scale
+                    } else {
+                        0.0
+                    }
+                };
+                let codes = [
+                    q.code(straight(r)),
+                    q.code(straight(g)),
+                    q.code(straight(b)),
+                    q.linear_code(a),
+                ];
+                for (slot, code) in o.chunks_exact_mut(stride).zip(codes) {
+                    store(slot, code);
+                }
             }
         });
-    out
 }
 
 /// Encodes `film` as a PNG file.
 pub fn encode_png(film: &Film, options: &PngOptions) -> Result<Vec<u8>, EncodeError> {
-    let codes = quantise(film, options);
-    let bytes: Vec<u8> = if options.sixteen_bit {
-        codes.iter().flat_map(|c| c.to_be_bytes()).collect()
+    // The PNG sample bytes directly: one byte per 8-bit code, two (big-endian) per 16-bit.
+    let stride = if options.sixteen_bit { 2 } else { 1 };
+    let mut bytes = vec![0u8; film.pixels.len() * 4 * stride];
+    if options.sixteen_bit {
+        quantise_with(film, options, &mut bytes, 2, |o, code| {
+            o.copy_from_slice(&code.to_be_bytes())
+        });
     } else {
-        codes.iter().map(|&c| c as u8).collect()
-    };
+        quantise_with(film, options, &mut bytes, 1, |o, code| o[0] = code as u8);
+    }
     let mut out = Vec::with_capacity(bytes.len() / 4 + 1024);
     {
         let mut encoder = ::png::Encoder::new(&mut out, film.width, film.height);

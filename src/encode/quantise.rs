@@ -23,6 +23,9 @@ pub struct Quantiser {
     /// The code of the lowest f32 of each bucket of f32 bit patterns.
     buckets: Vec<u16>,
     shift: u32,
+    /// Threshold comparisons that always finish a lookup from a bucket's start
+    /// (thresholds are padded with +inf so a comparison never runs off the end).
+    steps: usize,
 }
 
 const ONE_F32_BITS: u32 = 0x3F80_0000;
@@ -69,11 +72,22 @@ impl Quantiser {
             }
             buckets.push(code as u16);
         }
+        // From `bucket - 1` a lookup climbs past at most the codes of one bucket,
+        // plus one for the f32 rounding of the input into the next bucket.
+        let widest = buckets
+            .windows(2)
+            .map(|w| usize::from(w[1] - w[0]))
+            .max()
+            .unwrap_or(0);
+        let steps = widest + 2;
+        let mut thresholds = thresholds;
+        thresholds.extend(std::iter::repeat_n(f64::INFINITY, steps + 1));
         Quantiser {
             max,
             thresholds,
             buckets,
             shift,
+            steps,
         }
     }
 
@@ -104,8 +118,10 @@ impl Quantiser {
         // `l as f32` may round up into the next bucket, past at most one threshold
         // (thresholds are far more than an f32 ulp apart): start one code lower.
         let mut code = usize::from(self.buckets[bucket].saturating_sub(1));
-        while code < self.thresholds.len() && l >= self.thresholds[code] {
-            code += 1;
+        // A fixed number of branch-free steps: each adds 1 while l is past the
+        // next threshold (they are sorted, so the first miss ends the climb).
+        for _ in 0..self.steps {
+            code += usize::from(l >= self.thresholds[code]);
         }
         code as u16
     }
@@ -136,7 +152,7 @@ mod tests {
             bits += stride;
         }
         // Every threshold and its f64 neighbours, where an off-by-one would show.
-        for &t in &q.thresholds {
+        for &t in q.thresholds.iter().filter(|t| t.is_finite()) {
             for d in -3i64..=3 {
                 let b = (t.to_bits() as i64 + d).clamp(0, 1f64.to_bits() as i64) as u64;
                 check(f64::from_bits(b));

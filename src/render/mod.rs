@@ -10,7 +10,6 @@ pub mod shading;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use glam::DVec3;
 use rayon::prelude::*;
 
 use crate::film::Film;
@@ -110,7 +109,6 @@ struct Tracer<T> {
     floor: Option<Floor>,
     object: Shader<T>,
     floor_shader: Option<Shader<T>>,
-    eye: DVec3,
     background: [f64; 4],
 }
 
@@ -132,7 +130,6 @@ impl<T: Real> Tracer<T> {
             floor_shader: scene
                 .floor
                 .map(|m| Shader::with_powers(&m, scene.ambient, &scene.lights, exact_powers)),
-            eye: scene.camera.position,
             background: [r * a, g * a, b * a, a],
         }
     }
@@ -148,7 +145,7 @@ impl<T: Real> Tracer<T> {
             (Surface::Floor, Some(floor)) => floor,
             _ => &self.object,
         };
-        let (p, n, v) = inputs::<T>(hit.point, hit.normal, self.eye);
+        let (p, n, v) = inputs::<T>(hit.point, hit.normal, ray.direction);
         let [r, g, b] = shader.shade(p, n, v);
         let rgba = [r, g, b].map(to_film);
         SampleValue {

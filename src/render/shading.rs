@@ -113,7 +113,10 @@ impl<T: Real> Exponent<T> {
         } else {
             T::of(1.0 - 64.0 * std::f64::consts::LN_2 / e)
         };
-        Exponent { kind, negligible_below }
+        Exponent {
+            kind,
+            negligible_below,
+        }
     }
 
     /// Whether `x^e` is below `2^-64` and may be taken as zero.
@@ -246,24 +249,49 @@ impl<T: Real> Shader<T> {
     pub fn shade(&self, point: V3<T>, normal: V3<T>, to_eye: V3<T>) -> V3<T> {
         let mut sum = self.ambient;
         for term in &self.terms {
-            let (to_light, distance) = match term.emitter {
+            // Point and spot lights: w = position - P, L = w / |w|. The sign of N.L is
+            // the sign of N.w, so an unlit light is skipped before any division, and
+            // the attenuation shares one division with the normalisation.
+            let (to_light, n_dot_l, mut factor) = match term.emitter {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
-                    let (l, d) = normalize(sub(position, point));
+                    let w = sub(position, point);
+                    let d = dot(w, w).sqrt();
+                    let n_dot_w = dot(normal, w);
                     // A light exactly at the point has no direction: it lights nothing.
                     // (Inputs are finite and bounded, so d is never NaN.)
-                    if d <= T::zero() {
+                    if d <= T::zero() || n_dot_w <= T::zero() {
                         continue;
                     }
-                    (l, d)
+                    let (inv_d, radial) = match term.attenuation {
+                        None => (T::one() / d, T::one()),
+                        Some([a0, a1, a2]) => {
+                            let denominator = a0 + a1 * d + a2 * d * d;
+                            let q = T::one() / (d * denominator);
+                            if q.is_finite() {
+                                (q * denominator, q * d)
+                            } else {
+                                // a0 = 0 with a light on the surface gives 1/0: cap it, so
+                                // the sum stays finite and a zero angular factor still
+                                // gives zero, not NaN.
+                                (T::one() / d, T::max_value())
+                            }
+                        }
+                    };
+                    (
+                        [w[0] * inv_d, w[1] * inv_d, w[2] * inv_d],
+                        n_dot_w * inv_d,
+                        radial,
+                    )
                 }
-                Emitter::Directional { to_light } => (to_light, T::zero()),
+                Emitter::Directional { to_light } => {
+                    let n_dot_l = dot(normal, to_light);
+                    if n_dot_l <= T::zero() {
+                        // Below the horizon both diffuse and specular are zero.
+                        continue;
+                    }
+                    (to_light, n_dot_l, T::one())
+                }
             };
-            let n_dot_l = dot(normal, to_light);
-            if n_dot_l <= T::zero() {
-                // Below the horizon both diffuse and specular are zero.
-                continue;
-            }
-            let mut factor = T::one();
             if let Emitter::Spot {
                 axis,
                 cos_cutoff,
@@ -276,18 +304,7 @@ impl<T: Real> Shader<T> {
                 if cos_phi < cos_cutoff || exponent.negligible(cos_phi) {
                     continue;
                 }
-                factor = exponent.pow(cos_phi);
-            }
-            if let Some([a0, a1, a2]) = term.attenuation {
-                let radial = T::one() / (a0 + a1 * distance + a2 * distance * distance);
-                // a0 = 0 with a light on the surface gives 1/0: cap it, so the sum stays
-                // finite and a zero angular factor still gives zero, not NaN.
-                factor = factor
-                    * if radial.is_finite() {
-                        radial
-                    } else {
-                        T::max_value()
-                    };
+                factor = factor * exponent.pow(cos_phi);
             }
             let mut light = [
                 term.diffuse[0] * n_dot_l,
@@ -329,7 +346,8 @@ pub fn to_film<T: Real>(v: T) -> f64 {
     }
 }
 
-/// Shading inputs from the f64 geometry.
-pub fn inputs<T: Real>(point: DVec3, normal: DVec3, eye: DVec3) -> (V3<T>, V3<T>, V3<T>) {
-    (v3(point), v3(normal), v3((eye - point).normalize()))
+/// Shading inputs from the f64 geometry. The eye is the ray's origin, so
+/// `V = normalize(eye - P)` is the reversed unit ray direction: no square root.
+pub fn inputs<T: Real>(point: DVec3, normal: DVec3, ray_direction: DVec3) -> (V3<T>, V3<T>, V3<T>) {
+    (v3(point), v3(normal), v3(-ray_direction))
 }
