@@ -112,14 +112,28 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
         std::fs::read(request).with_context(|| format!("reading {}", request.display()))?
     };
     let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
+    let extension = output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
     let format = match scene.output.format {
-        Some(format) => format,
-        None => match output
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-            .as_deref()
-        {
+        Some(format) => {
+            let named = match format {
+                Format::Png => "png",
+                Format::Exr => "exr",
+            };
+            if matches!(extension.as_deref(), Some("png" | "exr"))
+                && extension.as_deref() != Some(named)
+            {
+                eprintln!(
+                    "swatch: warning: the request's output.format is {named}: writing {} data to {}",
+                    named.to_ascii_uppercase(),
+                    output.display()
+                );
+            }
+            format
+        }
+        None => match extension.as_deref() {
             Some("png") => Format::Png,
             Some("exr") => Format::Exr,
             _ => {
