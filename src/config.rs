@@ -16,8 +16,9 @@ pub struct ServeConfig {
     /// Largest request body, in bytes (a request is a few hundred bytes).
     #[arg(long, env = "SWATCH_MAX_BODY_BYTES", default_value_t = 64 * 1024)]
     pub max_body_bytes: usize,
-    /// Largest width x height x samples of one request (16 Mi: 4096², or 1024² at 16 samples).
-    #[arg(long, env = "SWATCH_MAX_RAYS", default_value_t = 16 * 1024 * 1024)]
+    /// Largest width x height x samples of one request (64 Mi: 8192², or 1024² at
+    /// 64 rays, which is what `samples: "auto"` counts per pixel).
+    #[arg(long, env = "SWATCH_MAX_RAYS", default_value_t = 64 * 1024 * 1024)]
     pub max_rays: u64,
     /// Largest width or height, in pixels.
     #[arg(long, env = "SWATCH_MAX_DIMENSION", default_value_t = 8192)]

@@ -33,7 +33,8 @@ pub struct Limits {
 impl Default for Limits {
     fn default() -> Self {
         Limits {
-            max_rays: 64 * 1024 * 1024,
+            // The CLI's bound (the service sets its own): 8192² at 4 rays, 2048² at 64.
+            max_rays: 256 * 1024 * 1024,
             max_dimension: 8192,
             max_lights: 64,
             max_samples: 1024,
