@@ -20,8 +20,8 @@ pub struct ServeConfig {
     /// 64 rays, which is what `samples: "auto"` counts per pixel).
     #[arg(long, env = "SWATCH_MAX_RAYS", default_value_t = 64 * 1024 * 1024)]
     pub max_rays: u64,
-    /// Largest width or height, in pixels.
-    #[arg(long, env = "SWATCH_MAX_DIMENSION", default_value_t = 8192)]
+    /// Largest width or height, in pixels (4096² is a 512 MiB film at f64 RGBA).
+    #[arg(long, env = "SWATCH_MAX_DIMENSION", default_value_t = 4096)]
     pub max_dimension: u32,
     /// Renders running at once (0: one per CPU core). Each render uses every core,
     /// so more than that only adds latency.
