@@ -6,6 +6,7 @@
 
 mod adaptive;
 pub mod camera;
+pub mod packet;
 pub mod shading;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,6 +17,7 @@ use crate::film::Film;
 use crate::geometry::{nearest, Floor, Ray, Shape, Surface};
 use crate::scene::{Samples, Scene};
 use camera::RayGenerator;
+use packet::Packet;
 use shading::{inputs, to_film, Real, Shader};
 
 /// The float type of the shading arithmetic (geometry is always f64).
@@ -154,6 +156,57 @@ impl<T: Real> Tracer<T> {
         }
     }
 
+    /// Pixels `x0 ..= x0 + 3` of row `y` (as many as `out` holds), shading their
+    /// rays four at a time: the same values as [`Tracer::pixel`], bit for bit.
+    #[allow(clippy::needless_range_loop)] // one lane index across five arrays
+    fn pixels4(&self, x0: u32, y: u32, offsets: &[[f64; 2]], out: &mut [[f64; 4]]) {
+        let mut acc = [[0.0; 4]; 4];
+        for [ox, oy] in offsets {
+            let mut object = Packet::<T>::new();
+            let mut floor = Packet::<T>::new();
+            let mut on_floor = [false; 4];
+            let mut samples = [self.background; 4];
+            for i in 0..out.len() {
+                let ray = self
+                    .rays
+                    .ray(f64::from(x0 + i as u32) + ox, f64::from(y) + oy);
+                if let Some((surface, hit)) = nearest(&self.shape, self.floor.as_ref(), &ray) {
+                    let (p, n, v) = inputs::<T>(hit.point, hit.normal, ray.direction);
+                    on_floor[i] = surface == Surface::Floor && self.floor_shader.is_some();
+                    if on_floor[i] {
+                        floor.set(i, p, n, v)
+                    } else {
+                        object.set(i, p, n, v)
+                    }
+                }
+            }
+            let lit_object = self.object.shade4(&object);
+            let lit_floor = match &self.floor_shader {
+                Some(shader) if floor.active.iter().any(|&a| a) => shader.shade4(&floor),
+                _ => [[T::zero(); 3]; 4],
+            };
+            for i in 0..out.len() {
+                let rgb = if on_floor[i] {
+                    Some(lit_floor[i])
+                } else if object.active[i] {
+                    Some(lit_object[i])
+                } else {
+                    None
+                };
+                if let Some([r, g, b]) = rgb {
+                    samples[i] = [to_film(r), to_film(g), to_film(b), 1.0];
+                }
+                for c in 0..4 {
+                    acc[i][c] += samples[i][c];
+                }
+            }
+        }
+        let inv = 1.0 / offsets.len() as f64;
+        for (o, a) in out.iter_mut().zip(acc) {
+            *o = a.map(|v| v * inv);
+        }
+    }
+
     /// The box-filtered mean of the rays at `offsets` in pixel (x, y).
     fn pixel(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
         let mut acc = [0.0; 4];
@@ -189,8 +242,8 @@ impl<T: Real> Tracer<T> {
                 if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                     return;
                 }
-                for (x, out) in row.iter_mut().enumerate() {
-                    *out = self.pixel(x as u32, y as u32, offsets);
+                for (x0, out) in (0..).step_by(4).zip(row.chunks_mut(4)) {
+                    self.pixels4(x0, y as u32, offsets, out);
                 }
             });
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
@@ -219,6 +272,29 @@ mod tests {
                 .all(|[x, y]| (0.0..1.0).contains(x) && (0.0..1.0).contains(y)));
             let mean_x: f64 = p.iter().map(|s| s[0]).sum::<f64>() / f64::from(n);
             assert!((mean_x - 0.5).abs() < 1e-12, "n = {n}: mean x {mean_x}");
+        }
+    }
+
+    #[test]
+    fn packets_give_the_scalar_pixels_bit_for_bit() {
+        for body in [
+            &br#"{"width":37,"height":21,"samples":3,"floor":true}"#[..],
+            br#"{"geometry":"torus","width":30,"height":17,"floor":{"material":{"ks":0.4,"ns":9}},
+                "lights":[{"kind":"spot","position":[0,3,1]},{"attenuation":[0.5,0.1,0.2]}]}"#,
+            br#"{"geometry":"plane","width":16,"height":16,"background":[0.1,0.2,0.3,0.5]}"#,
+        ] {
+            let scene = crate::scene::parse(body).expect("valid");
+            let Samples::Fixed(n) = scene.samples else {
+                panic!("fixed")
+            };
+            let offsets = sample_pattern(n);
+            let tracer = Tracer::<f64>::new(&scene, false);
+            let film = render(&scene);
+            for y in 0..scene.height {
+                for x in 0..scene.width {
+                    assert_eq!(film.pixel(x, y), tracer.pixel(x, y, &offsets), "({x}, {y})");
+                }
+            }
         }
     }
 

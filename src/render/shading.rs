@@ -74,7 +74,7 @@ pub fn normalize<T: Real>(v: V3<T>) -> (V3<T>, T) {
 
 /// How a power is evaluated, sorted once so the per-point power is cheap.
 #[derive(Clone, Copy, Debug)]
-enum PowerKind<T> {
+pub(super) enum PowerKind<T> {
     /// `x^1 = x`, exactly.
     One,
     /// A whole exponent: `powi` is binary exponentiation, a handful of multiplies
@@ -87,7 +87,7 @@ enum PowerKind<T> {
 
 /// `x^e` for `x` in [0, 1], with a cheap test for a negligible result.
 #[derive(Clone, Copy, Debug)]
-struct Exponent<T> {
+pub(super) struct Exponent<T> {
     kind: PowerKind<T>,
     /// Below this `x`, `x^e < 2^-64`: since `ln x <= x - 1`, `x^e <= exp(-e (1 - x))`,
     /// which is under `2^-64` once `1 - x > 64 ln 2 / e`. Such a term changes a
@@ -121,13 +121,13 @@ impl<T: Real> Exponent<T> {
 
     /// Whether `x^e` is below `2^-64` and may be taken as zero.
     #[inline]
-    fn negligible(self, x: T) -> bool {
+    pub(super) fn negligible(self, x: T) -> bool {
         x < self.negligible_below
     }
 
     /// `x^e` for `x` in [0, 1].
     #[inline]
-    fn pow(self, x: T) -> T {
+    pub(super) fn pow(self, x: T) -> T {
         match self.kind {
             PowerKind::One => x,
             PowerKind::Whole(n) => x.powi(n),
@@ -137,7 +137,7 @@ impl<T: Real> Exponent<T> {
 }
 
 #[derive(Clone, Copy, Debug)]
-enum Emitter<T> {
+pub(super) enum Emitter<T> {
     Point {
         position: V3<T>,
     },
@@ -155,23 +155,23 @@ enum Emitter<T> {
 
 /// One light as seen by one material.
 #[derive(Clone, Copy, Debug)]
-struct LightTerm<T> {
-    emitter: Emitter<T>,
+pub(super) struct LightTerm<T> {
+    pub(super) emitter: Emitter<T>,
     /// `kd * Is`, per channel.
-    diffuse: V3<T>,
+    pub(super) diffuse: V3<T>,
     /// `ks * Is`, per channel; `None` when it is zero in every channel.
-    specular: Option<V3<T>>,
+    pub(super) specular: Option<V3<T>>,
     /// `[a0, a1, a2]`; `None` for `[1, 0, 0]`.
-    attenuation: Option<V3<T>>,
+    pub(super) attenuation: Option<V3<T>>,
 }
 
 /// A material lit by a set of lights, ready to shade points.
 #[derive(Clone, Debug)]
 pub struct Shader<T> {
     /// `ka * Ia`, per channel.
-    ambient: V3<T>,
-    ns: Exponent<T>,
-    terms: Vec<LightTerm<T>>,
+    pub(super) ambient: V3<T>,
+    pub(super) ns: Exponent<T>,
+    pub(super) terms: Vec<LightTerm<T>>,
 }
 
 impl<T: Real> Shader<T> {
