@@ -19,6 +19,15 @@ use crate::job::{self, JobError};
 use crate::render::RenderOptions;
 use crate::scene::{self, Format, Preset, Scene};
 
+/// Sets the render's cancel flag when dropped (harmless once it has finished).
+struct CancelOnDrop(Arc<AtomicBool>);
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
 /// What a render cost, attached to the response for the request log.
 #[derive(Clone, Copy, Debug)]
 struct RenderStats {
@@ -159,6 +168,9 @@ pub(super) async fn render(
     let admission = state.admit().ok_or(AppError::Busy)?;
     let deadline = tokio::time::Instant::now() + state.timeout;
     let cancel = Arc::new(AtomicBool::new(false));
+    // If the client goes away, axum drops this future: the guard then stops the
+    // render too, instead of letting it finish for nobody.
+    let _stop_if_abandoned = CancelOnDrop(cancel.clone());
     let pixels = u64::from(scene.width) * u64::from(scene.height);
     let work = {
         let cancel = cancel.clone();

@@ -70,3 +70,30 @@ async fn a_render_over_its_time_limit_answers_503_and_frees_its_slot() {
         start.elapsed()
     );
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_client_that_hangs_up_stops_its_render() {
+    use std::io::Write;
+    let _serial = HEAVY.lock().await;
+    let mut config = config();
+    config.concurrency = 1;
+    let app = spawn_app(config).await;
+    let mut stream = std::net::TcpStream::connect(app.addr).expect("connect");
+    let request = format!(
+        "POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\n\r\n{}",
+        SLOW_RENDER.len(),
+        SLOW_RENDER
+    );
+    stream.write_all(request.as_bytes()).expect("write");
+    tokio::time::sleep(Duration::from_millis(100)).await;
+    drop(stream);
+    // With one render slot, this waits for the abandoned render unless it stopped.
+    let start = Instant::now();
+    let quick = render(app.addr, r#"{"width": 16, "height": 16}"#, &[]).await;
+    assert_eq!(quick.status, 200);
+    assert!(
+        start.elapsed() < Duration::from_millis(500),
+        "slot held for {:?}",
+        start.elapsed()
+    );
+}
