@@ -100,6 +100,16 @@ impl Roots {
 /// All real roots in `[lo, hi]` of the polynomial with coefficients `c` (lowest
 /// degree first, degree 1 to 4, leading coefficient non-zero), ascending.
 pub fn polynomial_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
+    roots_in(c, lo, hi, false)
+}
+
+/// The smallest real root in `[lo, hi]`, as [`polynomial_roots`] would give it
+/// first, without refining the roots after it (a ray needs only its first hit).
+pub fn first_polynomial_root(c: &[f64], lo: f64, hi: f64) -> Option<f64> {
+    roots_in(c, lo, hi, true).as_slice().first().copied()
+}
+
+fn roots_in(c: &[f64], lo: f64, hi: f64, first_only: bool) -> Roots {
     let mut out = Roots::default();
     let degree = c.len().saturating_sub(1);
     if degree == 0 || lo.is_nan() || hi.is_nan() || lo > hi {
@@ -119,13 +129,17 @@ pub fn polynomial_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
     for k in 1..=degree {
         d[k - 1] = k as f64 * c[k];
     }
-    let critical = polynomial_roots(&d[..degree], lo, hi);
+    // Every critical point is needed: they bound the monotone pieces.
+    let critical = roots_in(&d[..degree], lo, hi, false);
     let mut a = lo;
     let mut fa = eval(c, a);
     if fa == 0.0 {
         out.push(a);
     }
     for &b in critical.as_slice().iter().chain(std::iter::once(&hi)) {
+        if first_only && !out.as_slice().is_empty() {
+            break;
+        }
         let fb = eval(c, b);
         if fb == 0.0 {
             out.push(b);
@@ -179,6 +193,25 @@ mod tests {
                 assert!((f - r).abs() < bound, "{roots:?} -> {found:?}");
             }
         }
+    }
+
+    #[test]
+    fn the_first_root_is_the_first_of_all_roots() {
+        for roots in [
+            vec![0.1, 0.2, 0.7, 1.5],
+            vec![0.5, 0.5 + 1e-7, 1.0, 1.2],
+            vec![1.5, 1.6, 3.0, 4.0],
+        ] {
+            let c = product(&roots);
+            assert_eq!(
+                first_polynomial_root(&c, 0.0, 2.0),
+                polynomial_roots(&c, 0.0, 2.0).as_slice().first().copied()
+            );
+        }
+        assert_eq!(
+            first_polynomial_root(&product(&[3.0, 4.0, 5.0, 6.0]), 0.0, 2.0),
+            None
+        );
     }
 
     #[test]

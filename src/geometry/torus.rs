@@ -10,7 +10,7 @@
 
 use glam::DVec3;
 
-use super::roots::polynomial_roots;
+use super::roots::first_polynomial_root;
 use super::sphere::Sphere;
 use super::{Hit, Ray};
 
@@ -58,8 +58,9 @@ impl Torus {
             1.0,
         ];
         let length = t_out + margin - start;
-        let roots = polynomial_roots(&coefficients, 0.0, length);
-        let s = *roots.as_slice().iter().find(|&&s| start + s > 0.0)?;
+        // t > 0: from the camera itself (start = 0) a root at s = 0 is not a hit.
+        let lo = if start > 0.0 { 0.0 } else { f64::MIN_POSITIVE };
+        let s = first_polynomial_root(&coefficients, lo, length)?;
         let t = start + s;
 
         // Project onto the surface: nearest core-circle point, then out by r.
