@@ -64,14 +64,6 @@ fn mul<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
     [a[0] * b[0], a[1] * b[1], a[2] * b[2]]
 }
 
-/// `v / |v|` and `|v|`.
-pub fn normalize<T: Real>(v: V3<T>) -> (V3<T>, T) {
-    let len = dot(v, v).sqrt();
-    // One division and three products instead of three divisions (<= 1 ulp apart).
-    let inv = T::one() / len;
-    ([v[0] * inv, v[1] * inv, v[2] * inv], len)
-}
-
 /// How a power is evaluated, sorted once so the per-point power is cheap.
 #[derive(Clone, Copy, Debug)]
 pub(super) enum PowerKind<T> {
