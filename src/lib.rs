@@ -10,7 +10,8 @@
 //! render   -> scene, geometry, film       (camera, lighting model, pixel loop)
 //! scene    -> geometry types (glam)       (serde only in scene/json.rs)
 //! encode   -> film                        (knows nothing of shapes or lights)
-//! geometry, film -> glam only             (pure, sync, no IO, deterministic)
+//! geometry, film -> glam, lanes           (pure, sync, no IO, deterministic)
+//! lanes    -> nothing                     (N floats at once; run-time SIMD dispatch)
 //! ```
 //!
 //! # Architecture invariants
@@ -34,6 +35,7 @@ pub mod encode;
 pub mod film;
 pub mod geometry;
 pub mod job;
+pub mod lanes;
 pub mod render;
 pub mod scene;
 pub mod server;

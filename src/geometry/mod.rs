@@ -13,6 +13,8 @@ mod torus;
 
 use glam::DVec3;
 
+use crate::lanes::{Lanes, Mask};
+
 pub use cube::Cube;
 pub use cylinder::Cylinder;
 pub use plane::{Floor, Square};
@@ -44,6 +46,45 @@ pub struct Hit {
     pub point: DVec3,
     /// Unit surface normal (outward for closed shapes).
     pub normal: DVec3,
+}
+
+/// Where each of `N` rays (one origin, `N` unit directions) meets a surface.
+/// Lanes outside `hit` hold unspecified values.
+#[derive(Clone, Copy, Debug)]
+pub struct LaneHits<const N: usize> {
+    /// Which rays hit.
+    pub hit: Mask<N>,
+    /// Ray parameters.
+    pub t: Lanes<f64, N>,
+    /// Hit points, per axis.
+    pub point: [Lanes<f64, N>; 3],
+    /// Unit normals, per axis.
+    pub normal: [Lanes<f64, N>; 3],
+}
+
+impl<const N: usize> LaneHits<N> {
+    /// No ray hit.
+    #[inline(always)]
+    pub fn none() -> Self {
+        let zero = Lanes::splat(0.0);
+        LaneHits {
+            hit: Mask::splat(false),
+            t: zero,
+            point: [zero; 3],
+            normal: [zero; 3],
+        }
+    }
+
+    /// Stores the scalar `hit` of ray `i`.
+    #[inline(always)]
+    pub fn set(&mut self, i: usize, hit: &Hit) {
+        self.hit.0[i] = true;
+        self.t.0[i] = hit.t;
+        for a in 0..3 {
+            self.point[a].0[i] = hit.point[a];
+            self.normal[a].0[i] = hit.normal[a];
+        }
+    }
 }
 
 /// One of the closed set of preview shapes, at the contract's size.

@@ -2,7 +2,8 @@
 
 use glam::DVec3;
 
-use super::{Hit, Ray};
+use super::{Hit, LaneHits, Ray};
+use crate::lanes::Lanes;
 
 /// The square `|x|, |y| <= half` at `z = 0`; its normal faces the ray's origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -57,6 +58,30 @@ impl Floor {
             point: DVec3::new(p.x, self.height, p.z),
             normal: DVec3::Y,
         })
+    }
+
+    /// [`Floor::intersect`] for `N` rays from one `origin`, bit for bit per lane.
+    #[inline(always)]
+    pub fn intersect_lanes<const N: usize>(
+        &self,
+        origin: DVec3,
+        direction: [Lanes<f64, N>; 3],
+    ) -> LaneHits<N> {
+        let zero = Lanes::splat(0.0);
+        let d = direction;
+        let t = Lanes::splat(self.height - origin.y) / d[1];
+        // d.y = 0 gives t = ±inf or NaN, which the finiteness test refuses too.
+        let hit = !d[1].eq(zero) & t.gt(zero) & t.is_finite();
+        LaneHits {
+            hit,
+            t,
+            point: [
+                Lanes::splat(origin.x) + t * d[0],
+                Lanes::splat(self.height),
+                Lanes::splat(origin.z) + t * d[2],
+            ],
+            normal: [zero, Lanes::splat(1.0), zero],
+        }
     }
 }
 

@@ -22,6 +22,7 @@ use rayon::prelude::*;
 use super::shading::Real;
 use super::{sample_pattern, Cancelled, Tracer};
 use crate::film::Film;
+use crate::lanes::{self, LaneKernel, Lanes};
 use crate::scene::Scene;
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
@@ -32,6 +33,108 @@ fn display(linear: f64, scale: f64) -> f32 {
         12.92 * l
     } else {
         1.055 * l.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// What pass 1 decides for one pixel from its four coarse rays.
+#[derive(Clone, Copy, Debug)]
+struct Coarse {
+    /// The mean of the four rays.
+    mean: [f64; 4],
+    /// 0: settled; 1: refine this pixel; 2: refine it and its neighbours.
+    uncertain: u8,
+    /// Which surfaces the rays saw (`SEEN_*` bits).
+    seen: u8,
+}
+
+/// The pass-1 rule for one pixel's four rays, in pattern order.
+fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64) -> Coarse {
+    let mut values = [[0.0f32; 4]; 4];
+    let mut acc = [0.0; 4];
+    let mut seen = 0u8;
+    for (i, (rgba, surface)) in samples.iter().enumerate() {
+        seen |= surface;
+        for c in 0..4 {
+            acc[c] += rgba[c];
+            values[i][c] = if c == 3 {
+                rgba[c] as f32
+            } else {
+                display(rgba[c], scale)
+            };
+        }
+    }
+    let mixed = samples.iter().any(|s| s.1 != samples[0].1);
+    let (mut jump, mut twist) = (0.0f32, 0.0f32);
+    for c in 0..4 {
+        let v = values.map(|s| s[c]);
+        let (lo, hi) = v
+            .iter()
+            .fold((f32::MAX, f32::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+        jump = jump.max(hi - lo);
+        // Pattern order: (¼,¼), (¾,¼), (¼,¾), (¾,¾).
+        twist = twist.max((v[0] + v[3] - v[1] - v[2]).abs());
+    }
+    let uncertain = if mixed || f64::from(jump) > 16.0 * tolerance {
+        2
+    } else {
+        u8::from(f64::from(twist) > tolerance)
+    };
+    Coarse {
+        mean: acc.map(|v| v * 0.25),
+        uncertain,
+        seen,
+    }
+}
+
+/// Pass 1 over one row: the four coarse rays of `N` neighbouring pixels at once.
+struct CoarseRow<'a, T, F> {
+    tracer: &'a Tracer<T>,
+    y: u32,
+    coarse: &'a [[f64; 2]],
+    width: u32,
+    decide: F,
+}
+
+impl<T: Real, F: FnMut(usize, [([f64; 4], u8); 4])> LaneKernel for CoarseRow<'_, T, F> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<const N: usize>(mut self) {
+        let py = f64::from(self.y);
+        for x0 in (0..self.width).step_by(N) {
+            let x = Lanes::<f64, N>(std::array::from_fn(|i| f64::from(x0 + i as u32)));
+            let rays: [_; 4] = std::array::from_fn(|k| {
+                let [ox, oy] = self.coarse[k];
+                self.tracer
+                    .trace_lanes::<N>(x + Lanes::splat(ox), Lanes::splat(py + oy))
+            });
+            for i in 0..N.min((self.width - x0) as usize) {
+                let samples = rays.map(|s| (s.rgba.map(|c| c.0[i]), s.seen[i]));
+                (self.decide)(x0 as usize + i, samples);
+            }
+        }
+    }
+}
+
+/// Pass 2 over one row: every flagged pixel with the full pattern, `N` rays at once.
+struct RefineRow<'a, T> {
+    tracer: &'a Tracer<T>,
+    y: u32,
+    fine: &'a [[f64; 2]],
+    flags: &'a [bool],
+    row: &'a mut [[f64; 4]],
+}
+
+impl<T: Real> LaneKernel for RefineRow<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<const N: usize>(self) {
+        for (x, (out, &refine)) in self.row.iter_mut().zip(self.flags).enumerate() {
+            if refine {
+                *out = self.tracer.pixel_lanes::<N>(x as u32, self.y, self.fine);
+            }
+        }
     }
 }
 
@@ -49,9 +152,7 @@ pub(super) fn run<T: Real>(
     let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
 
     let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
-    // 0: settled; 1: refine this pixel; 2: refine it and its neighbours.
     let mut uncertain = vec![0u8; width * height];
-    // Which surfaces the pixel's rays saw: bit 0 background, 1 object, 2 floor.
     let mut seen = vec![0u8; width * height];
     film.pixels
         .par_chunks_mut(width)
@@ -62,48 +163,19 @@ pub(super) fn run<T: Real>(
             if cancelled() {
                 return;
             }
-            for x in 0..width {
-                let mut values = [[0.0f32; 4]; 4];
-                let mut acc = [0.0; 4];
-                let mut surfaces = [None; 4];
-                for (i, [ox, oy]) in coarse.iter().enumerate() {
-                    let ray = tracer.rays.ray(x as f64 + ox, y as f64 + oy);
-                    let s = tracer.sample(&ray);
-                    surfaces[i] = s.surface;
-                    for c in 0..4 {
-                        acc[c] += s.rgba[c];
-                        values[i][c] = if c == 3 {
-                            s.rgba[c] as f32
-                        } else {
-                            display(s.rgba[c], scale)
-                        };
-                    }
-                }
-                let mixed = surfaces.iter().any(|s| *s != surfaces[0]);
-                masks[x] = surfaces.iter().fold(0u8, |m, s| {
-                    m | match s {
-                        None => 1,
-                        Some(crate::geometry::Surface::Object) => 2,
-                        Some(crate::geometry::Surface::Floor) => 4,
-                    }
-                });
-                let (mut jump, mut twist) = (0.0f32, 0.0f32);
-                for c in 0..4 {
-                    let v = values.map(|s| s[c]);
-                    let (lo, hi) = v
-                        .iter()
-                        .fold((f32::MAX, f32::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
-                    jump = jump.max(hi - lo);
-                    // Pattern order: (¼,¼), (¾,¼), (¼,¾), (¾,¾).
-                    twist = twist.max((v[0] + v[3] - v[1] - v[2]).abs());
-                }
-                flags[x] = if mixed || f64::from(jump) > 16.0 * tolerance {
-                    2
-                } else {
-                    u8::from(f64::from(twist) > tolerance)
-                };
-                row[x] = acc.map(|v| v * 0.25);
-            }
+            let kernel = CoarseRow {
+                tracer,
+                y: y as u32,
+                coarse: &coarse,
+                width: scene.width,
+                decide: |x: usize, samples| {
+                    let pixel = classify(samples, tolerance, scale);
+                    row[x] = pixel.mean;
+                    flags[x] = pixel.uncertain;
+                    masks[x] = pixel.seen;
+                },
+            };
+            lanes::dispatch(tracer.isa, kernel);
         });
     if cancelled() {
         return Err(Cancelled);
@@ -134,11 +206,14 @@ pub(super) fn run<T: Real>(
             if cancelled() {
                 return;
             }
-            for x in 0..width {
-                if flags[x] {
-                    row[x] = tracer.pixel(x as u32, y as u32, &fine);
-                }
-            }
+            let kernel = RefineRow {
+                tracer,
+                y: y as u32,
+                fine: &fine,
+                flags,
+                row,
+            };
+            lanes::dispatch(tracer.isa, kernel);
         });
     if cancelled() {
         return Err(Cancelled);

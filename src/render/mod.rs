@@ -13,12 +13,18 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
+use glam::DVec3;
+
 use crate::film::Film;
-use crate::geometry::{nearest, Floor, Ray, Shape, Surface};
+#[cfg(test)]
+use crate::geometry::{nearest, Surface};
+use crate::geometry::{Floor, LaneHits, Ray, Shape};
+use crate::lanes::{self, Isa, LaneKernel, Lanes};
 use crate::scene::{Samples, Scene};
 use camera::RayGenerator;
-use packet::Packet;
-use shading::{inputs, to_film, Real, Shader};
+#[cfg(test)]
+use shading::inputs;
+use shading::{to_film, Real, Shader};
 
 /// The float type of the shading arithmetic (geometry is always f64).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -98,11 +104,27 @@ pub fn sample_pattern(n: u32) -> Vec<[f64; 2]> {
 }
 
 /// One sample's premultiplied RGBA and which surface it saw (`None`: background).
+#[cfg(test)]
 #[derive(Clone, Copy, Debug)]
 struct SampleValue {
     rgba: [f64; 4],
     surface: Option<Surface>,
 }
+
+/// What `N` rays saw: premultiplied RGBA per channel, and per ray a surface
+/// bit ([`SEEN_BACKGROUND`], [`SEEN_OBJECT`] or [`SEEN_FLOOR`]).
+#[derive(Clone, Copy, Debug)]
+struct LaneSamples<const N: usize> {
+    rgba: [Lanes<f64, N>; 4],
+    seen: [u8; N],
+}
+
+/// A ray that met nothing.
+const SEEN_BACKGROUND: u8 = 1;
+/// A ray that met the preset shape first.
+const SEEN_OBJECT: u8 = 2;
+/// A ray that met the floor first.
+const SEEN_FLOOR: u8 = 4;
 
 /// Everything a worker needs to trace rays of one scene.
 struct Tracer<T> {
@@ -112,6 +134,8 @@ struct Tracer<T> {
     object: Shader<T>,
     floor_shader: Option<Shader<T>>,
     background: [f64; 4],
+    /// The vector instructions the pixel loops are compiled for.
+    isa: Isa,
 }
 
 impl<T: Real> Tracer<T> {
@@ -133,9 +157,12 @@ impl<T: Real> Tracer<T> {
                 .floor
                 .map(|m| Shader::with_powers(&m, scene.ambient, &scene.lights, exact_powers)),
             background: [r * a, g * a, b * a, a],
+            isa: Isa::detect(),
         }
     }
 
+    /// One ray, scalar: the definition the lanes are held to (tests only).
+    #[cfg(test)]
     fn sample(&self, ray: &Ray) -> SampleValue {
         let Some((surface, hit)) = nearest(&self.shape, self.floor.as_ref(), ray) else {
             return SampleValue {
@@ -156,58 +183,9 @@ impl<T: Real> Tracer<T> {
         }
     }
 
-    /// Pixels `x0 ..= x0 + 3` of row `y` (as many as `out` holds), shading their
-    /// rays four at a time: the same values as [`Tracer::pixel`], bit for bit.
-    #[allow(clippy::needless_range_loop)] // one lane index across five arrays
-    fn pixels4(&self, x0: u32, y: u32, offsets: &[[f64; 2]], out: &mut [[f64; 4]]) {
-        let mut acc = [[0.0; 4]; 4];
-        for [ox, oy] in offsets {
-            let mut object = Packet::<T>::new();
-            let mut floor = Packet::<T>::new();
-            let mut on_floor = [false; 4];
-            let mut samples = [self.background; 4];
-            for i in 0..out.len() {
-                let ray = self
-                    .rays
-                    .ray(f64::from(x0 + i as u32) + ox, f64::from(y) + oy);
-                if let Some((surface, hit)) = nearest(&self.shape, self.floor.as_ref(), &ray) {
-                    let (p, n, v) = inputs::<T>(hit.point, hit.normal, ray.direction);
-                    on_floor[i] = surface == Surface::Floor && self.floor_shader.is_some();
-                    if on_floor[i] {
-                        floor.set(i, p, n, v)
-                    } else {
-                        object.set(i, p, n, v)
-                    }
-                }
-            }
-            let lit_object = self.object.shade4(&object);
-            let lit_floor = match &self.floor_shader {
-                Some(shader) if floor.active.iter().any(|&a| a) => shader.shade4(&floor),
-                _ => [[T::zero(); 3]; 4],
-            };
-            for i in 0..out.len() {
-                let rgb = if on_floor[i] {
-                    Some(lit_floor[i])
-                } else if object.active[i] {
-                    Some(lit_object[i])
-                } else {
-                    None
-                };
-                if let Some([r, g, b]) = rgb {
-                    samples[i] = [to_film(r), to_film(g), to_film(b), 1.0];
-                }
-                for c in 0..4 {
-                    acc[i][c] += samples[i][c];
-                }
-            }
-        }
-        let inv = 1.0 / offsets.len() as f64;
-        for (o, a) in out.iter_mut().zip(acc) {
-            *o = a.map(|v| v * inv);
-        }
-    }
-
-    /// The box-filtered mean of the rays at `offsets` in pixel (x, y).
+    /// The box-filtered mean of the rays at `offsets` in pixel (x, y), one ray
+    /// at a time (tests only: the renderer's lanes must equal it bit for bit).
+    #[cfg(test)]
     fn pixel(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
         let mut acc = [0.0; 4];
         for [ox, oy] in offsets {
@@ -215,6 +193,92 @@ impl<T: Real> Tracer<T> {
             let s = self.sample(&ray).rgba;
             for c in 0..4 {
                 acc[c] += s[c];
+            }
+        }
+        let inv = 1.0 / offsets.len() as f64;
+        acc.map(|v| v * inv)
+    }
+
+    /// The rays through image-plane positions `(px, py)`, `N` at once: what
+    /// [`Tracer::sample`] gives for each, bit for bit. The sphere and the floor
+    /// are intersected on lanes; the other shapes ray by ray.
+    #[inline(always)]
+    fn trace_lanes<const N: usize>(&self, px: Lanes<f64, N>, py: Lanes<f64, N>) -> LaneSamples<N> {
+        let origin = self.rays.origin();
+        let d = self.rays.directions(px, py);
+        let object = match &self.shape {
+            Shape::Sphere(sphere) => sphere.intersect_lanes(origin, d),
+            shape => {
+                let mut hits = LaneHits::none();
+                for i in 0..N {
+                    let ray = Ray {
+                        origin,
+                        direction: DVec3::new(d[0].0[i], d[1].0[i], d[2].0[i]),
+                    };
+                    if let Some(hit) = shape.intersect(&ray) {
+                        hits.set(i, &hit);
+                    }
+                }
+                hits
+            }
+        };
+        let floor = match &self.floor {
+            Some(floor) => floor.intersect_lanes(origin, d),
+            None => LaneHits::none(),
+        };
+        // As `nearest`: the floor where it is strictly nearer or the object missed.
+        let on_floor = floor.hit & (!object.hit | floor.t.lt(object.t));
+        let on_object = object.hit & !on_floor;
+        let real = |v: [Lanes<f64, N>; 3]| v.map(|c| c.map(T::of));
+        // V = -ray direction (see `inputs`).
+        let to_eye = real(d.map(|c| -c));
+        let mut rgb = [Lanes::splat(T::zero()); 3];
+        if on_object.any() {
+            rgb = self
+                .object
+                .shade_lanes(on_object, real(object.point), real(object.normal), to_eye);
+        }
+        if let Some(shader) = self.floor_shader.as_ref().filter(|_| on_floor.any()) {
+            let lit = shader.shade_lanes(on_floor, real(floor.point), real(floor.normal), to_eye);
+            rgb = [0, 1, 2].map(|c| Lanes::select(on_floor, lit[c], rgb[c]));
+        }
+        let hit = on_object | on_floor;
+        let bg = self.background.map(Lanes::splat);
+        let [r, g, b] = rgb.map(|c| c.map(to_film));
+        let mut seen = [SEEN_BACKGROUND; N];
+        for i in 0..N {
+            if on_floor.0[i] {
+                seen[i] = SEEN_FLOOR;
+            } else if on_object.0[i] {
+                seen[i] = SEEN_OBJECT;
+            }
+        }
+        LaneSamples {
+            rgba: [
+                Lanes::select(hit, r, bg[0]),
+                Lanes::select(hit, g, bg[1]),
+                Lanes::select(hit, b, bg[2]),
+                Lanes::select(hit, Lanes::splat(1.0), bg[3]),
+            ],
+            seen,
+        }
+    }
+
+    /// The box-filtered mean of the rays at `offsets` in pixel (x, y), tracing
+    /// `N` of its rays at once and summing them in pattern order, as
+    /// [`Tracer::pixel`] does.
+    #[inline(always)]
+    fn pixel_lanes<const N: usize>(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
+        let mut acc = [0.0; 4];
+        for chunk in offsets.chunks(N) {
+            let offset = |i: usize| chunk[i.min(chunk.len() - 1)];
+            let px = Lanes::<f64, N>(std::array::from_fn(|i| f64::from(x) + offset(i)[0]));
+            let py = Lanes(std::array::from_fn(|i| f64::from(y) + offset(i)[1]));
+            let s = self.trace_lanes(px, py);
+            for i in 0..chunk.len() {
+                for c in 0..4 {
+                    acc[c] += s.rgba[c].0[i];
+                }
             }
         }
         let inv = 1.0 / offsets.len() as f64;
@@ -242,14 +306,51 @@ impl<T: Real> Tracer<T> {
                 if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
                     return;
                 }
-                for (x0, out) in (0..).step_by(4).zip(row.chunks_mut(4)) {
-                    self.pixels4(x0, y as u32, offsets, out);
-                }
+                let kernel = FixedRow {
+                    tracer: self,
+                    y: y as u32,
+                    offsets,
+                    row,
+                };
+                lanes::dispatch(self.isa, kernel);
             });
         if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
             return Err(Cancelled);
         }
         Ok(film)
+    }
+}
+
+/// One row of a fixed-sampling render, `N` neighbouring pixels at a time.
+struct FixedRow<'a, T> {
+    tracer: &'a Tracer<T>,
+    y: u32,
+    offsets: &'a [[f64; 2]],
+    row: &'a mut [[f64; 4]],
+}
+
+impl<T: Real> LaneKernel for FixedRow<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<const N: usize>(self) {
+        let inv = 1.0 / self.offsets.len() as f64;
+        let py = f64::from(self.y);
+        for (x0, out) in (0u32..).step_by(N).zip(self.row.chunks_mut(N)) {
+            let x = Lanes::<f64, N>(std::array::from_fn(|i| f64::from(x0 + i as u32)));
+            let mut acc = [Lanes::splat(0.0); 4];
+            for &[ox, oy] in self.offsets {
+                let s = self
+                    .tracer
+                    .trace_lanes(x + Lanes::splat(ox), Lanes::splat(py + oy));
+                for c in 0..4 {
+                    acc[c] = acc[c] + s.rgba[c];
+                }
+            }
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = [0, 1, 2, 3].map(|c| acc[c].0[i] * inv);
+            }
+        }
     }
 }
 
@@ -276,11 +377,22 @@ mod tests {
     }
 
     #[test]
-    fn packets_give_the_scalar_pixels_bit_for_bit() {
+    fn lanes_give_the_scalar_pixels_bit_for_bit_on_every_isa() {
+        let glossy = std::fs::read(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/fixtures/bench/glossy_sphere_floor_4_lights.json"
+        ))
+        .expect("bench scene");
+        let mut glossy: serde_json::Value = serde_json::from_slice(&glossy).expect("json");
+        glossy["width"] = 45.into();
+        glossy["height"] = 31.into();
+        let glossy = serde_json::to_vec(&glossy).expect("json");
         for body in [
             &br#"{"width":37,"height":21,"samples":3,"floor":true}"#[..],
+            &glossy,
             br#"{"geometry":"torus","width":30,"height":17,"floor":{"material":{"ks":0.4,"ns":9}},
                 "lights":[{"kind":"spot","position":[0,3,1]},{"attenuation":[0.5,0.1,0.2]}]}"#,
+            br#"{"geometry":"cylinder","width":19,"height":23,"samples":2,"floor":true}"#,
             br#"{"geometry":"plane","width":16,"height":16,"background":[0.1,0.2,0.3,0.5]}"#,
         ] {
             let scene = crate::scene::parse(body).expect("valid");
@@ -288,13 +400,30 @@ mod tests {
                 panic!("fixed")
             };
             let offsets = sample_pattern(n);
-            let tracer = Tracer::<f64>::new(&scene, false);
-            let film = render(&scene);
-            for y in 0..scene.height {
-                for x in 0..scene.width {
-                    assert_eq!(film.pixel(x, y), tracer.pixel(x, y, &offsets), "({x}, {y})");
+            let mut tracer = Tracer::<f64>::new(&scene, false);
+            for isa in [Isa::detect(), Isa::Avx2, Isa::Baseline] {
+                tracer.isa = isa;
+                let film = tracer.run(&scene, None).expect("not cancelled");
+                for y in 0..scene.height {
+                    for x in 0..scene.width {
+                        let scalar = tracer.pixel(x, y, &offsets);
+                        assert_eq!(film.pixel(x, y), scalar, "({x}, {y}) {isa:?}");
+                        let lanes = lanes::dispatch(isa, PixelLanes(&tracer, x, y, &offsets));
+                        assert_eq!(lanes, scalar, "({x}, {y}) {isa:?}");
+                    }
                 }
             }
+        }
+    }
+
+    /// [`Tracer::pixel_lanes`] as a kernel.
+    struct PixelLanes<'a>(&'a Tracer<f64>, u32, u32, &'a [[f64; 2]]);
+
+    impl LaneKernel for PixelLanes<'_> {
+        type Output = [f64; 4];
+        #[inline(always)]
+        fn run<const N: usize>(self) -> [f64; 4] {
+            self.0.pixel_lanes::<N>(self.1, self.2, self.3)
         }
     }
 

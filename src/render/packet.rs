@@ -1,148 +1,115 @@
-//! Shading four points at once, lane by lane, so the compiler can keep the four
-//! in one vector register (AVX2 where the CPU has it, chosen at run time).
+//! Shading `N` points at once: [`Shader::shade`] on [`Lanes`].
 //!
 //! Every lane follows exactly the operations of [`Shader::shade`] in the same
-//! order; a light that does not reach a lane is masked out by selecting `+0`
-//! where the scalar code `continue`s, and `x + 0 = x` for the non-negative sums.
-//! So a packet gives the scalar result bit for bit (a test holds it to that).
-//! Powers stay scalar per lane and are evaluated only for lanes that need them.
-//! Lane conditions combine with `&` and `|`, never `&&`/`||`: short-circuiting
-//! is control flow, which stops the compiler from vectorising the loop.
+//! order, so lane `i` is the scalar result for point `i` bit for bit (a test
+//! holds it to that). Where the scalar code `continue`s for a light, the lane is
+//! masked out and keeps its sum; a light that reaches no lane is skipped for the
+//! whole packet, before its square root where the sign of `N.w` already decides.
+//! Powers run on all lanes with the scalar algorithm (`powi`'s binary
+//! exponentiation, multiply for multiply); lanes that do not need one get the
+//! input 1 instead, so no lane pays for denormal arithmetic it will discard.
 
-// Lane loops index several arrays by the same lane: iterator chains would hide
-// the uniform shape the vectoriser looks for.
-#![allow(clippy::needless_range_loop)]
+use super::shading::{Emitter, Exponent, PowerKind, Real, Shader};
+use crate::lanes::{Lanes, Mask};
 
-use super::shading::{Emitter, Real, Shader, V3};
-
-/// Four points in structure-of-arrays form.
-#[derive(Clone, Copy, Debug)]
-pub struct Packet<T> {
-    /// Which lanes hold a point to shade.
-    pub active: [bool; 4],
-    /// Points, per axis.
-    pub point: [[T; 4]; 3],
-    /// Unit normals, per axis.
-    pub normal: [[T; 4]; 3],
-    /// Unit directions to the eye, per axis.
-    pub to_eye: [[T; 4]; 3],
-}
-
-impl<T: Real> Packet<T> {
-    /// An empty packet (no active lane).
-    pub fn new() -> Self {
-        let zero = [[T::zero(); 4]; 3];
-        Packet {
-            active: [false; 4],
-            point: zero,
-            normal: zero,
-            to_eye: zero,
+/// `x^n` as `powi` computes it (compiler-builtins' and libgcc's `__powi*f2`):
+/// `r = 1; r *= x^(2^k)` for each set bit `k` of `|n|` in ascending order,
+/// squaring `x` between bits; `1 / r` for negative `n`.
+#[inline(always)]
+fn powi_lanes<T: Real, const N: usize>(x: Lanes<T, N>, n: i32) -> Lanes<T, N> {
+    let one = Lanes::splat(T::one());
+    let mut base = x;
+    let mut bits = n.unsigned_abs();
+    let mut product = one;
+    loop {
+        if bits & 1 != 0 {
+            product = product * base;
         }
+        bits >>= 1;
+        if bits == 0 {
+            break;
+        }
+        base = base * base;
     }
-
-    /// Puts a point into lane `i`.
-    pub fn set(&mut self, i: usize, point: V3<T>, normal: V3<T>, to_eye: V3<T>) {
-        self.active[i] = true;
-        for a in 0..3 {
-            self.point[a][i] = point[a];
-            self.normal[a][i] = normal[a];
-            self.to_eye[a][i] = to_eye[a];
-        }
+    if n < 0 {
+        one / product
+    } else {
+        product
     }
 }
 
-impl<T: Real> Default for Packet<T> {
-    fn default() -> Self {
-        Self::new()
+impl<T: Real> Exponent<T> {
+    /// [`Exponent::pow`] on the lanes of `needed`; the other lanes give 1.
+    #[inline(always)]
+    fn pow_lanes<const N: usize>(self, needed: Mask<N>, x: Lanes<T, N>) -> Lanes<T, N> {
+        let one = Lanes::splat(T::one());
+        let x = Lanes::select(needed, x, one);
+        match self.kind {
+            PowerKind::One => x,
+            PowerKind::Whole(n) => powi_lanes(x, n),
+            PowerKind::Real(e) => x.map(|v| v.powf(e)),
+        }
+    }
+
+    /// [`Exponent::negligible`], lane-wise.
+    #[inline(always)]
+    fn negligible_lanes<const N: usize>(self, x: Lanes<T, N>) -> Mask<N> {
+        x.lt(Lanes::splat(self.negligible_below))
     }
 }
 
 impl<T: Real> Shader<T> {
-    /// [`Shader::shade`] for the active lanes of `packet`; inactive lanes give 0.
-    pub fn shade4(&self, packet: &Packet<T>) -> [V3<T>; 4] {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                // SAFETY: the CPU supports AVX2, checked just above.
-                return unsafe { self.shade4_avx2(packet) };
-            }
-        }
-        self.shade4_lanes(packet)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn shade4_avx2(&self, packet: &Packet<T>) -> [V3<T>; 4] {
-        self.shade4_lanes(packet)
-    }
-
+    /// [`Shader::shade`] for the lanes of `active`; other lanes hold the ambient
+    /// term or partial sums and are for the caller to discard.
     #[inline(always)]
-    fn shade4_lanes(&self, packet: &Packet<T>) -> [V3<T>; 4] {
-        let zero = T::zero();
-        let [px, py, pz] = packet.point;
-        let [nx, ny, nz] = packet.normal;
-        let [vx, vy, vz] = packet.to_eye;
-        let mut sum = [[zero; 4]; 3];
-        for c in 0..3 {
-            sum[c] = [self.ambient[c]; 4];
-        }
+    pub fn shade_lanes<const N: usize>(
+        &self,
+        active: Mask<N>,
+        point: [Lanes<T, N>; 3],
+        normal: [Lanes<T, N>; 3],
+        to_eye: [Lanes<T, N>; 3],
+    ) -> [Lanes<T, N>; 3] {
+        let s = Lanes::<T, N>::splat;
+        let (zero, one) = (s(T::zero()), s(T::one()));
+        let mut sum = self.ambient.map(s);
         for term in &self.terms {
-            let mut lit = packet.active;
-            let (mut lx, mut ly, mut lz) = ([zero; 4], [zero; 4], [zero; 4]);
-            let mut n_dot_l = [zero; 4];
-            let mut factor = [T::one(); 4];
-            match term.emitter {
+            let (to_light, n_dot_l, mut factor, mut lit) = match term.emitter {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
-                    let mut d = [zero; 4];
-                    let (mut wx, mut wy, mut wz) = ([zero; 4], [zero; 4], [zero; 4]);
-                    let mut n_dot_w = [zero; 4];
-                    for i in 0..4 {
-                        wx[i] = position[0] - px[i];
-                        wy[i] = position[1] - py[i];
-                        wz[i] = position[2] - pz[i];
-                        d[i] = (wx[i] * wx[i] + wy[i] * wy[i] + wz[i] * wz[i]).sqrt();
-                        n_dot_w[i] = nx[i] * wx[i] + ny[i] * wy[i] + nz[i] * wz[i];
-                        lit[i] &= (d[i] > zero) & (n_dot_w[i] > zero);
+                    let w = [0, 1, 2].map(|a| s(position[a]) - point[a]);
+                    let n_dot_w = Lanes::dot(normal, w);
+                    let mut lit = active & n_dot_w.gt(zero);
+                    if !lit.any() {
+                        continue;
                     }
-                    let mut inv_d = [zero; 4];
-                    match term.attenuation {
-                        None => {
-                            for i in 0..4 {
-                                inv_d[i] = T::one() / d[i];
-                            }
-                        }
+                    let d = Lanes::dot(w, w).sqrt();
+                    lit = lit & d.gt(zero);
+                    let (inv_d, radial) = match term.attenuation {
+                        None => (one / d, one),
                         Some([a0, a1, a2]) => {
-                            for i in 0..4 {
-                                let denominator = a0 + a1 * d[i] + a2 * d[i] * d[i];
-                                let q = T::one() / (d[i] * denominator);
-                                let finite = q.is_finite();
-                                inv_d[i] = if finite {
-                                    q * denominator
-                                } else {
-                                    T::one() / d[i]
-                                };
-                                factor[i] = if finite { q * d[i] } else { T::max_value() };
+                            let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
+                            let q = one / (d * denominator);
+                            let finite = q.is_finite();
+                            let (mut inv_d, mut radial) = (q * denominator, q * d);
+                            if !(finite | !lit).all() {
+                                // A light on the surface with a0 = 0: as the scalar code.
+                                inv_d = Lanes::select(finite, inv_d, one / d);
+                                radial = Lanes::select(finite, radial, s(T::max_value()));
                             }
+                            (inv_d, radial)
                         }
-                    }
-                    for i in 0..4 {
-                        lx[i] = wx[i] * inv_d[i];
-                        ly[i] = wy[i] * inv_d[i];
-                        lz[i] = wz[i] * inv_d[i];
-                        n_dot_l[i] = n_dot_w[i] * inv_d[i];
-                    }
+                    };
+                    (w.map(|c| c * inv_d), n_dot_w * inv_d, radial, lit)
                 }
                 Emitter::Directional { to_light } => {
-                    for i in 0..4 {
-                        lx[i] = to_light[0];
-                        ly[i] = to_light[1];
-                        lz[i] = to_light[2];
-                        n_dot_l[i] =
-                            nx[i] * to_light[0] + ny[i] * to_light[1] + nz[i] * to_light[2];
-                        lit[i] &= n_dot_l[i] > zero;
+                    let l = to_light.map(s);
+                    let n_dot_l = Lanes::dot(normal, l);
+                    let lit = active & n_dot_l.gt(zero);
+                    if !lit.any() {
+                        continue;
                     }
+                    (l, n_dot_l, one, lit)
                 }
-            }
+            };
             if let Emitter::Spot {
                 axis,
                 cos_cutoff,
@@ -150,76 +117,70 @@ impl<T: Real> Shader<T> {
                 ..
             } = term.emitter
             {
-                for i in 0..4 {
-                    let cos_phi = -(lx[i] * axis[0] + ly[i] * axis[1] + lz[i] * axis[2]);
-                    lit[i] &= !((cos_phi < cos_cutoff) | exponent.negligible(cos_phi));
-                    if lit[i] {
-                        factor[i] = factor[i] * exponent.pow(cos_phi);
-                    }
+                let cos_phi = -Lanes::dot(to_light, axis.map(s));
+                lit = lit & !(cos_phi.lt(s(cos_cutoff)) | exponent.negligible_lanes(cos_phi));
+                if !lit.any() {
+                    continue;
                 }
+                factor = factor * exponent.pow_lanes(lit, cos_phi);
             }
-            if !lit.iter().any(|&l| l) {
-                continue;
-            }
-            let mut light = [[zero; 4]; 3];
-            for c in 0..3 {
-                for i in 0..4 {
-                    light[c][i] = term.diffuse[c] * n_dot_l[i];
-                }
-            }
+            let mut light = term.diffuse.map(|kd_is| s(kd_is) * n_dot_l);
             if let Some(ks_is) = term.specular {
-                let mut v_dot_r = [zero; 4];
-                for i in 0..4 {
-                    let two_nl = n_dot_l[i] + n_dot_l[i];
-                    let rx = two_nl * nx[i] - lx[i];
-                    let ry = two_nl * ny[i] - ly[i];
-                    let rz = two_nl * nz[i] - lz[i];
-                    v_dot_r[i] = vx[i] * rx + vy[i] * ry + vz[i] * rz;
-                }
-                for i in 0..4 {
-                    if lit[i] && v_dot_r[i] > zero && !self.ns.negligible(v_dot_r[i]) {
-                        let highlight = self.ns.pow(v_dot_r[i]);
-                        for c in 0..3 {
-                            light[c][i] = light[c][i] + ks_is[c] * highlight;
-                        }
+                let two_nl = n_dot_l + n_dot_l;
+                let reflected = [0, 1, 2].map(|a| two_nl * normal[a] - to_light[a]);
+                let v_dot_r = Lanes::dot(to_eye, reflected);
+                let shiny = lit & v_dot_r.gt(zero) & !self.ns.negligible_lanes(v_dot_r);
+                if shiny.any() {
+                    let highlight = self.ns.pow_lanes(shiny, v_dot_r);
+                    for c in 0..3 {
+                        light[c] = Lanes::select(shiny, light[c] + s(ks_is[c]) * highlight, light[c]);
                     }
                 }
             }
             for c in 0..3 {
-                for i in 0..4 {
-                    let add = factor[i] * light[c][i];
-                    sum[c][i] = if lit[i] { sum[c][i] + add } else { sum[c][i] };
-                }
+                sum[c] = Lanes::select(lit, sum[c] + factor * light[c], sum[c]);
             }
         }
-        let mut out = [[zero; 3]; 4];
-        for (i, o) in out.iter_mut().enumerate() {
-            if packet.active[i] {
-                *o = [sum[0][i], sum[1][i], sum[2][i]];
-            }
-        }
-        out
+        sum
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lanes::{dispatch, Isa, LaneKernel};
 
-    #[test]
-    fn a_packet_equals_four_scalar_shades_bit_for_bit() {
-        let scene = crate::scene::parse(
-            br#"{"material": {"ka": 0.3, "kd": [0.7, 0.4, 0.2], "ks": 0.6, "ns": 37.5},
-            "ambient": 0.05,
-            "lights": [
-              {"kind": "point", "position": [2, 3, 4], "intensity": 1.5},
-              {"kind": "point", "position": [-3, 1, 2], "attenuation": [0.5, 0.2, 0.1]},
-              {"kind": "spot", "position": [0, 4, 1], "direction": [0, -1, -0.2], "cutoff_deg": 40, "exponent": 7},
-              {"kind": "directional", "direction": [1, -1, -1], "intensity": [0.2, 0.3, 0.4]}
-            ]}"#,
-        )
-        .expect("valid");
-        let shader = Shader::<f64>::new(&scene.material, scene.ambient, &scene.lights);
+    /// Random shading inputs compared lane by lane with the scalar shader.
+    struct Compare<'a, T> {
+        shader: &'a Shader<T>,
+        cases: &'a [([T; 3], [T; 3], [T; 3], bool)],
+    }
+
+    impl<T: Real> LaneKernel for Compare<'_, T> {
+        type Output = usize;
+        #[inline(always)]
+        fn run<const N: usize>(self) -> usize {
+            let mut compared = 0;
+            for chunk in self.cases.chunks_exact(N) {
+                let lane = |f: &dyn Fn(usize) -> T| Lanes::<T, N>(std::array::from_fn(f));
+                let p = [0, 1, 2].map(|a| lane(&|i| chunk[i].0[a]));
+                let n = [0, 1, 2].map(|a| lane(&|i| chunk[i].1[a]));
+                let v = [0, 1, 2].map(|a| lane(&|i| chunk[i].2[a]));
+                let active = Mask(std::array::from_fn(|i| chunk[i].3));
+                let out = self.shader.shade_lanes(active, p, n, v);
+                for (i, &(p, n, v, on)) in chunk.iter().enumerate() {
+                    if on {
+                        let lanes = [out[0].0[i], out[1].0[i], out[2].0[i]];
+                        assert_eq!(lanes, self.shader.shade(p, n, v), "lane {i} of {N}");
+                        compared += 1;
+                    }
+                }
+            }
+            compared
+        }
+    }
+
+    fn cases<T: Real>() -> Vec<([T; 3], [T; 3], [T; 3], bool)> {
         let mut state = 0x2545_f491_4f6c_dd1du64;
         let mut next = || {
             state ^= state << 13;
@@ -227,21 +188,68 @@ mod tests {
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        for _ in 0..2000 {
-            let mut packet = Packet::new();
-            let mut inputs = Vec::new();
-            for i in 0..4 {
+        let t = |v: glam::DVec3| v.to_array().map(T::of);
+        (0..4000)
+            .map(|k| {
                 let n = glam::DVec3::new(next(), next(), next()).normalize();
                 let v = (n + 0.8 * glam::DVec3::new(next(), next(), next())).normalize();
-                let p = n;
-                if i != 2 || next() > 0.0 {
-                    packet.set(i, p.to_array(), n.to_array(), v.to_array());
-                    inputs.push((i, p.to_array(), n.to_array(), v.to_array()));
-                }
+                // Some points exactly on the attenuated light (the a0 = 0 guard).
+                let p = if k % 97 == 0 {
+                    glam::DVec3::new(-3.0, 1.0, 2.0)
+                } else {
+                    n
+                };
+                (t(p), t(n), t(v), k % 5 != 2)
+            })
+            .collect()
+    }
+
+    fn check<T: Real>() {
+        let scene = crate::scene::parse(
+            br#"{"material": {"ka": 0.3, "kd": [0.7, 0.4, 0.2], "ks": 0.6, "ns": 37},
+            "ambient": 0.05,
+            "lights": [
+              {"kind": "point", "position": [2, 3, 4], "intensity": 1.5},
+              {"kind": "point", "position": [-3, 1, 2], "attenuation": [0, 0.2, 0.1]},
+              {"kind": "spot", "position": [0, 4, 1], "direction": [0, -1, -0.2], "cutoff_deg": 40, "exponent": 7.5},
+              {"kind": "spot", "position": [1, 0, 3], "direction": [-0.3, 0, -1], "cutoff_deg": 70, "exponent": 3},
+              {"kind": "directional", "direction": [1, -1, -1], "intensity": [0.2, 0.3, 0.4]}
+            ]}"#,
+        )
+        .expect("valid");
+        let cases = cases::<T>();
+        for ns in [37.0, 500.0, 2.5] {
+            let mut material = scene.material;
+            material.ns = ns;
+            let shader = Shader::<T>::new(&material, scene.ambient, &scene.lights);
+            for isa in [Isa::detect(), Isa::Avx2, Isa::Baseline] {
+                let compared = dispatch(
+                    isa,
+                    Compare {
+                        shader: &shader,
+                        cases: &cases,
+                    },
+                );
+                assert!(compared > 3000, "{compared}");
             }
-            let out = shader.shade4(&packet);
-            for (i, p, n, v) in inputs {
-                assert_eq!(out[i], shader.shade(p, n, v), "lane {i}");
+        }
+    }
+
+    #[test]
+    fn lanes_equal_scalar_shades_bit_for_bit_in_f64() {
+        check::<f64>();
+    }
+
+    #[test]
+    fn lanes_equal_scalar_shades_bit_for_bit_in_f32() {
+        check::<f32>();
+    }
+
+    #[test]
+    fn powi_lanes_is_powi() {
+        for n in [0, 1, 2, 3, 7, 64, 500, 1023, -3] {
+            for x in [0.0, 0.3, 0.999_999, 1.0, 0.5f64.powi(9)] {
+                assert_eq!(powi_lanes(Lanes([x; 4]), n).0[0], x.powi(n), "{x}^{n}");
             }
         }
     }

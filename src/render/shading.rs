@@ -80,13 +80,13 @@ pub(super) enum PowerKind<T> {
 /// `x^e` for `x` in [0, 1], with a cheap test for a negligible result.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Exponent<T> {
-    kind: PowerKind<T>,
+    pub(super) kind: PowerKind<T>,
     /// Below this `x`, `x^e < 2^-64`: since `ln x <= x - 1`, `x^e <= exp(-e (1 - x))`,
     /// which is under `2^-64` once `1 - x > 64 ln 2 / e`. Such a term changes a
     /// result by at most 5.4e-20 of its light's scale, far below every accuracy
     /// bound, so the power is not evaluated (for ns = 500 that is every pixel
     /// outside the highlight). Negative (never) for `e <= 44.4`.
-    negligible_below: T,
+    pub(super) negligible_below: T,
 }
 
 impl<T: Real> Exponent<T> {
