@@ -1,181 +1,200 @@
-//! `N` floats side by side, for tracing `N` rays at once.
+//! Several f64 values side by side, for tracing several rays at once.
 //!
-//! Every operation is an element-wise loop over a fixed-length array, marked
-//! `#[inline(always)]`: once the kernel using them is compiled inside a function
-//! with AVX2 or AVX-512 enabled (see [`dispatch`]), each loop becomes one vector
-//! instruction on 4 or 8 f64 lanes. Each lane performs exactly the IEEE
-//! operation the scalar code performs (no fused multiply-add, no reassociation,
-//! no approximate reciprocal), so lane `i` of a result is bit for bit the scalar
-//! result for input `i`: the scalar path stays the definition, the lanes are only
-//! faster.
+//! Kernels are written once against the [`Vector`] trait and compiled for each
+//! instruction set by [`dispatch`], which picks one at run time: 8 lanes of
+//! AVX-512F, 4 of AVX2, or a portable array of 4 ([`Lanes`]) elsewhere. Each
+//! lane performs exactly the IEEE operation the scalar code performs (no fused
+//! multiply-add, no reassociation, no approximate reciprocal or square root),
+//! so lane `i` of a result is bit for bit the scalar result for input `i`: the
+//! scalar path stays the definition, the lanes are only faster.
 //!
-//! Conditions are [`Mask`]s combined with `&`, `|` and `!`, never with branches:
-//! a branch per lane is control flow, which a vectoriser cannot turn into one
-//! instruction. Code that may skip work tests a whole mask (`any`, `all`).
+//! The vector types are explicit intrinsics rather than arrays left to the
+//! auto-vectoriser: measured, LLVM packed the arrays' divisions and square
+//! roots only two wide, half the AVX2 width and a quarter of AVX-512's.
+//!
+//! Conditions are masks combined with `&`, `|` and `!`, never with branches:
+//! code that may skip work tests a whole mask ([`VectorMask::any`]).
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
-use num_traits::Float;
+/// The most lanes any [`Vector`] has (AVX-512's 8).
+pub const MAX_LANES: usize = 8;
 
-/// `N` values of the float type `T`.
+/// `N` f64 lanes and the operations the kernels need, each lane rounding as
+/// the scalar f64 operation does.
+pub trait Vector:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    /// Lane conditions.
+    type Mask: VectorMask;
+    /// Number of lanes, at most [`MAX_LANES`].
+    const N: usize;
+
+    /// Every lane `x`.
+    fn splat(x: f64) -> Self;
+    /// Lane `i` is `f(i)`.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Lane `i` (`i < N`).
+    fn lane(self, i: usize) -> f64;
+    /// The lanes in order, then zeros up to [`MAX_LANES`].
+    fn to_array(self) -> [f64; MAX_LANES];
+    /// Correctly rounded square root.
+    fn sqrt(self) -> Self;
+    /// `|self|` with the sign bit of `sign` (as `f64::copysign`).
+    fn copysign(self, sign: Self) -> Self;
+    /// `self < other` (false where either is NaN); likewise below.
+    fn lt(self, other: Self) -> Self::Mask;
+    /// `self <= other`.
+    fn le(self, other: Self) -> Self::Mask;
+    /// `self > other`.
+    fn gt(self, other: Self) -> Self::Mask;
+    /// `self >= other`.
+    fn ge(self, other: Self) -> Self::Mask;
+    /// `self == other`.
+    fn equals(self, other: Self) -> Self::Mask;
+    /// `yes` where `mask` holds, `no` elsewhere.
+    fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
+
+    /// Neither infinite nor NaN.
+    #[inline(always)]
+    fn is_finite(self) -> Self::Mask {
+        // |x| < inf is false for NaN and for both infinities.
+        self.copysign(Self::splat(1.0))
+            .lt(Self::splat(f64::INFINITY))
+    }
+
+    /// Dot product of two 3-vectors, `(ax bx + ay by) + az bz` as glam rounds it.
+    #[inline(always)]
+    fn dot(a: [Self; 3], b: [Self; 3]) -> Self {
+        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    }
+
+    /// Lane-wise `f`, through scalars (for the rare operation with no vector form).
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        Self::from_fn(|i| f(self.lane(i)))
+    }
+}
+
+/// Lane conditions of a [`Vector`].
+pub trait VectorMask:
+    Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self>
+{
+    /// Every lane `b`.
+    fn splat(b: bool) -> Self;
+    /// Lane `i`.
+    fn lane(self, i: usize) -> bool;
+    /// Whether some lane holds.
+    fn any(self) -> bool;
+    /// Whether every lane holds.
+    fn all(self) -> bool;
+}
+
+/// `N` values in an array: the portable [`Vector`], and the reference the
+/// intrinsic types are tested against.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(transparent)]
-pub struct Lanes<T, const N: usize>(pub [T; N]);
+pub struct Lanes<const N: usize>(pub [f64; N]);
 
-/// `N` lane conditions.
+/// `N` conditions in an array.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(transparent)]
 pub struct Mask<const N: usize>(pub [bool; N]);
 
-impl<T: Float, const N: usize> Lanes<T, N> {
-    /// Every lane `x`.
-    #[inline(always)]
-    pub fn splat(x: T) -> Self {
-        Lanes([x; N])
-    }
-
-    /// Lane-wise `f`.
-    #[inline(always)]
-    pub fn map<U>(self, f: impl Fn(T) -> U) -> Lanes<U, N> {
-        Lanes(self.0.map(f))
-    }
-
-    /// Lane-wise square root (correctly rounded, as `f64::sqrt`).
-    #[inline(always)]
-    pub fn sqrt(self) -> Self {
-        self.map(T::sqrt)
-    }
-
-    /// `x < other`, lane-wise (false where either is NaN).
-    #[inline(always)]
-    pub fn lt(self, other: Self) -> Mask<N> {
-        let mut m = [false; N];
-        for i in 0..N {
-            m[i] = self.0[i] < other.0[i];
-        }
-        Mask(m)
-    }
-
-    /// `x <= other`, lane-wise.
-    #[inline(always)]
-    pub fn le(self, other: Self) -> Mask<N> {
-        other.ge(self)
-    }
-
-    /// `x > other`, lane-wise.
-    #[inline(always)]
-    pub fn gt(self, other: Self) -> Mask<N> {
-        other.lt(self)
-    }
-
-    /// `x >= other`, lane-wise.
-    #[inline(always)]
-    pub fn ge(self, other: Self) -> Mask<N> {
-        let mut m = [false; N];
-        for i in 0..N {
-            m[i] = self.0[i] >= other.0[i];
-        }
-        Mask(m)
-    }
-
-    /// `x == other`, lane-wise.
-    #[inline(always)]
-    pub fn eq(self, other: Self) -> Mask<N> {
-        let mut m = [false; N];
-        for i in 0..N {
-            m[i] = self.0[i] == other.0[i];
-        }
-        Mask(m)
-    }
-
-    /// Neither infinite nor NaN, lane-wise.
-    #[inline(always)]
-    pub fn is_finite(self) -> Mask<N> {
-        // |x| < inf is false for NaN and for both infinities.
-        self.abs().lt(Self::splat(T::infinity()))
-    }
-
-    /// Lane-wise absolute value.
-    #[inline(always)]
-    pub fn abs(self) -> Self {
-        self.map(T::abs)
-    }
-
-    /// `|self|` with the sign of `sign`, lane-wise (as `f64::copysign`).
-    #[inline(always)]
-    pub fn copysign(self, sign: Self) -> Self {
-        let mut r = self.0;
-        for i in 0..N {
-            r[i] = self.0[i].copysign(sign.0[i]);
-        }
-        Lanes(r)
-    }
-
-    /// `yes` where `mask` holds, `no` elsewhere.
-    #[inline(always)]
-    pub fn select(mask: Mask<N>, yes: Self, no: Self) -> Self {
-        let mut r = no.0;
-        for i in 0..N {
-            r[i] = if mask.0[i] { yes.0[i] } else { no.0[i] };
-        }
-        Lanes(r)
-    }
-
-    /// Lane-wise dot product of two 3-vectors, `(ax bx + ay by) + az bz` as
-    /// glam's `dot` rounds it.
-    #[inline(always)]
-    pub fn dot(a: [Self; 3], b: [Self; 3]) -> Self {
-        a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-    }
-}
-
-macro_rules! lane_op {
+macro_rules! array_op {
     ($trait:ident, $method:ident, $op:tt) => {
-        impl<T: Float, const N: usize> $trait for Lanes<T, N> {
+        impl<const N: usize> $trait for Lanes<N> {
             type Output = Self;
             #[inline(always)]
             fn $method(self, other: Self) -> Self {
-                let mut r = self.0;
-                for i in 0..N {
-                    r[i] = self.0[i] $op other.0[i];
-                }
-                Lanes(r)
+                Lanes(std::array::from_fn(|i| self.0[i] $op other.0[i]))
             }
         }
     };
 }
 
-lane_op!(Add, add, +);
-lane_op!(Sub, sub, -);
-lane_op!(Mul, mul, *);
-lane_op!(Div, div, /);
+array_op!(Add, add, +);
+array_op!(Sub, sub, -);
+array_op!(Mul, mul, *);
+array_op!(Div, div, /);
 
-impl<T: Float, const N: usize> Neg for Lanes<T, N> {
+impl<const N: usize> Neg for Lanes<N> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
-        self.map(|x| -x)
+        Lanes(self.0.map(|x| -x))
     }
 }
 
-impl<const N: usize> Mask<N> {
-    /// Every lane `b`.
+impl<const N: usize> Lanes<N> {
     #[inline(always)]
-    pub fn splat(b: bool) -> Self {
-        Mask([b; N])
+    fn compare(self, other: Self, f: impl Fn(f64, f64) -> bool) -> Mask<N> {
+        Mask(std::array::from_fn(|i| f(self.0[i], other.0[i])))
     }
+}
 
-    /// Whether some lane holds.
+impl<const N: usize> Vector for Lanes<N> {
+    type Mask = Mask<N>;
+    const N: usize = N;
+
     #[inline(always)]
-    pub fn any(self) -> bool {
-        // A fold with `|`, not `Iterator::any`: no early exit, one reduction.
-        self.0.iter().fold(false, |a, &b| a | b)
+    fn splat(x: f64) -> Self {
+        Lanes([x; N])
     }
-
-    /// Whether every lane holds.
     #[inline(always)]
-    pub fn all(self) -> bool {
-        self.0.iter().fold(true, |a, &b| a & b)
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+        Lanes(std::array::from_fn(f))
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f64 {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; MAX_LANES] {
+        std::array::from_fn(|i| if i < N { self.0[i] } else { 0.0 })
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        Lanes(self.0.map(f64::sqrt))
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        Lanes(std::array::from_fn(|i| self.0[i].copysign(sign.0[i])))
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> Mask<N> {
+        self.compare(other, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> Mask<N> {
+        self.compare(other, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> Mask<N> {
+        self.compare(other, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> Mask<N> {
+        self.compare(other, |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn equals(self, other: Self) -> Mask<N> {
+        self.compare(other, |a, b| a == b)
+    }
+    #[inline(always)]
+    fn select(mask: Mask<N>, yes: Self, no: Self) -> Self {
+        Lanes(std::array::from_fn(|i| {
+            if mask.0[i] {
+                yes.0[i]
+            } else {
+                no.0[i]
+            }
+        }))
     }
 }
 
@@ -183,11 +202,7 @@ impl<const N: usize> BitAnd for Mask<N> {
     type Output = Self;
     #[inline(always)]
     fn bitand(self, other: Self) -> Self {
-        let mut m = self.0;
-        for i in 0..N {
-            m[i] = self.0[i] & other.0[i];
-        }
-        Mask(m)
+        Mask(std::array::from_fn(|i| self.0[i] & other.0[i]))
     }
 }
 
@@ -195,11 +210,7 @@ impl<const N: usize> BitOr for Mask<N> {
     type Output = Self;
     #[inline(always)]
     fn bitor(self, other: Self) -> Self {
-        let mut m = self.0;
-        for i in 0..N {
-            m[i] = self.0[i] | other.0[i];
-        }
-        Mask(m)
+        Mask(std::array::from_fn(|i| self.0[i] | other.0[i]))
     }
 }
 
@@ -211,24 +222,356 @@ impl<const N: usize> Not for Mask<N> {
     }
 }
 
-/// Work that runs on `N` lanes, for [`dispatch`] to pick `N` and the
-/// instruction set at run time.
+impl<const N: usize> VectorMask for Mask<N> {
+    #[inline(always)]
+    fn splat(b: bool) -> Self {
+        Mask([b; N])
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> bool {
+        self.0[i]
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().fold(false, |a, &b| a | b)
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0.iter().fold(true, |a, &b| a & b)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    //! The intrinsic vectors. Their values exist only inside functions that
+    //! [`super::dispatch`] runs after detecting the CPU feature, which is what
+    //! makes each `unsafe` intrinsic call below sound: the types are private to
+    //! this module tree, so nothing else can construct them.
+
+    use std::arch::x86_64::*;
+    use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+
+    use super::{Vector, VectorMask, MAX_LANES};
+
+    /// 4 f64 lanes in an AVX register.
+    #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
+    pub struct F64x4(__m256d);
+
+    /// AVX2 lane conditions: all-ones or all-zero lanes.
+    #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
+    pub struct M64x4(__m256d);
+
+    /// 8 f64 lanes in an AVX-512 register.
+    #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
+    pub struct F64x8(__m512d);
+
+    /// AVX-512 lane conditions: one bit per lane.
+    #[derive(Clone, Copy, Debug)]
+    #[repr(transparent)]
+    pub struct M64x8(__mmask8);
+
+    macro_rules! binary {
+        ($ty:ident, $trait:ident, $method:ident, $intrinsic:ident) => {
+            impl $trait for $ty {
+                type Output = Self;
+                #[inline(always)]
+                fn $method(self, other: Self) -> Self {
+                    // SAFETY: see the module comment.
+                    $ty(unsafe { $intrinsic(self.0, other.0) })
+                }
+            }
+        };
+    }
+
+    binary!(F64x4, Add, add, _mm256_add_pd);
+    binary!(F64x4, Sub, sub, _mm256_sub_pd);
+    binary!(F64x4, Mul, mul, _mm256_mul_pd);
+    binary!(F64x4, Div, div, _mm256_div_pd);
+    binary!(M64x4, BitAnd, bitand, _mm256_and_pd);
+    binary!(M64x4, BitOr, bitor, _mm256_or_pd);
+    binary!(F64x8, Add, add, _mm512_add_pd);
+    binary!(F64x8, Sub, sub, _mm512_sub_pd);
+    binary!(F64x8, Mul, mul, _mm512_mul_pd);
+    binary!(F64x8, Div, div, _mm512_div_pd);
+
+    impl Neg for F64x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // Flip the sign bit, as `-x` does (also for zeros and NaN).
+            // SAFETY: see the module comment.
+            F64x4(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
+        }
+    }
+
+    impl Not for M64x4 {
+        type Output = Self;
+        #[inline(always)]
+        fn not(self) -> Self {
+            // SAFETY: see the module comment.
+            M64x4(unsafe { _mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) })
+        }
+    }
+
+    impl VectorMask for M64x4 {
+        #[inline(always)]
+        fn splat(b: bool) -> Self {
+            // SAFETY: see the module comment.
+            M64x4(unsafe { _mm256_castsi256_pd(_mm256_set1_epi64x(-i64::from(b))) })
+        }
+        #[inline(always)]
+        fn lane(self, i: usize) -> bool {
+            // SAFETY: see the module comment.
+            (unsafe { _mm256_movemask_pd(self.0) } >> i) & 1 != 0
+        }
+        #[inline(always)]
+        fn any(self) -> bool {
+            // SAFETY: see the module comment.
+            unsafe { _mm256_movemask_pd(self.0) != 0 }
+        }
+        #[inline(always)]
+        fn all(self) -> bool {
+            // SAFETY: see the module comment.
+            unsafe { _mm256_movemask_pd(self.0) == 0b1111 }
+        }
+    }
+
+    impl F64x4 {
+        #[inline(always)]
+        fn compare<const PREDICATE: i32>(self, other: Self) -> M64x4 {
+            // SAFETY: see the module comment.
+            M64x4(unsafe { _mm256_cmp_pd::<PREDICATE>(self.0, other.0) })
+        }
+    }
+
+    impl Vector for F64x4 {
+        type Mask = M64x4;
+        const N: usize = 4;
+
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: see the module comment.
+            F64x4(unsafe { _mm256_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+            let lanes: [f64; 4] = std::array::from_fn(f);
+            // SAFETY: see the module comment; the load reads the four f64 of `lanes`.
+            F64x4(unsafe { _mm256_loadu_pd(lanes.as_ptr()) })
+        }
+        #[inline(always)]
+        fn lane(self, i: usize) -> f64 {
+            let mut lanes = [0.0; 4];
+            // SAFETY: see the module comment; the store writes the four f64 of `lanes`.
+            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), self.0) };
+            lanes[i]
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; MAX_LANES] {
+            let mut lanes = [0.0; MAX_LANES];
+            // SAFETY: see the module comment; the store writes the first four f64.
+            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), self.0) };
+            lanes
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            // SAFETY: see the module comment.
+            F64x4(unsafe { _mm256_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn copysign(self, sign: Self) -> Self {
+            // SAFETY: see the module comment.
+            F64x4(unsafe {
+                let bit = _mm256_set1_pd(-0.0);
+                _mm256_or_pd(_mm256_andnot_pd(bit, self.0), _mm256_and_pd(bit, sign.0))
+            })
+        }
+        #[inline(always)]
+        fn lt(self, other: Self) -> M64x4 {
+            self.compare::<_CMP_LT_OQ>(other)
+        }
+        #[inline(always)]
+        fn le(self, other: Self) -> M64x4 {
+            self.compare::<_CMP_LE_OQ>(other)
+        }
+        #[inline(always)]
+        fn gt(self, other: Self) -> M64x4 {
+            self.compare::<_CMP_GT_OQ>(other)
+        }
+        #[inline(always)]
+        fn ge(self, other: Self) -> M64x4 {
+            self.compare::<_CMP_GE_OQ>(other)
+        }
+        #[inline(always)]
+        fn equals(self, other: Self) -> M64x4 {
+            self.compare::<_CMP_EQ_OQ>(other)
+        }
+        #[inline(always)]
+        fn select(mask: M64x4, yes: Self, no: Self) -> Self {
+            // SAFETY: see the module comment.
+            F64x4(unsafe { _mm256_blendv_pd(no.0, yes.0, mask.0) })
+        }
+    }
+
+    impl Neg for F64x8 {
+        type Output = Self;
+        #[inline(always)]
+        fn neg(self) -> Self {
+            // SAFETY: see the module comment.
+            F64x8(unsafe {
+                _mm512_castsi512_pd(_mm512_xor_si512(
+                    _mm512_castpd_si512(self.0),
+                    _mm512_set1_epi64(i64::MIN),
+                ))
+            })
+        }
+    }
+
+    impl BitAnd for M64x8 {
+        type Output = Self;
+        #[inline(always)]
+        fn bitand(self, other: Self) -> Self {
+            M64x8(self.0 & other.0)
+        }
+    }
+
+    impl BitOr for M64x8 {
+        type Output = Self;
+        #[inline(always)]
+        fn bitor(self, other: Self) -> Self {
+            M64x8(self.0 | other.0)
+        }
+    }
+
+    impl Not for M64x8 {
+        type Output = Self;
+        #[inline(always)]
+        fn not(self) -> Self {
+            M64x8(!self.0)
+        }
+    }
+
+    impl VectorMask for M64x8 {
+        #[inline(always)]
+        fn splat(b: bool) -> Self {
+            M64x8(if b { 0xFF } else { 0 })
+        }
+        #[inline(always)]
+        fn lane(self, i: usize) -> bool {
+            (self.0 >> i) & 1 != 0
+        }
+        #[inline(always)]
+        fn any(self) -> bool {
+            self.0 != 0
+        }
+        #[inline(always)]
+        fn all(self) -> bool {
+            self.0 == 0xFF
+        }
+    }
+
+    impl F64x8 {
+        #[inline(always)]
+        fn compare<const PREDICATE: i32>(self, other: Self) -> M64x8 {
+            // SAFETY: see the module comment.
+            M64x8(unsafe { _mm512_cmp_pd_mask::<PREDICATE>(self.0, other.0) })
+        }
+    }
+
+    impl Vector for F64x8 {
+        type Mask = M64x8;
+        const N: usize = 8;
+
+        #[inline(always)]
+        fn splat(x: f64) -> Self {
+            // SAFETY: see the module comment.
+            F64x8(unsafe { _mm512_set1_pd(x) })
+        }
+        #[inline(always)]
+        fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+            let lanes: [f64; 8] = std::array::from_fn(f);
+            // SAFETY: see the module comment; the load reads the eight f64 of `lanes`.
+            F64x8(unsafe { _mm512_loadu_pd(lanes.as_ptr()) })
+        }
+        #[inline(always)]
+        fn lane(self, i: usize) -> f64 {
+            let mut lanes = [0.0; 8];
+            // SAFETY: see the module comment; the store writes the eight f64 of `lanes`.
+            unsafe { _mm512_storeu_pd(lanes.as_mut_ptr(), self.0) };
+            lanes[i]
+        }
+        #[inline(always)]
+        fn to_array(self) -> [f64; MAX_LANES] {
+            let mut lanes = [0.0; MAX_LANES];
+            // SAFETY: see the module comment; the store writes all eight f64.
+            unsafe { _mm512_storeu_pd(lanes.as_mut_ptr(), self.0) };
+            lanes
+        }
+        #[inline(always)]
+        fn sqrt(self) -> Self {
+            // SAFETY: see the module comment.
+            F64x8(unsafe { _mm512_sqrt_pd(self.0) })
+        }
+        #[inline(always)]
+        fn copysign(self, sign: Self) -> Self {
+            // SAFETY: see the module comment.
+            F64x8(unsafe {
+                let bit = _mm512_set1_epi64(i64::MIN);
+                _mm512_castsi512_pd(_mm512_or_si512(
+                    _mm512_andnot_si512(bit, _mm512_castpd_si512(self.0)),
+                    _mm512_and_si512(bit, _mm512_castpd_si512(sign.0)),
+                ))
+            })
+        }
+        #[inline(always)]
+        fn lt(self, other: Self) -> M64x8 {
+            self.compare::<_CMP_LT_OQ>(other)
+        }
+        #[inline(always)]
+        fn le(self, other: Self) -> M64x8 {
+            self.compare::<_CMP_LE_OQ>(other)
+        }
+        #[inline(always)]
+        fn gt(self, other: Self) -> M64x8 {
+            self.compare::<_CMP_GT_OQ>(other)
+        }
+        #[inline(always)]
+        fn ge(self, other: Self) -> M64x8 {
+            self.compare::<_CMP_GE_OQ>(other)
+        }
+        #[inline(always)]
+        fn equals(self, other: Self) -> M64x8 {
+            self.compare::<_CMP_EQ_OQ>(other)
+        }
+        #[inline(always)]
+        fn select(mask: M64x8, yes: Self, no: Self) -> Self {
+            // SAFETY: see the module comment.
+            F64x8(unsafe { _mm512_mask_blend_pd(mask.0, no.0, yes.0) })
+        }
+    }
+}
+
+/// Work that runs on vector lanes, for [`dispatch`] to pick the vector type
+/// and instruction set at run time.
 pub trait LaneKernel {
     /// What the work returns.
     type Output;
-    /// Runs the work `N` lanes at a time. Implementations mark this
+    /// Runs the work `V::N` lanes at a time. Implementations mark this
     /// `#[inline(always)]`, so it is compiled inside the caller's target features.
-    fn run<const N: usize>(self) -> Self::Output;
+    fn run<V: Vector>(self) -> Self::Output;
 }
 
-/// The widest vector instructions this CPU offers, detected once.
+/// The widest vector instructions to use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Isa {
     /// AVX-512F: 8 f64 lanes per register.
     Avx512,
     /// AVX2: 4 f64 lanes.
     Avx2,
-    /// Whatever the build targets (SSE2 on x86-64): lanes of 4 in two registers.
+    /// Portable code (SSE2 on x86-64): 4 lanes in an array.
     Baseline,
 }
 
@@ -248,10 +591,10 @@ impl Isa {
     }
 }
 
-/// Runs `kernel` with the lane count and target features of `isa`.
+/// Runs `kernel` with the vector type and target features of `isa`.
 ///
-/// An `isa` the CPU lacks falls back to the baseline, so no request can reach an
-/// illegal instruction.
+/// An `isa` the CPU lacks falls back to the next one it has, so no request can
+/// reach an illegal instruction.
 #[inline]
 pub fn dispatch<K: LaneKernel>(isa: Isa, kernel: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
@@ -266,62 +609,88 @@ pub fn dispatch<K: LaneKernel>(isa: Isa, kernel: K) -> K::Output {
         }
     }
     let _ = isa;
-    kernel.run::<4>()
+    kernel.run::<Lanes<4>>()
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 unsafe fn run_avx512<K: LaneKernel>(kernel: K) -> K::Output {
-    kernel.run::<8>()
+    kernel.run::<x86::F64x8>()
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn run_avx2<K: LaneKernel>(kernel: K) -> K::Output {
-    kernel.run::<4>()
+    kernel.run::<x86::F64x4>()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    #[test]
-    fn lanes_round_as_scalars_do() {
-        let a = Lanes([0.1, 2.0, -3.5, 1e300]);
-        let b = Lanes([0.2, 3.0, 0.0, 1e10]);
-        assert_eq!((a + b).0, [0.1 + 0.2, 5.0, -3.5, 1e300 + 1e10]);
-        assert_eq!((a / b).0[2], f64::NEG_INFINITY);
-        assert_eq!((a * b).is_finite().0, [true, true, true, false]);
-        assert_eq!(a.copysign(-b).0, [-0.1, -2.0, -3.5, -1e300]);
-        assert_eq!(a.copysign(b).0, [0.1, 2.0, 3.5, 1e300]);
-        assert_eq!(Lanes::select(a.lt(b), a, b).0, [0.1, 2.0, -3.5, 1e10]);
-        assert!(a.gt(b).any() && !a.gt(b).all());
-        assert_eq!(Lanes::<f64, 8>::splat(f64::NAN).is_finite(), Mask::splat(false));
-    }
+    /// Every operation on awkward values, compared lane by lane with f64.
+    struct EveryOperation;
 
-    struct Sum<'a>(&'a [f64]);
-
-    impl LaneKernel for Sum<'_> {
-        type Output = (usize, f64);
+    impl LaneKernel for EveryOperation {
+        type Output = usize;
         #[inline(always)]
-        fn run<const N: usize>(self) -> (usize, f64) {
-            let mut acc = Lanes::<f64, N>::splat(0.0);
-            for chunk in self.0.chunks_exact(N) {
-                let mut v = [0.0; N];
-                v.copy_from_slice(chunk);
-                acc = acc + Lanes(v);
+        fn run<V: Vector>(self) -> usize {
+            let values = [
+                0.0,
+                -0.0,
+                1.0,
+                -2.5,
+                0.1,
+                1e300,
+                -1e-310,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NAN,
+                f64::MAX,
+                f64::MIN_POSITIVE,
+            ];
+            let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+            let mut checked = 0;
+            for (k, &a) in values.iter().enumerate() {
+                let x = V::from_fn(|i| values[(k + i) % values.len()]);
+                let y = V::splat(a);
+                for i in 0..V::N {
+                    let (p, q) = (x.lane(i), a);
+                    assert!(same((x + y).lane(i), p + q));
+                    assert!(same((x - y).lane(i), p - q));
+                    assert!(same((x * y).lane(i), p * q));
+                    assert!(same((x / y).lane(i), p / q));
+                    assert!(same((-x).lane(i), -p));
+                    assert!(same(x.sqrt().lane(i), p.sqrt()));
+                    assert!(same(x.copysign(y).lane(i), p.copysign(q)));
+                    assert_eq!(x.lt(y).lane(i), p < q);
+                    assert_eq!(x.le(y).lane(i), p <= q);
+                    assert_eq!(x.gt(y).lane(i), p > q);
+                    assert_eq!(x.ge(y).lane(i), p >= q);
+                    assert_eq!(x.equals(y).lane(i), p == q);
+                    assert_eq!(x.is_finite().lane(i), p.is_finite());
+                    let m = x.lt(y);
+                    assert!(same(V::select(m, x, y).lane(i), if p < q { p } else { q }));
+                    assert_eq!(
+                        (!m).lane(i),
+                        p.partial_cmp(&q) != Some(std::cmp::Ordering::Less)
+                    );
+                    assert!(!(m & x.ge(y)).lane(i));
+                    assert_eq!((m | x.ge(y)).lane(i), p < q || p >= q);
+                    checked += 1;
+                }
             }
-            (N, acc.0.iter().sum())
+            let all = V::splat(1.0).gt(V::splat(0.0));
+            assert!(all.all() && all.any() && !(!all).any());
+            assert!(V::Mask::splat(true).all() && !V::Mask::splat(false).any());
+            checked
         }
     }
 
     #[test]
-    fn every_isa_runs_the_same_kernel() {
-        let data: Vec<f64> = (0..64).map(f64::from).collect();
-        for isa in [Isa::detect(), Isa::Avx2, Isa::Baseline] {
-            let (n, sum) = dispatch(isa, Sum(&data));
-            assert!(n == 4 || n == 8);
-            assert_eq!(sum, 2016.0, "{isa:?}");
+    fn every_isa_rounds_each_lane_as_f64_does() {
+        for isa in [Isa::Avx512, Isa::Avx2, Isa::Baseline] {
+            assert!(dispatch(isa, EveryOperation) >= 48, "{isa:?}");
         }
     }
 }

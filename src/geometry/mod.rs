@@ -13,7 +13,7 @@ mod torus;
 
 use glam::DVec3;
 
-use crate::lanes::{Lanes, Mask};
+use crate::lanes::{Vector, VectorMask, MAX_LANES};
 
 pub use cube::Cube;
 pub use cylinder::Cylinder;
@@ -48,41 +48,54 @@ pub struct Hit {
     pub normal: DVec3,
 }
 
-/// Where each of `N` rays (one origin, `N` unit directions) meets a surface.
-/// Lanes outside `hit` hold unspecified values.
+/// Where each of several rays (one origin, one unit direction per lane) meets
+/// a surface. Lanes outside `hit` hold unspecified values.
 #[derive(Clone, Copy, Debug)]
-pub struct LaneHits<const N: usize> {
+pub struct LaneHits<V: Vector> {
     /// Which rays hit.
-    pub hit: Mask<N>,
+    pub hit: V::Mask,
     /// Ray parameters.
-    pub t: Lanes<f64, N>,
+    pub t: V,
     /// Hit points, per axis.
-    pub point: [Lanes<f64, N>; 3],
+    pub point: [V; 3],
     /// Unit normals, per axis.
-    pub normal: [Lanes<f64, N>; 3],
+    pub normal: [V; 3],
 }
 
-impl<const N: usize> LaneHits<N> {
+impl<V: Vector> LaneHits<V> {
     /// No ray hit.
     #[inline(always)]
     pub fn none() -> Self {
-        let zero = Lanes::splat(0.0);
+        let zero = V::splat(0.0);
         LaneHits {
-            hit: Mask::splat(false),
+            hit: V::Mask::splat(false),
             t: zero,
             point: [zero; 3],
             normal: [zero; 3],
         }
     }
 
-    /// Stores the scalar `hit` of ray `i`.
+    /// The scalar intersection of each lane's ray, gathered into lanes.
     #[inline(always)]
-    pub fn set(&mut self, i: usize, hit: &Hit) {
-        self.hit.0[i] = true;
-        self.t.0[i] = hit.t;
-        for a in 0..3 {
-            self.point[a].0[i] = hit.point[a];
-            self.normal[a].0[i] = hit.normal[a];
+    pub fn gather(origin: DVec3, direction: [V; 3], shape: &Shape) -> Self {
+        let mut hits = [None; MAX_LANES];
+        for (i, slot) in hits.iter_mut().enumerate().take(V::N) {
+            let ray = Ray {
+                origin,
+                direction: DVec3::new(
+                    direction[0].lane(i),
+                    direction[1].lane(i),
+                    direction[2].lane(i),
+                ),
+            };
+            *slot = shape.intersect(&ray);
+        }
+        let field = |f: &dyn Fn(&Hit) -> f64| V::from_fn(|i| hits[i].as_ref().map_or(0.0, f));
+        LaneHits {
+            hit: field(&|_| 1.0).gt(V::splat(0.0)),
+            t: field(&|h| h.t),
+            point: [0, 1, 2].map(|a| field(&|h| h.point[a])),
+            normal: [0, 1, 2].map(|a| field(&|h| h.normal[a])),
         }
     }
 }

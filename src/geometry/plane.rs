@@ -3,7 +3,7 @@
 use glam::DVec3;
 
 use super::{Hit, LaneHits, Ray};
-use crate::lanes::Lanes;
+use crate::lanes::Vector;
 
 /// The square `|x|, |y| <= half` at `z = 0`; its normal faces the ray's origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -62,25 +62,21 @@ impl Floor {
 
     /// [`Floor::intersect`] for `N` rays from one `origin`, bit for bit per lane.
     #[inline(always)]
-    pub fn intersect_lanes<const N: usize>(
-        &self,
-        origin: DVec3,
-        direction: [Lanes<f64, N>; 3],
-    ) -> LaneHits<N> {
-        let zero = Lanes::splat(0.0);
+    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
+        let zero = V::splat(0.0);
         let d = direction;
-        let t = Lanes::splat(self.height - origin.y) / d[1];
+        let t = V::splat(self.height - origin.y) / d[1];
         // d.y = 0 gives t = ±inf or NaN, which the finiteness test refuses too.
-        let hit = !d[1].eq(zero) & t.gt(zero) & t.is_finite();
+        let hit = !d[1].equals(zero) & t.gt(zero) & t.is_finite();
         LaneHits {
             hit,
             t,
             point: [
-                Lanes::splat(origin.x) + t * d[0],
-                Lanes::splat(self.height),
-                Lanes::splat(origin.z) + t * d[2],
+                V::splat(origin.x) + t * d[0],
+                V::splat(self.height),
+                V::splat(origin.z) + t * d[2],
             ],
-            normal: [zero, Lanes::splat(1.0), zero],
+            normal: [zero, V::splat(1.0), zero],
         }
     }
 }

@@ -4,7 +4,7 @@ use glam::DVec3;
 
 use super::roots::quadratic;
 use super::{Hit, LaneHits, Ray};
-use crate::lanes::Lanes;
+use crate::lanes::Vector;
 
 /// A sphere centred at the origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -52,40 +52,36 @@ impl Sphere {
     /// [`Sphere::intersect`] for `N` rays from one `origin`: the same operations
     /// in the same order on each lane, so each lane equals the scalar hit bit for bit.
     #[inline(always)]
-    pub fn intersect_lanes<const N: usize>(
-        &self,
-        origin: DVec3,
-        direction: [Lanes<f64, N>; 3],
-    ) -> LaneHits<N> {
-        let o = origin.to_array().map(Lanes::splat);
+    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
+        let o = origin.to_array().map(V::splat);
         let d = direction;
-        let b_half = Lanes::dot(o, d);
+        let b_half = V::dot(o, d);
         let perp = [0, 1, 2].map(|a| o[a] - b_half * d[a]);
         let r2 = self.radius * self.radius;
-        let disc = Lanes::splat(r2) - Lanes::dot(perp, perp);
-        let c = Lanes::splat(origin.length_squared() - r2);
+        let disc = V::splat(r2) - V::dot(perp, perp);
+        let c = V::splat(origin.length_squared() - r2);
         // `quadratic(1, b_half, c, disc)`; dividing by a = 1 is exact and omitted.
-        let zero = Lanes::splat(0.0);
+        let zero = V::splat(0.0);
         let real = !disc.lt(zero);
         let q = -(b_half + disc.sqrt().copysign(b_half));
-        let double_zero = q.eq(zero);
+        let double_zero = q.equals(zero);
         let (t0, t1) = (q, c / q);
         let ordered = t0.le(t1);
-        let lo = Lanes::select(double_zero, zero, Lanes::select(ordered, t0, t1));
-        let hi = Lanes::select(double_zero, zero, Lanes::select(ordered, t1, t0));
+        let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
+        let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
         let near = lo.gt(zero);
-        let t = Lanes::select(near, lo, hi);
+        let t = V::select(near, lo, hi);
         let hit = real & (near | hi.gt(zero));
-        if !hit.any() {
+        if !crate::lanes::VectorMask::any(hit) {
             return LaneHits::none();
         }
         let point = [0, 1, 2].map(|a| o[a] + t * d[a]);
-        let inv_length = Lanes::splat(1.0) / Lanes::dot(point, point).sqrt();
+        let inv_length = V::splat(1.0) / V::dot(point, point).sqrt();
         let normal = point.map(|p| p * inv_length);
         LaneHits {
             hit,
             t,
-            point: normal.map(|n| n * Lanes::splat(self.radius)),
+            point: normal.map(|n| n * V::splat(self.radius)),
             normal,
         }
     }

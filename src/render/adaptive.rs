@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use super::shading::Real;
 use super::{sample_pattern, Cancelled, Tracer};
 use crate::film::Film;
-use crate::lanes::{self, LaneKernel, Lanes};
+use crate::lanes::{self, LaneKernel, Vector, MAX_LANES};
 use crate::scene::Scene;
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
@@ -99,17 +99,19 @@ impl<T: Real, F: FnMut(usize, [([f64; 4], u8); 4])> LaneKernel for CoarseRow<'_,
     type Output = ();
 
     #[inline(always)]
-    fn run<const N: usize>(mut self) {
+    fn run<V: Vector>(mut self) {
         let py = f64::from(self.y);
-        for x0 in (0..self.width).step_by(N) {
-            let x = Lanes::<f64, N>(std::array::from_fn(|i| f64::from(x0 + i as u32)));
+        for x0 in (0..self.width).step_by(V::N) {
+            let x = V::from_fn(|i| f64::from(x0 + i as u32));
             let rays: [_; 4] = std::array::from_fn(|k| {
                 let [ox, oy] = self.coarse[k];
-                self.tracer
-                    .trace_lanes::<N>(x + Lanes::splat(ox), Lanes::splat(py + oy))
+                let s = self.tracer.trace_lanes(x + V::splat(ox), V::splat(py + oy));
+                let seen: [u8; MAX_LANES] =
+                    std::array::from_fn(|i| if i < V::N { s.seen(i) } else { 0 });
+                (s.rgba.map(V::to_array), seen)
             });
-            for i in 0..N.min((self.width - x0) as usize) {
-                let samples = rays.map(|s| (s.rgba.map(|c| c.0[i]), s.seen[i]));
+            for i in 0..V::N.min((self.width - x0) as usize) {
+                let samples = rays.map(|(rgba, seen)| (rgba.map(|c| c[i]), seen[i]));
                 (self.decide)(x0 as usize + i, samples);
             }
         }
@@ -129,10 +131,10 @@ impl<T: Real> LaneKernel for RefineRow<'_, T> {
     type Output = ();
 
     #[inline(always)]
-    fn run<const N: usize>(self) {
+    fn run<V: Vector>(self) {
         for (x, (out, &refine)) in self.row.iter_mut().zip(self.flags).enumerate() {
             if refine {
-                *out = self.tracer.pixel_lanes::<N>(x as u32, self.y, self.fine);
+                *out = self.tracer.pixel_lanes::<V>(x as u32, self.y, self.fine);
             }
         }
     }

@@ -3,7 +3,7 @@
 use glam::DVec3;
 
 use crate::geometry::Ray;
-use crate::lanes::Lanes;
+use crate::lanes::Vector;
 use crate::scene::Camera;
 
 /// Maps image-plane positions of a `width x height` image to rays.
@@ -55,16 +55,13 @@ impl RayGenerator {
     /// axis: [`RayGenerator::ray`]'s arithmetic lane by lane, bit for bit
     /// (glam's `normalize` is `v * (1 / sqrt(v . v))`).
     #[inline(always)]
-    pub fn directions<const N: usize>(
-        &self,
-        px: Lanes<f64, N>,
-        py: Lanes<f64, N>,
-    ) -> [Lanes<f64, N>; 3] {
-        let s = Lanes::splat;
+    pub fn directions<V: Vector>(&self, px: V, py: V) -> [V; 3] {
+        let s = V::splat;
         let sx = s(2.0) * px * s(self.inv_width) - s(1.0);
         let sy = s(1.0) - s(2.0) * py * s(self.inv_height);
-        let dir = [0, 1, 2].map(|a| s(self.forward[a]) + sx * s(self.right[a]) + sy * s(self.up[a]));
-        let inv_length = s(1.0) / Lanes::dot(dir, dir).sqrt();
+        let dir =
+            [0, 1, 2].map(|a| s(self.forward[a]) + sx * s(self.right[a]) + sy * s(self.up[a]));
+        let inv_length = s(1.0) / V::dot(dir, dir).sqrt();
         dir.map(|c| c * inv_length)
     }
 }

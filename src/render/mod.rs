@@ -13,18 +13,20 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use glam::DVec3;
-
 use crate::film::Film;
 #[cfg(test)]
+use crate::geometry::Ray;
+#[cfg(test)]
 use crate::geometry::{nearest, Surface};
-use crate::geometry::{Floor, LaneHits, Ray, Shape};
-use crate::lanes::{self, Isa, LaneKernel, Lanes};
+use crate::geometry::{Floor, LaneHits, Shape};
+use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask};
 use crate::scene::{Samples, Scene};
 use camera::RayGenerator;
 #[cfg(test)]
 use shading::inputs;
-use shading::{to_film, Real, Shader};
+#[cfg(test)]
+use shading::to_film;
+use shading::{Real, Shader};
 
 /// The float type of the shading arithmetic (geometry is always f64).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -103,20 +105,27 @@ pub fn sample_pattern(n: u32) -> Vec<[f64; 2]> {
         .collect()
 }
 
-/// One sample's premultiplied RGBA and which surface it saw (`None`: background).
-#[cfg(test)]
+/// What a vector of rays saw: premultiplied RGBA per channel, and which
+/// surface each ray met first.
 #[derive(Clone, Copy, Debug)]
-struct SampleValue {
-    rgba: [f64; 4],
-    surface: Option<Surface>,
+struct LaneSamples<V: Vector> {
+    rgba: [V; 4],
+    on_object: V::Mask,
+    on_floor: V::Mask,
 }
 
-/// What `N` rays saw: premultiplied RGBA per channel, and per ray a surface
-/// bit ([`SEEN_BACKGROUND`], [`SEEN_OBJECT`] or [`SEEN_FLOOR`]).
-#[derive(Clone, Copy, Debug)]
-struct LaneSamples<const N: usize> {
-    rgba: [Lanes<f64, N>; 4],
-    seen: [u8; N],
+impl<V: Vector> LaneSamples<V> {
+    /// The surface bit of ray `i`: [`SEEN_BACKGROUND`], [`SEEN_OBJECT`] or [`SEEN_FLOOR`].
+    #[inline(always)]
+    fn seen(&self, i: usize) -> u8 {
+        if self.on_floor.lane(i) {
+            SEEN_FLOOR
+        } else if self.on_object.lane(i) {
+            SEEN_OBJECT
+        } else {
+            SEEN_BACKGROUND
+        }
+    }
 }
 
 /// A ray that met nothing.
@@ -163,12 +172,9 @@ impl<T: Real> Tracer<T> {
 
     /// One ray, scalar: the definition the lanes are held to (tests only).
     #[cfg(test)]
-    fn sample(&self, ray: &Ray) -> SampleValue {
+    fn sample(&self, ray: &Ray) -> [f64; 4] {
         let Some((surface, hit)) = nearest(&self.shape, self.floor.as_ref(), ray) else {
-            return SampleValue {
-                rgba: self.background,
-                surface: None,
-            };
+            return self.background;
         };
         let shader = match (surface, &self.floor_shader) {
             (Surface::Floor, Some(floor)) => floor,
@@ -176,11 +182,7 @@ impl<T: Real> Tracer<T> {
         };
         let (p, n, v) = inputs::<T>(hit.point, hit.normal, ray.direction);
         let [r, g, b] = shader.shade(p, n, v);
-        let rgba = [r, g, b].map(to_film);
-        SampleValue {
-            rgba: [rgba[0], rgba[1], rgba[2], 1.0],
-            surface: Some(surface),
-        }
+        [to_film(r), to_film(g), to_film(b), 1.0]
     }
 
     /// The box-filtered mean of the rays at `offsets` in pixel (x, y), one ray
@@ -190,7 +192,7 @@ impl<T: Real> Tracer<T> {
         let mut acc = [0.0; 4];
         for [ox, oy] in offsets {
             let ray = self.rays.ray(f64::from(x) + ox, f64::from(y) + oy);
-            let s = self.sample(&ray).rgba;
+            let s = self.sample(&ray);
             for c in 0..4 {
                 acc[c] += s[c];
             }
@@ -199,28 +201,16 @@ impl<T: Real> Tracer<T> {
         acc.map(|v| v * inv)
     }
 
-    /// The rays through image-plane positions `(px, py)`, `N` at once: what
-    /// [`Tracer::sample`] gives for each, bit for bit. The sphere and the floor
-    /// are intersected on lanes; the other shapes ray by ray.
+    /// The rays through image-plane positions `(px, py)`, a vector at once:
+    /// what [`Tracer::sample`] gives for each, bit for bit. The sphere and the
+    /// floor are intersected on lanes; the other shapes ray by ray.
     #[inline(always)]
-    fn trace_lanes<const N: usize>(&self, px: Lanes<f64, N>, py: Lanes<f64, N>) -> LaneSamples<N> {
+    fn trace_lanes<V: Vector>(&self, px: V, py: V) -> LaneSamples<V> {
         let origin = self.rays.origin();
         let d = self.rays.directions(px, py);
         let object = match &self.shape {
             Shape::Sphere(sphere) => sphere.intersect_lanes(origin, d),
-            shape => {
-                let mut hits = LaneHits::none();
-                for i in 0..N {
-                    let ray = Ray {
-                        origin,
-                        direction: DVec3::new(d[0].0[i], d[1].0[i], d[2].0[i]),
-                    };
-                    if let Some(hit) = shape.intersect(&ray) {
-                        hits.set(i, &hit);
-                    }
-                }
-                hits
-            }
+            shape => LaneHits::gather(origin, d, shape),
         };
         let floor = match &self.floor {
             Some(floor) => floor.intersect_lanes(origin, d),
@@ -229,55 +219,45 @@ impl<T: Real> Tracer<T> {
         // As `nearest`: the floor where it is strictly nearer or the object missed.
         let on_floor = floor.hit & (!object.hit | floor.t.lt(object.t));
         let on_object = object.hit & !on_floor;
-        let real = |v: [Lanes<f64, N>; 3]| v.map(|c| c.map(T::of));
         // V = -ray direction (see `inputs`).
-        let to_eye = real(d.map(|c| -c));
-        let mut rgb = [Lanes::splat(T::zero()); 3];
+        let to_eye = d.map(|c| -c);
+        let mut rgb = [V::splat(0.0); 3];
         if on_object.any() {
-            rgb = self
-                .object
-                .shade_lanes(on_object, real(object.point), real(object.normal), to_eye);
+            rgb = T::shade_lanes(&self.object, on_object, object.point, object.normal, to_eye);
         }
         if let Some(shader) = self.floor_shader.as_ref().filter(|_| on_floor.any()) {
-            let lit = shader.shade_lanes(on_floor, real(floor.point), real(floor.normal), to_eye);
-            rgb = [0, 1, 2].map(|c| Lanes::select(on_floor, lit[c], rgb[c]));
+            let lit = T::shade_lanes(shader, on_floor, floor.point, floor.normal, to_eye);
+            rgb = [0, 1, 2].map(|c| V::select(on_floor, lit[c], rgb[c]));
         }
         let hit = on_object | on_floor;
-        let bg = self.background.map(Lanes::splat);
-        let [r, g, b] = rgb.map(|c| c.map(to_film));
-        let mut seen = [SEEN_BACKGROUND; N];
-        for i in 0..N {
-            if on_floor.0[i] {
-                seen[i] = SEEN_FLOOR;
-            } else if on_object.0[i] {
-                seen[i] = SEEN_OBJECT;
-            }
-        }
+        let bg = self.background.map(V::splat);
+        let [r, g, b] = rgb.map(film_lanes);
         LaneSamples {
             rgba: [
-                Lanes::select(hit, r, bg[0]),
-                Lanes::select(hit, g, bg[1]),
-                Lanes::select(hit, b, bg[2]),
-                Lanes::select(hit, Lanes::splat(1.0), bg[3]),
+                V::select(hit, r, bg[0]),
+                V::select(hit, g, bg[1]),
+                V::select(hit, b, bg[2]),
+                V::select(hit, V::splat(1.0), bg[3]),
             ],
-            seen,
+            on_object,
+            on_floor,
         }
     }
 
     /// The box-filtered mean of the rays at `offsets` in pixel (x, y), tracing
-    /// `N` of its rays at once and summing them in pattern order, as
+    /// a vector of its rays at once and summing them in pattern order, as
     /// [`Tracer::pixel`] does.
     #[inline(always)]
-    fn pixel_lanes<const N: usize>(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
+    fn pixel_lanes<V: Vector>(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
         let mut acc = [0.0; 4];
-        for chunk in offsets.chunks(N) {
+        for chunk in offsets.chunks(V::N) {
             let offset = |i: usize| chunk[i.min(chunk.len() - 1)];
-            let px = Lanes::<f64, N>(std::array::from_fn(|i| f64::from(x) + offset(i)[0]));
-            let py = Lanes(std::array::from_fn(|i| f64::from(y) + offset(i)[1]));
-            let s = self.trace_lanes(px, py);
+            let px = V::from_fn(|i| f64::from(x) + offset(i)[0]);
+            let py = V::from_fn(|i| f64::from(y) + offset(i)[1]);
+            let rgba = self.trace_lanes(px, py).rgba.map(V::to_array);
             for i in 0..chunk.len() {
-                for c in 0..4 {
-                    acc[c] += s.rgba[c].0[i];
+                for (sum, channel) in acc.iter_mut().zip(&rgba) {
+                    *sum += channel[i];
                 }
             }
         }
@@ -333,25 +313,34 @@ impl<T: Real> LaneKernel for FixedRow<'_, T> {
     type Output = ();
 
     #[inline(always)]
-    fn run<const N: usize>(self) {
+    fn run<V: Vector>(self) {
         let inv = 1.0 / self.offsets.len() as f64;
         let py = f64::from(self.y);
-        for (x0, out) in (0u32..).step_by(N).zip(self.row.chunks_mut(N)) {
-            let x = Lanes::<f64, N>(std::array::from_fn(|i| f64::from(x0 + i as u32)));
-            let mut acc = [Lanes::splat(0.0); 4];
+        for (x0, out) in (0u32..).step_by(V::N).zip(self.row.chunks_mut(V::N)) {
+            let x = V::from_fn(|i| f64::from(x0 + i as u32));
+            let mut acc = [V::splat(0.0); 4];
             for &[ox, oy] in self.offsets {
-                let s = self
-                    .tracer
-                    .trace_lanes(x + Lanes::splat(ox), Lanes::splat(py + oy));
-                for c in 0..4 {
-                    acc[c] = acc[c] + s.rgba[c];
+                let s = self.tracer.trace_lanes(x + V::splat(ox), V::splat(py + oy));
+                for (sum, channel) in acc.iter_mut().zip(s.rgba) {
+                    *sum = *sum + channel;
                 }
             }
+            let mean = acc.map(|c| (c * V::splat(inv)).to_array());
             for (i, o) in out.iter_mut().enumerate() {
-                *o = [0, 1, 2, 3].map(|c| acc[c].0[i] * inv);
+                *o = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
             }
         }
     }
+}
+
+/// [`to_film`] on lanes, bit for bit: NaN to 0, then clamped to [0, f32::MAX]
+/// (a negative zero stays, as `f64::clamp` leaves it).
+#[inline(always)]
+fn film_lanes<V: Vector>(x: V) -> V {
+    let zero = V::splat(0.0);
+    let max = V::splat(f64::from(f32::MAX));
+    let x = V::select(x.lt(zero) | !x.equals(x), zero, x);
+    V::select(x.gt(max), max, x)
 }
 
 #[cfg(test)]
@@ -422,8 +411,8 @@ mod tests {
     impl LaneKernel for PixelLanes<'_> {
         type Output = [f64; 4];
         #[inline(always)]
-        fn run<const N: usize>(self) -> [f64; 4] {
-            self.0.pixel_lanes::<N>(self.1, self.2, self.3)
+        fn run<V: Vector>(self) -> [f64; 4] {
+            self.0.pixel_lanes::<V>(self.1, self.2, self.3)
         }
     }
 

@@ -1,23 +1,24 @@
-//! Shading `N` points at once: [`Shader::shade`] on [`Lanes`].
+//! Shading several points at once: [`Shader::shade`] on f64 [`Vector`] lanes.
 //!
 //! Every lane follows exactly the operations of [`Shader::shade`] in the same
 //! order, so lane `i` is the scalar result for point `i` bit for bit (a test
-//! holds it to that). Where the scalar code `continue`s for a light, the lane is
-//! masked out and keeps its sum; a light that reaches no lane is skipped for the
-//! whole packet, before its square root where the sign of `N.w` already decides.
-//! Powers run on all lanes with the scalar algorithm (`powi`'s binary
-//! exponentiation, multiply for multiply); lanes that do not need one get the
-//! input 1 instead, so no lane pays for denormal arithmetic it will discard.
+//! holds it to that on every instruction set). Where the scalar code
+//! `continue`s for a light, the lane is masked out and keeps its sum; a light
+//! that reaches no lane is skipped for the whole packet, before its square root
+//! where the sign of `N.w` already decides. Powers run on all lanes with the
+//! scalar algorithm (`powi`'s binary exponentiation, multiply for multiply);
+//! lanes that do not need one get the input 1 instead, so no lane pays for
+//! denormal arithmetic it will discard.
 
-use super::shading::{Emitter, Exponent, PowerKind, Real, Shader};
-use crate::lanes::{Lanes, Mask};
+use super::shading::{Emitter, Exponent, PowerKind, Shader};
+use crate::lanes::{Vector, VectorMask};
 
-/// `x^n` as `powi` computes it (compiler-builtins' and libgcc's `__powi*f2`):
+/// `x^n` as `powi` computes it (compiler-builtins' and libgcc's `__powidf2`):
 /// `r = 1; r *= x^(2^k)` for each set bit `k` of `|n|` in ascending order,
 /// squaring `x` between bits; `1 / r` for negative `n`.
 #[inline(always)]
-fn powi_lanes<T: Real, const N: usize>(x: Lanes<T, N>, n: i32) -> Lanes<T, N> {
-    let one = Lanes::splat(T::one());
+fn powi_lanes<V: Vector>(x: V, n: i32) -> V {
+    let one = V::splat(1.0);
     let mut base = x;
     let mut bits = n.unsigned_abs();
     let mut product = one;
@@ -38,12 +39,11 @@ fn powi_lanes<T: Real, const N: usize>(x: Lanes<T, N>, n: i32) -> Lanes<T, N> {
     }
 }
 
-impl<T: Real> Exponent<T> {
+impl Exponent<f64> {
     /// [`Exponent::pow`] on the lanes of `needed`; the other lanes give 1.
     #[inline(always)]
-    fn pow_lanes<const N: usize>(self, needed: Mask<N>, x: Lanes<T, N>) -> Lanes<T, N> {
-        let one = Lanes::splat(T::one());
-        let x = Lanes::select(needed, x, one);
+    fn pow_lanes<V: Vector>(self, needed: V::Mask, x: V) -> V {
+        let x = V::select(needed, x, V::splat(1.0));
         match self.kind {
             PowerKind::One => x,
             PowerKind::Whole(n) => powi_lanes(x, n),
@@ -53,35 +53,35 @@ impl<T: Real> Exponent<T> {
 
     /// [`Exponent::negligible`], lane-wise.
     #[inline(always)]
-    fn negligible_lanes<const N: usize>(self, x: Lanes<T, N>) -> Mask<N> {
-        x.lt(Lanes::splat(self.negligible_below))
+    fn negligible_lanes<V: Vector>(self, x: V) -> V::Mask {
+        x.lt(V::splat(self.negligible_below))
     }
 }
 
-impl<T: Real> Shader<T> {
+impl Shader<f64> {
     /// [`Shader::shade`] for the lanes of `active`; other lanes hold the ambient
     /// term or partial sums and are for the caller to discard.
     #[inline(always)]
-    pub fn shade_lanes<const N: usize>(
+    pub fn shade_lanes<V: Vector>(
         &self,
-        active: Mask<N>,
-        point: [Lanes<T, N>; 3],
-        normal: [Lanes<T, N>; 3],
-        to_eye: [Lanes<T, N>; 3],
-    ) -> [Lanes<T, N>; 3] {
-        let s = Lanes::<T, N>::splat;
-        let (zero, one) = (s(T::zero()), s(T::one()));
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_eye: [V; 3],
+    ) -> [V; 3] {
+        let s = V::splat;
+        let (zero, one) = (s(0.0), s(1.0));
         let mut sum = self.ambient.map(s);
         for term in &self.terms {
             let (to_light, n_dot_l, mut factor, mut lit) = match term.emitter {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
                     let w = [0, 1, 2].map(|a| s(position[a]) - point[a]);
-                    let n_dot_w = Lanes::dot(normal, w);
+                    let n_dot_w = V::dot(normal, w);
                     let mut lit = active & n_dot_w.gt(zero);
                     if !lit.any() {
                         continue;
                     }
-                    let d = Lanes::dot(w, w).sqrt();
+                    let d = V::dot(w, w).sqrt();
                     lit = lit & d.gt(zero);
                     let (inv_d, radial) = match term.attenuation {
                         None => (one / d, one),
@@ -92,8 +92,8 @@ impl<T: Real> Shader<T> {
                             let (mut inv_d, mut radial) = (q * denominator, q * d);
                             if !(finite | !lit).all() {
                                 // A light on the surface with a0 = 0: as the scalar code.
-                                inv_d = Lanes::select(finite, inv_d, one / d);
-                                radial = Lanes::select(finite, radial, s(T::max_value()));
+                                inv_d = V::select(finite, inv_d, one / d);
+                                radial = V::select(finite, radial, s(f64::MAX));
                             }
                             (inv_d, radial)
                         }
@@ -102,7 +102,7 @@ impl<T: Real> Shader<T> {
                 }
                 Emitter::Directional { to_light } => {
                     let l = to_light.map(s);
-                    let n_dot_l = Lanes::dot(normal, l);
+                    let n_dot_l = V::dot(normal, l);
                     let lit = active & n_dot_l.gt(zero);
                     if !lit.any() {
                         continue;
@@ -117,7 +117,7 @@ impl<T: Real> Shader<T> {
                 ..
             } = term.emitter
             {
-                let cos_phi = -Lanes::dot(to_light, axis.map(s));
+                let cos_phi = -V::dot(to_light, axis.map(s));
                 lit = lit & !(cos_phi.lt(s(cos_cutoff)) | exponent.negligible_lanes(cos_phi));
                 if !lit.any() {
                     continue;
@@ -128,17 +128,17 @@ impl<T: Real> Shader<T> {
             if let Some(ks_is) = term.specular {
                 let two_nl = n_dot_l + n_dot_l;
                 let reflected = [0, 1, 2].map(|a| two_nl * normal[a] - to_light[a]);
-                let v_dot_r = Lanes::dot(to_eye, reflected);
+                let v_dot_r = V::dot(to_eye, reflected);
                 let shiny = lit & v_dot_r.gt(zero) & !self.ns.negligible_lanes(v_dot_r);
                 if shiny.any() {
                     let highlight = self.ns.pow_lanes(shiny, v_dot_r);
                     for c in 0..3 {
-                        light[c] = Lanes::select(shiny, light[c] + s(ks_is[c]) * highlight, light[c]);
+                        light[c] = V::select(shiny, light[c] + s(ks_is[c]) * highlight, light[c]);
                     }
                 }
             }
             for c in 0..3 {
-                sum[c] = Lanes::select(lit, sum[c] + factor * light[c], sum[c]);
+                sum[c] = V::select(lit, sum[c] + factor * light[c], sum[c]);
             }
         }
         sum
@@ -150,28 +150,30 @@ mod tests {
     use super::*;
     use crate::lanes::{dispatch, Isa, LaneKernel};
 
+    type Case = ([f64; 3], [f64; 3], [f64; 3], bool);
+
     /// Random shading inputs compared lane by lane with the scalar shader.
-    struct Compare<'a, T> {
-        shader: &'a Shader<T>,
-        cases: &'a [([T; 3], [T; 3], [T; 3], bool)],
+    struct Compare<'a> {
+        shader: &'a Shader<f64>,
+        cases: &'a [Case],
     }
 
-    impl<T: Real> LaneKernel for Compare<'_, T> {
+    impl LaneKernel for Compare<'_> {
         type Output = usize;
         #[inline(always)]
-        fn run<const N: usize>(self) -> usize {
+        fn run<V: Vector>(self) -> usize {
             let mut compared = 0;
-            for chunk in self.cases.chunks_exact(N) {
-                let lane = |f: &dyn Fn(usize) -> T| Lanes::<T, N>(std::array::from_fn(f));
-                let p = [0, 1, 2].map(|a| lane(&|i| chunk[i].0[a]));
-                let n = [0, 1, 2].map(|a| lane(&|i| chunk[i].1[a]));
-                let v = [0, 1, 2].map(|a| lane(&|i| chunk[i].2[a]));
-                let active = Mask(std::array::from_fn(|i| chunk[i].3));
+            for chunk in self.cases.chunks_exact(V::N) {
+                let lane = |f: &dyn Fn(&Case) -> f64| V::from_fn(|i| f(&chunk[i]));
+                let p = [0, 1, 2].map(|a| lane(&|c| c.0[a]));
+                let n = [0, 1, 2].map(|a| lane(&|c| c.1[a]));
+                let v = [0, 1, 2].map(|a| lane(&|c| c.2[a]));
+                let active = lane(&|c| f64::from(u8::from(c.3))).gt(V::splat(0.0));
                 let out = self.shader.shade_lanes(active, p, n, v);
                 for (i, &(p, n, v, on)) in chunk.iter().enumerate() {
                     if on {
-                        let lanes = [out[0].0[i], out[1].0[i], out[2].0[i]];
-                        assert_eq!(lanes, self.shader.shade(p, n, v), "lane {i} of {N}");
+                        let lanes = [out[0].lane(i), out[1].lane(i), out[2].lane(i)];
+                        assert_eq!(lanes, self.shader.shade(p, n, v), "lane {i} of {}", V::N);
                         compared += 1;
                     }
                 }
@@ -180,7 +182,7 @@ mod tests {
         }
     }
 
-    fn cases<T: Real>() -> Vec<([T; 3], [T; 3], [T; 3], bool)> {
+    fn cases() -> Vec<Case> {
         let mut state = 0x2545_f491_4f6c_dd1du64;
         let mut next = || {
             state ^= state << 13;
@@ -188,7 +190,6 @@ mod tests {
             state ^= state << 17;
             (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        let t = |v: glam::DVec3| v.to_array().map(T::of);
         (0..4000)
             .map(|k| {
                 let n = glam::DVec3::new(next(), next(), next()).normalize();
@@ -199,12 +200,13 @@ mod tests {
                 } else {
                     n
                 };
-                (t(p), t(n), t(v), k % 5 != 2)
+                (p.to_array(), n.to_array(), v.to_array(), k % 5 != 2)
             })
             .collect()
     }
 
-    fn check<T: Real>() {
+    #[test]
+    fn lanes_equal_scalar_shades_bit_for_bit_on_every_isa() {
         let scene = crate::scene::parse(
             br#"{"material": {"ka": 0.3, "kd": [0.7, 0.4, 0.2], "ks": 0.6, "ns": 37},
             "ambient": 0.05,
@@ -217,12 +219,12 @@ mod tests {
             ]}"#,
         )
         .expect("valid");
-        let cases = cases::<T>();
-        for ns in [37.0, 500.0, 2.5] {
+        let cases = cases();
+        for ns in [37.0, 500.0, 2.5, 0.0] {
             let mut material = scene.material;
             material.ns = ns;
-            let shader = Shader::<T>::new(&material, scene.ambient, &scene.lights);
-            for isa in [Isa::detect(), Isa::Avx2, Isa::Baseline] {
+            let shader = Shader::<f64>::new(&material, scene.ambient, &scene.lights);
+            for isa in [Isa::Avx512, Isa::Avx2, Isa::Baseline] {
                 let compared = dispatch(
                     isa,
                     Compare {
@@ -236,17 +238,8 @@ mod tests {
     }
 
     #[test]
-    fn lanes_equal_scalar_shades_bit_for_bit_in_f64() {
-        check::<f64>();
-    }
-
-    #[test]
-    fn lanes_equal_scalar_shades_bit_for_bit_in_f32() {
-        check::<f32>();
-    }
-
-    #[test]
     fn powi_lanes_is_powi() {
+        use crate::lanes::Lanes;
         for n in [0, 1, 2, 3, 7, 64, 500, 1023, -3] {
             for x in [0.0, 0.3, 0.999_999, 1.0, 0.5f64.powi(9)] {
                 assert_eq!(powi_lanes(Lanes([x; 4]), n).0[0], x.powi(n), "{x}^{n}");

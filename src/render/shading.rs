@@ -13,6 +13,7 @@
 use glam::DVec3;
 use num_traits::Float;
 
+use crate::lanes::{Vector, VectorMask, MAX_LANES};
 use crate::scene::{Light, Material, Rgb};
 
 /// The float types the shading runs in.
@@ -21,6 +22,16 @@ pub trait Real: Float + Send + Sync + std::fmt::Debug + 'static {
     fn of(x: f64) -> Self;
     /// Converts to f64 for the film (exact).
     fn to_f64_exact(self) -> f64;
+    /// [`Shader::shade`] of the lanes of `active`, widened exactly to f64 lanes
+    /// (other lanes unspecified): on vectors for f64, lane by lane for f32 (a
+    /// variant of the speed-accuracy chart, not worth its own vector kernels).
+    fn shade_lanes<V: Vector>(
+        shader: &Shader<Self>,
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_eye: [V; 3],
+    ) -> [V; 3];
 }
 
 impl Real for f32 {
@@ -30,6 +41,23 @@ impl Real for f32 {
     fn to_f64_exact(self) -> f64 {
         f64::from(self)
     }
+    #[inline(always)]
+    fn shade_lanes<V: Vector>(
+        shader: &Shader<f32>,
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_eye: [V; 3],
+    ) -> [V; 3] {
+        let mut out = [[0.0f32; 3]; MAX_LANES];
+        for (i, o) in out.iter_mut().enumerate().take(V::N) {
+            if active.lane(i) {
+                let at = |v: [V; 3]| v.map(|c| c.lane(i) as f32);
+                *o = shader.shade(at(point), at(normal), at(to_eye));
+            }
+        }
+        [0, 1, 2].map(|c| V::from_fn(|i| f64::from(out[i][c])))
+    }
 }
 
 impl Real for f64 {
@@ -38,6 +66,16 @@ impl Real for f64 {
     }
     fn to_f64_exact(self) -> f64 {
         self
+    }
+    #[inline(always)]
+    fn shade_lanes<V: Vector>(
+        shader: &Shader<f64>,
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_eye: [V; 3],
+    ) -> [V; 3] {
+        shader.shade_lanes(active, point, normal, to_eye)
     }
 }
 
