@@ -49,13 +49,14 @@ fn main() {
     names.sort();
 
     println!(
-        "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9}",
+        "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9} {:>9}",
         "scene",
         "size",
         "parse µs",
         "render ms",
         "Mpix/s",
         "ns/px/light",
+        "quant8 ms",
         "png8 ms",
         "exr32 ms",
         "exr16z ms"
@@ -79,6 +80,9 @@ fn main() {
                 exposure: 0.0,
                 sixteen_bit: false,
             };
+            let quantise = median(|| {
+                black_box(swatch::encode::png::sample_bytes(&film, &png_options));
+            });
             let png = median(|| {
                 black_box(encode_png(&film, &png_options).ok());
             });
@@ -99,13 +103,14 @@ fn main() {
             let pixels = f64::from(size) * f64::from(size);
             let lights = scene.lights.len().max(1) as f64;
             println!(
-                "{:<30} {:>5} {:>9.1} {:>9.2} {:>8.1} {:>11.2} {:>9.2} {:>9.2} {:>9.2}",
+                "{:<30} {:>5} {:>9.1} {:>9.2} {:>8.1} {:>11.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2}",
                 path.file_stem().expect("stem").to_string_lossy(),
                 size,
                 parse.as_secs_f64() * 1e6,
                 ms(render),
                 pixels / render.as_secs_f64() / 1e6,
                 render.as_secs_f64() * 1e9 / pixels / lights,
+                ms(quantise),
                 ms(png),
                 ms(exr32),
                 ms(exr16),

@@ -5,6 +5,7 @@ use std::io::Cursor;
 
 use exr::meta::attribute::Chromaticities;
 use exr::prelude::*;
+use half::slice::HalfFloatSliceExt;
 
 use super::EncodeError;
 use crate::film::Film;
@@ -42,16 +43,18 @@ fn compression(method: Method) -> exr::compression::Compression {
     }
 }
 
-fn channel(
-    name: &str,
-    values: impl Iterator<Item = f32>,
-    precision: Precision,
-) -> AnyChannel<FlatSamples> {
+fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<FlatSamples> {
     let samples = match precision {
-        Precision::Float => FlatSamples::F32(values.collect()),
-        // f16::from_f32 rounds values above 65504 to +Inf; clamp first so they stay finite.
+        Precision::Float => FlatSamples::F32(values),
         Precision::Half => {
-            FlatSamples::F16(values.map(|v| f16::from_f32(v.min(HALF_MAX))).collect())
+            // f16 rounds values above 65504 to +Inf; clamp first so they stay finite.
+            let clamped: Vec<f32> = values.into_iter().map(|v| v.min(HALF_MAX)).collect();
+            let mut half = vec![f16::ZERO; clamped.len()];
+            // The slice conversion uses the CPU's F16C instructions where it has
+            // them (found at run time), 8 values per instruction; it rounds to
+            // nearest even, as `f16::from_f32` does, so the bits are the same.
+            half.convert_from_f32_slice(&clamped);
+            FlatSamples::F16(half)
         }
     };
     AnyChannel::new(name, samples)
@@ -66,7 +69,11 @@ pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<
         .enumerate()
         .map(|(c, name)| {
             // The film is within f32's range by construction: the cast only rounds.
-            channel(name, px.iter().map(|p| p[c] as f32), options.precision)
+            channel(
+                name,
+                px.iter().map(|p| p[c] as f32).collect(),
+                options.precision,
+            )
         })
         .collect();
     let encoding = Encoding {

@@ -3,7 +3,7 @@
 
 use rayon::prelude::*;
 
-use super::quantise::Quantiser;
+use super::quantise::{EightBit, Quantiser};
 use super::EncodeError;
 use crate::film::Film;
 
@@ -22,69 +22,107 @@ pub struct PngOptions {
 /// `2^exposure`, clamped to [0, 1], sRGB OETF, `floor(V * max + 0.5)`; alpha
 /// quantised the same way without the OETF.
 pub fn quantise(film: &Film, options: &PngOptions) -> Vec<u16> {
+    let q = quantiser(options);
+    let scale = options.exposure.exp2();
     let mut out = vec![0u16; film.pixels.len() * 4];
-    quantise_with(film, options, &mut out, 1, |o, code| o[0] = code);
+    out.par_chunks_mut(4 * film.width as usize)
+        .zip(film.pixels.par_chunks(film.width as usize))
+        .for_each(|(row_out, row_in)| {
+            for (o, &pixel) in row_out.chunks_exact_mut(4).zip(row_in) {
+                o.copy_from_slice(&codes(q, scale, pixel));
+            }
+        });
     out
 }
 
-/// The quantisation loop, writing each code through `store` into `stride`
-/// elements of `out` (row-parallel; no intermediate buffer).
-fn quantise_with<E: Send>(
-    film: &Film,
-    options: &PngOptions,
-    out: &mut [E],
-    stride: usize,
-    store: impl Fn(&mut [E], u16) + Sync,
-) {
-    let q = if options.sixteen_bit {
+fn quantiser(options: &PngOptions) -> &'static Quantiser {
+    if options.sixteen_bit {
         Quantiser::sixteen()
     } else {
         Quantiser::eight()
-    };
+    }
+}
+
+/// The four codes of one premultiplied pixel.
+#[inline]
+fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
+    if a == 1.0 && scale == 1.0 {
+        // Every ray hit (the common case) and no exposure: un-premultiplying and
+        // scaling are exact identities, and alpha's code is the maximum.
+        return [q.code(r), q.code(g), q.code(b), q.max() as u16];
+    }
+    if a.is_nan() || a <= 0.0 {
+        return [0; 4];
+    }
+    // (rgb / alpha) * 2^exposure, in this order, as the contract writes it:
+    // folding the two into one factor would round differently.
+    let straight = |c: f64| c / a * scale;
+    [
+        q.code(straight(r)),
+        q.code(straight(g)),
+        q.code(straight(b)),
+        q.linear_code(a),
+    ]
+}
+
+/// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
+/// code, two (big-endian) per 16-bit code.
+fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
+    let q = quantiser(options);
     let scale = options.exposure.exp2();
-    let per_pixel = 4 * stride;
-    out.par_chunks_mut(per_pixel * film.width as usize)
-        .zip(film.pixels.par_chunks(film.width as usize))
-        .for_each(|(row_out, row_in)| {
-            for (o, &[r, g, b, a]) in row_out.chunks_exact_mut(per_pixel).zip(row_in) {
-                // (rgb / alpha) * 2^exposure, in this order, as the contract writes it:
-                // folding the two into one factor would round differently.
-                // Where every ray hit (a = 1, the common case) and there is no
-                // exposure, both operations are exact identities and are skipped.
-                let straight = |c: f64| {
-                    if a == 1.0 && scale == 1.0 {
-                        c
-                    } else if a > 0.0 {
-                        c / a * scale
-                    } else {
-                        0.0
-                    }
-                };
-                let codes = [
-                    q.code(straight(r)),
-                    q.code(straight(g)),
-                    q.code(straight(b)),
-                    q.linear_code(a),
-                ];
-                for (slot, code) in o.chunks_exact_mut(stride).zip(codes) {
-                    store(slot, code);
-                }
+    if options.sixteen_bit {
+        for (o, &pixel) in out.chunks_exact_mut(8).zip(pixels) {
+            for (slot, code) in o.chunks_exact_mut(2).zip(codes(q, scale, pixel)) {
+                slot.copy_from_slice(&code.to_be_bytes());
             }
-        });
+        }
+    } else if scale == 1.0 {
+        // The encoder's common case, on the fixed-size 8-bit table.
+        let t = EightBit::get();
+        for (o, &[r, g, b, a]) in out.chunks_exact_mut(4).zip(pixels) {
+            let rgba = if a == 1.0 {
+                [t.code(r), t.code(g), t.code(b), 255]
+            } else {
+                codes(q, scale, [r, g, b, a]).map(|c| c as u8)
+            };
+            o.copy_from_slice(&rgba);
+        }
+    } else {
+        for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+            for (slot, code) in o.iter_mut().zip(codes(q, scale, pixel)) {
+                *slot = code as u8;
+            }
+        }
+    }
+}
+
+fn bytes_per_pixel(options: &PngOptions) -> usize {
+    if options.sixteen_bit {
+        8
+    } else {
+        4
+    }
+}
+
+/// The PNG sample bytes of `film`, row-major straight-alpha RGBA: the codes of
+/// [`quantise`], one byte each at 8 bits, two (big-endian) at 16.
+pub fn sample_bytes(film: &Film, options: &PngOptions) -> Vec<u8> {
+    let width = film.width as usize;
+    let mut bytes = vec![0u8; film.pixels.len() * bytes_per_pixel(options)];
+    bytes
+        .par_chunks_mut(width * bytes_per_pixel(options))
+        .zip(film.pixels.par_chunks(width))
+        .for_each(|(out, row)| quantise_rows(row, options, out));
+    bytes
 }
 
 /// Encodes `film` as a PNG file.
+///
+/// Quantising runs row-parallel; filtering and deflating are one sequential
+/// stream. (Overlapping the two, bands quantised on the pool while this thread
+/// deflated, measured slower on two cores: 2.5-2.9 ms against 2.1 ms at 512².)
 pub fn encode_png(film: &Film, options: &PngOptions) -> Result<Vec<u8>, EncodeError> {
-    // The PNG sample bytes directly: one byte per 8-bit code, two (big-endian) per 16-bit.
-    let stride = if options.sixteen_bit { 2 } else { 1 };
-    let mut bytes = vec![0u8; film.pixels.len() * 4 * stride];
-    if options.sixteen_bit {
-        quantise_with(film, options, &mut bytes, 2, |o, code| {
-            o.copy_from_slice(&code.to_be_bytes())
-        });
-    } else {
-        quantise_with(film, options, &mut bytes, 1, |o, code| o[0] = code as u8);
-    }
+    let bytes = sample_bytes(film, options);
     let mut out = Vec::with_capacity(bytes.len() / 4 + 1024);
     {
         let mut encoder = ::png::Encoder::new(&mut out, film.width, film.height);

@@ -7,9 +7,10 @@
 //! smallest f64 whose reference code is > k, found next to the EOTF of the tie
 //! `(k + 0.5) / max` by bisection over f64 bit patterns (their order is the order
 //! of the values for non-negative floats). A lookup then gives the reference code
-//! for every input, bit for bit: a bucket table indexed by the top bits of the
-//! input's f32 rounding gives a starting code, and a step or two over the
-//! thresholds finishes it.
+//! for every input, bit for bit: a bucket table indexed by the input's exponent
+//! and top mantissa bits gives the code at the bucket's lowest value, and a
+//! comparison with the next threshold or two finishes it (one for 8 bits: its
+//! buckets are narrower than a code step).
 
 use std::sync::OnceLock;
 
@@ -20,7 +21,9 @@ pub struct Quantiser {
     max: u32,
     /// `thresholds[k]`: smallest L with code(L) >= k + 1, for k in 0..max.
     thresholds: Vec<f64>,
-    /// The code of the lowest f32 of each bucket of f32 bit patterns.
+    /// The code of the lowest f64 of each bucket: bucket `b` holds the inputs
+    /// whose bits `>> shift` are `LOWEST_BITS >> shift` plus `b` (inputs below the
+    /// first bucket all have code 0 and share it).
     buckets: Vec<u16>,
     shift: u32,
     /// Threshold comparisons that always finish a lookup from a bucket's start
@@ -28,7 +31,11 @@ pub struct Quantiser {
     steps: usize,
 }
 
-const ONE_F32_BITS: u32 = 0x3F80_0000;
+const ONE_F64_BITS: u64 = 0x3FF0_0000_0000_0000;
+
+/// 2^-30: every input below it has code 0 at both depths (the first 16-bit
+/// threshold is about 5.9e-7, near 2^-20.7), so the tables start here.
+const LOWEST_BITS: u64 = (1023 - 30) << 52;
 
 /// The contract's rule in f64, for an already clamped `linear` in [0, 1].
 pub fn reference_code(linear: f64, max: u32) -> u32 {
@@ -60,26 +67,28 @@ fn threshold(k: u32, max: u32) -> f64 {
 }
 
 impl Quantiser {
+    /// Tables for `bits`-bit codes with buckets of `2^shift` f64 bit patterns.
     fn build(bits: u32, shift: u32) -> Quantiser {
         let max = (1u32 << bits) - 1;
         let thresholds: Vec<f64> = (1..=max).map(|k| threshold(k, max)).collect();
-        let mut buckets = Vec::with_capacity((ONE_F32_BITS >> shift) as usize + 1);
+        let (first, last) = (LOWEST_BITS >> shift, ONE_F64_BITS >> shift);
+        let mut buckets = Vec::with_capacity((last - first + 1) as usize);
         let mut code = 0usize;
-        for b in 0..=(ONE_F32_BITS >> shift) {
-            let lowest = f64::from(f32::from_bits(b << shift));
+        for b in first..=last {
+            let lowest = f64::from_bits(b << shift);
             while code < thresholds.len() && lowest >= thresholds[code] {
                 code += 1;
             }
             buckets.push(code as u16);
         }
-        // From `bucket - 1` a lookup climbs past at most the codes of one bucket,
-        // plus one for the f32 rounding of the input into the next bucket.
+        // From a bucket's start a lookup climbs past at most the thresholds
+        // inside that bucket, which is how far the next bucket's code is.
         let widest = buckets
             .windows(2)
             .map(|w| usize::from(w[1] - w[0]))
             .max()
             .unwrap_or(0);
-        let steps = widest + 2;
+        let steps = widest.max(1);
         let mut thresholds = thresholds;
         thresholds.extend(std::iter::repeat_n(f64::INFINITY, steps + 1));
         Quantiser {
@@ -91,18 +100,19 @@ impl Quantiser {
         }
     }
 
-    /// The 8-bit quantiser (tables built on first use, ~35 KB).
+    /// The 8-bit quantiser (tables built on first use, ~10 KB).
     pub fn eight() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
-        // 2^16-pattern buckets keep 7 mantissa bits: under one code step per bucket.
-        Q.get_or_init(|| Quantiser::build(8, 16))
+        // Buckets keep 7 mantissa bits: under one code step each (the OETF's
+        // slope times a bucket's width is at most 0.88 codes), so one comparison.
+        Q.get_or_init(|| Quantiser::build(8, 52 - 7))
     }
 
-    /// The 16-bit quantiser (tables built on first use, ~2.6 MB).
+    /// The 16-bit quantiser (tables built on first use, ~1.1 MB).
     pub fn sixteen() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
-        // 2^10-pattern buckets keep 13 mantissa bits: about two code steps per bucket.
-        Q.get_or_init(|| Quantiser::build(16, 10))
+        // Buckets keep 13 mantissa bits: a few code steps each.
+        Q.get_or_init(|| Quantiser::build(16, 52 - 13))
     }
 
     /// The largest code, `2^bits - 1`.
@@ -114,10 +124,10 @@ impl Quantiser {
     #[inline]
     pub fn code(&self, l: f64) -> u16 {
         let l = if l > 0.0 { l.min(1.0) } else { 0.0 };
-        let bucket = ((l as f32).to_bits() >> self.shift) as usize;
-        // `l as f32` may round up into the next bucket, past at most one threshold
-        // (thresholds are far more than an f32 ulp apart): start one code lower.
-        let mut code = usize::from(self.buckets[bucket].saturating_sub(1));
+        // Non-negative floats order as their bits: the bucket is a subtraction.
+        let bucket =
+            ((l.to_bits() >> self.shift).saturating_sub(LOWEST_BITS >> self.shift)) as usize;
+        let mut code = usize::from(self.buckets[bucket]);
         // A fixed number of branch-free steps: each adds 1 while l is past the
         // next threshold (they are sorted, so the first miss ends the climb).
         for _ in 0..self.steps {
@@ -134,6 +144,50 @@ impl Quantiser {
     }
 }
 
+/// The 8-bit lookup with fixed-size tables: the same codes as
+/// [`Quantiser::eight`], without bounds checks in the loop (a `u8` code indexes
+/// 256 thresholds and a masked bucket index 4096 buckets, which the compiler
+/// can prove in range). This is the PNG encoder's inner loop.
+pub struct EightBit {
+    /// Code at each bucket's lowest value (beyond the last bucket: 255).
+    buckets: Box<[u8; 4096]>,
+    /// `thresholds[k]`: smallest L with code > k; `thresholds[255] = +inf`.
+    thresholds: Box<[f64; 256]>,
+    first: u64,
+    shift: u32,
+}
+
+impl EightBit {
+    /// The table, built on first use from [`Quantiser::eight`].
+    pub fn get() -> &'static EightBit {
+        static T: OnceLock<EightBit> = OnceLock::new();
+        T.get_or_init(|| {
+            let q = Quantiser::eight();
+            let mut buckets = Box::new([255u8; 4096]);
+            for (slot, &code) in buckets.iter_mut().zip(&q.buckets) {
+                *slot = code as u8;
+            }
+            let mut thresholds = Box::new([f64::INFINITY; 256]);
+            thresholds.copy_from_slice(&q.thresholds[..256]);
+            EightBit {
+                buckets,
+                thresholds,
+                first: LOWEST_BITS >> q.shift,
+                shift: q.shift,
+            }
+        })
+    }
+
+    /// [`Quantiser::code`] at 8 bits.
+    #[inline]
+    pub fn code(&self, l: f64) -> u8 {
+        let l = if l > 0.0 { l.min(1.0) } else { 0.0 };
+        let bucket = (l.to_bits() >> self.shift).saturating_sub(self.first) as usize;
+        let start = self.buckets[bucket & 4095];
+        start + u8::from(l >= self.thresholds[usize::from(start)])
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,7 +201,7 @@ mod tests {
             )
         };
         let mut bits = 0u32;
-        while bits <= ONE_F32_BITS {
+        while bits <= 0x3F80_0000 {
             check(f64::from(f32::from_bits(bits)));
             bits += stride;
         }
@@ -158,13 +212,69 @@ mod tests {
                 check(f64::from_bits(b));
             }
         }
-        // And f64 values just below and above f32 values (the bucket rounding).
+        // And f64 values just below and above f32 values, and bucket edges.
         let mut bits = 1u32;
-        while bits < ONE_F32_BITS {
+        while bits < 0x3F80_0000 {
             let v = f64::from(f32::from_bits(bits));
             check(v * (1.0 - 1e-9));
             check(v * (1.0 + 1e-9));
             bits += stride * 7;
+        }
+    }
+
+    #[test]
+    fn an_eight_bit_lookup_takes_one_comparison() {
+        let q = Quantiser::eight();
+        assert_eq!(q.steps, 1);
+        // The fixed-size table holds every bucket, and 255 is the last code.
+        assert!(q.buckets.len() <= 4096, "{}", q.buckets.len());
+        assert_eq!(q.thresholds[255], f64::INFINITY);
+    }
+
+    #[test]
+    fn the_fixed_eight_bit_table_gives_the_quantiser_codes() {
+        let (q, t) = (Quantiser::eight(), EightBit::get());
+        let mut bits = 0u64;
+        while bits <= 1f64.to_bits() + (1 << 40) {
+            let l = f64::from_bits(bits);
+            assert_eq!(u16::from(t.code(l)), q.code(l), "L = {l:e}");
+            bits += (1 << 36) + 12345;
+        }
+        for &th in &q.thresholds[..255] {
+            for l in [
+                th,
+                f64::from_bits(th.to_bits() - 1),
+                f64::from_bits(th.to_bits() + 1),
+            ] {
+                assert_eq!(u16::from(t.code(l)), q.code(l), "L = {l:e}");
+            }
+        }
+        for l in [-1.0, f64::NAN, f64::INFINITY, 0.0, -0.0, 2.0] {
+            assert_eq!(u16::from(t.code(l)), q.code(l), "L = {l:e}");
+        }
+    }
+
+    #[test]
+    fn bucket_edges_and_the_smallest_inputs_quantise_exactly() {
+        for q in [Quantiser::eight(), Quantiser::sixteen()] {
+            let first = LOWEST_BITS >> q.shift;
+            for b in (first..=ONE_F64_BITS >> q.shift).step_by(7) {
+                for d in [-1i64, 0, 1] {
+                    let l = f64::from_bits(((b << q.shift) as i64 + d) as u64);
+                    assert_eq!(
+                        u32::from(q.code(l)),
+                        reference_code(l, q.max()),
+                        "L = {l:e}"
+                    );
+                }
+            }
+            for l in [f64::MIN_POSITIVE, 5e-324, 1e-200, 2f64.powi(-30), 1e-9] {
+                assert_eq!(
+                    u32::from(q.code(l)),
+                    reference_code(l, q.max()),
+                    "L = {l:e}"
+                );
+            }
         }
     }
 
