@@ -152,6 +152,11 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
 
 /// Writes through a temporary file in the same directory and renames it, so a
 /// failure never leaves a partial file under the requested name.
+///
+/// No fsync: the rename already makes the result all-or-nothing for every
+/// reader, and a render is reproducible from its request, so paying ~0.7 ms
+/// per file (a tenth of a preview's budget) for durability across a power loss
+/// buys nothing a caller needs.
 fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let dir = path
         .parent()
@@ -168,7 +173,6 @@ fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let result = (|| {
         let mut file = std::fs::File::create(&tmp)?;
         file.write_all(bytes)?;
-        file.sync_all()?;
         std::fs::rename(&tmp, path)
     })();
     if result.is_err() {
