@@ -14,6 +14,12 @@
 //!
 //! Conditions are masks combined with `&`, `|` and `!`, never with branches:
 //! code that may skip work tests a whole mask ([`VectorMask::any`]).
+//!
+//! Kernels keep vector arithmetic out of closures (`array::map`, `from_fn`):
+//! a closure is a function of its own without the kernel's target features, so
+//! the intrinsics inside it could not be inlined and each became a call
+//! (measured: half the time of an adaptive render went to such calls). The
+//! 3-vector helpers below are for that; closures handle scalars only.
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
@@ -77,7 +83,60 @@ pub trait Vector:
     /// Lane-wise `f`, through scalars (for the rare operation with no vector form).
     #[inline(always)]
     fn map(self, f: impl Fn(f64) -> f64) -> Self {
-        Self::from_fn(|i| f(self.lane(i)))
+        let lanes = self.to_array();
+        Self::from_fn(|i| f(lanes[i]))
+    }
+
+    /// A 3-vector with every lane `v`.
+    #[inline(always)]
+    fn splat3(v: [f64; 3]) -> [Self; 3] {
+        [Self::splat(v[0]), Self::splat(v[1]), Self::splat(v[2])]
+    }
+
+    /// `a - b` per component.
+    #[inline(always)]
+    fn sub3(a: [Self; 3], b: [Self; 3]) -> [Self; 3] {
+        [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+    }
+
+    /// `a * k` per component.
+    #[inline(always)]
+    fn scale3(a: [Self; 3], k: Self) -> [Self; 3] {
+        [a[0] * k, a[1] * k, a[2] * k]
+    }
+
+    /// `a + k * d` per component (a point along a ray).
+    #[inline(always)]
+    fn add_scaled3(a: [Self; 3], k: Self, d: [Self; 3]) -> [Self; 3] {
+        [a[0] + k * d[0], a[1] + k * d[1], a[2] + k * d[2]]
+    }
+
+    /// `a - k * d` per component.
+    #[inline(always)]
+    fn sub_scaled3(a: [Self; 3], k: Self, d: [Self; 3]) -> [Self; 3] {
+        [a[0] - k * d[0], a[1] - k * d[1], a[2] - k * d[2]]
+    }
+
+    /// `k * n - l` per component (a reflected vector).
+    #[inline(always)]
+    fn scaled_sub3(k: Self, n: [Self; 3], l: [Self; 3]) -> [Self; 3] {
+        [k * n[0] - l[0], k * n[1] - l[1], k * n[2] - l[2]]
+    }
+
+    /// `-a` per component.
+    #[inline(always)]
+    fn neg3(a: [Self; 3]) -> [Self; 3] {
+        [-a[0], -a[1], -a[2]]
+    }
+
+    /// `yes` where `mask` holds, `no` elsewhere, per component.
+    #[inline(always)]
+    fn select3(mask: Self::Mask, yes: [Self; 3], no: [Self; 3]) -> [Self; 3] {
+        [
+            Self::select(mask, yes[0], no[0]),
+            Self::select(mask, yes[1], no[1]),
+            Self::select(mask, yes[2], no[2]),
+        ]
     }
 }
 

@@ -90,14 +90,28 @@ impl<V: Vector> LaneHits<V> {
             };
             *slot = shape.intersect(&ray);
         }
-        let field = |f: &dyn Fn(&Hit) -> f64| V::from_fn(|i| hits[i].as_ref().map_or(0.0, f));
+        let hits = &hits;
         LaneHits {
-            hit: field(&|_| 1.0).gt(V::splat(0.0)),
-            t: field(&|h| h.t),
-            point: [0, 1, 2].map(|a| field(&|h| h.point[a])),
-            normal: [0, 1, 2].map(|a| field(&|h| h.normal[a])),
+            hit: gather_field::<V>(hits, |_| 1.0).gt(V::splat(0.0)),
+            t: gather_field(hits, |h| h.t),
+            point: [
+                gather_field(hits, |h| h.point.x),
+                gather_field(hits, |h| h.point.y),
+                gather_field(hits, |h| h.point.z),
+            ],
+            normal: [
+                gather_field(hits, |h| h.normal.x),
+                gather_field(hits, |h| h.normal.y),
+                gather_field(hits, |h| h.normal.z),
+            ],
         }
     }
+}
+
+/// Field `f` of each lane's hit (0 for a miss), as a vector.
+#[inline(always)]
+fn gather_field<V: Vector>(hits: &[Option<Hit>; MAX_LANES], f: impl Fn(&Hit) -> f64) -> V {
+    V::from_fn(|i| hits[i].as_ref().map_or(0.0, &f))
 }
 
 /// One of the closed set of preview shapes, at the contract's size.

@@ -53,10 +53,10 @@ impl Sphere {
     /// in the same order on each lane, so each lane equals the scalar hit bit for bit.
     #[inline(always)]
     pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
-        let o = origin.to_array().map(V::splat);
+        let o = V::splat3(origin.to_array());
         let d = direction;
         let b_half = V::dot(o, d);
-        let perp = [0, 1, 2].map(|a| o[a] - b_half * d[a]);
+        let perp = V::sub_scaled3(o, b_half, d);
         let r2 = self.radius * self.radius;
         let disc = V::splat(r2) - V::dot(perp, perp);
         let c = V::splat(origin.length_squared() - r2);
@@ -75,13 +75,13 @@ impl Sphere {
         if !crate::lanes::VectorMask::any(hit) {
             return LaneHits::none();
         }
-        let point = [0, 1, 2].map(|a| o[a] + t * d[a]);
+        let point = V::add_scaled3(o, t, d);
         let inv_length = V::splat(1.0) / V::dot(point, point).sqrt();
-        let normal = point.map(|p| p * inv_length);
+        let normal = V::scale3(point, inv_length);
         LaneHits {
             hit,
             t,
-            point: normal.map(|n| n * V::splat(self.radius)),
+            point: V::scale3(normal, V::splat(self.radius)),
             normal,
         }
     }

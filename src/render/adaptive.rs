@@ -16,6 +16,7 @@
 //! they equal a fixed-`max` render of that pixel bit for bit.
 
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
@@ -23,17 +24,38 @@ use super::shading::Real;
 use super::{sample_pattern, Cancelled, Tracer};
 use crate::film::Film;
 use crate::lanes::{self, LaneKernel, Vector, MAX_LANES};
+use crate::scene::srgb_encode;
 use crate::scene::Scene;
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
-/// OETF in f32 (a decision aid only; it never reaches an output file).
+/// OETF (a decision aid only; it never reaches an output file).
+///
+/// The OETF is tabulated at the 2^16-pattern steps of `l`'s f32 bits and
+/// interpolated linearly in the low 16 bits, which within a binade is linear
+/// in `l`: off the exact f64 OETF by under 3e-6 (a test holds it to that),
+/// under a thousandth of the default tolerance, for a table lookup instead of
+/// a `powf` per channel (which took a quarter of an adaptive render).
 fn display(linear: f64, scale: f64) -> f32 {
+    let table = display_table();
     let l = (linear * scale).clamp(0.0, 1.0) as f32;
-    if l <= 0.003_130_8 {
-        12.92 * l
-    } else {
-        1.055 * l.powf(1.0 / 2.4) - 0.055
+    let bits = l.to_bits();
+    let i = (bits >> 16) as usize;
+    let frac = (bits & 0xFFFF) as f32 * (1.0 / 65536.0);
+    match (table.get(i), table.get(i + 1)) {
+        (Some(&lo), Some(&hi)) => lo + (hi - lo) * frac,
+        // l <= 1, so i + 1 is within the table; keep the exact value otherwise.
+        _ => srgb_encode(f64::from(l)) as f32,
     }
+}
+
+/// The OETF at every f32 whose low 16 bits are zero, from 0 to just past 1.
+fn display_table() -> &'static [f32] {
+    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
+    TABLE.get_or_init(|| {
+        (0..=(1f32.to_bits() >> 16) + 1)
+            .map(|i| srgb_encode(f64::from(f32::from_bits(i << 16))) as f32)
+            .collect()
+    })
 }
 
 /// What pass 1 decides for one pixel from its four coarse rays.
@@ -47,72 +69,114 @@ struct Coarse {
     seen: u8,
 }
 
-/// The pass-1 rule for one pixel's four rays, in pattern order.
+/// The pass-1 rule for one pixel's four rays, in pattern order. Inlined into
+/// the lane kernel, so the rays' values pass in registers.
+#[inline(always)]
 fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64) -> Coarse {
-    let mut values = [[0.0f32; 4]; 4];
     let mut acc = [0.0; 4];
     let mut seen = 0u8;
-    for (i, (rgba, surface)) in samples.iter().enumerate() {
+    for (rgba, surface) in &samples {
         seen |= surface;
         for c in 0..4 {
             acc[c] += rgba[c];
-            values[i][c] = if c == 3 {
-                rgba[c] as f32
-            } else {
-                display(rgba[c], scale)
-            };
         }
     }
-    let mixed = samples.iter().any(|s| s.1 != samples[0].1);
+    let mean = acc.map(|v| v * 0.25);
+    let first = samples[0];
+    let mixed = samples[1..].iter().fold(false, |m, s| m | (s.1 != first.1));
+    if mixed {
+        return Coarse {
+            mean,
+            uncertain: 2,
+            seen,
+        };
+    }
+    // Four identical rays (background, flat colour): no jump and no twist.
+    if samples[1..].iter().all(|s| s.0 == first.0) {
+        return Coarse {
+            mean,
+            uncertain: 0,
+            seen,
+        };
+    }
+    let mut values = [[0.0f32; 4]; 4];
+    for (v, (rgba, _)) in values.iter_mut().zip(&samples) {
+        *v = [
+            display(rgba[0], scale),
+            display(rgba[1], scale),
+            display(rgba[2], scale),
+            rgba[3] as f32,
+        ];
+    }
     let (mut jump, mut twist) = (0.0f32, 0.0f32);
     for c in 0..4 {
-        let v = values.map(|s| s[c]);
-        let (lo, hi) = v
-            .iter()
-            .fold((f32::MAX, f32::MIN), |(lo, hi), &x| (lo.min(x), hi.max(x)));
+        let [v0, v1, v2, v3] = values;
+        let v = [v0[c], v1[c], v2[c], v3[c]];
+        let (lo, hi) = (
+            v[0].min(v[1]).min(v[2].min(v[3])),
+            v[0].max(v[1]).max(v[2].max(v[3])),
+        );
         jump = jump.max(hi - lo);
         // Pattern order: (¼,¼), (¾,¼), (¼,¾), (¾,¾).
         twist = twist.max((v[0] + v[3] - v[1] - v[2]).abs());
     }
-    let uncertain = if mixed || f64::from(jump) > 16.0 * tolerance {
+    let uncertain = if f64::from(jump) > 16.0 * tolerance {
         2
     } else {
         u8::from(f64::from(twist) > tolerance)
     };
     Coarse {
-        mean: acc.map(|v| v * 0.25),
+        mean,
         uncertain,
         seen,
     }
 }
 
-/// Pass 1 over one row: the four coarse rays of `N` neighbouring pixels at once.
-struct CoarseRow<'a, T, F> {
+/// Pass 1 over one row: the four coarse rays of a vector of neighbouring
+/// pixels at once, then the decision for each pixel.
+struct CoarseRow<'a, T> {
     tracer: &'a Tracer<T>,
     y: u32,
     coarse: &'a [[f64; 2]],
-    width: u32,
-    decide: F,
+    tolerance: f64,
+    scale: f64,
+    /// The row's means, flags and surface sets (see [`Coarse`]).
+    row: &'a mut [[f64; 4]],
+    flags: &'a mut [u8],
+    masks: &'a mut [u8],
 }
 
-impl<T: Real, F: FnMut(usize, [([f64; 4], u8); 4])> LaneKernel for CoarseRow<'_, T, F> {
+impl<T: Real> LaneKernel for CoarseRow<'_, T> {
     type Output = ();
 
     #[inline(always)]
-    fn run<V: Vector>(mut self) {
+    fn run<V: Vector>(self) {
         let py = f64::from(self.y);
-        for x0 in (0..self.width).step_by(V::N) {
-            let x = V::from_fn(|i| f64::from(x0 + i as u32));
-            let rays: [_; 4] = std::array::from_fn(|k| {
-                let [ox, oy] = self.coarse[k];
+        let width = self.row.len();
+        for x0 in (0..width).step_by(V::N) {
+            let x = V::from_fn(|i| (x0 + i) as f64);
+            let mut rays = [([[0.0; MAX_LANES]; 4], [0u8; MAX_LANES]); 4];
+            for (ray, &[ox, oy]) in rays.iter_mut().zip(self.coarse) {
                 let s = self.tracer.trace_lanes(x + V::splat(ox), V::splat(py + oy));
-                let seen: [u8; MAX_LANES] =
-                    std::array::from_fn(|i| if i < V::N { s.seen(i) } else { 0 });
-                (s.rgba.map(V::to_array), seen)
-            });
-            for i in 0..V::N.min((self.width - x0) as usize) {
-                let samples = rays.map(|(rgba, seen)| (rgba.map(|c| c[i]), seen[i]));
-                (self.decide)(x0 as usize + i, samples);
+                let [r, g, b, a] = s.rgba;
+                ray.0 = [r.to_array(), g.to_array(), b.to_array(), a.to_array()];
+                for (i, seen) in ray.1.iter_mut().enumerate().take(V::N) {
+                    *seen = s.seen(i);
+                }
+            }
+            for i in 0..V::N.min(width - x0) {
+                let sample = |k: usize| {
+                    let (rgba, seen) = &rays[k];
+                    ([rgba[0][i], rgba[1][i], rgba[2][i], rgba[3][i]], seen[i])
+                };
+                let pixel = classify(
+                    [sample(0), sample(1), sample(2), sample(3)],
+                    self.tolerance,
+                    self.scale,
+                );
+                self.row[x0 + i] = pixel.mean;
+                self.flags[x0 + i] = pixel.uncertain;
+                self.masks[x0 + i] = pixel.seen;
             }
         }
     }
@@ -169,13 +233,11 @@ pub(super) fn run<T: Real>(
                 tracer,
                 y: y as u32,
                 coarse: &coarse,
-                width: scene.width,
-                decide: |x: usize, samples| {
-                    let pixel = classify(samples, tolerance, scale);
-                    row[x] = pixel.mean;
-                    flags[x] = pixel.uncertain;
-                    masks[x] = pixel.seen;
-                },
+                tolerance,
+                scale,
+                row,
+                flags,
+                masks,
             };
             lanes::dispatch(tracer.isa, kernel);
         });
@@ -183,22 +245,26 @@ pub(super) fn run<T: Real>(
         return Err(Cancelled);
     }
 
-    // Refine flagged pixels, and every neighbour of a pixel flagged 2.
-    let refine: Vec<bool> = (0..width * height)
-        .into_par_iter()
-        .map(|i| {
-            let (x, y) = (i % width, i / width);
-            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+    // Refine flagged pixels, and every neighbour of a pixel flagged 2 or with
+    // another set of surfaces.
+    let mut refine = vec![false; width * height];
+    refine
+        .par_chunks_mut(width)
+        .enumerate()
+        .for_each(|(y, row)| {
             let (y0, y1) = (y.saturating_sub(1), (y + 1).min(height - 1));
-            uncertain[i] > 0
-                || (y0..=y1).any(|yy| {
-                    (x0..=x1).any(|xx| {
-                        let j = yy * width + xx;
-                        uncertain[j] == 2 || seen[j] != seen[i]
-                    })
-                })
-        })
-        .collect();
+            for (x, flag) in row.iter_mut().enumerate() {
+                let i = y * width + x;
+                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+                let mut needed = uncertain[i] > 0;
+                for yy in y0..=y1 {
+                    for j in yy * width + x0..=yy * width + x1 {
+                        needed |= (uncertain[j] == 2) | (seen[j] != seen[i]);
+                    }
+                }
+                *flag = needed;
+            }
+        });
 
     film.pixels
         .par_chunks_mut(width)
@@ -221,4 +287,24 @@ pub(super) fn run<T: Real>(
         return Err(Cancelled);
     }
     Ok(film)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_display_table_is_within_3e_6_of_the_oetf() {
+        let mut worst = 0.0f64;
+        for k in 0..=200_000u32 {
+            let l = f64::from(k) / 200_000.0;
+            let l = l * l; // dense near 0, where the curve bends most
+            let exact = srgb_encode(f64::from(l as f32));
+            worst = worst.max((f64::from(display(l, 1.0)) - exact).abs());
+        }
+        assert!(worst < 3e-6, "{worst:e}");
+        assert_eq!(display(2.0, 1.0), 1.0);
+        assert_eq!(display(-1.0, 1.0), 0.0);
+        assert_eq!(display(0.25, 4.0), 1.0);
+    }
 }

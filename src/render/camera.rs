@@ -59,9 +59,13 @@ impl RayGenerator {
         let s = V::splat;
         let sx = s(2.0) * px * s(self.inv_width) - s(1.0);
         let sy = s(1.0) - s(2.0) * py * s(self.inv_height);
-        let dir =
-            [0, 1, 2].map(|a| s(self.forward[a]) + sx * s(self.right[a]) + sy * s(self.up[a]));
+        let (f, r, u) = (self.forward, self.right, self.up);
+        let dir = [
+            s(f.x) + sx * s(r.x) + sy * s(u.x),
+            s(f.y) + sx * s(r.y) + sy * s(u.y),
+            s(f.z) + sx * s(r.z) + sy * s(u.z),
+        ];
         let inv_length = s(1.0) / V::dot(dir, dir).sqrt();
-        dir.map(|c| c * inv_length)
+        V::scale3(dir, inv_length)
     }
 }

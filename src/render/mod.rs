@@ -220,24 +220,23 @@ impl<T: Real> Tracer<T> {
         let on_floor = floor.hit & (!object.hit | floor.t.lt(object.t));
         let on_object = object.hit & !on_floor;
         // V = -ray direction (see `inputs`).
-        let to_eye = d.map(|c| -c);
+        let to_eye = V::neg3(d);
         let mut rgb = [V::splat(0.0); 3];
         if on_object.any() {
             rgb = T::shade_lanes(&self.object, on_object, object.point, object.normal, to_eye);
         }
         if let Some(shader) = self.floor_shader.as_ref().filter(|_| on_floor.any()) {
             let lit = T::shade_lanes(shader, on_floor, floor.point, floor.normal, to_eye);
-            rgb = [0, 1, 2].map(|c| V::select(on_floor, lit[c], rgb[c]));
+            rgb = V::select3(on_floor, lit, rgb);
         }
         let hit = on_object | on_floor;
-        let bg = self.background.map(V::splat);
-        let [r, g, b] = rgb.map(film_lanes);
+        let bg = self.background;
         LaneSamples {
             rgba: [
-                V::select(hit, r, bg[0]),
-                V::select(hit, g, bg[1]),
-                V::select(hit, b, bg[2]),
-                V::select(hit, V::splat(1.0), bg[3]),
+                V::select(hit, film_lanes(rgb[0]), V::splat(bg[0])),
+                V::select(hit, film_lanes(rgb[1]), V::splat(bg[1])),
+                V::select(hit, film_lanes(rgb[2]), V::splat(bg[2])),
+                V::select(hit, V::splat(1.0), V::splat(bg[3])),
             ],
             on_object,
             on_floor,
@@ -254,7 +253,8 @@ impl<T: Real> Tracer<T> {
             let offset = |i: usize| chunk[i.min(chunk.len() - 1)];
             let px = V::from_fn(|i| f64::from(x) + offset(i)[0]);
             let py = V::from_fn(|i| f64::from(y) + offset(i)[1]);
-            let rgba = self.trace_lanes(px, py).rgba.map(V::to_array);
+            let [r, g, b, a] = self.trace_lanes(px, py).rgba;
+            let rgba = [r.to_array(), g.to_array(), b.to_array(), a.to_array()];
             for i in 0..chunk.len() {
                 for (sum, channel) in acc.iter_mut().zip(&rgba) {
                     *sum += channel[i];
@@ -321,11 +321,20 @@ impl<T: Real> LaneKernel for FixedRow<'_, T> {
             let mut acc = [V::splat(0.0); 4];
             for &[ox, oy] in self.offsets {
                 let s = self.tracer.trace_lanes(x + V::splat(ox), V::splat(py + oy));
-                for (sum, channel) in acc.iter_mut().zip(s.rgba) {
-                    *sum = *sum + channel;
-                }
+                acc = [
+                    acc[0] + s.rgba[0],
+                    acc[1] + s.rgba[1],
+                    acc[2] + s.rgba[2],
+                    acc[3] + s.rgba[3],
+                ];
             }
-            let mean = acc.map(|c| (c * V::splat(inv)).to_array());
+            let inv = V::splat(inv);
+            let mean = [
+                (acc[0] * inv).to_array(),
+                (acc[1] * inv).to_array(),
+                (acc[2] * inv).to_array(),
+                (acc[3] * inv).to_array(),
+            ];
             for (i, o) in out.iter_mut().enumerate() {
                 *o = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
             }

@@ -71,11 +71,11 @@ impl Shader<f64> {
     ) -> [V; 3] {
         let s = V::splat;
         let (zero, one) = (s(0.0), s(1.0));
-        let mut sum = self.ambient.map(s);
+        let mut sum = V::splat3(self.ambient);
         for term in &self.terms {
             let (to_light, n_dot_l, mut factor, mut lit) = match term.emitter {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
-                    let w = [0, 1, 2].map(|a| s(position[a]) - point[a]);
+                    let w = V::sub3(V::splat3(position), point);
                     let n_dot_w = V::dot(normal, w);
                     let mut lit = active & n_dot_w.gt(zero);
                     if !lit.any() {
@@ -98,10 +98,10 @@ impl Shader<f64> {
                             (inv_d, radial)
                         }
                     };
-                    (w.map(|c| c * inv_d), n_dot_w * inv_d, radial, lit)
+                    (V::scale3(w, inv_d), n_dot_w * inv_d, radial, lit)
                 }
                 Emitter::Directional { to_light } => {
-                    let l = to_light.map(s);
+                    let l = V::splat3(to_light);
                     let n_dot_l = V::dot(normal, l);
                     let lit = active & n_dot_l.gt(zero);
                     if !lit.any() {
@@ -117,17 +117,17 @@ impl Shader<f64> {
                 ..
             } = term.emitter
             {
-                let cos_phi = -V::dot(to_light, axis.map(s));
+                let cos_phi = -V::dot(to_light, V::splat3(axis));
                 lit = lit & !(cos_phi.lt(s(cos_cutoff)) | exponent.negligible_lanes(cos_phi));
                 if !lit.any() {
                     continue;
                 }
                 factor = factor * exponent.pow_lanes(lit, cos_phi);
             }
-            let mut light = term.diffuse.map(|kd_is| s(kd_is) * n_dot_l);
+            let mut light = V::scale3(V::splat3(term.diffuse), n_dot_l);
             if let Some(ks_is) = term.specular {
                 let two_nl = n_dot_l + n_dot_l;
-                let reflected = [0, 1, 2].map(|a| two_nl * normal[a] - to_light[a]);
+                let reflected = V::scaled_sub3(two_nl, normal, to_light);
                 let v_dot_r = V::dot(to_eye, reflected);
                 let shiny = lit & v_dot_r.gt(zero) & !self.ns.negligible_lanes(v_dot_r);
                 if shiny.any() {

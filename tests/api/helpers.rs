@@ -130,5 +130,7 @@ pub fn valid_fixtures() -> Vec<(String, Vec<u8>)> {
 /// do not measure each other (tests in one binary run in parallel).
 pub static HEAVY: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
-/// A request that takes about a second of both cores.
-pub const SLOW_RENDER: &str = r#"{"width": 2048, "height": 2048, "samples": 4, "floor": true}"#;
+/// A request that takes about a second of both cores (the torus: root
+/// isolation per ray keeps it slow however fast the sphere path gets).
+pub const SLOW_RENDER: &str =
+    r#"{"geometry": "torus", "width": 2048, "height": 2048, "samples": 2, "floor": true}"#;
