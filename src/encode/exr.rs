@@ -62,6 +62,11 @@ fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<Fla
 
 /// Encodes `film` as an EXR file (one scan-line layer, increasing y).
 pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<u8>, EncodeError> {
+    match options.compression {
+        Method::Zip => return encode_zip(film, options.precision, 16),
+        Method::Zips => return encode_zip(film, options.precision, 1),
+        _ => {}
+    }
     let size = (film.width as usize, film.height as usize);
     let px = &film.pixels;
     let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = ["R", "G", "B", "A"]
@@ -98,4 +103,209 @@ pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<
         writer.to_buffered(&mut out)?;
     }
     Ok(out.into_inner())
+}
+
+/// Deflate level of the ZIP blocks. OpenEXR's own default is zlib level 4, as
+/// is the exr crate's fixed level; measured on the 512² half-float glossy
+/// scene (two cores, blocks in parallel): level 1 3.3 ms / 258 KB, 2 5.6 ms /
+/// 193 KB, 3 7.1 ms / 170 KB, 4 9.1 ms / 171 KB, 6 19 ms / 155 KB. Level 3
+/// gives level 4's size a quarter faster. Readers accept any zlib stream.
+const ZIP_LEVEL: u8 = 3;
+
+/// ZIP (16 lines per block) or ZIPS (1 line) compression, written here rather
+/// than by the exr crate (whose ZIP writer builds a thread pool per file and
+/// fixes the deflate level): each block is prepared exactly as OpenEXR's ZIP
+/// codec prescribes (little-endian samples of each line, channels in name
+/// order; bytes split into even and odd halves; each byte replaced by its
+/// difference from the previous one plus 128; zlib) and compressed on the
+/// rayon pool, and a block that does not shrink is stored raw, as the format
+/// allows. The exr crate writes the header and the offset table.
+fn encode_zip(
+    film: &Film,
+    precision: Precision,
+    lines: usize,
+) -> std::result::Result<Vec<u8>, EncodeError> {
+    use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
+    use exr::block::writer::ChunksWriter;
+    use exr::image::write::layers::WritableLayers;
+    use rayon::prelude::*;
+
+    let (width, height) = (film.width as usize, film.height as usize);
+    // Sample-free channels: the header needs only their names and types.
+    let empty = |name: &str| {
+        let samples = match precision {
+            Precision::Float => FlatSamples::F32(Vec::new()),
+            Precision::Half => FlatSamples::F16(Vec::new()),
+        };
+        AnyChannel::new(name, samples)
+    };
+    let encoding = Encoding {
+        compression: if lines == 1 {
+            exr::compression::Compression::ZIP1
+        } else {
+            exr::compression::Compression::ZIP16
+        },
+        blocks: Blocks::ScanLines,
+        line_order: LineOrder::Increasing,
+    };
+    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
+        ["R", "G", "B", "A"].into_iter().map(empty).collect();
+    let layer = Layer::new(
+        (width, height),
+        LayerAttributes::default(),
+        encoding,
+        AnyChannels::sort(channels),
+    );
+    let mut attributes = ImageAttributes::new(IntegerBounds::from_dimensions((width, height)));
+    attributes.chromaticities = Some(REC709_CHROMATICITIES);
+    let headers = layer.infer_headers(&attributes);
+
+    let chunks: Vec<Chunk> = film
+        .pixels
+        .par_chunks(width * lines)
+        .enumerate()
+        .map(|(block, pixels)| Chunk {
+            layer_index: 0,
+            compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
+                y_coordinate: (block * lines) as i32,
+                compressed_pixels_le: zip_block(pixels, width, precision),
+            }),
+        })
+        .collect();
+    let mut out = Cursor::new(Vec::new());
+    exr::block::write(&mut out, headers, true, |_, writer| {
+        for (index, chunk) in chunks.into_iter().enumerate() {
+            writer.write_chunk(index, chunk)?;
+        }
+        Ok(())
+    })?;
+    Ok(out.into_inner())
+}
+
+/// One ZIP block of whole lines `pixels` (see [`encode_zip`]).
+fn zip_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8> {
+    let bytes_per_sample = match precision {
+        Precision::Float => 4,
+        Precision::Half => 2,
+    };
+    let mut raw = Vec::with_capacity(pixels.len() * 4 * bytes_per_sample);
+    let mut line = vec![0.0f32; width];
+    let mut half = vec![f16::ZERO; width];
+    for row in pixels.chunks(width) {
+        // Channels in name order: A, B, G, R.
+        for c in [3, 2, 1, 0] {
+            for (v, p) in line.iter_mut().zip(row) {
+                // The film is within f32's range by construction: the cast only rounds.
+                *v = p[c] as f32;
+            }
+            match precision {
+                Precision::Float => raw.extend(line.iter().flat_map(|v| v.to_le_bytes())),
+                Precision::Half => {
+                    for v in line.iter_mut() {
+                        *v = v.min(HALF_MAX);
+                    }
+                    half.convert_from_f32_slice(&line);
+                    raw.extend(half.iter().flat_map(|v| v.to_le_bytes()));
+                }
+            }
+        }
+    }
+    // Even-indexed bytes, then odd-indexed ones.
+    let mut split = Vec::with_capacity(raw.len());
+    split.extend(raw.iter().step_by(2));
+    split.extend(raw.iter().skip(1).step_by(2));
+    // Each byte becomes its difference from the previous one, plus 128 (mod 256).
+    let mut previous = split.first().copied().unwrap_or(0);
+    for byte in split.iter_mut().skip(1) {
+        let current = *byte;
+        *byte = current.wrapping_sub(previous).wrapping_add(128);
+        previous = current;
+    }
+    let compressed = miniz_oxide::deflate::compress_to_vec_zlib(&split, ZIP_LEVEL);
+    if compressed.len() < raw.len() {
+        compressed
+    } else {
+        raw
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every channel's samples as f32, in the file's (name) order.
+    fn decode(bytes: Vec<u8>) -> Vec<Vec<f32>> {
+        let image = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(Cursor::new(bytes))
+            .expect("readable");
+        assert_eq!(image.attributes.chromaticities, Some(REC709_CHROMATICITIES));
+        image
+            .layer_data
+            .channel_data
+            .list
+            .iter()
+            .map(|c| c.sample_data.values_as_f32().collect())
+            .collect()
+    }
+
+    #[test]
+    fn zip_blocks_decode_to_the_uncompressed_samples() {
+        // Smooth rows compress; the noisy last rows do not and are stored raw.
+        // 37 rows: two full 16-line blocks and a partial one.
+        let (width, height) = (29u32, 37u32);
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut random = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            // Random bits of a finite f32 in [0, 2): incompressible.
+            f64::from(f32::from_bits((state >> 32) as u32 & 0x3FFF_FFFF))
+        };
+        let pixels = (0..width * height)
+            .map(|i| {
+                let smooth = f64::from(i % width) / f64::from(width);
+                if i / width >= 32 {
+                    [random(), random(), random(), random()]
+                } else {
+                    [smooth, 0.5 * smooth, 0.25, 1.0 - 0.5 * smooth]
+                }
+            })
+            .collect();
+        let film = Film {
+            width,
+            height,
+            pixels,
+        };
+        // The noisy rows do not shrink, so that block is stored raw.
+        let noisy = &film.pixels[32 * width as usize..];
+        assert_eq!(
+            zip_block(noisy, width as usize, Precision::Float).len(),
+            noisy.len() * 4 * 4
+        );
+        for precision in [Precision::Half, Precision::Float] {
+            let plain = decode(
+                encode_exr(
+                    &film,
+                    &ExrOptions {
+                        precision,
+                        compression: Method::None,
+                    },
+                )
+                .expect("encodes"),
+            );
+            for compression in [Method::Zip, Method::Zips] {
+                let options = ExrOptions {
+                    precision,
+                    compression,
+                };
+                let zipped = decode(encode_exr(&film, &options).expect("encodes"));
+                assert_eq!(zipped, plain, "{options:?}");
+            }
+        }
+    }
 }
