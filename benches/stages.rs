@@ -11,6 +11,7 @@ use std::time::{Duration, Instant};
 use swatch::encode::exr::ExrOptions;
 use swatch::encode::png::PngOptions;
 use swatch::encode::{encode_exr, encode_png};
+use swatch::render::{Isa, RenderOptions};
 use swatch::scene::{Compression, Precision};
 
 /// Median of repeated runs: at least 7, more while under ~0.4 s in total.
@@ -116,5 +117,26 @@ fn main() {
                 ms(exr16),
             );
         }
+    }
+    // The same render on each instruction set (all give the same film, bit for bit).
+    let path = dir.join("glossy_sphere_floor_4_lights.json");
+    let mut request: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(path).expect("read")).expect("json");
+    request["width"] = 512.into();
+    request["height"] = 512.into();
+    let scene = swatch::scene::parse(&serde_json::to_vec(&request).expect("json")).expect("valid");
+    println!(
+        "\nglossy_sphere_floor_4_lights 512² render by instruction set (best available: {:?})",
+        Isa::detect()
+    );
+    for isa in [Isa::Avx512, Isa::Avx2, Isa::Baseline] {
+        let options = RenderOptions {
+            isa: Some(isa),
+            ..RenderOptions::default()
+        };
+        let t = median(|| {
+            black_box(swatch::render::render_with(black_box(&scene), &options).ok());
+        });
+        println!("  {:<10} {:>7.2} ms", format!("{isa:?}"), ms(t));
     }
 }

@@ -19,7 +19,8 @@ use crate::geometry::Ray;
 #[cfg(test)]
 use crate::geometry::{nearest, Surface};
 use crate::geometry::{Floor, LaneHits, Shape};
-use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask};
+pub use crate::lanes::Isa;
+use crate::lanes::{self, LaneKernel, Vector, VectorMask};
 use crate::scene::{Samples, Scene};
 use camera::RayGenerator;
 #[cfg(test)]
@@ -47,6 +48,9 @@ pub struct RenderOptions<'a> {
     pub precision: ShadingPrecision,
     /// Evaluate every power with `powf` instead of `powi` for whole exponents.
     pub exact_powers: bool,
+    /// The vector instructions to use (`None`: the best this CPU has). Every
+    /// choice gives the same film, bit for bit; this is for benchmarks.
+    pub isa: Option<Isa>,
 }
 
 /// The render was stopped through [`RenderOptions::cancel`].
@@ -66,12 +70,8 @@ pub fn render(scene: &Scene) -> Film {
 /// Renders `scene`, honouring `options`.
 pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cancelled> {
     match options.precision {
-        ShadingPrecision::Double => {
-            Tracer::<f64>::new(scene, options.exact_powers).run(scene, options.cancel)
-        }
-        ShadingPrecision::Single => {
-            Tracer::<f32>::new(scene, options.exact_powers).run(scene, options.cancel)
-        }
+        ShadingPrecision::Double => Tracer::<f64>::new(scene, options).run(scene, options.cancel),
+        ShadingPrecision::Single => Tracer::<f32>::new(scene, options).run(scene, options.cancel),
     }
 }
 
@@ -148,7 +148,8 @@ struct Tracer<T> {
 }
 
 impl<T: Real> Tracer<T> {
-    fn new(scene: &Scene, exact_powers: bool) -> Self {
+    fn new(scene: &Scene, options: &RenderOptions) -> Self {
+        let exact_powers = options.exact_powers;
         let [r, g, b, a] = scene.background;
         Tracer {
             rays: RayGenerator::new(&scene.camera, scene.width, scene.height),
@@ -166,7 +167,7 @@ impl<T: Real> Tracer<T> {
                 .floor
                 .map(|m| Shader::with_powers(&m, scene.ambient, &scene.lights, exact_powers)),
             background: [r * a, g * a, b * a, a],
-            isa: Isa::detect(),
+            isa: options.isa.unwrap_or_else(Isa::detect),
         }
     }
 
@@ -398,7 +399,7 @@ mod tests {
                 panic!("fixed")
             };
             let offsets = sample_pattern(n);
-            let mut tracer = Tracer::<f64>::new(&scene, false);
+            let mut tracer = Tracer::<f64>::new(&scene, &RenderOptions::default());
             for isa in [Isa::detect(), Isa::Avx2, Isa::Baseline] {
                 tracer.isa = isa;
                 let film = tracer.run(&scene, None).expect("not cancelled");
