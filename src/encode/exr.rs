@@ -63,9 +63,10 @@ fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<Fla
 /// Encodes `film` as an EXR file (one scan-line layer, increasing y).
 pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<u8>, EncodeError> {
     match options.compression {
-        Method::Zip => return encode_zip(film, options.precision, 16),
-        Method::Zips => return encode_zip(film, options.precision, 1),
-        _ => {}
+        Method::None => return encode_blocks(film, options.precision, Blocking::Raw),
+        Method::Zips => return encode_blocks(film, options.precision, Blocking::Zip(1)),
+        Method::Zip => return encode_blocks(film, options.precision, Blocking::Zip(16)),
+        Method::Rle | Method::Piz | Method::Pxr24 => {}
     }
     let size = (film.width as usize, film.height as usize);
     let px = &film.pixels;
@@ -95,35 +96,43 @@ pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<
     let mut image = Image::from_layer(layer);
     image.attributes.chromaticities = Some(REC709_CHROMATICITIES);
     let mut out = Cursor::new(Vec::new());
-    let writer = image.write();
-    if options.compression == Method::None {
-        // Nothing to compress: skip building a thread pool.
-        writer.non_parallel().to_buffered(&mut out)?;
-    } else {
-        writer.to_buffered(&mut out)?;
-    }
+    image.write().to_buffered(&mut out)?;
     Ok(out.into_inner())
 }
 
 /// Deflate level of the ZIP blocks. OpenEXR's own default is zlib level 4, as
-/// is the exr crate's fixed level; measured on the 512² half-float glossy
-/// scene (two cores, blocks in parallel): level 1 3.3 ms / 258 KB, 2 5.6 ms /
-/// 193 KB, 3 7.1 ms / 170 KB, 4 9.1 ms / 171 KB, 6 19 ms / 155 KB. Level 3
-/// gives level 4's size a quarter faster. Readers accept any zlib stream.
-const ZIP_LEVEL: u8 = 3;
+/// is the exr crate's fixed level. Measured on the 512² half-float glossy scene
+/// (two cores, blocks in parallel; two runs of this noisy VM): level 1 3.3-4.3
+/// ms / 258 KB, 2 5.6-7.5 ms / 193 KB, 3 7.1-10.8 ms / 170 KB, 4 9.1-11.8 ms /
+/// 171 KB, 6 19 ms / 155 KB (for scale: `rle` 572 KB, `piz` 410 KB, `none`
+/// 2.1 MB). Level 2 keeps a 512² preview under 10 ms on a slow run for 13 %
+/// more bytes than level 4, and is still the smallest method offered. Readers
+/// accept any zlib stream.
+const ZIP_LEVEL: u8 = 2;
 
-/// ZIP (16 lines per block) or ZIPS (1 line) compression, written here rather
-/// than by the exr crate (whose ZIP writer builds a thread pool per file and
-/// fixes the deflate level): each block is prepared exactly as OpenEXR's ZIP
-/// codec prescribes (little-endian samples of each line, channels in name
-/// order; bytes split into even and odd halves; each byte replaced by its
-/// difference from the previous one plus 128; zlib) and compressed on the
-/// rayon pool, and a block that does not shrink is stored raw, as the format
-/// allows. The exr crate writes the header and the offset table.
-fn encode_zip(
+/// How [`encode_blocks`] fills a scan-line block.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Blocking {
+    /// Uncompressed: one line per block, little-endian samples.
+    Raw,
+    /// ZIP with this many lines per block (16: ZIP, 1: ZIPS).
+    Zip(usize),
+}
+
+/// Uncompressed, ZIP (16 lines per block) and ZIPS (1 line) files, with the
+/// pixel blocks written here rather than by the exr crate (whose writer goes
+/// through a per-line closure, builds a thread pool per file and fixes the
+/// deflate level): each block holds the little-endian samples of its lines,
+/// channels in name order, as OpenEXR lays them out; for ZIP its bytes are
+/// then split into even and odd halves, each byte replaced by its difference
+/// from the previous one plus 128, and deflated (zlib), as OpenEXR's ZIP codec
+/// prescribes, and a block that does not shrink is stored raw, as the format
+/// allows. Blocks are made on the rayon pool; the exr crate writes the header
+/// and the offset table.
+fn encode_blocks(
     film: &Film,
     precision: Precision,
-    lines: usize,
+    blocking: Blocking,
 ) -> std::result::Result<Vec<u8>, EncodeError> {
     use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
     use exr::block::writer::ChunksWriter;
@@ -139,12 +148,14 @@ fn encode_zip(
         };
         AnyChannel::new(name, samples)
     };
+    let (compression, lines) = match blocking {
+        Blocking::Raw => (exr::compression::Compression::Uncompressed, 1),
+        Blocking::Zip(1) => (exr::compression::Compression::ZIP1, 1),
+        Blocking::Zip(lines) => (exr::compression::Compression::ZIP16, lines),
+    };
+    debug_assert_eq!(compression.scan_lines_per_block(), lines);
     let encoding = Encoding {
-        compression: if lines == 1 {
-            exr::compression::Compression::ZIP1
-        } else {
-            exr::compression::Compression::ZIP16
-        },
+        compression,
         blocks: Blocks::ScanLines,
         line_order: LineOrder::Increasing,
     };
@@ -168,7 +179,10 @@ fn encode_zip(
             layer_index: 0,
             compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
                 y_coordinate: (block * lines) as i32,
-                compressed_pixels_le: zip_block(pixels, width, precision),
+                compressed_pixels_le: match blocking {
+                    Blocking::Raw => raw_block(pixels, width, precision),
+                    Blocking::Zip(_) => zip_block(pixels, width, precision),
+                },
             }),
         })
         .collect();
@@ -182,8 +196,8 @@ fn encode_zip(
     Ok(out.into_inner())
 }
 
-/// One ZIP block of whole lines `pixels` (see [`encode_zip`]).
-fn zip_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8> {
+/// The little-endian samples of whole lines `pixels`, channels in name order.
+fn raw_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8> {
     let bytes_per_sample = match precision {
         Precision::Float => 4,
         Precision::Half => 2,
@@ -210,6 +224,12 @@ fn zip_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8>
             }
         }
     }
+    raw
+}
+
+/// One ZIP block of whole lines `pixels` (see [`encode_blocks`]).
+fn zip_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8> {
+    let raw = raw_block(pixels, width, precision);
     // Even-indexed bytes, then odd-indexed ones.
     let mut split = Vec::with_capacity(raw.len());
     split.extend(raw.iter().step_by(2));
@@ -254,7 +274,7 @@ mod tests {
     }
 
     #[test]
-    fn zip_blocks_decode_to_the_uncompressed_samples() {
+    fn our_blocks_decode_to_the_samples_the_exr_crate_writes() {
         // Smooth rows compress; the noisy last rows do not and are stored raw.
         // 37 rows: two full 16-line blocks and a partial one.
         let (width, height) = (29u32, 37u32);
@@ -288,17 +308,18 @@ mod tests {
             noisy.len() * 4 * 4
         );
         for precision in [Precision::Half, Precision::Float] {
+            // RLE is lossless and written by the exr crate itself.
             let plain = decode(
                 encode_exr(
                     &film,
                     &ExrOptions {
                         precision,
-                        compression: Method::None,
+                        compression: Method::Rle,
                     },
                 )
                 .expect("encodes"),
             );
-            for compression in [Method::Zip, Method::Zips] {
+            for compression in [Method::None, Method::Zip, Method::Zips] {
                 let options = ExrOptions {
                     precision,
                     compression,
