@@ -6,7 +6,8 @@
 //! ```text
 //! main.rs  -> server, config, job         (anyhow only in main.rs and server)
 //! server   -> job, scene, config          (the only module that names axum, tokio, http)
-//! job      -> scene, render, encode       (scene to file bytes: shared by CLI and server)
+//! job      -> scene, render, encode       (scene to file bytes, shared by CLI and server;
+//!                                          a PNG streams film rows into its samples)
 //! render   -> scene, geometry, film       (camera, lighting model, pixel loop)
 //! scene    -> geometry types (glam)       (serde only in scene/json.rs)
 //! encode   -> film                        (knows nothing of shapes or lights)

@@ -67,7 +67,7 @@ fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
 
 /// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
 /// code, two (big-endian) per 16-bit code.
-fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
+pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
     let q = quantiser(options);
     let scale = options.exposure.exp2();
     if options.sixteen_bit {
@@ -96,7 +96,8 @@ fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
     }
 }
 
-fn bytes_per_pixel(options: &PngOptions) -> usize {
+/// Bytes per pixel of the PNG samples: 4 at 8 bits, 8 at 16.
+pub fn bytes_per_pixel(options: &PngOptions) -> usize {
     if options.sixteen_bit {
         8
     } else {
@@ -117,15 +118,29 @@ pub fn sample_bytes(film: &Film, options: &PngOptions) -> Vec<u8> {
 }
 
 /// Encodes `film` as a PNG file.
-///
-/// Quantising runs row-parallel; filtering and deflating are one sequential
-/// stream. (Overlapping the two, bands quantised on the pool while this thread
-/// deflated, measured slower on two cores: 2.5-2.9 ms against 2.1 ms at 512².)
 pub fn encode_png(film: &Film, options: &PngOptions) -> Result<Vec<u8>, EncodeError> {
-    let bytes = sample_bytes(film, options);
-    let mut out = Vec::with_capacity(bytes.len() / 4 + 1024);
+    write_png(
+        film.width,
+        film.height,
+        &sample_bytes(film, options),
+        options,
+    )
+}
+
+/// A PNG file of already quantised samples (`sample_bytes`' layout).
+///
+/// Filtering and deflating are one sequential stream. (Overlapping them with
+/// quantising, bands quantised on the pool while this thread deflated,
+/// measured slower on two cores: 2.5-2.9 ms against 2.1 ms at 512².)
+pub fn write_png(
+    width: u32,
+    height: u32,
+    samples: &[u8],
+    options: &PngOptions,
+) -> Result<Vec<u8>, EncodeError> {
+    let mut out = Vec::with_capacity(samples.len() / 4 + 1024);
     {
-        let mut encoder = ::png::Encoder::new(&mut out, film.width, film.height);
+        let mut encoder = ::png::Encoder::new(&mut out, width, height);
         encoder.set_color(::png::ColorType::Rgba);
         encoder.set_depth(if options.sixteen_bit {
             ::png::BitDepth::Sixteen
@@ -139,7 +154,7 @@ pub fn encode_png(film: &Film, options: &PngOptions) -> Result<Vec<u8>, EncodeEr
         encoder.set_compression(::png::Compression::Fast);
         encoder.set_filter(::png::Filter::Sub);
         let mut writer = encoder.write_header()?;
-        writer.write_image_data(&bytes)?;
+        writer.write_image_data(samples)?;
         writer.finish()?;
     }
     Ok(out)

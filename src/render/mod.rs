@@ -75,6 +75,47 @@ pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cance
     }
 }
 
+/// Renders `scene` row by row without keeping a film: each row, as
+/// [`render_with`] would have it, is handed to `consume` with the matching
+/// `out.len() / height` elements of `out` (rows in parallel, in no fixed order).
+///
+/// For fixed sampling nothing but one row per worker is held, so a caller that
+/// turns rows straight into bytes (the PNG encoder) saves the film's memory and
+/// its page faults. Adaptive sampling needs its neighbours, so it renders the
+/// film first and then hands its rows over.
+pub fn render_rows_into<O: Send>(
+    scene: &Scene,
+    options: &RenderOptions,
+    out: &mut [O],
+    consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
+) -> Result<(), Cancelled> {
+    let Samples::Fixed(n) = scene.samples else {
+        let film = render_with(scene, options)?;
+        let per_row = out.len() / scene.height.max(1) as usize;
+        out.par_chunks_mut(per_row.max(1))
+            .zip(film.pixels.par_chunks(scene.width as usize))
+            .for_each(|(o, row)| consume(row, o));
+        return Ok(());
+    };
+    let offsets = sample_pattern(n);
+    match options.precision {
+        ShadingPrecision::Double => Tracer::<f64>::new(scene, options).rows_into(
+            scene,
+            &offsets,
+            options.cancel,
+            out,
+            consume,
+        ),
+        ShadingPrecision::Single => Tracer::<f32>::new(scene, options).rows_into(
+            scene,
+            &offsets,
+            options.cancel,
+            out,
+            consume,
+        ),
+    }
+}
+
 /// Offsets within a pixel, in [0, 1)², for `n` rays.
 ///
 /// A square `n` gets the `k x k` grid of cell centres (stratified, and `n = 1` is
@@ -299,6 +340,41 @@ impl<T: Real> Tracer<T> {
             return Err(Cancelled);
         }
         Ok(film)
+    }
+}
+
+impl<T: Real> Tracer<T> {
+    /// [`render_rows_into`] at fixed sampling.
+    fn rows_into<O: Send>(
+        &self,
+        scene: &Scene,
+        offsets: &[[f64; 2]],
+        cancel: Option<&AtomicBool>,
+        out: &mut [O],
+        consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
+    ) -> Result<(), Cancelled> {
+        let width = scene.width as usize;
+        let per_row = (out.len() / scene.height.max(1) as usize).max(1);
+        out.par_chunks_mut(per_row).enumerate().for_each_init(
+            || vec![[0.0; 4]; width],
+            |row, (y, o)| {
+                if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+                    return;
+                }
+                let kernel = FixedRow {
+                    tracer: self,
+                    y: y as u32,
+                    offsets,
+                    row: row.as_mut_slice(),
+                };
+                lanes::dispatch(self.isa, kernel);
+                consume(row, o);
+            },
+        );
+        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+            return Err(Cancelled);
+        }
+        Ok(())
     }
 }
 
