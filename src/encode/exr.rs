@@ -186,7 +186,16 @@ fn encode_blocks(
             }),
         })
         .collect();
-    let mut out = Cursor::new(Vec::new());
+    // The file is the blocks, 16 bytes of offset and block header per block,
+    // and a header of a few hundred bytes: reserve it once instead of growing.
+    let pixel_bytes: usize = chunks
+        .iter()
+        .map(|c| match &c.compressed_block {
+            CompressedBlock::ScanLine(b) => b.compressed_pixels_le.len(),
+            _ => 0,
+        })
+        .sum();
+    let mut out = Cursor::new(Vec::with_capacity(pixel_bytes + 16 * chunks.len() + 4096));
     exr::block::write(&mut out, headers, true, |_, writer| {
         for (index, chunk) in chunks.into_iter().enumerate() {
             writer.write_chunk(index, chunk)?;
