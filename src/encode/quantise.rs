@@ -14,6 +14,8 @@
 
 use std::sync::OnceLock;
 
+use rayon::prelude::*;
+
 use crate::scene::{srgb_decode, srgb_encode};
 
 /// A quantiser for one bit depth.
@@ -44,20 +46,40 @@ pub fn reference_code(linear: f64, max: u32) -> u32 {
 
 /// Smallest f64 in [0, 1] whose reference code is >= `k`.
 fn threshold(k: u32, max: u32) -> f64 {
-    let guess = srgb_decode((f64::from(k) - 0.5) / f64::from(max)).to_bits();
-    // The EOTF and OETF invert each other to a few ulps, so a window of 2^12 ulps
-    // around the tie brackets the threshold; fall back to all of [0, 1] if not.
-    let window = 1u64 << 12;
-    let (mut lo, mut hi) = (
-        guess.saturating_sub(window),
-        (guess + window).min(1f64.to_bits()),
-    );
-    if reference_code(f64::from_bits(lo), max) >= k || reference_code(f64::from_bits(hi), max) < k {
-        (lo, hi) = (0, 1f64.to_bits());
+    let qualifies = |bits: u64| reference_code(f64::from_bits(bits), max) >= k;
+    let one = 1f64.to_bits();
+    // The EOTF and OETF invert each other to a few ulps, so the threshold is a
+    // few steps from the EOTF of the tie: walk there (two to four evaluations
+    // of the OETF, where a bisection took fifteen; the 16-bit tables went from
+    // 28 ms to a few). Codes grow with L, so the first step that changes the
+    // answer is the threshold.
+    let guess = srgb_decode((f64::from(k) - 0.5) / f64::from(max))
+        .to_bits()
+        .min(one);
+    let mut bits = guess;
+    if qualifies(bits) {
+        for _ in 0..64 {
+            if bits == 0 || !qualifies(bits - 1) {
+                return f64::from_bits(bits);
+            }
+            bits -= 1;
+        }
+    } else {
+        for _ in 0..64 {
+            bits += 1;
+            if bits > one {
+                break;
+            }
+            if qualifies(bits) {
+                return f64::from_bits(bits);
+            }
+        }
     }
+    // Not within 64 ulps (never seen): bisect over all of [0, 1].
+    let (mut lo, mut hi) = (0, one);
     while lo < hi {
         let mid = lo + (hi - lo) / 2;
-        if reference_code(f64::from_bits(mid), max) >= k {
+        if qualifies(mid) {
             hi = mid;
         } else {
             lo = mid + 1;
@@ -70,7 +92,11 @@ impl Quantiser {
     /// Tables for `bits`-bit codes with buckets of `2^shift` f64 bit patterns.
     fn build(bits: u32, shift: u32) -> Quantiser {
         let max = (1u32 << bits) - 1;
-        let thresholds: Vec<f64> = (1..=max).map(|k| threshold(k, max)).collect();
+        // Independent per code: in parallel (65 535 of them at 16 bits).
+        let thresholds: Vec<f64> = (1..=max)
+            .into_par_iter()
+            .map(|k| threshold(k, max))
+            .collect();
         let (first, last) = (LOWEST_BITS >> shift, ONE_F64_BITS >> shift);
         let mut buckets = Vec::with_capacity((last - first + 1) as usize);
         let mut code = 0usize;
