@@ -171,33 +171,27 @@ fn encode_blocks(
     attributes.chromaticities = Some(REC709_CHROMATICITIES);
     let headers = layer.infer_headers(&attributes);
 
-    let chunks: Vec<Chunk> = film
+    let blocks: Vec<Vec<u8>> = film
         .pixels
         .par_chunks(width * lines)
-        .enumerate()
-        .map(|(block, pixels)| Chunk {
-            layer_index: 0,
-            compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
-                y_coordinate: (block * lines) as i32,
-                compressed_pixels_le: match blocking {
-                    Blocking::Raw => raw_block(pixels, width, precision),
-                    Blocking::Zip(_) => zip_block(pixels, width, precision),
-                },
-            }),
+        .map(|pixels| match blocking {
+            Blocking::Raw => raw_block(pixels, width, precision),
+            Blocking::Zip(_) => zip_block(pixels, width, precision),
         })
         .collect();
     // The file is the blocks, 16 bytes of offset and block header per block,
     // and a header of a few hundred bytes: reserve it once instead of growing.
-    let pixel_bytes: usize = chunks
-        .iter()
-        .map(|c| match &c.compressed_block {
-            CompressedBlock::ScanLine(b) => b.compressed_pixels_le.len(),
-            _ => 0,
-        })
-        .sum();
-    let mut out = Cursor::new(Vec::with_capacity(pixel_bytes + 16 * chunks.len() + 4096));
+    let pixel_bytes: usize = blocks.iter().map(Vec::len).sum();
+    let mut out = Cursor::new(Vec::with_capacity(pixel_bytes + 16 * blocks.len() + 4096));
+    let chunks = blocks.into_iter().enumerate().map(|(block, pixels)| Chunk {
+        layer_index: 0,
+        compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
+            y_coordinate: (block * lines) as i32,
+            compressed_pixels_le: pixels,
+        }),
+    });
     exr::block::write(&mut out, headers, true, |_, writer| {
-        for (index, chunk) in chunks.into_iter().enumerate() {
+        for (index, chunk) in chunks.enumerate() {
             writer.write_chunk(index, chunk)?;
         }
         Ok(())
