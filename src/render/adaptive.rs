@@ -15,13 +15,13 @@
 //! Refined pixels are re-rendered in pass 2 with the full `max`-ray pattern, so
 //! they equal a fixed-`max` render of that pixel bit for bit.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
 use super::shading::Real;
-use super::{sample_pattern, Cancelled, Tracer};
+use super::{cancelled, sample_pattern, Cancelled, Tracer};
 use crate::film::Film;
 use crate::lanes::{self, LaneKernel, Vector, MAX_LANES};
 use crate::scene::srgb_encode;
@@ -35,8 +35,7 @@ use crate::scene::Scene;
 /// in `l`: off the exact f64 OETF by under 3e-6 (a test holds it to that),
 /// under a thousandth of the default tolerance, for a table lookup instead of
 /// a `powf` per channel (which took a quarter of an adaptive render).
-fn display(linear: f64, scale: f64) -> f32 {
-    let table = display_table();
+fn display(table: &[f32], linear: f64, scale: f64) -> f32 {
     let l = (linear * scale).clamp(0.0, 1.0) as f32;
     let bits = l.to_bits();
     let i = (bits >> 16) as usize;
@@ -72,7 +71,7 @@ struct Coarse {
 /// The pass-1 rule for one pixel's four rays, in pattern order. Inlined into
 /// the lane kernel, so the rays' values pass in registers.
 #[inline(always)]
-fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64) -> Coarse {
+fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64, table: &[f32]) -> Coarse {
     let mut acc = [0.0; 4];
     let mut seen = 0u8;
     for (rgba, surface) in &samples {
@@ -102,9 +101,9 @@ fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64) -> Coarse 
     let mut values = [[0.0f32; 4]; 4];
     for (v, (rgba, _)) in values.iter_mut().zip(&samples) {
         *v = [
-            display(rgba[0], scale),
-            display(rgba[1], scale),
-            display(rgba[2], scale),
+            display(table, rgba[0], scale),
+            display(table, rgba[1], scale),
+            display(table, rgba[2], scale),
             rgba[3] as f32,
         ];
     }
@@ -140,6 +139,8 @@ struct CoarseRow<'a, T> {
     coarse: &'a [[f64; 2]],
     tolerance: f64,
     scale: f64,
+    /// [`display_table`], fetched once per row.
+    table: &'a [f32],
     /// The row's means, flags and surface sets (see [`Coarse`]).
     row: &'a mut [[f64; 4]],
     flags: &'a mut [u8],
@@ -173,6 +174,7 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
                     [sample(0), sample(1), sample(2), sample(3)],
                     self.tolerance,
                     self.scale,
+                    self.table,
                 );
                 self.row[x0 + i] = pixel.mean;
                 self.flags[x0 + i] = pixel.uncertain;
@@ -215,7 +217,6 @@ pub(super) fn run<T: Real>(
     let coarse = sample_pattern(4);
     let fine = sample_pattern(max.max(4));
     let scale = scene.output.exposure.exp2();
-    let cancelled = || cancel.is_some_and(|c| c.load(Ordering::Relaxed));
 
     let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
     let mut uncertain = vec![0u8; width * height];
@@ -226,7 +227,7 @@ pub(super) fn run<T: Real>(
         .zip(seen.par_chunks_mut(width))
         .enumerate()
         .for_each(|(y, ((row, flags), masks))| {
-            if cancelled() {
+            if cancelled(cancel).is_err() {
                 return;
             }
             let kernel = CoarseRow {
@@ -235,15 +236,14 @@ pub(super) fn run<T: Real>(
                 coarse: &coarse,
                 tolerance,
                 scale,
+                table: display_table(),
                 row,
                 flags,
                 masks,
             };
             lanes::dispatch(tracer.isa, kernel);
         });
-    if cancelled() {
-        return Err(Cancelled);
-    }
+    cancelled(cancel)?;
 
     // Refine flagged pixels, and every neighbour of a pixel flagged 2 or with
     // another set of surfaces.
@@ -271,7 +271,7 @@ pub(super) fn run<T: Real>(
         .zip(refine.par_chunks(width))
         .enumerate()
         .for_each(|(y, (row, flags))| {
-            if cancelled() {
+            if cancelled(cancel).is_err() {
                 return;
             }
             let kernel = RefineRow {
@@ -283,9 +283,7 @@ pub(super) fn run<T: Real>(
             };
             lanes::dispatch(tracer.isa, kernel);
         });
-    if cancelled() {
-        return Err(Cancelled);
-    }
+    cancelled(cancel)?;
     Ok(film)
 }
 
@@ -300,11 +298,12 @@ mod tests {
             let l = f64::from(k) / 200_000.0;
             let l = l * l; // dense near 0, where the curve bends most
             let exact = srgb_encode(f64::from(l as f32));
-            worst = worst.max((f64::from(display(l, 1.0)) - exact).abs());
+            worst = worst.max((f64::from(display(display_table(), l, 1.0)) - exact).abs());
         }
         assert!(worst < 3e-6, "{worst:e}");
-        assert_eq!(display(2.0, 1.0), 1.0);
-        assert_eq!(display(-1.0, 1.0), 0.0);
-        assert_eq!(display(0.25, 4.0), 1.0);
+        let t = display_table();
+        assert_eq!(display(t, 2.0, 1.0), 1.0);
+        assert_eq!(display(t, -1.0, 1.0), 0.0);
+        assert_eq!(display(t, 0.25, 4.0), 1.0);
     }
 }

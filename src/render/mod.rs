@@ -324,26 +324,11 @@ impl<T: Real> Tracer<T> {
         film.pixels
             .par_chunks_mut(scene.width as usize)
             .enumerate()
-            .for_each(|(y, row)| {
-                if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-                    return;
-                }
-                let kernel = FixedRow {
-                    tracer: self,
-                    y: y as u32,
-                    offsets,
-                    row,
-                };
-                lanes::dispatch(self.isa, kernel);
-            });
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(Cancelled);
-        }
+            .for_each(|(y, row)| self.fixed_row(y, offsets, cancel, row));
+        cancelled(cancel)?;
         Ok(film)
     }
-}
 
-impl<T: Real> Tracer<T> {
     /// [`render_rows_into`] at fixed sampling.
     fn rows_into<O: Send>(
         &self,
@@ -358,23 +343,39 @@ impl<T: Real> Tracer<T> {
         out.par_chunks_mut(per_row).enumerate().for_each_init(
             || vec![[0.0; 4]; width],
             |row, (y, o)| {
-                if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-                    return;
-                }
-                let kernel = FixedRow {
-                    tracer: self,
-                    y: y as u32,
-                    offsets,
-                    row: row.as_mut_slice(),
-                };
-                lanes::dispatch(self.isa, kernel);
+                self.fixed_row(y, offsets, cancel, row);
                 consume(row, o);
             },
         );
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(Cancelled);
+        cancelled(cancel)
+    }
+
+    /// Row `y` at fixed sampling into `row`, unless the render was cancelled.
+    fn fixed_row(
+        &self,
+        y: usize,
+        offsets: &[[f64; 2]],
+        cancel: Option<&AtomicBool>,
+        row: &mut [[f64; 4]],
+    ) {
+        if cancelled(cancel).is_err() {
+            return;
         }
-        Ok(())
+        let kernel = FixedRow {
+            tracer: self,
+            y: y as u32,
+            offsets,
+            row,
+        };
+        lanes::dispatch(self.isa, kernel);
+    }
+}
+
+/// `Err(Cancelled)` once the cancel flag is set.
+fn cancelled(cancel: Option<&AtomicBool>) -> Result<(), Cancelled> {
+    match cancel {
+        Some(flag) if flag.load(Ordering::Relaxed) => Err(Cancelled),
+        _ => Ok(()),
     }
 }
 
