@@ -1,0 +1,115 @@
+//! Behaviour guard: every valid fixture, as PNG and as EXR, at fixed and at
+//! adaptive sampling (and one fixture in every EXR compression and precision),
+//! gives exactly the bytes recorded in `fixtures/bytes.sha256`.
+//!
+//! This is a regression snapshot, not evidence of accuracy (that is
+//! `tests/reference.rs`, against colour-science and a float64 reference): it
+//! proves that a change which should not alter output does not. The hashes were
+//! recorded from the release before the structure rework (issue 8) and a request
+//! without the v1.1 fields must keep them to the byte. `SWATCH_BLESS=1` rewrites
+//! the file, for a change that alters output on purpose (say so in the commit).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use sha2::{Digest, Sha256};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The request variants: name -> request JSON.
+fn variants() -> BTreeMap<String, serde_json::Value> {
+    let mut out = BTreeMap::new();
+    let mut files: Vec<PathBuf> = std::fs::read_dir(root().join("fixtures/scenes/valid"))
+        .expect("fixture dir")
+        .map(|e| e.expect("entry").path())
+        .collect();
+    files.sort();
+    for path in files {
+        let stem = path.file_stem().expect("stem").to_string_lossy().into_owned();
+        let body: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&path).expect("fixture")).expect("json");
+        for sampling in ["fixed", "auto"] {
+            for format in ["png", "exr"] {
+                let mut v = body.clone();
+                if sampling == "auto" {
+                    v["samples"] = "auto".into();
+                }
+                if v.get("output").is_none() {
+                    v["output"] = serde_json::json!({});
+                }
+                v["output"]["format"] = format.into();
+                out.insert(format!("{stem}.{sampling}.{format}"), v);
+            }
+        }
+        if stem == "glossy_floor_four_lights" {
+            for precision in ["float", "half"] {
+                for compression in ["none", "rle", "zips", "zip", "piz", "pxr24"] {
+                    let mut v = body.clone();
+                    v["width"] = 83.into();
+                    v["height"] = 45.into();
+                    v["output"] = serde_json::json!({
+                        "format": "exr", "precision": precision, "compression": compression
+                    });
+                    out.insert(format!("{stem}.{precision}.{compression}.exr"), v);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn render(name: &str, request: &serde_json::Value, dir: &Path) -> String {
+    let input = dir.join(format!("{name}.json"));
+    std::fs::write(&input, serde_json::to_vec(request).expect("json")).expect("write");
+    let ext = request["output"]["format"].as_str().expect("format");
+    let output = dir.join(format!("{name}.{ext}"));
+    let status = Command::new(env!("CARGO_BIN_EXE_swatch"))
+        .arg("render")
+        .arg(&input)
+        .arg("-o")
+        .arg(&output)
+        .status()
+        .expect("run swatch");
+    assert!(status.success(), "{name}: {status}");
+    let bytes = std::fs::read(&output).expect("output");
+    format!("{:x}", Sha256::digest(&bytes))
+}
+
+#[test]
+fn every_fixture_renders_to_the_recorded_bytes() {
+    let dir = std::env::temp_dir().join(format!("swatch-bytes-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let actual: BTreeMap<String, String> = variants()
+        .iter()
+        .map(|(name, request)| (name.clone(), render(name, request, &dir)))
+        .collect();
+    let _ = std::fs::remove_dir_all(&dir);
+    let file = root().join("fixtures/bytes.sha256");
+    if std::env::var_os("SWATCH_BLESS").is_some() {
+        let text: String = actual.iter().map(|(n, h)| format!("{h}  {n}\n")).collect();
+        std::fs::write(&file, text).expect("bless");
+        return;
+    }
+    let recorded: BTreeMap<String, String> = std::fs::read_to_string(&file)
+        .expect("fixtures/bytes.sha256")
+        .lines()
+        .map(|line| {
+            let (hash, name) = line.split_once("  ").expect("hash  name");
+            (name.to_owned(), hash.to_owned())
+        })
+        .collect();
+    assert!(recorded.len() >= 96, "{} recorded variants", recorded.len());
+    let changed: Vec<&String> = recorded
+        .keys()
+        .filter(|name| actual.get(*name) != recorded.get(*name))
+        .collect();
+    assert!(changed.is_empty(), "bytes changed: {changed:?}");
+    assert_eq!(
+        actual.keys().collect::<Vec<_>>(),
+        recorded.keys().collect::<Vec<_>>(),
+        "the variant set changed: bless on purpose"
+    );
+}
