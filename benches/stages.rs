@@ -11,8 +11,8 @@ use std::time::{Duration, Instant};
 use swatch::encode::exr::ExrOptions;
 use swatch::encode::png::PngOptions;
 use swatch::encode::{encode_exr, encode_png};
+use swatch::encode::{Compression, Precision};
 use swatch::render::{Isa, RenderOptions};
-use swatch::scene::{Compression, Precision};
 
 /// Median of repeated runs: at least 7, more while under ~0.4 s in total.
 fn median(mut f: impl FnMut()) -> Duration {
@@ -79,7 +79,7 @@ fn main() {
             });
             let png_options = PngOptions {
                 exposure: 0.0,
-                sixteen_bit: false,
+                bits: swatch::encode::Bits::Eight,
             };
             let quantise = median(|| {
                 black_box(swatch::encode::png::sample_bytes(&film, &png_options));

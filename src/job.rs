@@ -3,12 +3,10 @@
 
 use std::time::{Duration, Instant};
 
-use crate::encode::exr::ExrOptions;
-use crate::encode::png::{bytes_per_pixel, quantise_rows, write_png, PngOptions};
-use crate::encode::{encode_exr, encode_png, EncodeError};
-use crate::film::Film;
+use crate::encode::png::{bytes_per_pixel, quantise_rows, write_png};
+use crate::encode::{encode_exr, EncodeError, Encoding};
 use crate::render::{render_rows_into, render_with, Cancelled, RenderOptions};
-use crate::scene::{Bits, Format, Output, Scene};
+use crate::scene::Scene;
 
 /// An encoded image and what it cost.
 #[derive(Clone, Debug)]
@@ -34,66 +32,49 @@ pub enum JobError {
     Encode(#[from] EncodeError),
 }
 
-/// The media type of a format.
-pub fn content_type(format: Format) -> &'static str {
-    match format {
-        Format::Png => "image/png",
-        Format::Exr => "image/x-exr",
-    }
-}
-
-/// The PNG settings of a request.
-fn png_options(output: &Output) -> PngOptions {
-    PngOptions {
-        exposure: output.exposure,
-        sixteen_bit: output.bits == Bits::Sixteen,
-    }
-}
-
-/// Encodes `film` in `format` with the request's output settings.
-pub fn encode(film: &Film, output: &Output, format: Format) -> Result<Vec<u8>, EncodeError> {
-    match format {
-        Format::Png => encode_png(film, &png_options(output)),
-        Format::Exr => encode_exr(
-            film,
-            &ExrOptions {
-                precision: output.precision,
-                compression: output.compression,
-            },
-        ),
-    }
-}
-
-/// Renders `scene` and encodes it as `format`.
+/// Renders `scene` and encodes it as `encoding` says.
+///
+/// Adaptive sampling measures its error through the answer's display
+/// transform ([`Encoding::display_exposure`]), so a PNG's exposure shapes
+/// where it refines and an EXR's rays do not depend on a PNG-only field.
 ///
 /// A PNG is made row by row, each rendered row quantised straight into the
 /// file's samples ([`render_rows_into`]): the same bytes as encoding the whole
-/// film, without the film's memory (8 MiB at 512²) and its page faults. Its
+/// film, without the film's memory (8 MiB at 512²) and its page faults (with
+/// adaptive sampling the renderer still makes a film, see there). Its
 /// `render_time` then includes quantising, and `encode_time` is the deflate.
-pub fn run(scene: &Scene, format: Format, options: &RenderOptions) -> Result<Rendered, JobError> {
+pub fn run(
+    scene: &Scene,
+    encoding: &Encoding,
+    options: &RenderOptions,
+) -> Result<Rendered, JobError> {
+    let options = &RenderOptions {
+        display_exposure: encoding.display_exposure(),
+        ..*options
+    };
     let start = Instant::now();
-    if format == Format::Png {
-        let png = png_options(&scene.output);
-        let mut samples =
-            vec![0u8; scene.width as usize * scene.height as usize * bytes_per_pixel(&png)];
-        render_rows_into(scene, options, &mut samples, |row, out| {
-            quantise_rows(row, &png, out)
-        })?;
-        let rendered = Instant::now();
-        let bytes = write_png(scene.width, scene.height, &samples, &png)?;
-        return Ok(Rendered {
-            bytes,
-            content_type: content_type(format),
-            render_time: rendered - start,
-            encode_time: rendered.elapsed(),
-        });
-    }
-    let film = render_with(scene, options)?;
-    let rendered = Instant::now();
-    let bytes = encode(&film, &scene.output, format)?;
+    let (bytes, rendered) = match encoding {
+        Encoding::Png(png) => {
+            let mut samples =
+                vec![0u8; scene.width as usize * scene.height as usize * bytes_per_pixel(png)];
+            render_rows_into(scene, options, &mut samples, |row, out| {
+                quantise_rows(row, png, out)
+            })?;
+            let rendered = Instant::now();
+            (
+                write_png(scene.width, scene.height, &samples, png)?,
+                rendered,
+            )
+        }
+        Encoding::Exr(exr) => {
+            let film = render_with(scene, options)?;
+            let rendered = Instant::now();
+            (encode_exr(&film, exr)?, rendered)
+        }
+    };
     Ok(Rendered {
         bytes,
-        content_type: content_type(format),
+        content_type: encoding.media_type(),
         render_time: rendered - start,
         encode_time: rendered.elapsed(),
     })
@@ -102,6 +83,7 @@ pub fn run(scene: &Scene, format: Format, options: &RenderOptions) -> Result<Ren
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::encode::encode;
 
     #[test]
     fn a_streamed_png_has_the_bytes_of_the_encoded_film() {
@@ -112,10 +94,14 @@ mod tests {
             br#"{"geometry":"torus","width":24,"height":17,"samples":"auto"}"#,
         ] {
             let scene = crate::scene::parse(body).expect("valid");
-            let options = RenderOptions::default();
-            let streamed = run(&scene, Format::Png, &options).expect("renders");
+            let encoding = scene.output.encoding(crate::encode::Format::Png);
+            let streamed = run(&scene, &encoding, &RenderOptions::default()).expect("renders");
+            let options = RenderOptions {
+                display_exposure: encoding.display_exposure(),
+                ..RenderOptions::default()
+            };
             let film = render_with(&scene, &options).expect("renders");
-            let whole = encode(&film, &scene.output, Format::Png).expect("encodes");
+            let whole = encode(&film, &encoding).expect("encodes");
             assert_eq!(streamed.bytes, whole);
         }
     }

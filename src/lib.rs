@@ -31,6 +31,7 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod colour;
 pub mod config;
 pub mod encode;
 pub mod film;

@@ -8,8 +8,8 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 use swatch::config::ServeConfig;
+use swatch::encode::Format;
 use swatch::render::RenderOptions;
-use swatch::scene::Format;
 
 #[derive(Parser)]
 #[command(
@@ -112,42 +112,38 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
         std::fs::read(request).with_context(|| format!("reading {}", request.display()))?
     };
     let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
-    let extension = output
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    let format = match scene.output.format {
-        Some(format) => {
-            let named = match format {
-                Format::Png => "png",
-                Format::Exr => "exr",
-            };
-            if matches!(extension.as_deref(), Some("png" | "exr"))
-                && extension.as_deref() != Some(named)
-            {
-                eprintln!(
-                    "swatch: warning: the request's output.format is {named}: writing {} data to {}",
-                    named.to_ascii_uppercase(),
-                    output.display()
-                );
-            }
-            format
-        }
-        None => match extension.as_deref() {
-            Some("png") => Format::Png,
-            Some("exr") => Format::Exr,
-            _ => {
-                return Err(Failure::Invalid(format!(
-                    "cannot tell the format of {}: name it .png or .exr, or set output.format",
-                    output.display()
-                )))
-            }
-        },
-    };
-    let rendered = swatch::job::run(&scene, format, &RenderOptions::default())
+    let encoding = scene
+        .output
+        .encoding(cli_format(scene.output.format, output)?);
+    let rendered = swatch::job::run(&scene, &encoding, &RenderOptions::default())
         .map_err(|e| Failure::Other(e.into()))?;
     write_atomically(output, &rendered.bytes)?;
     Ok(())
+}
+
+/// The CLI's rule for the format: the request's `output.format`, else the
+/// output file's extension (the service's rule is `Accept` negotiation).
+fn cli_format(requested: Option<Format>, output: &Path) -> Result<Format, Failure> {
+    let named = output
+        .extension()
+        .and_then(|e| e.to_str())
+        .and_then(Format::from_extension);
+    match (requested, named) {
+        (Some(format), Some(other)) if other != format => {
+            eprintln!(
+                "swatch: warning: the request's output.format is {}: writing {} data to {}",
+                format.name(),
+                format.name().to_ascii_uppercase(),
+                output.display()
+            );
+            Ok(format)
+        }
+        (Some(format), _) | (None, Some(format)) => Ok(format),
+        (None, None) => Err(Failure::Invalid(format!(
+            "cannot tell the format of {}: name it .png or .exr, or set output.format",
+            output.display()
+        ))),
+    }
 }
 
 /// Writes through a temporary file in the same directory and renames it, so a

@@ -5,7 +5,6 @@
 use std::path::Path;
 
 use swatch::encode::png::{quantise, PngOptions};
-use swatch::render::render;
 use swatch::scene::{self, Samples};
 
 fn scenes() -> Vec<(String, serde_json::Value)> {
@@ -45,8 +44,16 @@ fn auto_sampling_is_within_one_code_of_64_rays_on_99_percent_of_pixels() {
         let mut fixed = auto.clone();
         fixed.samples = Samples::Fixed(64);
         let options = PngOptions {
-            exposure: auto.output.exposure,
-            sixteen_bit: false,
+            exposure: auto.output.png.exposure,
+            bits: swatch::encode::Bits::Eight,
+        };
+        // As the job renders a PNG: adaptive sampling sees the PNG's exposure.
+        let render = |s: &scene::Scene| {
+            let o = swatch::render::RenderOptions {
+                display_exposure: options.exposure,
+                ..Default::default()
+            };
+            swatch::render::render_with(s, &o).expect("not cancelled")
         };
         let (a, b) = (
             quantise(&render(&auto), &options),

@@ -28,7 +28,11 @@ fn variants() -> BTreeMap<String, serde_json::Value> {
         .collect();
     files.sort();
     for path in files {
-        let stem = path.file_stem().expect("stem").to_string_lossy().into_owned();
+        let stem = path
+            .file_stem()
+            .expect("stem")
+            .to_string_lossy()
+            .into_owned();
         let body: serde_json::Value =
             serde_json::from_slice(&std::fs::read(&path).expect("fixture")).expect("json");
         for sampling in ["fixed", "auto"] {

@@ -5,10 +5,11 @@
 use std::path::{Path, PathBuf};
 
 use swatch::encode::quantise::Quantiser;
+use swatch::encode::{Format, Precision};
 use swatch::film::Film;
 use swatch::render::shading::Shader;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
-use swatch::scene::{self, Format, Precision, Scene};
+use swatch::scene::{self, Scene};
 
 fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures")
@@ -120,7 +121,7 @@ fn srgb_decode_of_every_8_bit_code_matches_colour_science_within_2_ulp() {
     let decode8: Vec<f64> = serde_json::from_value(reference["decode8"].clone()).expect("list");
     assert_eq!(decode8.len(), 256);
     let worst = (0..256)
-        .map(|k| (scene::srgb_decode(f64::from(k) / 255.0) - decode8[k as usize]).abs())
+        .map(|k| (swatch::colour::srgb_decode(f64::from(k) / 255.0) - decode8[k as usize]).abs())
         .fold(0.0, f64::max);
     println!("sRGB EOTF, worst abs error over 256 codes: {worst:.3e}");
     assert!(worst <= 4.5e-16, "{worst:e}");
@@ -261,7 +262,8 @@ fn png_codes_equal_colour_science_on_999_per_mille_and_never_differ_by_more_than
     for (name, body) in valid_scenes() {
         let scene = scene::parse(&body).expect("valid");
         let film = swatch::render::render(&scene);
-        let bytes = swatch::job::encode(&film, &scene.output, Format::Png).expect("encode");
+        let bytes =
+            swatch::encode::encode(&film, &scene.output.encoding(Format::Png)).expect("encode");
         let (info, codes) = decode_png(&bytes);
         assert_eq!(info.color_type, png::ColorType::Rgba, "{name}");
         assert!(info.srgb.is_some(), "{name}: no sRGB chunk");
@@ -299,7 +301,8 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
     for (name, body) in valid_scenes() {
         let scene = scene::parse(&body).expect("valid");
         let film = swatch::render::render(&scene);
-        let bytes = swatch::job::encode(&film, &scene.output, Format::Exr).expect("encode");
+        let bytes =
+            swatch::encode::encode(&film, &scene.output.encoding(Format::Exr)).expect("encode");
         let image = read()
             .no_deep_data()
             .largest_resolution_level()
@@ -331,7 +334,7 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
             .collect();
         assert_eq!(names, ["A", "B", "G", "R"], "{name}");
         for (channel, index) in layer.channel_data.list.iter().zip([3usize, 2, 1, 0]) {
-            let half = scene.output.precision == Precision::Half;
+            let half = scene.output.exr.precision == Precision::Half;
             match (&channel.sample_data, half) {
                 (FlatSamples::F32(v), false) => {
                     for (x, p) in v.iter().zip(&film.pixels) {

@@ -307,7 +307,8 @@ fn a_light_on_the_surface_with_a0_zero_stays_finite_and_a_far_light_is_exact() {
     );
     let film = render(&s);
     assert!(all_finite(&film), "no inf or NaN with d -> 0");
-    let exr = swatch::job::encode(&film, &s.output, scene::Format::Exr).expect("exr");
+    let exr = swatch::encode::encode(&film, &s.output.encoding(swatch::encode::Format::Exr))
+        .expect("exr");
     assert!(!exr.is_empty());
 
     // A light at 1e6 with 1/(1 + d²): 1e-12 of its intensity arrives.
@@ -364,7 +365,8 @@ fn hdr_values_past_the_half_maximum_are_written_as_65504_not_inf() {
         film.pixels.iter().any(|p| p[0] > 65504.0),
         "the scene is past the half maximum"
     );
-    let bytes = swatch::job::encode(&film, &s.output, scene::Format::Exr).expect("exr");
+    let bytes = swatch::encode::encode(&film, &s.output.encoding(swatch::encode::Format::Exr))
+        .expect("exr");
     use exr::prelude::ReadChannels as _;
     use exr::prelude::ReadLayers as _;
     let image = exr::prelude::read()

@@ -83,7 +83,7 @@ fn variants() -> Vec<Variant> {
 fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
     let options = PngOptions {
         exposure: 0.0,
-        sixteen_bit: false,
+        bits: swatch::encode::Bits::Eight,
     };
     match encoder {
         Encoder::Exact => quantise(film, &options),
@@ -91,7 +91,7 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
             use palette::encoding::{FromLinear, Srgb};
             let table: Vec<u8> = (0..4096)
                 .map(|i| {
-                    (swatch::scene::srgb_encode(f64::from(i) / 4095.0) * 255.0 + 0.5).floor() as u8
+                    (swatch::colour::srgb_encode(f64::from(i) / 4095.0) * 255.0 + 0.5).floor() as u8
                 })
                 .collect();
             let mut out = Vec::with_capacity(film.pixels.len() * 4);
@@ -198,7 +198,10 @@ fn main() -> anyhow::Result<()> {
                     std::hint::black_box(encode_codes(&f, v.encoder));
                     if matches!(v.encoder, Encoder::Exact) {
                         // The real pipeline also deflates the codes.
-                        let _ = swatch::job::encode(&f, &scene.output, swatch::scene::Format::Png);
+                        let _ = swatch::encode::encode(
+                            &f,
+                            &scene.output.encoding(swatch::encode::Format::Png),
+                        );
                     }
                 }
             });

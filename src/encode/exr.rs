@@ -9,10 +9,39 @@ use half::slice::HalfFloatSliceExt;
 
 use super::EncodeError;
 use crate::film::Film;
-use crate::scene::{Compression as Method, Precision};
 
-/// EXR choices of a request.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// EXR sample type.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Precision {
+    /// 32-bit float (the default).
+    #[default]
+    Float,
+    /// 16-bit half float; values above 65504 are written as 65504.
+    Half,
+}
+
+/// EXR compression method.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Compression {
+    /// Uncompressed (the default: the fastest to write and to read).
+    #[default]
+    None,
+    /// Run-length encoding, lossless.
+    Rle,
+    /// Zlib per scan line, lossless.
+    Zips,
+    /// Zlib per 16 scan lines, lossless.
+    Zip,
+    /// Wavelet, lossless.
+    Piz,
+    /// 24-bit float, lossy for f32 channels, lossless for half.
+    Pxr24,
+}
+
+use self::Compression as Method;
+
+/// The EXR choices of an answer.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct ExrOptions {
     /// f32 or f16 samples.
     pub precision: Precision,
@@ -64,8 +93,8 @@ fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<Fla
 pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<u8>, EncodeError> {
     match options.compression {
         Method::None => return encode_blocks(film, options.precision, Blocking::Raw),
-        Method::Zips => return encode_blocks(film, options.precision, Blocking::Zip(1)),
-        Method::Zip => return encode_blocks(film, options.precision, Blocking::Zip(16)),
+        Method::Zips => return encode_blocks(film, options.precision, Blocking::Zips),
+        Method::Zip => return encode_blocks(film, options.precision, Blocking::Zip),
         Method::Rle | Method::Piz | Method::Pxr24 => {}
     }
     let size = (film.width as usize, film.height as usize);
@@ -115,8 +144,23 @@ const ZIP_LEVEL: u8 = 2;
 enum Blocking {
     /// Uncompressed: one line per block, little-endian samples.
     Raw,
-    /// ZIP with this many lines per block (16: ZIP, 1: ZIPS).
-    Zip(usize),
+    /// ZIPS: zlib, one line per block.
+    Zips,
+    /// ZIP: zlib, 16 lines per block.
+    Zip,
+}
+
+impl Blocking {
+    /// The header's compression and the scan lines per block it implies.
+    fn compression(self) -> (exr::compression::Compression, usize) {
+        use exr::compression::Compression as C;
+        let compression = match self {
+            Blocking::Raw => C::Uncompressed,
+            Blocking::Zips => C::ZIP1,
+            Blocking::Zip => C::ZIP16,
+        };
+        (compression, compression.scan_lines_per_block())
+    }
 }
 
 /// Uncompressed, ZIP (16 lines per block) and ZIPS (1 line) files, with the
@@ -148,12 +192,7 @@ fn encode_blocks(
         };
         AnyChannel::new(name, samples)
     };
-    let (compression, lines) = match blocking {
-        Blocking::Raw => (exr::compression::Compression::Uncompressed, 1),
-        Blocking::Zip(1) => (exr::compression::Compression::ZIP1, 1),
-        Blocking::Zip(lines) => (exr::compression::Compression::ZIP16, lines),
-    };
-    debug_assert_eq!(compression.scan_lines_per_block(), lines);
+    let (compression, lines) = blocking.compression();
     let encoding = Encoding {
         compression,
         blocks: Blocks::ScanLines,
@@ -176,7 +215,7 @@ fn encode_blocks(
         .par_chunks(width * lines)
         .map(|pixels| match blocking {
             Blocking::Raw => raw_block(pixels, width, precision),
-            Blocking::Zip(_) => zip_block(pixels, width, precision),
+            Blocking::Zips | Blocking::Zip => zip_block(pixels, width, precision),
         })
         .collect();
     // The file is the blocks, 16 bytes of offset and block header per block,

@@ -1,11 +1,14 @@
-//! Film to file bytes: one codec per module. Encoders know nothing of shapes or lights.
+//! Film to file bytes: one codec per module, and the resolved output they
+//! encode ([`Encoding`]). Encoders know nothing of requests, shapes or lights.
 
 pub mod exr;
 pub mod png;
 pub mod quantise;
 
-pub use self::exr::encode_exr;
-pub use self::png::encode_png;
+pub use self::exr::{encode_exr, Compression, ExrOptions, Precision};
+pub use self::png::{encode_png, Bits, PngOptions};
+
+use crate::film::Film;
 
 /// An encoder failed; with a valid film this is a bug or an allocation failure.
 #[derive(Debug, thiserror::Error)]
@@ -16,4 +19,96 @@ pub enum EncodeError {
     /// The exr crate refused the image.
     #[error("EXR encoding failed: {0}")]
     Exr(#[from] ::exr::error::Error),
+}
+
+/// Encodes `film` as `encoding` says.
+pub fn encode(film: &Film, encoding: &Encoding) -> Result<Vec<u8>, EncodeError> {
+    match encoding {
+        Encoding::Png(png) => encode_png(film, png),
+        Encoding::Exr(exr) => encode_exr(film, exr),
+    }
+}
+
+/// A file format of the answer. The one table of names, media types and file
+/// extensions: negotiation, the CLI and the job all read it here.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Format {
+    /// sRGB-encoded PNG, straight alpha.
+    Png,
+    /// Scene-linear OpenEXR, premultiplied alpha.
+    Exr,
+}
+
+impl Format {
+    /// Every format; the first is the default when nothing decides.
+    pub const ALL: [Format; 2] = [Format::Png, Format::Exr];
+
+    /// The request's name for it (`output.format`), also its file extension.
+    pub fn name(self) -> &'static str {
+        match self {
+            Format::Png => "png",
+            Format::Exr => "exr",
+        }
+    }
+
+    /// Its media type.
+    pub fn media_type(self) -> &'static str {
+        match self {
+            Format::Png => "image/png",
+            Format::Exr => "image/x-exr",
+        }
+    }
+
+    /// The format a file extension names (case-insensitive), if any.
+    pub fn from_extension(extension: &str) -> Option<Format> {
+        Format::ALL
+            .into_iter()
+            .find(|f| extension.eq_ignore_ascii_case(f.name()))
+    }
+}
+
+/// The resolved output: one format and exactly its settings. Decided once,
+/// by the service's negotiation or the CLI's extension rule, and consumed here.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Encoding {
+    /// An sRGB PNG.
+    Png(PngOptions),
+    /// A scene-linear EXR.
+    Exr(ExrOptions),
+}
+
+impl Encoding {
+    /// Its file format.
+    pub fn format(&self) -> Format {
+        match self {
+            Encoding::Png(_) => Format::Png,
+            Encoding::Exr(_) => Format::Exr,
+        }
+    }
+
+    /// Its media type.
+    pub fn media_type(&self) -> &'static str {
+        self.format().media_type()
+    }
+
+    /// The stops by which the answer scales linear values before its display
+    /// transform: the PNG's exposure; 0 for an EXR, which is written unscaled.
+    pub fn display_exposure(&self) -> f64 {
+        match self {
+            Encoding::Png(png) => png.exposure,
+            Encoding::Exr(_) => 0.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn extensions_name_formats_case_insensitively() {
+        assert_eq!(Format::from_extension("PNG"), Some(Format::Png));
+        assert_eq!(Format::from_extension("exr"), Some(Format::Exr));
+        assert_eq!(Format::from_extension("tiff"), None);
+    }
 }

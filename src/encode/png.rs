@@ -1,5 +1,6 @@
 //! sRGB PNG, 8 or 16 bits, straight alpha, with an sRGB chunk (perceptual) and
-//! no gAMA, cHRM or iCCP. This is the only place the sRGB OETF is applied.
+//! no gAMA, cHRM or iCCP. Codes come from the exact quantiser (`quantise.rs`),
+//! which applies the sRGB OETF of `crate::colour`.
 
 use rayon::prelude::*;
 
@@ -7,13 +8,24 @@ use super::quantise::{EightBit, Quantiser};
 use super::EncodeError;
 use crate::film::Film;
 
-/// PNG choices of a request.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// PNG bit depth.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Bits {
+    /// 8 bits per channel (the default).
+    #[default]
+    Eight,
+    /// 16 bits per channel.
+    Sixteen,
+}
+
+/// The PNG choices of an answer.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PngOptions {
-    /// Stops: the image is scaled by `2^exposure` after un-premultiplying.
+    /// Stops: the image is scaled by `2^exposure` after un-premultiplying,
+    /// finite, in [-126, 126].
     pub exposure: f64,
-    /// 8 or 16.
-    pub sixteen_bit: bool,
+    /// Bit depth.
+    pub bits: Bits,
 }
 
 /// Quantises a premultiplied film to straight-alpha sRGB codes, row-major RGBA.
@@ -36,7 +48,7 @@ pub fn quantise(film: &Film, options: &PngOptions) -> Vec<u16> {
 }
 
 fn quantiser(options: &PngOptions) -> &'static Quantiser {
-    if options.sixteen_bit {
+    if options.bits == Bits::Sixteen {
         Quantiser::sixteen()
     } else {
         Quantiser::eight()
@@ -70,7 +82,7 @@ fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
     let q = quantiser(options);
     let scale = options.exposure.exp2();
-    if options.sixteen_bit {
+    if options.bits == Bits::Sixteen {
         for (o, &pixel) in out.chunks_exact_mut(8).zip(pixels) {
             for (slot, code) in o.chunks_exact_mut(2).zip(codes(q, scale, pixel)) {
                 slot.copy_from_slice(&code.to_be_bytes());
@@ -98,7 +110,7 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
 
 /// Bytes per pixel of the PNG samples: 4 at 8 bits, 8 at 16.
 pub fn bytes_per_pixel(options: &PngOptions) -> usize {
-    if options.sixteen_bit {
+    if options.bits == Bits::Sixteen {
         8
     } else {
         4
@@ -142,7 +154,7 @@ pub fn write_png(
     {
         let mut encoder = ::png::Encoder::new(&mut out, width, height);
         encoder.set_color(::png::ColorType::Rgba);
-        encoder.set_depth(if options.sixteen_bit {
+        encoder.set_depth(if options.bits == Bits::Sixteen {
             ::png::BitDepth::Sixteen
         } else {
             ::png::BitDepth::Eight

@@ -16,7 +16,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use crate::scene::{srgb_decode, srgb_encode};
+use crate::colour::{srgb_decode, srgb_encode};
 
 /// A quantiser for one bit depth.
 pub struct Quantiser {

@@ -7,6 +7,7 @@
 mod cube;
 mod cylinder;
 mod plane;
+mod preset;
 pub mod roots;
 mod sphere;
 mod torus;
@@ -18,6 +19,7 @@ use crate::lanes::{Vector, VectorMask, MAX_LANES};
 pub use cube::Cube;
 pub use cylinder::Cylinder;
 pub use plane::{Floor, Square};
+pub use preset::Preset;
 pub use sphere::Sphere;
 pub use torus::Torus;
 
@@ -130,21 +132,14 @@ pub enum Shape {
 }
 
 impl Shape {
-    /// The shape of a contract preset.
-    pub fn of(preset: crate::scene::Preset) -> Shape {
-        use crate::scene::Preset;
-        match preset {
-            Preset::Sphere => Shape::Sphere(Sphere { radius: 1.0 }),
-            Preset::Cube => Shape::Cube(Cube { half: 0.8 }),
-            Preset::Cylinder => Shape::Cylinder(Cylinder {
-                radius: 0.8,
-                half_height: 1.0,
-            }),
-            Preset::Torus => Shape::Torus(Torus {
-                major: 0.75,
-                minor: 0.25,
-            }),
-            Preset::Plane => Shape::Square(Square { half: 1.0 }),
+    /// The lowest y of the shape (world units): where a floor under it sits.
+    pub fn lowest_y(&self) -> f64 {
+        match self {
+            Shape::Sphere(s) => -s.radius,
+            Shape::Cube(c) => -c.half,
+            Shape::Cylinder(c) => -c.half_height,
+            Shape::Torus(t) => -t.minor,
+            Shape::Square(s) => -s.half,
         }
     }
 

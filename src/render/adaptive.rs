@@ -22,9 +22,9 @@ use rayon::prelude::*;
 
 use super::shading::Real;
 use super::{cancelled, sample_pattern, Cancelled, Tracer};
+use crate::colour::srgb_encode;
 use crate::film::Film;
 use crate::lanes::{self, LaneKernel, Vector, MAX_LANES};
-use crate::scene::srgb_encode;
 use crate::scene::Scene;
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
@@ -216,7 +216,7 @@ pub(super) fn run<T: Real>(
     let (width, height) = (scene.width as usize, scene.height as usize);
     let coarse = sample_pattern(4);
     let fine = sample_pattern(max.max(4));
-    let scale = scene.output.exposure.exp2();
+    let scale = tracer.display_scale;
 
     let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
     let mut uncertain = vec![0u8; width * height];

@@ -39,7 +39,8 @@ pub enum ShadingPrecision {
     Double,
 }
 
-/// Knobs that are not part of a request.
+/// How to render, beside the scene: cancellation, variants for benchmarks and
+/// charts, and what the answer's encoding tells the sampler.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct RenderOptions<'a> {
     /// Set from another thread to stop a render early (a timed-out request).
@@ -51,6 +52,10 @@ pub struct RenderOptions<'a> {
     /// The vector instructions to use (`None`: the best this CPU has). Every
     /// choice gives the same film, bit for bit; this is for benchmarks.
     pub isa: Option<Isa>,
+    /// Stops by which the answer's display transform scales linear values (the
+    /// PNG's exposure, 0 for an EXR): adaptive sampling measures its error
+    /// after it. Set by the job from the resolved encoding.
+    pub display_exposure: f64,
 }
 
 /// The render was stopped through [`RenderOptions::cancel`].
@@ -186,6 +191,8 @@ struct Tracer<T> {
     background: [f64; 4],
     /// The vector instructions the pixel loops are compiled for.
     isa: Isa,
+    /// `2^display_exposure` of [`RenderOptions`], for adaptive sampling.
+    display_scale: f64,
 }
 
 impl<T: Real> Tracer<T> {
@@ -194,9 +201,9 @@ impl<T: Real> Tracer<T> {
         let [r, g, b, a] = scene.background;
         Tracer {
             rays: RayGenerator::new(&scene.camera, scene.width, scene.height),
-            shape: Shape::of(scene.geometry),
+            shape: scene.geometry.shape(),
             floor: scene.floor.map(|_| Floor {
-                height: scene.geometry.y_min(),
+                height: scene.geometry.floor_height(),
             }),
             object: Shader::with_powers(
                 &scene.material,
@@ -209,6 +216,7 @@ impl<T: Real> Tracer<T> {
                 .map(|m| Shader::with_powers(&m, scene.ambient, &scene.lights, exact_powers)),
             background: [r * a, g * a, b * a, a],
             isa: options.isa.unwrap_or_else(Isa::detect),
+            display_scale: options.display_exposure.exp2(),
         }
     }
 

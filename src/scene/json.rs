@@ -11,10 +11,12 @@ use glam::DVec3;
 use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 
-use super::colour::decode_hex;
+use super::hex::decode_hex;
+use crate::encode::{Bits, Compression, Precision};
+
 use super::{
-    Attenuation, Bits, Camera, Compression, Error, ErrorKind, Format, Light, Material, Output,
-    Precision, Preset, Rgb, Samples, Scene,
+    Attenuation, Camera, Encoding, Error, ErrorKind, ExrOptions, Format, Light, Material, Output,
+    PngOptions, Preset, Rgb, Samples, Scene,
 };
 
 /// Size bounds a request must keep; the service sets them from its configuration.
@@ -71,7 +73,7 @@ pub fn parse_with_limits(body: &[u8], limits: &Limits) -> Result<Scene, Error> {
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct WireRequest {
-    geometry: Option<Preset>,
+    geometry: Option<WirePreset>,
     floor: Option<WireFloor>,
     width: Option<u32>,
     height: Option<u32>,
@@ -142,7 +144,7 @@ struct WireOutput {
     exposure: Option<f64>,
     bits: Option<u32>,
     precision: Option<WirePrecision>,
-    compression: Option<Compression>,
+    compression: Option<WireCompression>,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -157,6 +159,39 @@ enum WireFormat {
 enum WirePrecision {
     Float,
     Half,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum WireCompression {
+    None,
+    Rle,
+    Zips,
+    Zip,
+    Piz,
+    Pxr24,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+enum WirePreset {
+    Sphere,
+    Cube,
+    Cylinder,
+    Torus,
+    Plane,
+}
+
+impl WirePreset {
+    fn lower(self) -> Preset {
+        match self {
+            WirePreset::Sphere => Preset::Sphere,
+            WirePreset::Cube => Preset::Cube,
+            WirePreset::Cylinder => Preset::Cylinder,
+            WirePreset::Torus => Preset::Torus,
+            WirePreset::Plane => Preset::Plane,
+        }
+    }
 }
 
 /// A colour in any of the contract's three forms, already decoded to linear.
@@ -267,6 +302,33 @@ impl<'de> Deserialize<'de> for WireBackground {
 
 // ---------------------------------------------------------------------------
 // Lowering: defaults and ranges.
+
+/// The preset when `geometry` is absent.
+const DEFAULT_GEOMETRY: Preset = Preset::Sphere;
+/// `width` and `height` when absent, pixels.
+const DEFAULT_DIMENSION: u32 = 512;
+/// Rays per pixel when `samples` is absent: the pixel centre, as the contract's `samples: 1`.
+const DEFAULT_SAMPLES: u64 = 1;
+/// Most rays one pixel may take with `samples: "auto"` (lower if the service's limit is).
+const AUTO_MAX_SAMPLES: u32 = 64;
+/// `Ia` when `ambient` is absent, linear per channel.
+const DEFAULT_AMBIENT: Rgb = [0.05; 3];
+/// `background` when absent: transparent black, linear straight RGBA.
+const DEFAULT_BACKGROUND: [f64; 4] = [0.0; 4];
+/// `output.exposure` when absent, stops.
+const DEFAULT_EXPOSURE: f64 = 0.0;
+/// `output.bits` when absent.
+const DEFAULT_BITS: u32 = 8;
+/// `camera.target` when absent, world units.
+const DEFAULT_CAMERA_TARGET: [f64; 3] = [0.0; 3];
+/// `camera.up` when absent.
+const DEFAULT_CAMERA_UP: [f64; 3] = [0.0, 1.0, 0.0];
+/// A light's `kind` when absent.
+const DEFAULT_LIGHT_KIND: LightKind = LightKind::Point;
+/// A light's `intensity` when absent, linear per channel.
+const DEFAULT_INTENSITY: Rgb = [1.0; 3];
+/// A spot light's `exponent` when absent (OpenGL's is 0; the contract's is 1).
+const DEFAULT_SPOT_EXPONENT: f64 = 1.0;
 
 /// The default camera frames the radius-1 sphere with a margin (it spans ~72% of the height).
 const DEFAULT_CAMERA_POSITION: [f64; 3] = [0.0, 0.0, 4.0];
@@ -404,8 +466,11 @@ impl WireCamera {
             "camera.position",
             self.position.unwrap_or(DEFAULT_CAMERA_POSITION),
         )?;
-        let target = vector("camera.target", self.target.unwrap_or([0.0; 3]))?;
-        let up = direction("camera.up", self.up.unwrap_or([0.0, 1.0, 0.0]))?;
+        let target = vector(
+            "camera.target",
+            self.target.unwrap_or(DEFAULT_CAMERA_TARGET),
+        )?;
+        let up = direction("camera.up", self.up.unwrap_or(DEFAULT_CAMERA_UP))?;
         let fov_deg = self.fov_deg.unwrap_or(DEFAULT_FOV_DEG);
         if !(fov_deg > 0.0 && fov_deg < 180.0) {
             return Err(Error::invalid(
@@ -442,7 +507,7 @@ impl WireCamera {
 
 impl WireLight {
     fn lower(&self, path: &str) -> Result<Light, Error> {
-        let kind = self.kind.unwrap_or(LightKind::Point);
+        let kind = self.kind.unwrap_or(DEFAULT_LIGHT_KIND);
         let kind_name = match kind {
             LightKind::Point => "point",
             LightKind::Spot => "spot",
@@ -459,7 +524,7 @@ impl WireLight {
         };
         let intensity = match &self.intensity {
             Some(c) => colour_in(&join(path, "intensity"), c, 0.0, None)?,
-            None => [1.0; 3],
+            None => DEFAULT_INTENSITY,
         };
         let attenuation = || -> Result<Attenuation, Error> {
             let Some(a) = self.attenuation else {
@@ -510,7 +575,10 @@ impl WireLight {
                         format!("must be in (0, 90], got {cutoff_deg}"),
                     ));
                 }
-                let exponent = non_negative(&join(path, "exponent"), self.exponent.unwrap_or(1.0))?;
+                let exponent = non_negative(
+                    &join(path, "exponent"),
+                    self.exponent.unwrap_or(DEFAULT_SPOT_EXPONENT),
+                )?;
                 Ok(Light::Spot {
                     position,
                     direction,
@@ -545,7 +613,7 @@ impl WireLight {
 
 impl WireOutput {
     fn lower(&self) -> Result<Output, Error> {
-        let exposure = self.exposure.unwrap_or(0.0);
+        let exposure = self.exposure.unwrap_or(DEFAULT_EXPOSURE);
         // 2^±126 keeps the scale factor a normal f32.
         if !(exposure.is_finite() && exposure.abs() <= 126.0) {
             return Err(Error::invalid(
@@ -553,7 +621,7 @@ impl WireOutput {
                 format!("must be in [-126, 126] stops, got {exposure}"),
             ));
         }
-        let bits = match self.bits.unwrap_or(8) {
+        let bits = match self.bits.unwrap_or(DEFAULT_BITS) {
             8 => Bits::Eight,
             16 => Bits::Sixteen,
             other => {
@@ -563,18 +631,30 @@ impl WireOutput {
                 ))
             }
         };
+        let precision = match self.precision {
+            None => Precision::default(),
+            Some(WirePrecision::Float) => Precision::Float,
+            Some(WirePrecision::Half) => Precision::Half,
+        };
+        let compression = match self.compression {
+            None => Compression::default(),
+            Some(WireCompression::None) => Compression::None,
+            Some(WireCompression::Rle) => Compression::Rle,
+            Some(WireCompression::Zips) => Compression::Zips,
+            Some(WireCompression::Zip) => Compression::Zip,
+            Some(WireCompression::Piz) => Compression::Piz,
+            Some(WireCompression::Pxr24) => Compression::Pxr24,
+        };
         Ok(Output {
             format: self.format.map(|f| match f {
                 WireFormat::Png => Format::Png,
                 WireFormat::Exr => Format::Exr,
             }),
-            exposure,
-            bits,
-            precision: match self.precision.unwrap_or(WirePrecision::Float) {
-                WirePrecision::Float => Precision::Float,
-                WirePrecision::Half => Precision::Half,
+            png: PngOptions { exposure, bits },
+            exr: ExrOptions {
+                precision,
+                compression,
             },
-            compression: self.compression.unwrap_or(Compression::None),
         })
     }
 }
@@ -585,7 +665,7 @@ const DEFAULT_AUTO_TOLERANCE: f64 = 0.5 / 255.0;
 impl WireRequest {
     fn lower(self, limits: &Limits) -> Result<Scene, Error> {
         let dimension = |name: &str, v: Option<u32>| -> Result<u32, Error> {
-            let v = v.unwrap_or(512);
+            let v = v.unwrap_or(DEFAULT_DIMENSION);
             if v == 0 || v > limits.max_dimension {
                 return Err(Error::invalid(
                     name,
@@ -596,7 +676,7 @@ impl WireRequest {
         };
         let width = dimension("width", self.width)?;
         let height = dimension("height", self.height)?;
-        let samples = match self.samples.unwrap_or(WireSamples::Count(1)) {
+        let samples = match self.samples.unwrap_or(WireSamples::Count(DEFAULT_SAMPLES)) {
             WireSamples::Count(n) => {
                 if n == 0 || n > u64::from(limits.max_samples) {
                     return Err(Error::invalid(
@@ -625,7 +705,7 @@ impl WireRequest {
                 }
                 Samples::Auto {
                     tolerance,
-                    max: limits.max_samples.min(64),
+                    max: limits.max_samples.min(AUTO_MAX_SAMPLES),
                 }
             }
         };
@@ -640,7 +720,7 @@ impl WireRequest {
         let camera = self.camera.unwrap_or_default().lower()?;
         let ambient = match &self.ambient {
             Some(c) => colour_in("ambient", c, 0.0, None)?,
-            None => [0.05; 3],
+            None => DEFAULT_AMBIENT,
         };
         let material = match &self.material {
             Some(m) => m.lower("material", DEFAULT_MATERIAL)?,
@@ -662,7 +742,7 @@ impl WireRequest {
             }
         };
         let background = match self.background {
-            None => [0.0; 4],
+            None => DEFAULT_BACKGROUND,
             Some(WireBackground(v)) => {
                 let mut out = [0.0f64; 4];
                 for (i, (&x, o)) in v.iter().zip(&mut out).enumerate() {
@@ -692,7 +772,7 @@ impl WireRequest {
             });
         }
         Ok(Scene {
-            geometry: self.geometry.unwrap_or(Preset::Sphere),
+            geometry: self.geometry.map_or(DEFAULT_GEOMETRY, WirePreset::lower),
             floor,
             width,
             height,
@@ -705,6 +785,114 @@ impl WireRequest {
             output,
         })
     }
+}
+
+// ---------------------------------------------------------------------------
+// Canonical form: what a validated request renders, as JSON.
+
+/// The validated request and its resolved encoding as one canonical JSON text:
+/// two requests that render to the same bytes (defaults written out or left
+/// implicit, keys in any order, `#fff` or `[1, 1, 1]`) give the same text, so
+/// it keys caches and ETags. Numbers print as the shortest text that reads back
+/// as the same f64. Every struct is destructured without `..`, so a new field
+/// cannot be left out of the key without a compile error.
+pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
+    use serde_json::{json, Value};
+    let v3 = |v: DVec3| json!([v.x, v.y, v.z]);
+    let material = |m: &Material| {
+        let Material { ka, kd, ks, ns } = *m;
+        json!({ "ka": ka, "kd": kd, "ks": ks, "ns": ns })
+    };
+    let attenuation = |a: Attenuation| {
+        let Attenuation { a0, a1, a2 } = a;
+        json!([a0, a1, a2])
+    };
+    let light = |l: &Light| match *l {
+        Light::Point {
+            position,
+            intensity,
+            attenuation: a,
+        } => json!({
+            "kind": "point", "position": v3(position), "intensity": intensity,
+            "attenuation": attenuation(a),
+        }),
+        Light::Spot {
+            position,
+            direction,
+            intensity,
+            attenuation: a,
+            cos_cutoff,
+            exponent,
+        } => {
+            json!({
+                "kind": "spot", "position": v3(position), "direction": v3(direction),
+                "intensity": intensity, "attenuation": attenuation(a),
+                "cos_cutoff": cos_cutoff, "exponent": exponent,
+            })
+        }
+        Light::Directional {
+            direction,
+            intensity,
+        } => json!({
+            "kind": "directional", "direction": v3(direction), "intensity": intensity,
+        }),
+    };
+    let Scene {
+        geometry,
+        floor,
+        width,
+        height,
+        samples,
+        camera,
+        ambient,
+        material: object,
+        lights,
+        background,
+        // Resolved into `encoding`: the format the request named is one way
+        // to reach the same answer as the one negotiation picked.
+        output: _,
+    } = scene;
+    let Camera {
+        position,
+        forward,
+        right,
+        up,
+        tan_half_fov,
+    } = *camera;
+    let samples = match *samples {
+        Samples::Fixed(n) => json!(n),
+        Samples::Auto { tolerance, max } => {
+            json!({ "auto": { "tolerance": tolerance, "max": max } })
+        }
+    };
+    let encoding = match *encoding {
+        Encoding::Png(PngOptions { exposure, bits }) => {
+            json!({ "png": { "exposure": exposure, "bits": format!("{bits:?}") } })
+        }
+        Encoding::Exr(ExrOptions {
+            precision,
+            compression,
+        }) => json!({
+            "exr": { "precision": format!("{precision:?}"), "compression": format!("{compression:?}") }
+        }),
+    };
+    let canonical: Value = json!({
+        "geometry": geometry.name(),
+        "floor": floor.as_ref().map(material),
+        "width": width,
+        "height": height,
+        "samples": samples,
+        "camera": {
+            "position": v3(position), "forward": v3(forward), "right": v3(right),
+            "up": v3(up), "tan_half_fov": tan_half_fov,
+        },
+        "ambient": ambient,
+        "material": material(object),
+        "lights": lights.iter().map(light).collect::<Vec<_>>(),
+        "background": background,
+        "encoding": encoding,
+    });
+    canonical.to_string()
 }
 
 #[cfg(test)]

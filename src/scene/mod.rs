@@ -4,65 +4,20 @@
 //! [`parse`] from the wire form in `json.rs`), so the renderer never re-checks a
 //! range. Angles are radians, colours are linear Rec.709 RGB.
 
-mod colour;
 mod error;
+mod hex;
 mod json;
 
 use glam::DVec3;
 
-pub use colour::{srgb_decode, srgb_encode};
+pub use crate::encode::{Encoding, ExrOptions, Format, PngOptions};
+pub use crate::geometry::Preset;
+
 pub use error::{Error, ErrorKind};
-pub use json::{parse, parse_with_limits, Limits};
+pub use json::{canonical_json, parse, parse_with_limits, Limits};
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
 pub type Rgb = [f64; 3];
-
-/// The preview shapes of the contract (section 2), all centred at the origin.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Preset {
-    /// Radius 1.
-    Sphere,
-    /// Axis-aligned box [-0.8, 0.8]^3.
-    Cube,
-    /// Axis y, radius 0.8, y in [-1, 1], flat caps.
-    Cylinder,
-    /// Axis y, major radius 0.75, minor radius 0.25.
-    Torus,
-    /// Square x, y in [-1, 1] at z = 0, two-sided.
-    Plane,
-}
-
-impl Preset {
-    /// Every preset, in the order the contract lists them.
-    pub const ALL: [Preset; 5] = [
-        Preset::Sphere,
-        Preset::Cube,
-        Preset::Cylinder,
-        Preset::Torus,
-        Preset::Plane,
-    ];
-
-    /// The contract's name for the preset.
-    pub fn name(self) -> &'static str {
-        match self {
-            Preset::Sphere => "sphere",
-            Preset::Cube => "cube",
-            Preset::Cylinder => "cylinder",
-            Preset::Torus => "torus",
-            Preset::Plane => "plane",
-        }
-    }
-
-    /// The lowest y of the preset: where the optional floor sits (world units).
-    pub fn y_min(self) -> f64 {
-        match self {
-            Preset::Sphere | Preset::Cylinder | Preset::Plane => -1.0,
-            Preset::Cube => -0.8,
-            Preset::Torus => -0.25,
-        }
-    }
-}
 
 /// Reflection coefficients of the simple lighting model.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -188,67 +143,29 @@ impl Samples {
     }
 }
 
-/// The encoded file format of the answer.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Format {
-    /// sRGB-encoded PNG, straight alpha.
-    Png,
-    /// Scene-linear OpenEXR, premultiplied alpha.
-    Exr,
-}
-
-/// PNG bit depth.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-pub enum Bits {
-    /// 8 bits per channel (the default).
-    Eight,
-    /// 16 bits per channel.
-    Sixteen,
-}
-
-/// EXR sample type.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Precision {
-    /// 32-bit float (the default).
-    Float,
-    /// 16-bit half float; values above 65504 are written as 65504.
-    Half,
-}
-
-/// EXR compression method.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Compression {
-    /// Uncompressed (the default: the fastest to write and to read).
-    None,
-    /// Run-length encoding, lossless.
-    Rle,
-    /// Zlib per scan line, lossless.
-    Zips,
-    /// Zlib per 16 scan lines, lossless.
-    Zip,
-    /// Wavelet, lossless.
-    Piz,
-    /// 24-bit float, lossy for f32 channels, lossless for half.
-    Pxr24,
-}
-
-/// What to encode and how; format-specific settings are kept even when the
-/// other format is chosen, because they are harmless there.
+/// The output a request asks for: its format, if it names one, and the
+/// settings of either format. [`Output::encoding`] resolves it, once the format
+/// is decided, into what the encoder consumes.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Output {
-    /// The format the request named, or `None` to let `Accept` decide.
+    /// The format the request named, or `None` to let `Accept` (or the CLI's
+    /// file extension) decide.
     pub format: Option<Format>,
-    /// PNG only: stops of exposure, the image is scaled by `2^exposure` before the OETF.
-    pub exposure: f64,
-    /// PNG only: bit depth.
-    pub bits: Bits,
-    /// EXR only: sample type.
-    pub precision: Precision,
-    /// EXR only: compression.
-    pub compression: Compression,
+    /// The PNG settings (exposure, bits), used when the answer is a PNG.
+    pub png: PngOptions,
+    /// The EXR settings (precision, compression), used when it is an EXR.
+    pub exr: ExrOptions,
+}
+
+impl Output {
+    /// The encoding of an answer in `format` (normally `self.format` when set:
+    /// negotiation and the CLI decide, see `server::negotiate` and `main.rs`).
+    pub fn encoding(&self, format: Format) -> Encoding {
+        match format {
+            Format::Png => Encoding::Png(self.png),
+            Format::Exr => Encoding::Exr(self.exr),
+        }
+    }
 }
 
 /// A complete validated render request.

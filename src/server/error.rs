@@ -4,6 +4,7 @@ use axum::http::{header, HeaderValue, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::Json;
 
+use crate::job::JobError;
 use crate::scene::{self, ErrorKind};
 
 /// Everything a request can fail with.
@@ -27,11 +28,11 @@ pub enum AppError {
     /// The render queue is full.
     #[error("the render queue is full; retry shortly")]
     Busy,
-    /// The request's time limit passed.
-    #[error("the render did not finish within {ms} ms")]
+    /// The request's time limit (`--timeout-ms`) passed.
+    #[error("the render did not finish within {}", limit_text(*.ms))]
     Timeout {
-        /// The limit, milliseconds.
-        ms: u64,
+        /// The limit, milliseconds, where the error knows it.
+        ms: Option<u64>,
     },
     /// No such route.
     #[error("no route {0}")]
@@ -45,6 +46,30 @@ pub enum AppError {
     /// A bug or resource failure on our side.
     #[error("internal error")]
     Internal(#[source] anyhow::Error),
+}
+
+impl From<JobError> for AppError {
+    /// A render is cancelled only once its time limit has passed (or its
+    /// client left, and then no one reads the answer).
+    fn from(e: JobError) -> Self {
+        match e {
+            JobError::Cancelled(_) => AppError::Timeout { ms: None },
+            e @ JobError::Encode(_) => AppError::Internal(e.into()),
+        }
+    }
+}
+
+impl From<tokio::task::JoinError> for AppError {
+    fn from(e: tokio::task::JoinError) -> Self {
+        AppError::Internal(e.into())
+    }
+}
+
+fn limit_text(ms: Option<u64>) -> String {
+    match ms {
+        Some(ms) => format!("{ms} ms"),
+        None => "its time limit".to_owned(),
+    }
 }
 
 #[derive(serde::Serialize)]

@@ -1,8 +1,13 @@
 //! Choosing the response format from `output.format` and the `Accept` header.
 
-use crate::scene::Format;
+use crate::encode::{Encoding, Format};
+use crate::scene::Output;
 
-const MEDIA: [(Format, &str); 2] = [(Format::Png, "image/png"), (Format::Exr, "image/x-exr")];
+/// The encoding of the answer to a request with `output` and `accept`: the
+/// one place the service decides it (the CLI's rule is in `main.rs`).
+pub fn encoding(output: &Output, accept: Option<&str>) -> Result<Encoding, String> {
+    choose(output.format, accept).map(|format| output.encoding(format))
+}
 
 /// The quality the `Accept` header gives `media` (RFC 9110 §12.5.1: the most
 /// specific matching range decides; no match is 0).
@@ -41,19 +46,14 @@ pub fn choose(requested: Option<Format>, accept: Option<&str>) -> Result<Format,
     let Some(accept) = accept else {
         return Ok(requested.unwrap_or(Format::Png));
     };
-    let q = |format: Format| {
-        MEDIA
-            .iter()
-            .find(|(f, _)| *f == format)
-            .map_or(0.0, |(_, m)| quality(accept, m))
-    };
+    let q = |format: Format| quality(accept, format.media_type());
     if let Some(format) = requested {
         if q(format) > 0.0 {
             return Ok(format);
         }
         return Err(format!(
             "output.format asks for {}, which the Accept header ({accept}) excludes",
-            crate::job::content_type(format)
+            format.media_type()
         ));
     }
     let (png, exr) = (q(Format::Png), q(Format::Exr));

@@ -15,9 +15,10 @@ use sha2::{Digest, Sha256};
 use super::error::AppError;
 use super::negotiate;
 use super::AppState;
-use crate::job::{self, JobError};
+use crate::encode::Encoding;
+use crate::job;
 use crate::render::RenderOptions;
-use crate::scene::{self, Format, Preset, Scene};
+use crate::scene::{self, Preset, Scene};
 
 /// Sets the render's cancel flag when dropped (harmless once it has finished).
 struct CancelOnDrop(Arc<AtomicBool>);
@@ -63,16 +64,9 @@ pub(super) async fn healthz() -> Json<serde_json::Value> {
 
 /// The presets of the contract's section 2, with the floor height of each.
 pub(super) async fn geometry() -> Json<serde_json::Value> {
-    let describe = |p: Preset| match p {
-        Preset::Sphere => "sphere of radius 1",
-        Preset::Cube => "axis-aligned box [-0.8, 0.8]^3",
-        Preset::Cylinder => "cylinder, axis y, radius 0.8, y in [-1, 1], flat caps",
-        Preset::Torus => "torus, axis y, major radius 0.75, minor radius 0.25",
-        Preset::Plane => "square x, y in [-1, 1] at z = 0, two-sided",
-    };
     let presets: Vec<_> = Preset::ALL
         .iter()
-        .map(|&p| serde_json::json!({ "name": p.name(), "definition": describe(p), "floor_y": p.y_min() }))
+        .map(|&p| serde_json::json!({ "name": p.name(), "definition": p.description(), "floor_y": p.floor_height() }))
         .collect();
     Json(
         serde_json::json!({ "presets": presets, "units": "world units, right-handed, y up, centred at the origin" }),
@@ -127,15 +121,15 @@ async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Byte
 }
 
 /// A strong validator: the same canonical request (validated scene, resolved
-/// format, renderer version) always renders to the same bytes.
-fn etag(scene: &Scene, format: Format) -> String {
-    let canonical = format!(
-        "swatch {}\n{format:?}\n{scene:?}",
-        env!("CARGO_PKG_VERSION")
-    );
-    let digest = Sha256::digest(canonical.as_bytes());
+/// encoding, renderer version) always renders to the same bytes.
+fn etag(scene: &Scene, encoding: &Encoding) -> Result<HeaderValue, AppError> {
+    let canonical = scene::canonical_json(scene, encoding);
+    let mut hasher = Sha256::new();
+    hasher.update(concat!("swatch ", env!("CARGO_PKG_VERSION"), "\n"));
+    hasher.update(canonical.as_bytes());
+    let digest = hasher.finalize();
     let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
-    format!("\"{hex}\"")
+    HeaderValue::from_str(&format!("\"{hex}\"")).map_err(|e| AppError::Internal(e.into()))
 }
 
 fn if_none_match(headers: &HeaderMap, tag: &str) -> bool {
@@ -158,61 +152,13 @@ pub(super) async fn render(
     let body = read_body(&headers, body, state.max_body_bytes).await?;
     let scene = scene::parse_with_limits(&body, &state.limits)?;
     let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
-    let format = negotiate::choose(scene.output.format, accept).map_err(AppError::NotAcceptable)?;
-    let tag = etag(&scene, format);
-    let etag_value = HeaderValue::from_str(&tag).map_err(|e| AppError::Internal(e.into()))?;
-    if if_none_match(&headers, &tag) {
-        return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, etag_value)]).into_response());
+    let encoding = negotiate::encoding(&scene.output, accept).map_err(AppError::NotAcceptable)?;
+    let tag = etag(&scene, &encoding)?;
+    if if_none_match(&headers, tag.to_str().unwrap_or_default()) {
+        return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, tag)]).into_response());
     }
-
-    let admission = state.admit().ok_or(AppError::Busy)?;
-    let deadline = tokio::time::Instant::now() + state.timeout;
-    let cancel = Arc::new(AtomicBool::new(false));
-    // If the client goes away, axum drops this future: the guard then stops the
-    // render too, instead of letting it finish for nobody.
-    let _stop_if_abandoned = CancelOnDrop(cancel.clone());
     let pixels = u64::from(scene.width) * u64::from(scene.height);
-    let work = {
-        let cancel = cancel.clone();
-        let slots = state.slots.clone();
-        async move {
-            let permit = slots
-                .acquire_owned()
-                .await
-                .map_err(|e| AppError::Internal(e.into()))?;
-            let span = tracing::Span::current();
-            let task = tokio::task::spawn_blocking(move || {
-                let _in_span = span.enter();
-                // Both are held until the render really stops, timed out or not,
-                // so abandoned renders still count against the queue.
-                let (_permit, _admission) = (permit, admission);
-                let options = RenderOptions {
-                    cancel: Some(&cancel),
-                    ..RenderOptions::default()
-                };
-                job::run(&scene, format, &options)
-            });
-            task.await.map_err(|e| AppError::Internal(e.into()))
-        }
-    };
-    let rendered = match tokio::time::timeout_at(deadline, work).await {
-        Ok(result) => result?,
-        Err(_elapsed) => {
-            cancel.store(true, Ordering::Relaxed);
-            return Err(AppError::Timeout {
-                ms: state.timeout.as_millis() as u64,
-            });
-        }
-    };
-    let rendered = match rendered {
-        Ok(r) => r,
-        Err(JobError::Cancelled(_)) => {
-            return Err(AppError::Timeout {
-                ms: state.timeout.as_millis() as u64,
-            })
-        }
-        Err(e @ JobError::Encode(_)) => return Err(AppError::Internal(e.into())),
-    };
+    let rendered = run_job(&state, scene, encoding).await?;
     let stats = RenderStats {
         pixels,
         render_ms: rendered.render_time.as_secs_f64() * 1e3,
@@ -222,14 +168,9 @@ pub(super) async fn render(
         "render;dur={:.3}, encode;dur={:.3}",
         stats.render_ms, stats.encode_ms
     );
+    let content_type = HeaderValue::from_static(rendered.content_type);
     let mut response = (
-        [
-            (
-                header::CONTENT_TYPE,
-                HeaderValue::from_static(rendered.content_type),
-            ),
-            (header::ETAG, etag_value),
-        ],
+        [(header::CONTENT_TYPE, content_type), (header::ETAG, tag)],
         rendered.bytes,
     )
         .into_response();
@@ -238,4 +179,42 @@ pub(super) async fn render(
     }
     response.extensions_mut().insert(stats);
     Ok(response)
+}
+
+/// Runs the job on a blocking thread once the queue admits it and a render
+/// slot is free, within the request's time limit (503 past either).
+async fn run_job(
+    state: &AppState,
+    scene: Scene,
+    encoding: Encoding,
+) -> Result<job::Rendered, AppError> {
+    let admission = state.admit().ok_or(AppError::Busy)?;
+    let cancel = Arc::new(AtomicBool::new(false));
+    // Set when this future ends or is dropped (the client went away, or the
+    // time limit passed): the render then stops instead of finishing for nobody.
+    let _stop = CancelOnDrop(cancel.clone());
+    let slots = state.slots.clone();
+    let work = async move {
+        let permit = slots
+            .acquire_owned()
+            .await
+            .map_err(|e| AppError::Internal(e.into()))?;
+        let span = tracing::Span::current();
+        let task = tokio::task::spawn_blocking(move || {
+            let _in_span = span.enter();
+            // Both are held until the render really stops, timed out or not,
+            // so abandoned renders still count against the queue.
+            let (_permit, _admission) = (permit, admission);
+            let options = RenderOptions {
+                cancel: Some(&cancel),
+                ..RenderOptions::default()
+            };
+            job::run(&scene, &encoding, &options)
+        });
+        Ok::<_, AppError>(task.await??)
+    };
+    let ms = Some(state.timeout.as_millis() as u64);
+    tokio::time::timeout(state.timeout, work)
+        .await
+        .map_err(|_elapsed| AppError::Timeout { ms })?
 }

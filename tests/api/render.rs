@@ -1,7 +1,7 @@
 //! Successful renders: same bytes as the library, negotiation, caching.
 
+use swatch::encode::Format;
 use swatch::render::RenderOptions;
-use swatch::scene::Format;
 
 use crate::helpers::{config, render, send, spawn_app, valid_fixtures};
 
@@ -10,12 +10,12 @@ async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
     let app = spawn_app(config()).await;
     for (name, body) in valid_fixtures() {
         let scene = swatch::scene::parse(&body).expect("valid");
-        let formats: &[(Format, &str)] = match scene.output.format {
-            Some(Format::Png) => &[(Format::Png, "image/png")],
-            Some(Format::Exr) => &[(Format::Exr, "image/x-exr")],
-            None => &[(Format::Png, "image/png"), (Format::Exr, "image/x-exr")],
+        let formats: Vec<Format> = match scene.output.format {
+            Some(format) => vec![format],
+            None => Format::ALL.to_vec(),
         };
-        for &(format, media) in formats {
+        for format in formats {
+            let media = format.media_type();
             let reply = render(app.addr, body.clone(), &[("accept", media)]).await;
             assert_eq!(reply.status, 200, "{name}: {:?}", reply.body);
             assert_eq!(reply.header("content-type"), Some(media), "{name}");
@@ -23,8 +23,12 @@ async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
                 reply.header("content-length"),
                 Some(reply.body.len().to_string().as_str())
             );
-            let library =
-                swatch::job::run(&scene, format, &RenderOptions::default()).expect("render");
+            let library = swatch::job::run(
+                &scene,
+                &scene.output.encoding(format),
+                &RenderOptions::default(),
+            )
+            .expect("render");
             assert!(
                 reply.body == library.bytes,
                 "{name} as {media}: HTTP bytes differ from the library's"
