@@ -6,7 +6,6 @@
 
 mod adaptive;
 pub mod camera;
-pub mod packet;
 pub mod shading;
 
 use std::sync::atomic::{AtomicBool, Ordering};

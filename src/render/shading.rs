@@ -2,8 +2,21 @@
 //!
 //! `I = ka Ia + sum_i AFrad_i AFang_i (kd Is_i max(N.L_i, 0) + ks Is_i (V.R_i)^ns)`,
 //! with Phong's `R = 2 (N.L) N - L` (not Blinn's half vector) and no specular
-//! when `N.L <= 0` or `V.R <= 0`. Generic over the float type so the f32 and f64
-//! variants are the same code; the renderer uses f64 by default.
+//! when `N.L <= 0` or `V.R <= 0`.
+//!
+//! Written once, as a lane kernel ([`Shader::shade_lanes`]) generic over the
+//! float type and the vector: f64 on the run-time-picked vectors is the
+//! renderer's default, f32 is a variant of the speed-accuracy chart, and the
+//! scalar path ([`Shader::shade`]) is the one-lane case. Every lane performs
+//! the same IEEE operations in the same order, so lane `i` is bit for bit the
+//! one-lane result for point `i` on every instruction set (tested below).
+//! Where a light does not reach a lane (below its horizon, outside its cone)
+//! the lane is masked out and keeps its sum; a light that reaches no lane is
+//! skipped for the whole packet, before its square root where the sign of
+//! `N.w` already decides. Powers run on all lanes with the scalar algorithm
+//! (`powi`'s binary exponentiation, multiply for multiply); lanes that do not
+//! need one get the input 1 instead, so no lane pays for denormal arithmetic
+//! it will discard.
 //!
 //! Per-light products that do not depend on the point (`kd Is`, `ks Is`, `ka Ia`)
 //! are formed once. Terms a scene does not need are skipped only where skipping
@@ -11,20 +24,18 @@
 //! a point light's angular factor is 1, and a light with `N.L <= 0` adds 0.
 
 use glam::DVec3;
-use num_traits::Float;
 
-use crate::lanes::{Vector, VectorMask, MAX_LANES};
+use crate::lanes::{Lanes, Mask, Scalar, Simd, Vector, VectorMask, MAX_LANES};
 use crate::scene::{Light, Material, Rgb};
 
 /// The float types the shading runs in.
-pub trait Real: Float + Send + Sync + std::fmt::Debug + 'static {
+pub trait Real: Scalar {
     /// Converts from f64 (rounding to nearest).
     fn of(x: f64) -> Self;
     /// Converts to f64 for the film (exact).
     fn to_f64_exact(self) -> f64;
-    /// [`Shader::shade`] of the lanes of `active`, widened exactly to f64 lanes
-    /// (other lanes unspecified): on vectors for f64, lane by lane for f32 (a
-    /// variant of the speed-accuracy chart, not worth its own vector kernels).
+    /// [`Shader::shade_lanes`] of the f64 lanes of `active`, widened exactly to
+    /// f64 lanes (other lanes unspecified).
     fn shade_lanes<V: Vector>(
         shader: &Shader<Self>,
         active: V::Mask,
@@ -41,6 +52,8 @@ impl Real for f32 {
     fn to_f64_exact(self) -> f64 {
         f64::from(self)
     }
+    /// Narrowed to f32 lanes of the portable vector (the chart variant has no
+    /// f32 intrinsics), shaded, and widened back.
     #[inline(always)]
     fn shade_lanes<V: Vector>(
         shader: &Shader<f32>,
@@ -49,14 +62,18 @@ impl Real for f32 {
         normal: [V; 3],
         to_eye: [V; 3],
     ) -> [V; 3] {
-        let mut out = [[0.0f32; 3]; MAX_LANES];
-        for (i, o) in out.iter_mut().enumerate().take(V::N) {
-            if active.lane(i) {
-                let at = |v: [V; 3]| v.map(|c| c.lane(i) as f32);
-                *o = shader.shade(at(point), at(normal), at(to_eye));
-            }
-        }
-        [0, 1, 2].map(|c| V::from_fn(|i| f64::from(out[i][c])))
+        type F32s = Lanes<f32, MAX_LANES>;
+        let narrow = |v: [V; 3]| -> [F32s; 3] {
+            let [x, y, z] = v.map(|c| c.to_array());
+            [
+                F32s::from_fn(|i| x[i] as f32),
+                F32s::from_fn(|i| y[i] as f32),
+                F32s::from_fn(|i| z[i] as f32),
+            ]
+        };
+        let on = Mask(std::array::from_fn(|i| i < V::N && active.lane(i)));
+        let out = shader.shade_lanes(on, narrow(point), narrow(normal), narrow(to_eye));
+        out.map(|c| V::from_fn(|i| f64::from(c.0[i])))
     }
 }
 
@@ -90,21 +107,13 @@ fn rgb<T: Real>(c: Rgb) -> V3<T> {
     c.map(T::of)
 }
 
-fn dot<T: Real>(a: V3<T>, b: V3<T>) -> T {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn sub<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
 fn mul<T: Real>(a: V3<T>, b: V3<T>) -> V3<T> {
     [a[0] * b[0], a[1] * b[1], a[2] * b[2]]
 }
 
 /// How a power is evaluated, sorted once so the per-point power is cheap.
 #[derive(Clone, Copy, Debug)]
-pub(super) enum PowerKind<T> {
+enum PowerKind<T> {
     /// `x^1 = x`, exactly.
     One,
     /// A whole exponent: `powi` is binary exponentiation, a handful of multiplies
@@ -117,14 +126,14 @@ pub(super) enum PowerKind<T> {
 
 /// `x^e` for `x` in [0, 1], with a cheap test for a negligible result.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Exponent<T> {
-    pub(super) kind: PowerKind<T>,
+struct Exponent<T> {
+    kind: PowerKind<T>,
     /// Below this `x`, `x^e < 2^-64`: since `ln x <= x - 1`, `x^e <= exp(-e (1 - x))`,
     /// which is under `2^-64` once `1 - x > 64 ln 2 / e`. Such a term changes a
     /// result by at most 5.4e-20 of its light's scale, far below every accuracy
     /// bound, so the power is not evaluated (for ns = 500 that is every pixel
     /// outside the highlight). Negative (never) for `e <= 44.4`.
-    pub(super) negligible_below: T,
+    negligible_below: T,
 }
 
 impl<T: Real> Exponent<T> {
@@ -149,25 +158,52 @@ impl<T: Real> Exponent<T> {
         }
     }
 
-    /// Whether `x^e` is below `2^-64` and may be taken as zero.
-    #[inline]
-    pub(super) fn negligible(self, x: T) -> bool {
-        x < self.negligible_below
+    /// Whether `x^e` is below `2^-64` and may be taken as zero, lane-wise.
+    #[inline(always)]
+    fn negligible_lanes<V: Simd<Scalar = T>>(self, x: V) -> V::Mask {
+        x.lt(V::splat(self.negligible_below))
     }
 
-    /// `x^e` for `x` in [0, 1].
-    #[inline]
-    pub(super) fn pow(self, x: T) -> T {
+    /// `x^e` for `x` in [0, 1] on the lanes of `needed`; the other lanes give 1.
+    #[inline(always)]
+    fn pow_lanes<V: Simd<Scalar = T>>(self, needed: V::Mask, x: V) -> V {
+        let x = V::select(needed, x, V::splat(T::one()));
         match self.kind {
             PowerKind::One => x,
-            PowerKind::Whole(n) => x.powi(n),
-            PowerKind::Real(e) => x.powf(e),
+            PowerKind::Whole(n) => powi_lanes(x, n),
+            PowerKind::Real(e) => x.map(|v| v.powf(e)),
         }
     }
 }
 
+/// `x^n` as `powi` computes it (compiler-builtins' and libgcc's `__powidf2`):
+/// `r = 1; r *= x^(2^k)` for each set bit `k` of `|n|` in ascending order,
+/// squaring `x` between bits; `1 / r` for negative `n`.
+#[inline(always)]
+fn powi_lanes<V: Simd>(x: V, n: i32) -> V {
+    let one = V::splat(<V::Scalar as num_traits::One>::one());
+    let mut base = x;
+    let mut bits = n.unsigned_abs();
+    let mut product = one;
+    loop {
+        if bits & 1 != 0 {
+            product = product * base;
+        }
+        bits >>= 1;
+        if bits == 0 {
+            break;
+        }
+        base = base * base;
+    }
+    if n < 0 {
+        one / product
+    } else {
+        product
+    }
+}
+
 #[derive(Clone, Copy, Debug)]
-pub(super) enum Emitter<T> {
+enum Emitter<T> {
     Point {
         position: V3<T>,
     },
@@ -185,23 +221,23 @@ pub(super) enum Emitter<T> {
 
 /// One light as seen by one material.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct LightTerm<T> {
-    pub(super) emitter: Emitter<T>,
+struct LightTerm<T> {
+    emitter: Emitter<T>,
     /// `kd * Is`, per channel.
-    pub(super) diffuse: V3<T>,
+    diffuse: V3<T>,
     /// `ks * Is`, per channel; `None` when it is zero in every channel.
-    pub(super) specular: Option<V3<T>>,
+    specular: Option<V3<T>>,
     /// `[a0, a1, a2]`; `None` for `[1, 0, 0]`.
-    pub(super) attenuation: Option<V3<T>>,
+    attenuation: Option<V3<T>>,
 }
 
 /// A material lit by a set of lights, ready to shade points.
 #[derive(Clone, Debug)]
 pub struct Shader<T> {
     /// `ka * Ia`, per channel.
-    pub(super) ambient: V3<T>,
-    pub(super) ns: Exponent<T>,
-    pub(super) terms: Vec<LightTerm<T>>,
+    ambient: V3<T>,
+    ns: Exponent<T>,
+    terms: Vec<LightTerm<T>>,
 }
 
 impl<T: Real> Shader<T> {
@@ -274,52 +310,65 @@ impl<T: Real> Shader<T> {
         }
     }
 
-    /// The intensity leaving `point` (unit normal `normal`) towards the unit
-    /// direction `to_eye`, per channel. Finite for every finite input.
+    /// [`Shader::shade_lanes`] of one point: the scalar definition the
+    /// vector lanes are held to.
     pub fn shade(&self, point: V3<T>, normal: V3<T>, to_eye: V3<T>) -> V3<T> {
-        let mut sum = self.ambient;
+        let one = |v: V3<T>| v.map(|c| Lanes([c]));
+        let [r, g, b] = self.shade_lanes(Mask([true]), one(point), one(normal), one(to_eye));
+        [r.0[0], g.0[0], b.0[0]]
+    }
+
+    /// The intensity leaving each lane's `point` (unit normal `normal`)
+    /// towards the unit direction `to_eye`, per channel, for the lanes of
+    /// `active`; other lanes hold the ambient term or partial sums and are for
+    /// the caller to discard. Finite for every finite input.
+    #[inline(always)]
+    pub fn shade_lanes<V: Simd<Scalar = T>>(
+        &self,
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_eye: [V; 3],
+    ) -> [V; 3] {
+        let s = V::splat;
+        let (zero, one) = (s(T::zero()), s(T::one()));
+        let mut sum = V::splat3(self.ambient);
         for term in &self.terms {
-            // Point and spot lights: w = position - P, L = w / |w|. The sign of N.L is
-            // the sign of N.w, so an unlit light is skipped before any division, and
-            // the attenuation shares one division with the normalisation.
-            let (to_light, n_dot_l, mut factor) = match term.emitter {
+            let (to_light, n_dot_l, mut factor, mut lit) = match term.emitter {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
-                    let w = sub(position, point);
-                    let d = dot(w, w).sqrt();
-                    let n_dot_w = dot(normal, w);
-                    // A light exactly at the point has no direction: it lights nothing.
-                    // (Inputs are finite and bounded, so d is never NaN.)
-                    if d <= T::zero() || n_dot_w <= T::zero() {
+                    let w = V::sub3(V::splat3(position), point);
+                    let n_dot_w = V::dot(normal, w);
+                    let mut lit = active & n_dot_w.gt(zero);
+                    if !lit.any() {
                         continue;
                     }
+                    let d = V::dot(w, w).sqrt();
+                    lit = lit & d.gt(zero);
                     let (inv_d, radial) = match term.attenuation {
-                        None => (T::one() / d, T::one()),
+                        None => (one / d, one),
                         Some([a0, a1, a2]) => {
-                            let denominator = a0 + a1 * d + a2 * d * d;
-                            let q = T::one() / (d * denominator);
-                            if q.is_finite() {
-                                (q * denominator, q * d)
-                            } else {
-                                // a0 = 0 with a light on the surface gives 1/0: cap it, so
-                                // the sum stays finite and a zero angular factor still
-                                // gives zero, not NaN.
-                                (T::one() / d, T::max_value())
+                            let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
+                            let q = one / (d * denominator);
+                            let finite = q.is_finite();
+                            let (mut inv_d, mut radial) = (q * denominator, q * d);
+                            if !(finite | !lit).all() {
+                                // A light on the surface with a0 = 0: as the scalar code.
+                                inv_d = V::select(finite, inv_d, one / d);
+                                radial = V::select(finite, radial, s(T::max_value()));
                             }
+                            (inv_d, radial)
                         }
                     };
-                    (
-                        [w[0] * inv_d, w[1] * inv_d, w[2] * inv_d],
-                        n_dot_w * inv_d,
-                        radial,
-                    )
+                    (V::scale3(w, inv_d), n_dot_w * inv_d, radial, lit)
                 }
                 Emitter::Directional { to_light } => {
-                    let n_dot_l = dot(normal, to_light);
-                    if n_dot_l <= T::zero() {
-                        // Below the horizon both diffuse and specular are zero.
+                    let l = V::splat3(to_light);
+                    let n_dot_l = V::dot(normal, l);
+                    let lit = active & n_dot_l.gt(zero);
+                    if !lit.any() {
                         continue;
                     }
-                    (to_light, n_dot_l, T::one())
+                    (l, n_dot_l, one, lit)
                 }
             };
             if let Emitter::Spot {
@@ -329,35 +378,28 @@ impl<T: Real> Shader<T> {
                 ..
             } = term.emitter
             {
-                // cos(phi) = (-L) . axis; phi <= cutoff  <=>  cos(phi) >= cos(cutoff).
-                let cos_phi = -dot(to_light, axis);
-                if cos_phi < cos_cutoff || exponent.negligible(cos_phi) {
+                let cos_phi = -V::dot(to_light, V::splat3(axis));
+                lit = lit & !(cos_phi.lt(s(cos_cutoff)) | exponent.negligible_lanes(cos_phi));
+                if !lit.any() {
                     continue;
                 }
-                factor = factor * exponent.pow(cos_phi);
+                factor = factor * exponent.pow_lanes(lit, cos_phi);
             }
-            let mut light = [
-                term.diffuse[0] * n_dot_l,
-                term.diffuse[1] * n_dot_l,
-                term.diffuse[2] * n_dot_l,
-            ];
+            let mut light = V::scale3(V::splat3(term.diffuse), n_dot_l);
             if let Some(ks_is) = term.specular {
                 let two_nl = n_dot_l + n_dot_l;
-                let reflected = [
-                    two_nl * normal[0] - to_light[0],
-                    two_nl * normal[1] - to_light[1],
-                    two_nl * normal[2] - to_light[2],
-                ];
-                let v_dot_r = dot(to_eye, reflected);
-                if v_dot_r > T::zero() && !self.ns.negligible(v_dot_r) {
-                    let highlight = self.ns.pow(v_dot_r);
+                let reflected = V::scaled_sub3(two_nl, normal, to_light);
+                let v_dot_r = V::dot(to_eye, reflected);
+                let shiny = lit & v_dot_r.gt(zero) & !self.ns.negligible_lanes(v_dot_r);
+                if shiny.any() {
+                    let highlight = self.ns.pow_lanes(shiny, v_dot_r);
                     for c in 0..3 {
-                        light[c] = light[c] + ks_is[c] * highlight;
+                        light[c] = V::select(shiny, light[c] + s(ks_is[c]) * highlight, light[c]);
                     }
                 }
             }
             for c in 0..3 {
-                sum[c] = sum[c] + factor * light[c];
+                sum[c] = V::select(lit, sum[c] + factor * light[c], sum[c]);
             }
         }
         sum
@@ -380,4 +422,108 @@ pub fn to_film<T: Real>(v: T) -> f64 {
 /// `V = normalize(eye - P)` is the reversed unit ray direction: no square root.
 pub fn inputs<T: Real>(point: DVec3, normal: DVec3, ray_direction: DVec3) -> (V3<T>, V3<T>, V3<T>) {
     (v3(point), v3(normal), v3(-ray_direction))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::{dispatch, Isa, LaneKernel};
+
+    type Case = ([f64; 3], [f64; 3], [f64; 3], bool);
+
+    /// Random shading inputs compared lane by lane with the scalar shader.
+    struct Compare<'a> {
+        shader: &'a Shader<f64>,
+        cases: &'a [Case],
+    }
+
+    impl LaneKernel for Compare<'_> {
+        type Output = usize;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> usize {
+            let mut compared = 0;
+            for chunk in self.cases.chunks_exact(V::N) {
+                let lane = |f: &dyn Fn(&Case) -> f64| V::from_fn(|i| f(&chunk[i]));
+                let p = [0, 1, 2].map(|a| lane(&|c| c.0[a]));
+                let n = [0, 1, 2].map(|a| lane(&|c| c.1[a]));
+                let v = [0, 1, 2].map(|a| lane(&|c| c.2[a]));
+                let active = lane(&|c| f64::from(u8::from(c.3))).gt(V::splat(0.0));
+                let out = self.shader.shade_lanes(active, p, n, v);
+                for (i, &(p, n, v, on)) in chunk.iter().enumerate() {
+                    if on {
+                        let lanes = [out[0].lane(i), out[1].lane(i), out[2].lane(i)];
+                        assert_eq!(lanes, self.shader.shade(p, n, v), "lane {i} of {}", V::N);
+                        compared += 1;
+                    }
+                }
+            }
+            compared
+        }
+    }
+
+    fn cases() -> Vec<Case> {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        (0..4000)
+            .map(|k| {
+                let n = glam::DVec3::new(next(), next(), next()).normalize();
+                let v = (n + 0.8 * glam::DVec3::new(next(), next(), next())).normalize();
+                // Some points exactly on the attenuated light (the a0 = 0 guard).
+                let p = if k % 97 == 0 {
+                    glam::DVec3::new(-3.0, 1.0, 2.0)
+                } else {
+                    n
+                };
+                (p.to_array(), n.to_array(), v.to_array(), k % 5 != 2)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn lanes_equal_scalar_shades_bit_for_bit_on_every_isa() {
+        let scene = crate::scene::parse(
+            br#"{"material": {"ka": 0.3, "kd": [0.7, 0.4, 0.2], "ks": 0.6, "ns": 37},
+            "ambient": 0.05,
+            "lights": [
+              {"kind": "point", "position": [2, 3, 4], "intensity": 1.5},
+              {"kind": "point", "position": [-3, 1, 2], "attenuation": [0, 0.2, 0.1]},
+              {"kind": "spot", "position": [0, 4, 1], "direction": [0, -1, -0.2], "cutoff_deg": 40, "exponent": 7.5},
+              {"kind": "spot", "position": [1, 0, 3], "direction": [-0.3, 0, -1], "cutoff_deg": 70, "exponent": 3},
+              {"kind": "directional", "direction": [1, -1, -1], "intensity": [0.2, 0.3, 0.4]}
+            ]}"#,
+        )
+        .expect("valid");
+        let cases = cases();
+        for ns in [37.0, 500.0, 2.5, 0.0] {
+            let mut material = scene.material;
+            material.ns = ns;
+            let shader = Shader::<f64>::new(&material, scene.ambient, &scene.lights);
+            for isa in [Isa::Avx512, Isa::Avx2, Isa::Baseline] {
+                let compared = dispatch(
+                    isa,
+                    Compare {
+                        shader: &shader,
+                        cases: &cases,
+                    },
+                );
+                assert!(compared > 3000, "{compared}");
+            }
+        }
+    }
+
+    #[test]
+    fn powi_lanes_is_powi() {
+        for n in [0, 1, 2, 3, 7, 64, 500, 1023, -3] {
+            for x in [0.0, 0.3, 0.999_999, 1.0, 0.5f64.powi(9)] {
+                assert_eq!(powi_lanes(Lanes([x; 4]), n).0[0], x.powi(n), "{x}^{n}");
+                let y = x as f32;
+                assert_eq!(powi_lanes(Lanes([y; 4]), n).0[0], y.powi(n), "{y}^{n}");
+            }
+        }
+    }
 }

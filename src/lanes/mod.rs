@@ -26,9 +26,17 @@ use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 /// The most lanes any [`Vector`] has (AVX-512's 8).
 pub const MAX_LANES: usize = 8;
 
-/// `N` f64 lanes and the operations the kernels need, each lane rounding as
-/// the scalar f64 operation does.
-pub trait Vector:
+/// The float types lanes hold: f64 (geometry and the default shading) and f32
+/// (the shading variant of the speed-accuracy chart).
+pub trait Scalar: num_traits::Float + Send + Sync + std::fmt::Debug + 'static {}
+
+impl Scalar for f32 {}
+impl Scalar for f64 {}
+
+/// `N` lanes of a [`Scalar`] and the operations the kernels need, each lane
+/// rounding as the scalar operation does. Code written against it for any
+/// scalar (the lighting model) runs on `Lanes<T, 1>` as its scalar case.
+pub trait Simd:
     Copy
     + Add<Output = Self>
     + Sub<Output = Self>
@@ -36,19 +44,21 @@ pub trait Vector:
     + Div<Output = Self>
     + Neg<Output = Self>
 {
+    /// The float type of a lane.
+    type Scalar: Scalar;
     /// Lane conditions.
     type Mask: VectorMask;
     /// Number of lanes, at most [`MAX_LANES`].
     const N: usize;
 
     /// Every lane `x`.
-    fn splat(x: f64) -> Self;
+    fn splat(x: Self::Scalar) -> Self;
     /// Lane `i` is `f(i)`.
-    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    fn from_fn(f: impl FnMut(usize) -> Self::Scalar) -> Self;
     /// Lane `i` (`i < N`).
-    fn lane(self, i: usize) -> f64;
+    fn lane(self, i: usize) -> Self::Scalar;
     /// The lanes in order, then zeros up to [`MAX_LANES`].
-    fn to_array(self) -> [f64; MAX_LANES];
+    fn to_array(self) -> [Self::Scalar; MAX_LANES];
     /// Correctly rounded square root.
     fn sqrt(self) -> Self;
     /// `|self|` with the sign bit of `sign` (as `f64::copysign`).
@@ -70,8 +80,9 @@ pub trait Vector:
     #[inline(always)]
     fn is_finite(self) -> Self::Mask {
         // |x| < inf is false for NaN and for both infinities.
-        self.copysign(Self::splat(1.0))
-            .lt(Self::splat(f64::INFINITY))
+        let one = <Self::Scalar as num_traits::One>::one();
+        self.copysign(Self::splat(one))
+            .lt(Self::splat(<Self::Scalar as num_traits::Float>::infinity()))
     }
 
     /// Dot product of two 3-vectors, `(ax bx + ay by) + az bz` as glam rounds it.
@@ -82,14 +93,14 @@ pub trait Vector:
 
     /// Lane-wise `f`, through scalars (for the rare operation with no vector form).
     #[inline(always)]
-    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+    fn map(self, f: impl Fn(Self::Scalar) -> Self::Scalar) -> Self {
         let lanes = self.to_array();
         Self::from_fn(|i| f(lanes[i]))
     }
 
     /// A 3-vector with every lane `v`.
     #[inline(always)]
-    fn splat3(v: [f64; 3]) -> [Self; 3] {
+    fn splat3(v: [Self::Scalar; 3]) -> [Self; 3] {
         [Self::splat(v[0]), Self::splat(v[1]), Self::splat(v[2])]
     }
 
@@ -140,7 +151,12 @@ pub trait Vector:
     }
 }
 
-/// Lane conditions of a [`Vector`].
+/// f64 lanes: what the geometry, the camera and the pixel loops run on.
+pub trait Vector: Simd<Scalar = f64> {}
+
+impl<V: Simd<Scalar = f64>> Vector for V {}
+
+/// Lane conditions of a [`Simd`].
 pub trait VectorMask:
     Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self>
 {
@@ -158,7 +174,7 @@ pub trait VectorMask:
 /// intrinsic types are tested against.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[repr(transparent)]
-pub struct Lanes<const N: usize>(pub [f64; N]);
+pub struct Lanes<T, const N: usize>(pub [T; N]);
 
 /// `N` conditions in an array.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -167,7 +183,7 @@ pub struct Mask<const N: usize>(pub [bool; N]);
 
 macro_rules! array_op {
     ($trait:ident, $method:ident, $op:tt) => {
-        impl<const N: usize> $trait for Lanes<N> {
+        impl<T: Scalar, const N: usize> $trait for Lanes<T, N> {
             type Output = Self;
             #[inline(always)]
             fn $method(self, other: Self) -> Self {
@@ -182,7 +198,7 @@ array_op!(Sub, sub, -);
 array_op!(Mul, mul, *);
 array_op!(Div, div, /);
 
-impl<const N: usize> Neg for Lanes<N> {
+impl<T: Scalar, const N: usize> Neg for Lanes<T, N> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
@@ -190,36 +206,37 @@ impl<const N: usize> Neg for Lanes<N> {
     }
 }
 
-impl<const N: usize> Lanes<N> {
+impl<T: Scalar, const N: usize> Lanes<T, N> {
     #[inline(always)]
-    fn compare(self, other: Self, f: impl Fn(f64, f64) -> bool) -> Mask<N> {
+    fn compare(self, other: Self, f: impl Fn(T, T) -> bool) -> Mask<N> {
         Mask(std::array::from_fn(|i| f(self.0[i], other.0[i])))
     }
 }
 
-impl<const N: usize> Vector for Lanes<N> {
+impl<T: Scalar, const N: usize> Simd for Lanes<T, N> {
+    type Scalar = T;
     type Mask = Mask<N>;
     const N: usize = N;
 
     #[inline(always)]
-    fn splat(x: f64) -> Self {
+    fn splat(x: T) -> Self {
         Lanes([x; N])
     }
     #[inline(always)]
-    fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+    fn from_fn(f: impl FnMut(usize) -> T) -> Self {
         Lanes(std::array::from_fn(f))
     }
     #[inline(always)]
-    fn lane(self, i: usize) -> f64 {
+    fn lane(self, i: usize) -> T {
         self.0[i]
     }
     #[inline(always)]
-    fn to_array(self) -> [f64; MAX_LANES] {
-        std::array::from_fn(|i| if i < N { self.0[i] } else { 0.0 })
+    fn to_array(self) -> [T; MAX_LANES] {
+        std::array::from_fn(|i| if i < N { self.0[i] } else { T::zero() })
     }
     #[inline(always)]
     fn sqrt(self) -> Self {
-        Lanes(self.0.map(f64::sqrt))
+        Lanes(self.0.map(T::sqrt))
     }
     #[inline(always)]
     fn copysign(self, sign: Self) -> Self {
@@ -301,317 +318,7 @@ impl<const N: usize> VectorMask for Mask<N> {
 }
 
 #[cfg(target_arch = "x86_64")]
-mod x86 {
-    //! The intrinsic vectors. Their values exist only inside functions that
-    //! [`super::dispatch`] runs after detecting the CPU feature, which is what
-    //! makes each `unsafe` intrinsic call below sound: the types are private to
-    //! this module tree, so nothing else can construct them.
-
-    use std::arch::x86_64::*;
-    use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
-
-    use super::{Vector, VectorMask, MAX_LANES};
-
-    /// 4 f64 lanes in an AVX register.
-    #[derive(Clone, Copy, Debug)]
-    #[repr(transparent)]
-    pub struct F64x4(__m256d);
-
-    /// AVX2 lane conditions: all-ones or all-zero lanes.
-    #[derive(Clone, Copy, Debug)]
-    #[repr(transparent)]
-    pub struct M64x4(__m256d);
-
-    /// 8 f64 lanes in an AVX-512 register.
-    #[derive(Clone, Copy, Debug)]
-    #[repr(transparent)]
-    pub struct F64x8(__m512d);
-
-    /// AVX-512 lane conditions: one bit per lane.
-    #[derive(Clone, Copy, Debug)]
-    #[repr(transparent)]
-    pub struct M64x8(__mmask8);
-
-    macro_rules! binary {
-        ($ty:ident, $trait:ident, $method:ident, $intrinsic:ident) => {
-            impl $trait for $ty {
-                type Output = Self;
-                #[inline(always)]
-                fn $method(self, other: Self) -> Self {
-                    // SAFETY: see the module comment.
-                    $ty(unsafe { $intrinsic(self.0, other.0) })
-                }
-            }
-        };
-    }
-
-    binary!(F64x4, Add, add, _mm256_add_pd);
-    binary!(F64x4, Sub, sub, _mm256_sub_pd);
-    binary!(F64x4, Mul, mul, _mm256_mul_pd);
-    binary!(F64x4, Div, div, _mm256_div_pd);
-    binary!(M64x4, BitAnd, bitand, _mm256_and_pd);
-    binary!(M64x4, BitOr, bitor, _mm256_or_pd);
-    binary!(F64x8, Add, add, _mm512_add_pd);
-    binary!(F64x8, Sub, sub, _mm512_sub_pd);
-    binary!(F64x8, Mul, mul, _mm512_mul_pd);
-    binary!(F64x8, Div, div, _mm512_div_pd);
-
-    impl Neg for F64x4 {
-        type Output = Self;
-        #[inline(always)]
-        fn neg(self) -> Self {
-            // Flip the sign bit, as `-x` does (also for zeros and NaN).
-            // SAFETY: see the module comment.
-            F64x4(unsafe { _mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)) })
-        }
-    }
-
-    impl Not for M64x4 {
-        type Output = Self;
-        #[inline(always)]
-        fn not(self) -> Self {
-            // SAFETY: see the module comment.
-            M64x4(unsafe { _mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) })
-        }
-    }
-
-    impl VectorMask for M64x4 {
-        #[inline(always)]
-        fn splat(b: bool) -> Self {
-            // SAFETY: see the module comment.
-            M64x4(unsafe { _mm256_castsi256_pd(_mm256_set1_epi64x(-i64::from(b))) })
-        }
-        #[inline(always)]
-        fn lane(self, i: usize) -> bool {
-            // SAFETY: see the module comment.
-            (unsafe { _mm256_movemask_pd(self.0) } >> i) & 1 != 0
-        }
-        #[inline(always)]
-        fn any(self) -> bool {
-            // SAFETY: see the module comment.
-            unsafe { _mm256_movemask_pd(self.0) != 0 }
-        }
-        #[inline(always)]
-        fn all(self) -> bool {
-            // SAFETY: see the module comment.
-            unsafe { _mm256_movemask_pd(self.0) == 0b1111 }
-        }
-    }
-
-    impl F64x4 {
-        #[inline(always)]
-        fn compare<const PREDICATE: i32>(self, other: Self) -> M64x4 {
-            // SAFETY: see the module comment.
-            M64x4(unsafe { _mm256_cmp_pd::<PREDICATE>(self.0, other.0) })
-        }
-    }
-
-    impl Vector for F64x4 {
-        type Mask = M64x4;
-        const N: usize = 4;
-
-        #[inline(always)]
-        fn splat(x: f64) -> Self {
-            // SAFETY: see the module comment.
-            F64x4(unsafe { _mm256_set1_pd(x) })
-        }
-        #[inline(always)]
-        fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-            let lanes: [f64; 4] = std::array::from_fn(f);
-            // SAFETY: see the module comment; the load reads the four f64 of `lanes`.
-            F64x4(unsafe { _mm256_loadu_pd(lanes.as_ptr()) })
-        }
-        #[inline(always)]
-        fn lane(self, i: usize) -> f64 {
-            let mut lanes = [0.0; 4];
-            // SAFETY: see the module comment; the store writes the four f64 of `lanes`.
-            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), self.0) };
-            lanes[i]
-        }
-        #[inline(always)]
-        fn to_array(self) -> [f64; MAX_LANES] {
-            let mut lanes = [0.0; MAX_LANES];
-            // SAFETY: see the module comment; the store writes the first four f64.
-            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), self.0) };
-            lanes
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            // SAFETY: see the module comment.
-            F64x4(unsafe { _mm256_sqrt_pd(self.0) })
-        }
-        #[inline(always)]
-        fn copysign(self, sign: Self) -> Self {
-            // SAFETY: see the module comment.
-            F64x4(unsafe {
-                let bit = _mm256_set1_pd(-0.0);
-                _mm256_or_pd(_mm256_andnot_pd(bit, self.0), _mm256_and_pd(bit, sign.0))
-            })
-        }
-        #[inline(always)]
-        fn lt(self, other: Self) -> M64x4 {
-            self.compare::<_CMP_LT_OQ>(other)
-        }
-        #[inline(always)]
-        fn le(self, other: Self) -> M64x4 {
-            self.compare::<_CMP_LE_OQ>(other)
-        }
-        #[inline(always)]
-        fn gt(self, other: Self) -> M64x4 {
-            self.compare::<_CMP_GT_OQ>(other)
-        }
-        #[inline(always)]
-        fn ge(self, other: Self) -> M64x4 {
-            self.compare::<_CMP_GE_OQ>(other)
-        }
-        #[inline(always)]
-        fn equals(self, other: Self) -> M64x4 {
-            self.compare::<_CMP_EQ_OQ>(other)
-        }
-        #[inline(always)]
-        fn select(mask: M64x4, yes: Self, no: Self) -> Self {
-            // SAFETY: see the module comment.
-            F64x4(unsafe { _mm256_blendv_pd(no.0, yes.0, mask.0) })
-        }
-    }
-
-    impl Neg for F64x8 {
-        type Output = Self;
-        #[inline(always)]
-        fn neg(self) -> Self {
-            // SAFETY: see the module comment.
-            F64x8(unsafe {
-                _mm512_castsi512_pd(_mm512_xor_si512(
-                    _mm512_castpd_si512(self.0),
-                    _mm512_set1_epi64(i64::MIN),
-                ))
-            })
-        }
-    }
-
-    impl BitAnd for M64x8 {
-        type Output = Self;
-        #[inline(always)]
-        fn bitand(self, other: Self) -> Self {
-            M64x8(self.0 & other.0)
-        }
-    }
-
-    impl BitOr for M64x8 {
-        type Output = Self;
-        #[inline(always)]
-        fn bitor(self, other: Self) -> Self {
-            M64x8(self.0 | other.0)
-        }
-    }
-
-    impl Not for M64x8 {
-        type Output = Self;
-        #[inline(always)]
-        fn not(self) -> Self {
-            M64x8(!self.0)
-        }
-    }
-
-    impl VectorMask for M64x8 {
-        #[inline(always)]
-        fn splat(b: bool) -> Self {
-            M64x8(if b { 0xFF } else { 0 })
-        }
-        #[inline(always)]
-        fn lane(self, i: usize) -> bool {
-            (self.0 >> i) & 1 != 0
-        }
-        #[inline(always)]
-        fn any(self) -> bool {
-            self.0 != 0
-        }
-        #[inline(always)]
-        fn all(self) -> bool {
-            self.0 == 0xFF
-        }
-    }
-
-    impl F64x8 {
-        #[inline(always)]
-        fn compare<const PREDICATE: i32>(self, other: Self) -> M64x8 {
-            // SAFETY: see the module comment.
-            M64x8(unsafe { _mm512_cmp_pd_mask::<PREDICATE>(self.0, other.0) })
-        }
-    }
-
-    impl Vector for F64x8 {
-        type Mask = M64x8;
-        const N: usize = 8;
-
-        #[inline(always)]
-        fn splat(x: f64) -> Self {
-            // SAFETY: see the module comment.
-            F64x8(unsafe { _mm512_set1_pd(x) })
-        }
-        #[inline(always)]
-        fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
-            let lanes: [f64; 8] = std::array::from_fn(f);
-            // SAFETY: see the module comment; the load reads the eight f64 of `lanes`.
-            F64x8(unsafe { _mm512_loadu_pd(lanes.as_ptr()) })
-        }
-        #[inline(always)]
-        fn lane(self, i: usize) -> f64 {
-            let mut lanes = [0.0; 8];
-            // SAFETY: see the module comment; the store writes the eight f64 of `lanes`.
-            unsafe { _mm512_storeu_pd(lanes.as_mut_ptr(), self.0) };
-            lanes[i]
-        }
-        #[inline(always)]
-        fn to_array(self) -> [f64; MAX_LANES] {
-            let mut lanes = [0.0; MAX_LANES];
-            // SAFETY: see the module comment; the store writes all eight f64.
-            unsafe { _mm512_storeu_pd(lanes.as_mut_ptr(), self.0) };
-            lanes
-        }
-        #[inline(always)]
-        fn sqrt(self) -> Self {
-            // SAFETY: see the module comment.
-            F64x8(unsafe { _mm512_sqrt_pd(self.0) })
-        }
-        #[inline(always)]
-        fn copysign(self, sign: Self) -> Self {
-            // SAFETY: see the module comment.
-            F64x8(unsafe {
-                let bit = _mm512_set1_epi64(i64::MIN);
-                _mm512_castsi512_pd(_mm512_or_si512(
-                    _mm512_andnot_si512(bit, _mm512_castpd_si512(self.0)),
-                    _mm512_and_si512(bit, _mm512_castpd_si512(sign.0)),
-                ))
-            })
-        }
-        #[inline(always)]
-        fn lt(self, other: Self) -> M64x8 {
-            self.compare::<_CMP_LT_OQ>(other)
-        }
-        #[inline(always)]
-        fn le(self, other: Self) -> M64x8 {
-            self.compare::<_CMP_LE_OQ>(other)
-        }
-        #[inline(always)]
-        fn gt(self, other: Self) -> M64x8 {
-            self.compare::<_CMP_GT_OQ>(other)
-        }
-        #[inline(always)]
-        fn ge(self, other: Self) -> M64x8 {
-            self.compare::<_CMP_GE_OQ>(other)
-        }
-        #[inline(always)]
-        fn equals(self, other: Self) -> M64x8 {
-            self.compare::<_CMP_EQ_OQ>(other)
-        }
-        #[inline(always)]
-        fn select(mask: M64x8, yes: Self, no: Self) -> Self {
-            // SAFETY: see the module comment.
-            F64x8(unsafe { _mm512_mask_blend_pd(mask.0, no.0, yes.0) })
-        }
-    }
-}
+mod x86;
 
 /// Work that runs on vector lanes, for [`dispatch`] to pick the vector type
 /// and instruction set at run time.
@@ -648,39 +355,39 @@ impl Isa {
         }
         Isa::Baseline
     }
+
+    /// The instruction set [`dispatch`] really uses when asked for `self` on
+    /// this CPU (it falls back to the best one below that the CPU has).
+    pub fn effective(self) -> Isa {
+        match (self, Isa::detect()) {
+            (Isa::Baseline, _) | (_, Isa::Baseline) => Isa::Baseline,
+            (Isa::Avx2, _) | (_, Isa::Avx2) => Isa::Avx2,
+            (Isa::Avx512, Isa::Avx512) => Isa::Avx512,
+        }
+    }
 }
 
 /// Runs `kernel` with the vector type and target features of `isa`.
 ///
 /// An `isa` the CPU lacks falls back to the next one it has, so no request can
-/// reach an illegal instruction.
+/// reach an illegal instruction; [`Isa::effective`] says which one runs.
 #[inline]
 pub fn dispatch<K: LaneKernel>(isa: Isa, kernel: K) -> K::Output {
     #[cfg(target_arch = "x86_64")]
     {
-        if isa == Isa::Avx512 && std::arch::is_x86_feature_detected!("avx512f") {
-            // SAFETY: the CPU supports AVX-512F, checked just above.
-            return unsafe { run_avx512(kernel) };
+        if isa == Isa::Avx512 {
+            if let Some(avx512) = x86::Avx512::detect() {
+                return avx512.run(kernel);
+            }
         }
-        if isa != Isa::Baseline && std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU supports AVX2, checked just above.
-            return unsafe { run_avx2(kernel) };
+        if isa != Isa::Baseline {
+            if let Some(avx2) = x86::Avx2::detect() {
+                return avx2.run(kernel);
+            }
         }
     }
     let _ = isa;
-    kernel.run::<Lanes<4>>()
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn run_avx512<K: LaneKernel>(kernel: K) -> K::Output {
-    kernel.run::<x86::F64x8>()
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn run_avx2<K: LaneKernel>(kernel: K) -> K::Output {
-    kernel.run::<x86::F64x4>()
+    kernel.run::<Lanes<f64, 4>>()
 }
 
 #[cfg(test)]
