@@ -143,6 +143,19 @@ impl Shape {
         }
     }
 
+    /// [`Shape::intersect`] of several rays from one origin, a vector at once,
+    /// bit for bit. Each shape owns its lane path: the sphere solves on lanes,
+    /// the others intersect lane by lane ([`LaneHits::gather`]) for now.
+    #[inline(always)]
+    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
+        match self {
+            Shape::Sphere(s) => s.intersect_lanes(origin, direction),
+            Shape::Cube(_) | Shape::Cylinder(_) | Shape::Torus(_) | Shape::Square(_) => {
+                LaneHits::gather(origin, direction, self)
+            }
+        }
+    }
+
     /// The nearest hit with `t > 0`, if any.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         match self {

@@ -251,16 +251,12 @@ impl<T: Real> Tracer<T> {
     }
 
     /// The rays through image-plane positions `(px, py)`, a vector at once:
-    /// what [`Tracer::sample`] gives for each, bit for bit. The sphere and the
-    /// floor are intersected on lanes; the other shapes ray by ray.
+    /// what [`Tracer::sample`] gives for each, bit for bit.
     #[inline(always)]
     fn trace_lanes<V: Vector>(&self, px: V, py: V) -> LaneSamples<V> {
         let origin = self.rays.origin();
         let d = self.rays.directions(px, py);
-        let object = match &self.shape {
-            Shape::Sphere(sphere) => sphere.intersect_lanes(origin, d),
-            shape => LaneHits::gather(origin, d, shape),
-        };
+        let object = self.shape.intersect_lanes(origin, d);
         let floor = match &self.floor {
             Some(floor) => floor.intersect_lanes(origin, d),
             None => LaneHits::none(),
