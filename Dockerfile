@@ -2,7 +2,7 @@
 FROM rust:1.95-bookworm AS build
 WORKDIR /src
 COPY . .
-RUN cargo build --release --locked --bin swatch
+RUN cargo build --release --locked -p swatch --bin swatch
 
 # Run: a slim Debian with the binary alone, as a non-root user.
 FROM debian:bookworm-slim

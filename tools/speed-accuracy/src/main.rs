@@ -1,4 +1,4 @@
-//! `cargo run --release --bin speed-accuracy`: time against error for each method
+//! `cargo run --release -p speed-accuracy`: time against error for each method
 //! variant on the standard scenes (`fixtures/bench/`, 256²), written to
 //! `docs/speed-accuracy.csv` and plotted to `docs/speed-accuracy.png`.
 //!
@@ -155,7 +155,8 @@ fn fraction_differing(a: &[u16], b: &[u16]) -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    // The repository root: this package lives in tools/speed-accuracy.
+    let root = &Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
     let mut scenes: Vec<_> = std::fs::read_dir(root.join("fixtures/bench"))?
         .map(|e| e.map(|e| e.path()))
         .collect::<Result<_, _>>()?;
