@@ -2,30 +2,22 @@
 //! issue): at least 99% of pixels within one 8-bit code, on the standard scenes
 //! and the fixtures. Cost is measured in the chart, not here (no timed tests).
 
-use std::path::Path;
+mod support;
 
 use swatch::encode::png::{quantise, PngOptions};
 use swatch::scene::{self, Samples};
 
+/// The bench scenes at 128² and every valid fixture, as JSON.
 fn scenes() -> Vec<(String, serde_json::Value)> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures");
     let mut out = Vec::new();
     for dir in ["bench", "scenes/valid"] {
-        for entry in std::fs::read_dir(root.join(dir)).expect("dir") {
-            let path = entry.expect("entry").path();
-            let mut value: serde_json::Value =
-                serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
+        for (name, body) in support::json_files(dir) {
+            let mut value: serde_json::Value = serde_json::from_slice(&body).expect("json");
             if dir == "bench" {
                 value["width"] = 128.into();
                 value["height"] = 128.into();
             }
-            out.push((
-                path.file_stem()
-                    .expect("stem")
-                    .to_string_lossy()
-                    .into_owned(),
-                value,
-            ));
+            out.push((name, value));
         }
     }
     out.sort_by(|a, b| a.0.cmp(&b.0));

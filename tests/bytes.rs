@@ -10,31 +10,20 @@
 //! the file, for a change that alters output on purpose (say so in the commit).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 
 use sha2::{Digest, Sha256};
 
-fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
+mod support;
+
+use support::root;
 
 /// The request variants: name -> request JSON.
 fn variants() -> BTreeMap<String, serde_json::Value> {
     let mut out = BTreeMap::new();
-    let mut files: Vec<PathBuf> = std::fs::read_dir(root().join("fixtures/scenes/valid"))
-        .expect("fixture dir")
-        .map(|e| e.expect("entry").path())
-        .collect();
-    files.sort();
-    for path in files {
-        let stem = path
-            .file_stem()
-            .expect("stem")
-            .to_string_lossy()
-            .into_owned();
-        let body: serde_json::Value =
-            serde_json::from_slice(&std::fs::read(&path).expect("fixture")).expect("json");
+    for (stem, body) in support::valid_fixtures() {
+        let body: serde_json::Value = serde_json::from_slice(&body).expect("json");
         for sampling in ["fixed", "auto"] {
             for format in ["png", "exr"] {
                 let mut v = body.clone();

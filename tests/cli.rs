@@ -1,8 +1,10 @@
 //! The `swatch render` command: valid files for every fixture, exit code 2 and
 //! no file for an invalid request.
 
+mod support;
+
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 
 fn swatch() -> Command {
@@ -10,7 +12,7 @@ fn swatch() -> Command {
 }
 
 fn fixture_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes")
+    support::fixtures().join("scenes")
 }
 
 fn temp_dir(name: &str) -> PathBuf {

@@ -2,7 +2,7 @@
 //! (colour-science for colour conversions, an independent numpy float64
 //! implementation of the contract for channel math and whole renders).
 
-use std::path::{Path, PathBuf};
+mod support;
 
 use swatch::encode::quantise::Quantiser;
 use swatch::encode::{Format, Precision};
@@ -11,17 +11,7 @@ use swatch::render::shading::Shader;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
 use swatch::scene::{self, Scene};
 
-fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures")
-}
-
-fn read(path: &Path) -> Vec<u8> {
-    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
-
-fn json(path: &Path) -> serde_json::Value {
-    serde_json::from_slice(&read(path)).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-}
+use support::{fixtures, json, read, read_exr, valid_fixtures as valid_scenes};
 
 fn f64s(bytes: &[u8]) -> Vec<f64> {
     bytes
@@ -40,23 +30,6 @@ fn u16s(bytes: &[u8]) -> Vec<u16> {
 /// The contract's render metric: absolute below 1, relative above.
 fn linear_error(ours: f64, reference: f64) -> f64 {
     (ours - reference).abs() / reference.abs().max(1.0)
-}
-
-fn valid_scenes() -> Vec<(String, Vec<u8>)> {
-    let mut out: Vec<_> = std::fs::read_dir(fixtures().join("scenes/valid"))
-        .expect("fixtures/scenes/valid")
-        .map(|e| e.expect("entry").path())
-        .filter(|p| p.extension().is_some_and(|e| e == "json"))
-        .map(|p| {
-            (
-                p.file_stem().expect("stem").to_string_lossy().into_owned(),
-                read(&p),
-            )
-        })
-        .collect();
-    out.sort();
-    assert!(out.len() >= 12, "expected a dozen fixtures or more");
-    out
 }
 
 fn vec3(v: &serde_json::Value) -> glam::DVec3 {
@@ -303,14 +276,7 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
         let film = swatch::render::render(&scene);
         let bytes =
             swatch::encode::encode(&film, &scene.output.encoding(Format::Exr)).expect("encode");
-        let image = read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .first_valid_layer()
-            .all_attributes()
-            .from_buffered(std::io::Cursor::new(bytes))
-            .unwrap_or_else(|e| panic!("{name}: {e}"));
+        let image = read_exr(bytes);
         let c = image
             .attributes
             .chromaticities

@@ -1,12 +1,14 @@
 //! Every invalid fixture is refused with the kind and path its index names, and
 //! every valid fixture parses. No fixture may panic the parser.
 
-use std::path::Path;
+mod support;
+
+use std::path::PathBuf;
 
 use swatch::scene::{self, ErrorKind};
 
-fn fixtures() -> &'static Path {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/scenes"))
+fn fixtures() -> PathBuf {
+    support::fixtures().join("scenes")
 }
 
 #[test]
@@ -48,11 +50,9 @@ fn every_invalid_fixture_is_refused_with_its_kind_and_path() {
 
 #[test]
 fn every_valid_fixture_parses() {
-    for entry in std::fs::read_dir(fixtures().join("valid")).expect("dir") {
-        let path = entry.expect("entry").path();
-        let body = std::fs::read(&path).expect("fixture");
+    for (name, body) in support::valid_fixtures() {
         if let Err(e) = scene::parse(&body) {
-            panic!("{}: {e}", path.display());
+            panic!("{name}: {e}");
         }
     }
 }

@@ -15,6 +15,8 @@
 //! | HDR above 65504 in half EXR | f16::from_f32 gives +inf | 65504 |
 //! | N·L, V·R at 0 and ±1 ulp | - | exactly as the guards say |
 
+mod support;
+
 use glam::DVec3;
 
 use swatch::geometry::roots::polynomial_roots;
@@ -309,7 +311,13 @@ fn a_light_on_the_surface_with_a0_zero_stays_finite_and_a_far_light_is_exact() {
     assert!(all_finite(&film), "no inf or NaN with d -> 0");
     let exr = swatch::encode::encode(&film, &s.output.encoding(swatch::encode::Format::Exr))
         .expect("exr");
-    assert!(!exr.is_empty());
+    let image = support::read_exr(exr);
+    for channel in &image.layer_data.channel_data.list {
+        let exr::prelude::FlatSamples::F32(values) = &channel.sample_data else {
+            panic!("f32 channels expected");
+        };
+        assert!(values.iter().all(|v| v.is_finite()), "{}", channel.name);
+    }
 
     // A light at 1e6 with 1/(1 + d²): 1e-12 of its intensity arrives.
     let s = parse(
@@ -367,16 +375,7 @@ fn hdr_values_past_the_half_maximum_are_written_as_65504_not_inf() {
     );
     let bytes = swatch::encode::encode(&film, &s.output.encoding(swatch::encode::Format::Exr))
         .expect("exr");
-    use exr::prelude::ReadChannels as _;
-    use exr::prelude::ReadLayers as _;
-    let image = exr::prelude::read()
-        .no_deep_data()
-        .largest_resolution_level()
-        .all_channels()
-        .first_valid_layer()
-        .all_attributes()
-        .from_buffered(std::io::Cursor::new(bytes))
-        .expect("read");
+    let image = support::read_exr(bytes);
     for channel in &image.layer_data.channel_data.list {
         if let exr::prelude::FlatSamples::F16(values) = &channel.sample_data {
             assert!(
@@ -420,9 +419,36 @@ fn n_dot_l_and_v_dot_r_at_zero_and_one_ulp_follow_the_guards() {
 
 #[test]
 fn sample_patterns_are_deterministic_and_inside_the_pixel() {
+    // Hand derivation: a square n is the grid of cell centres (n = 1: the
+    // pixel centre, as the contract requires); n = 3 is the rank-1 lattice
+    // x = (i + 1/2) / 3, y = frac(1/2 + i * 0.6180339887498949).
+    assert_eq!(sample_pattern(1), [[0.5, 0.5]]);
+    assert_eq!(
+        sample_pattern(4),
+        [[0.25, 0.25], [0.75, 0.25], [0.25, 0.75], [0.75, 0.75]]
+    );
+    let golden = 0.618_033_988_749_894_9_f64;
+    let lattice = sample_pattern(3);
+    for (i, [x, y]) in lattice.iter().enumerate() {
+        let i = i as f64;
+        assert_eq!(*x, (i + 0.5) / 3.0);
+        assert_eq!(*y, (0.5 + i * golden).fract());
+    }
     for n in [1, 2, 3, 4, 7, 16, 64, 1000] {
         let p = sample_pattern(n);
-        assert_eq!(p, sample_pattern(n));
+        assert_eq!(p.len(), n as usize);
+        // Stratified in x: each of the n columns of width 1/n holds one ray
+        // (for a k x k grid, each column of width 1/k holds k).
+        let k = (n as f64).sqrt().round() as usize;
+        let columns = if k * k == n as usize { k } else { n as usize };
+        let mut per_column = vec![0usize; columns];
+        for [x, _] in &p {
+            per_column[(x * columns as f64) as usize] += 1;
+        }
+        assert!(
+            per_column.iter().all(|&c| c == n as usize / columns),
+            "{n}: {per_column:?}"
+        );
         assert!(p
             .iter()
             .all(|[x, y]| (0.0..1.0).contains(x) && (0.0..1.0).contains(y)));

@@ -342,6 +342,9 @@ pub enum Isa {
 }
 
 impl Isa {
+    /// Every instruction set, widest first.
+    pub const ALL: [Isa; 3] = [Isa::Avx512, Isa::Avx2, Isa::Baseline];
+
     /// The best available on this CPU.
     pub fn detect() -> Isa {
         #[cfg(target_arch = "x86_64")]
@@ -390,9 +393,54 @@ pub fn dispatch<K: LaneKernel>(isa: Isa, kernel: K) -> K::Output {
     kernel.run::<Lanes<f64, 4>>()
 }
 
+/// Runs `check` once for each instruction set this CPU has, and says on
+/// stderr which ran and which were skipped: a test "on every instruction set"
+/// must not pass silently on the fallback path. Returns how many ran.
+#[cfg(test)]
+pub(crate) fn for_each_isa(mut check: impl FnMut(Isa)) -> usize {
+    let mut ran = 0;
+    for isa in Isa::ALL {
+        if isa.effective() == isa {
+            eprintln!("ran on {isa:?}");
+            check(isa);
+            ran += 1;
+        } else {
+            eprintln!("skipped {isa:?}: this CPU lacks it");
+        }
+    }
+    ran
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The name of the vector type a kernel runs with.
+    struct VectorName;
+
+    impl LaneKernel for VectorName {
+        type Output = &'static str;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> &'static str {
+            std::any::type_name::<V>()
+        }
+    }
+
+    #[test]
+    fn dispatch_runs_the_vector_type_of_the_effective_isa() {
+        for isa in Isa::ALL {
+            let name = dispatch(isa, VectorName);
+            let expected = match isa.effective() {
+                Isa::Avx512 => "F64x8",
+                Isa::Avx2 => "F64x4",
+                Isa::Baseline => "Lanes<f64, 4>",
+            };
+            eprintln!("asked for {isa:?}: ran {name}");
+            assert!(name.ends_with(expected), "{isa:?} ran {name}");
+        }
+        assert_eq!(Isa::Baseline.effective(), Isa::Baseline);
+        assert_eq!(Isa::detect().effective(), Isa::detect());
+    }
 
     /// Every operation on awkward values, compared lane by lane with f64.
     struct EveryOperation;
@@ -455,8 +503,9 @@ mod tests {
 
     #[test]
     fn every_isa_rounds_each_lane_as_f64_does() {
-        for isa in [Isa::Avx512, Isa::Avx2, Isa::Baseline] {
+        let ran = for_each_isa(|isa| {
             assert!(dispatch(isa, EveryOperation) >= 48, "{isa:?}");
-        }
+        });
+        assert!(ran >= 1);
     }
 }

@@ -480,7 +480,7 @@ mod tests {
             };
             let offsets = sample_pattern(n);
             let mut tracer = Tracer::<f64>::new(&scene, &RenderOptions::default());
-            for isa in [Isa::detect(), Isa::Avx2, Isa::Baseline] {
+            let ran = lanes::for_each_isa(|isa| {
                 tracer.isa = isa;
                 let film = tracer.run(&scene, None).expect("not cancelled");
                 for y in 0..scene.height {
@@ -491,7 +491,8 @@ mod tests {
                         assert_eq!(lanes, scalar, "({x}, {y}) {isa:?}");
                     }
                 }
-            }
+            });
+            assert!(ran >= 1);
         }
     }
 

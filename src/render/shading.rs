@@ -427,7 +427,7 @@ pub fn inputs<T: Real>(point: DVec3, normal: DVec3, ray_direction: DVec3) -> (V3
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::lanes::{dispatch, Isa, LaneKernel};
+    use crate::lanes::{dispatch, LaneKernel};
 
     type Case = ([f64; 3], [f64; 3], [f64; 3], bool);
 
@@ -503,7 +503,7 @@ mod tests {
             let mut material = scene.material;
             material.ns = ns;
             let shader = Shader::<f64>::new(&material, scene.ambient, &scene.lights);
-            for isa in [Isa::Avx512, Isa::Avx2, Isa::Baseline] {
+            let ran = crate::lanes::for_each_isa(|isa| {
                 let compared = dispatch(
                     isa,
                     Compare {
@@ -512,7 +512,8 @@ mod tests {
                     },
                 );
                 assert!(compared > 3000, "{compared}");
-            }
+            });
+            assert!(ran >= 1);
         }
     }
 

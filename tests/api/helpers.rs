@@ -1,7 +1,7 @@
 //! Starting the real server on an ephemeral port, and a small HTTP client.
 
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use http_body_util::{BodyExt, Full};
 use hyper::body::Bytes;
@@ -106,24 +106,11 @@ pub async fn render(addr: SocketAddr, body: impl Into<Bytes>, extra: &[(&str, &s
     send(addr, "POST", "/v1/render", &headers, body).await
 }
 
-pub fn fixtures() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/scenes")
-}
+pub use crate::support::valid_fixtures;
 
-/// Every valid fixture as (name, body), sorted.
-pub fn valid_fixtures() -> Vec<(String, Vec<u8>)> {
-    let mut out: Vec<_> = std::fs::read_dir(fixtures().join("valid"))
-        .expect("dir")
-        .map(|e| e.expect("entry").path())
-        .map(|p| {
-            (
-                p.file_stem().expect("stem").to_string_lossy().into_owned(),
-                std::fs::read(&p).expect("read"),
-            )
-        })
-        .collect();
-    out.sort();
-    out
+/// `fixtures/scenes`.
+pub fn fixtures() -> PathBuf {
+    crate::support::fixtures().join("scenes")
 }
 
 /// Tests that saturate the cores take this first, so their timing assertions

@@ -5,3 +5,5 @@ mod helpers;
 mod load;
 mod render;
 mod shutdown;
+#[path = "../support/mod.rs"]
+mod support;

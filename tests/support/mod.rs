@@ -1,0 +1,66 @@
+//! Helpers shared by the integration-test binaries (ripgrep's `tests/util.rs`
+//! is the model): fixture paths and loaders, and the EXR read-back chain.
+//! Each binary includes this with `mod support;` and uses what it needs.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+/// The repository root.
+pub fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `fixtures/` under the root.
+pub fn fixtures() -> PathBuf {
+    root().join("fixtures")
+}
+
+/// A file's bytes, or a panic that names the file.
+pub fn read(path: &Path) -> Vec<u8> {
+    std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// A file's JSON, or a panic that names the file.
+pub fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&read(path)).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}
+
+/// Every `.json` file of `fixtures/<dir>` as (file stem, bytes), sorted by name.
+pub fn json_files(dir: &str) -> Vec<(String, Vec<u8>)> {
+    let dir = fixtures().join(dir);
+    let mut out: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.expect("directory entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .map(|p| {
+            let stem = p.file_stem().expect("stem").to_string_lossy().into_owned();
+            (stem, read(&p))
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+/// Every valid request fixture (`fixtures/scenes/valid`), sorted by name.
+pub fn valid_fixtures() -> Vec<(String, Vec<u8>)> {
+    let out = json_files("scenes/valid");
+    assert!(out.len() >= 12, "expected a dozen valid fixtures or more");
+    out
+}
+
+/// An EXR file read back by the exr crate: every channel of its first layer,
+/// with its attributes.
+pub fn read_exr(
+    bytes: Vec<u8>,
+) -> exr::image::Image<exr::image::Layer<exr::image::AnyChannels<exr::image::FlatSamples>>> {
+    use exr::prelude::*;
+    read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .expect("a readable EXR")
+}
