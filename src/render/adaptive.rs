@@ -57,13 +57,26 @@ fn display_table() -> &'static [f32] {
     })
 }
 
+/// Pass 1's verdict on one pixel.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+enum Refine {
+    /// Four rays suffice.
+    #[default]
+    Settled,
+    /// Re-render this pixel with the full pattern.
+    Pixel,
+    /// Re-render this pixel and its 8 neighbours (a feature may be narrower
+    /// than a pixel and touch only a neighbour's rays).
+    Neighbourhood,
+}
+
 /// What pass 1 decides for one pixel from its four coarse rays.
 #[derive(Clone, Copy, Debug)]
 struct Coarse {
     /// The mean of the four rays.
     mean: [f64; 4],
-    /// 0: settled; 1: refine this pixel; 2: refine it and its neighbours.
-    uncertain: u8,
+    /// Whether and how far to refine.
+    refine: Refine,
     /// Which surfaces the rays saw (`SEEN_*` bits).
     seen: u8,
 }
@@ -86,7 +99,7 @@ fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64, table: &[f
     if mixed {
         return Coarse {
             mean,
-            uncertain: 2,
+            refine: Refine::Neighbourhood,
             seen,
         };
     }
@@ -94,7 +107,7 @@ fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64, table: &[f
     if samples[1..].iter().all(|s| s.0 == first.0) {
         return Coarse {
             mean,
-            uncertain: 0,
+            refine: Refine::Settled,
             seen,
         };
     }
@@ -119,16 +132,14 @@ fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64, table: &[f
         // Pattern order: (¼,¼), (¾,¼), (¼,¾), (¾,¾).
         twist = twist.max((v[0] + v[3] - v[1] - v[2]).abs());
     }
-    let uncertain = if f64::from(jump) > 16.0 * tolerance {
-        2
+    let refine = if f64::from(jump) > 16.0 * tolerance {
+        Refine::Neighbourhood
+    } else if f64::from(twist) > tolerance {
+        Refine::Pixel
     } else {
-        u8::from(f64::from(twist) > tolerance)
+        Refine::Settled
     };
-    Coarse {
-        mean,
-        uncertain,
-        seen,
-    }
+    Coarse { mean, refine, seen }
 }
 
 /// Pass 1 over one row: the four coarse rays of a vector of neighbouring
@@ -141,10 +152,10 @@ struct CoarseRow<'a, T> {
     scale: f64,
     /// [`display_table`], fetched once per row.
     table: &'a [f32],
-    /// The row's means, flags and surface sets (see [`Coarse`]).
+    /// The row's means, verdicts and surface sets (see [`Coarse`]).
     row: &'a mut [[f64; 4]],
-    flags: &'a mut [u8],
-    masks: &'a mut [u8],
+    refine: &'a mut [Refine],
+    seen: &'a mut [u8],
 }
 
 impl<T: Real> LaneKernel for CoarseRow<'_, T> {
@@ -177,19 +188,20 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
                     self.table,
                 );
                 self.row[x0 + i] = pixel.mean;
-                self.flags[x0 + i] = pixel.uncertain;
-                self.masks[x0 + i] = pixel.seen;
+                self.refine[x0 + i] = pixel.refine;
+                self.seen[x0 + i] = pixel.seen;
             }
         }
     }
 }
 
-/// Pass 2 over one row: every flagged pixel with the full pattern, `N` rays at once.
+/// Pass 2 over one row: every pixel to re-render with the full pattern, `N`
+/// rays at once.
 struct RefineRow<'a, T> {
     tracer: &'a Tracer<T>,
     y: u32,
     fine: &'a [[f64; 2]],
-    flags: &'a [bool],
+    rerender: &'a [bool],
     row: &'a mut [[f64; 4]],
 }
 
@@ -198,8 +210,8 @@ impl<T: Real> LaneKernel for RefineRow<'_, T> {
 
     #[inline(always)]
     fn run<V: Vector>(self) {
-        for (x, (out, &refine)) in self.row.iter_mut().zip(self.flags).enumerate() {
-            if refine {
+        for (x, (out, &again)) in self.row.iter_mut().zip(self.rerender).enumerate() {
+            if again {
                 *out = self.tracer.pixel_lanes::<V>(x as u32, self.y, self.fine);
             }
         }
@@ -219,14 +231,14 @@ pub(super) fn run<T: Real>(
     let scale = tracer.display_scale;
 
     let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
-    let mut uncertain = vec![0u8; width * height];
+    let mut refine = vec![Refine::Settled; width * height];
     let mut seen = vec![0u8; width * height];
     film.pixels
         .par_chunks_mut(width)
-        .zip(uncertain.par_chunks_mut(width))
+        .zip(refine.par_chunks_mut(width))
         .zip(seen.par_chunks_mut(width))
         .enumerate()
-        .for_each(|(y, ((row, flags), masks))| {
+        .for_each(|(y, ((row, refine), seen))| {
             if cancelled(cancel).is_err() {
                 return;
             }
@@ -238,39 +250,39 @@ pub(super) fn run<T: Real>(
                 scale,
                 table: display_table(),
                 row,
-                flags,
-                masks,
+                refine,
+                seen,
             };
             lanes::dispatch(tracer.isa, kernel);
         });
     cancelled(cancel)?;
 
-    // Refine flagged pixels, and every neighbour of a pixel flagged 2 or with
-    // another set of surfaces.
-    let mut refine = vec![false; width * height];
-    refine
+    // Re-render every pixel not settled, and every neighbour of a pixel that
+    // asks for its neighbourhood or saw another set of surfaces.
+    let mut rerender = vec![false; width * height];
+    rerender
         .par_chunks_mut(width)
         .enumerate()
         .for_each(|(y, row)| {
             let (y0, y1) = (y.saturating_sub(1), (y + 1).min(height - 1));
-            for (x, flag) in row.iter_mut().enumerate() {
+            for (x, again) in row.iter_mut().enumerate() {
                 let i = y * width + x;
                 let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
-                let mut needed = uncertain[i] > 0;
+                let mut needed = refine[i] != Refine::Settled;
                 for yy in y0..=y1 {
                     for j in yy * width + x0..=yy * width + x1 {
-                        needed |= (uncertain[j] == 2) | (seen[j] != seen[i]);
+                        needed |= (refine[j] == Refine::Neighbourhood) | (seen[j] != seen[i]);
                     }
                 }
-                *flag = needed;
+                *again = needed;
             }
         });
 
     film.pixels
         .par_chunks_mut(width)
-        .zip(refine.par_chunks(width))
+        .zip(rerender.par_chunks(width))
         .enumerate()
-        .for_each(|(y, (row, flags))| {
+        .for_each(|(y, (row, rerender))| {
             if cancelled(cancel).is_err() {
                 return;
             }
@@ -278,7 +290,7 @@ pub(super) fn run<T: Real>(
                 tracer,
                 y: y as u32,
                 fine: &fine,
-                flags,
+                rerender,
                 row,
             };
             lanes::dispatch(tracer.isa, kernel);
