@@ -3,26 +3,46 @@
 //!
 //! # Layout
 //!
+//! Arrows are "may import" (`use crate::…`); `tests/architecture.rs` reads
+//! this block and fails on any import it does not allow.
+//!
 //! ```text
-//! main.rs  -> server, config, job         (anyhow only in main.rs and server)
-//! server   -> job, scene, config          (the only module that names axum, tokio, http)
-//! job      -> scene, render, encode       (scene to file bytes, shared by CLI and server;
-//!                                          a PNG streams film rows into its samples)
-//! render   -> scene, geometry, film       (camera, lighting model, pixel loop)
-//! scene    -> geometry types (glam)       (serde only in scene/json.rs)
-//! encode   -> film                        (knows nothing of shapes or lights)
-//! geometry, film -> glam, lanes           (pure, sync, no IO, deterministic)
-//! lanes    -> nothing                     (N floats at once; run-time SIMD dispatch)
+//! main.rs  -> server, config, job, scene, encode, render
+//!                                 (the binary; anyhow only in main.rs and server)
+//! server   -> job, scene, encode, render, config
+//!                                 (the only module that names axum, tokio, http;
+//!                                  negotiation decides the answer's Encoding)
+//! config   -> scene               (limits and addresses, flags and SWATCH_* env)
+//! job      -> scene, render, encode
+//!                                 (scene + Encoding to file bytes, for CLI and server;
+//!                                  a PNG at fixed sampling streams rows into its
+//!                                  samples, adaptive sampling makes a film first)
+//! render   -> scene, geometry, film, colour, lanes
+//!                                 (camera, the lighting model once as a lane
+//!                                  kernel, pixel loops, adaptive sampling)
+//! scene    -> geometry, encode, colour
+//!                                 (serde only in scene/json.rs; lowers the wire's
+//!                                  output fields into encode's option types)
+//! encode   -> film, colour        (Format, Encoding, PNG/EXR codecs: nothing of
+//!                                  requests, shapes or lights)
+//! geometry -> lanes               (presets and their facts, shapes, intersections)
+//! film     -> nothing             (premultiplied linear RGBA, f64)
+//! colour   -> nothing             (transfer functions: the sRGB OETF and EOTF)
+//! lanes    -> nothing             (N floats at once; run-time SIMD dispatch)
 //! ```
 //!
 //! # Architecture invariants
 //!
-//! - `geometry`, `render`, `film` and `encode` are pure and synchronous: the same
-//!   scene gives the same bytes, whatever the thread count.
-//! - Colour is linear Rec.709 everywhere except `encode/png.rs` and the hex
-//!   decoding in `scene`, the only two places the sRGB transfer functions appear.
+//! - `geometry`, `render`, `film`, `colour` and `encode` are pure and
+//!   synchronous: the same scene gives the same bytes, whatever the thread count.
+//! - Colour is linear Rec.709 everywhere except where a transfer function of
+//!   `colour` is applied: hex decoding in `scene`, quantisation in `encode`, the
+//!   display-space error estimate of adaptive sampling in `render`.
 //! - Domain types in `scene` hold validated values only; nothing downstream
 //!   re-checks a range.
+//! - The answer's format and its settings are one [`encode::Encoding`], decided
+//!   once (by `server::negotiate` or the CLI's extension rule) and consumed by
+//!   `job` and `encode`.
 //! - Request data never causes a panic: the parser refuses, the renderer guards
 //!   every division that geometry can make zero.
 
