@@ -80,6 +80,7 @@ fn main() {
             let png_options = PngOptions {
                 exposure: 0.0,
                 bits: swatch::encode::Bits::Eight,
+                space: swatch::encode::PngSpace::Srgb,
             };
             let quantise = median(|| {
                 black_box(swatch::encode::png::sample_bytes(&film, &png_options));
@@ -91,6 +92,7 @@ fn main() {
                 let o = ExrOptions {
                     precision: Precision::Float,
                     compression: Compression::None,
+                    space: swatch::encode::ExrSpace::Rec709,
                 };
                 black_box(encode_exr(&film, &o).ok());
             });
@@ -98,6 +100,7 @@ fn main() {
                 let o = ExrOptions {
                     precision: Precision::Half,
                     compression: Compression::Zip,
+                    space: swatch::encode::ExrSpace::Rec709,
                 };
                 black_box(encode_exr(&film, &o).ok());
             });

@@ -94,7 +94,10 @@ mod tests {
             br#"{"geometry":"torus","width":24,"height":17,"samples":"auto"}"#,
         ] {
             let scene = crate::scene::parse(body).expect("valid");
-            let encoding = scene.output.encoding(crate::encode::Format::Png);
+            let encoding = scene
+                .output
+                .encoding(crate::encode::Format::Png)
+                .expect("srgb");
             let streamed = run(&scene, &encoding, &RenderOptions::default()).expect("renders");
             let options = RenderOptions {
                 display_exposure: encoding.display_exposure(),

@@ -112,9 +112,18 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
         std::fs::read(request).with_context(|| format!("reading {}", request.display()))?
     };
     let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
-    let encoding = scene
-        .output
-        .encoding(cli_format(scene.output.format, output)?);
+    let format = cli_format(scene.output.format, output)?;
+    let encoding = scene.output.encoding(format).ok_or_else(|| {
+        Failure::Invalid(format!(
+            "output.space: {} has no {} form: name the file .{} or pick another space",
+            scene.output.space.name(),
+            format.name(),
+            Format::ALL
+                .into_iter()
+                .find(|&f| scene.output.space.has(f))
+                .map_or("png", Format::name)
+        ))
+    })?;
     let rendered = swatch::job::run(&scene, &encoding, &RenderOptions::default())
         .map_err(|e| Failure::Other(e.into()))?;
     write_atomically(output, &rendered.bytes)?;

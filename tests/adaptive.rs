@@ -38,6 +38,7 @@ fn auto_sampling_is_within_one_code_of_64_rays_on_99_percent_of_pixels() {
         let options = PngOptions {
             exposure: auto.output.png.exposure,
             bits: swatch::encode::Bits::Eight,
+            space: swatch::encode::PngSpace::Srgb,
         };
         // As the job renders a PNG: adaptive sampling sees the PNG's exposure.
         let render = |s: &scene::Scene| {

@@ -24,8 +24,15 @@ fn variants() -> BTreeMap<String, serde_json::Value> {
     let mut out = BTreeMap::new();
     for (stem, body) in support::valid_fixtures() {
         let body: serde_json::Value = serde_json::from_slice(&body).expect("json");
+        // A v1.1 space exists in one format only for some spaces (contract 6.4).
+        let space = body["output"]["space"].as_str().unwrap_or("srgb");
+        let formats: &[&str] = match space {
+            "rec2020" | "acescg" => &["exr"],
+            "rec2100-pq" => &["png"],
+            _ => &["png", "exr"],
+        };
         for sampling in ["fixed", "auto"] {
-            for format in ["png", "exr"] {
+            for &format in formats {
                 let mut v = body.clone();
                 if sampling == "auto" {
                     v["samples"] = "auto".into();

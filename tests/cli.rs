@@ -29,18 +29,34 @@ fn render_writes_a_readable_file_for_every_fixture_in_both_formats() {
         let body: serde_json::Value =
             serde_json::from_slice(&std::fs::read(&path).expect("read")).expect("json");
         let named = body["output"]["format"].as_str();
+        // Contract 6.4: rec2020 and acescg exist only as EXR, rec2100-pq only as PNG.
+        let only = match body["output"]["space"].as_str() {
+            Some("rec2020" | "acescg") => Some("exr"),
+            Some("rec2100-pq") => Some("png"),
+            _ => None,
+        };
         for ext in ["png", "exr"] {
             let target = out.join(format!(
                 "{}.{ext}",
                 path.file_stem().expect("stem").to_string_lossy()
             ));
-            let status = swatch()
+            let run = swatch()
                 .arg("render")
                 .arg(&path)
                 .arg("-o")
                 .arg(&target)
-                .status()
+                .output()
                 .expect("run");
+            if named.is_none() && only.is_some_and(|only| only != ext) {
+                // The extension asks for a format the space lacks: an invalid
+                // request that names the field, and no file.
+                assert_eq!(run.status.code(), Some(2), "{}", path.display());
+                let stderr = String::from_utf8_lossy(&run.stderr);
+                assert!(stderr.contains("output.space"), "{stderr}");
+                assert!(!target.exists(), "{}", target.display());
+                continue;
+            }
+            let status = run.status;
             assert!(status.success(), "{}: {status}", path.display());
             let bytes = std::fs::read(&target).expect("output written");
             // The request's output.format wins over the extension.

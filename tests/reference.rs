@@ -5,7 +5,7 @@
 mod support;
 
 use swatch::encode::quantise::Quantiser;
-use swatch::encode::{Format, Precision};
+use swatch::encode::{Encoding, ExrSpace, Format, PngSpace, Precision};
 use swatch::film::Film;
 use swatch::render::shading::Shader;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
@@ -147,7 +147,10 @@ fn reference_render(name: &str) -> RenderReference {
     let dir = fixtures().join("reference");
     RenderReference {
         linear: f64s(&read(&dir.join(format!("{name}.linear.f64")))),
-        codes: u16s(&read(&dir.join(format!("{name}.codes.u16")))),
+        // A space with no PNG form (rec2020, acescg) has no codes.
+        codes: std::fs::read(dir.join(format!("{name}.codes.u16")))
+            .map(|b| u16s(&b))
+            .unwrap_or_default(),
     }
 }
 
@@ -234,16 +237,51 @@ fn decode_png(bytes: &[u8]) -> (png::Info<'static>, Vec<u16>) {
 fn png_codes_equal_colour_science_on_999_per_mille_and_never_differ_by_more_than_one() {
     for (name, body) in valid_scenes() {
         let scene = scene::parse(&body).expect("valid");
+        // A space with no PNG form (rec2020, acescg) has no PNG reference.
+        let Some(encoding) = scene.output.encoding(Format::Png) else {
+            continue;
+        };
+        let Encoding::Png(options) = encoding else {
+            panic!("{name}: a PNG encoding");
+        };
         let film = swatch::render::render(&scene);
-        let bytes =
-            swatch::encode::encode(&film, &scene.output.encoding(Format::Png)).expect("encode");
+        let bytes = swatch::encode::encode(&film, &encoding).expect("encode");
         let (info, codes) = decode_png(&bytes);
         assert_eq!(info.color_type, png::ColorType::Rgba, "{name}");
-        assert!(info.srgb.is_some(), "{name}: no sRGB chunk");
         assert!(
             info.gama_chunk.is_none() && info.chrm_chunk.is_none() && info.icc_profile.is_none(),
             "{name}: gAMA/cHRM/iCCP present"
         );
+        // Contract 6.4: sRGB carries an sRGB chunk; P3 and PQ a cICP chunk and no sRGB.
+        let cicp = info.coding_independent_code_points.map(|c| {
+            [
+                c.color_primaries,
+                c.transfer_function,
+                c.matrix_coefficients,
+                u8::from(c.is_video_full_range_image),
+            ]
+        });
+        match options.space {
+            PngSpace::Srgb => {
+                assert!(
+                    info.srgb.is_some() && cicp.is_none(),
+                    "{name}: sRGB chunk only"
+                );
+            }
+            PngSpace::DisplayP3 => {
+                assert!(info.srgb.is_none(), "{name}: no sRGB chunk with cICP");
+                assert_eq!(cicp, Some([12, 13, 0, 1]), "{name}");
+            }
+            PngSpace::Rec2100Pq => {
+                assert!(info.srgb.is_none(), "{name}: no sRGB chunk with cICP");
+                assert_eq!(cicp, Some([9, 16, 0, 1]), "{name}");
+                assert_eq!(
+                    info.bit_depth,
+                    png::BitDepth::Sixteen,
+                    "{name}: PQ is 16 bits"
+                );
+            }
+        }
         let reference = reference_render(&name);
         assert_eq!(codes.len(), reference.codes.len(), "{name}");
         let mut differ = 0usize;
@@ -259,7 +297,10 @@ fn png_codes_equal_colour_science_on_999_per_mille_and_never_differ_by_more_than
             differ += usize::from(d > 0);
         }
         let pixels = codes.len() / 4;
-        println!("{name:40} PNG: {differ}/{pixels} pixels differ, max code difference {worst}");
+        println!(
+            "{name:40} PNG {:?}: {differ}/{pixels} pixels differ, max code difference {worst}",
+            options.space
+        );
         assert!(
             differ * 1000 <= pixels,
             "{name}: {differ} of {pixels} pixels differ"
@@ -273,23 +314,76 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
     use exr::prelude::*;
     for (name, body) in valid_scenes() {
         let scene = scene::parse(&body).expect("valid");
+        // rec2100-pq has no EXR form.
+        let Some(encoding) = scene.output.encoding(Format::Exr) else {
+            continue;
+        };
+        let swatch::encode::Encoding::Exr(options) = encoding else {
+            panic!("{name}: an EXR encoding");
+        };
         let film = swatch::render::render(&scene);
-        let bytes =
-            swatch::encode::encode(&film, &scene.output.encoding(Format::Exr)).expect("encode");
+        let bytes = swatch::encode::encode(&film, &encoding).expect("encode");
         let image = read_exr(bytes);
         let c = image
             .attributes
             .chromaticities
             .expect("chromaticities attribute");
+        // Contract 6.4's primaries and whites, written here from the table.
+        let (red, green, blue, white) = match options.space {
+            ExrSpace::Rec709 => ((0.64, 0.33), (0.30, 0.60), (0.15, 0.06), (0.3127, 0.3290)),
+            ExrSpace::DisplayP3 => (
+                (0.680, 0.320),
+                (0.265, 0.690),
+                (0.150, 0.060),
+                (0.3127, 0.3290),
+            ),
+            ExrSpace::Rec2020 => (
+                (0.708, 0.292),
+                (0.170, 0.797),
+                (0.131, 0.046),
+                (0.3127, 0.3290),
+            ),
+            ExrSpace::Acescg => (
+                (0.713, 0.293),
+                (0.165, 0.830),
+                (0.128, 0.044),
+                (0.32168, 0.33767),
+            ),
+        };
+        let v = |(x, y): (f32, f32)| Vec2(x, y);
         assert_eq!(
             (c.red, c.green, c.blue, c.white),
-            (
-                Vec2(0.64, 0.33),
-                Vec2(0.30, 0.60),
-                Vec2(0.15, 0.06),
-                Vec2(0.3127, 0.3290)
-            )
+            (v(red), v(green), v(blue), v(white)),
+            "{name}"
         );
+        // The film in the file's space: our matrix, checked against
+        // colour-science's conversion of the reference render.
+        let pixels: Vec<[f64; 4]> = match options.space.matrix() {
+            None => film.pixels.clone(),
+            Some(m) => {
+                let converted: Vec<[f64; 4]> = film
+                    .pixels
+                    .iter()
+                    .map(|&[r, g, b, a]| {
+                        let [r, g, b] = swatch::colour::spaces::apply(&m, [r, g, b]);
+                        [r, g, b, a]
+                    })
+                    .collect();
+                let path = fixtures().join(format!("reference/{name}.space.f64"));
+                let reference = f64s(&support::read(&path));
+                let (worst, edges) = compare_linear(
+                    &Film {
+                        width: film.width,
+                        height: film.height,
+                        pixels: converted.clone(),
+                    },
+                    &reference,
+                );
+                println!("{name:40} EXR {:?}: max linear error {worst:.2e} ({edges} edge pixels skipped)", options.space);
+                assert!(worst <= 5e-5, "{name}: {worst}");
+                converted
+            }
+        };
         let layer = &image.layer_data;
         assert_eq!(layer.size, Vec2(film.width as usize, film.height as usize));
         let names: Vec<String> = layer
@@ -300,10 +394,10 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
             .collect();
         assert_eq!(names, ["A", "B", "G", "R"], "{name}");
         for (channel, index) in layer.channel_data.list.iter().zip([3usize, 2, 1, 0]) {
-            let half = scene.output.exr.precision == Precision::Half;
+            let half = options.precision == Precision::Half;
             match (&channel.sample_data, half) {
                 (FlatSamples::F32(v), false) => {
-                    for (x, p) in v.iter().zip(&film.pixels) {
+                    for (x, p) in v.iter().zip(&pixels) {
                         assert_eq!(
                             *x, p[index] as f32,
                             "{name}: f32 EXR must hold the film rounded once"
@@ -311,11 +405,11 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
                     }
                 }
                 (FlatSamples::F16(v), true) => {
-                    for (x, p) in v.iter().zip(&film.pixels) {
+                    for (x, p) in v.iter().zip(&pixels) {
                         assert!(x.is_finite(), "{name}: half value {x} is not finite");
                         assert_eq!(
                             x.to_f32(),
-                            f16::from_f32((p[index] as f32).min(65504.0)).to_f32()
+                            f16::from_f32((p[index] as f32).clamp(-65504.0, 65504.0)).to_f32()
                         );
                     }
                 }
@@ -323,4 +417,94 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
             }
         }
     }
+}
+
+#[test]
+fn kelvin_colours_equal_colour_science_from_1000_to_40000_k() {
+    let reference = json(&fixtures().join("reference/colour.json"));
+    let kelvins = reference["kelvin"].as_object().expect("kelvin table");
+    assert!(kelvins.len() >= 150);
+    let mut worst = 0.0f64;
+    for (t, rgb) in kelvins {
+        let t: f64 = t.parse().expect("a temperature");
+        let ours = swatch::colour::kelvin_rgb(t, 1.0);
+        for (c, ours) in ours.iter().enumerate() {
+            let theirs = rgb[c].as_f64().expect("a number");
+            let error = (ours - theirs).abs() / theirs.abs().max(1e-300);
+            if theirs == 0.0 {
+                assert_eq!(*ours, 0.0, "{t} K channel {c}: clipped to 0");
+            } else {
+                worst = worst.max(error);
+            }
+        }
+    }
+    println!(
+        "kelvin: {} temperatures, max relative error {worst:.1e}",
+        kelvins.len()
+    );
+    assert!(worst <= 1e-6, "{worst}");
+}
+
+#[test]
+fn space_matrices_equal_colour_science_within_1e_12() {
+    use swatch::colour::spaces::{rgb_to_rgb, ACES_AP1, DISPLAY_P3, REC2020, REC709};
+    let reference = json(&fixtures().join("reference/colour.json"));
+    let mut worst = 0.0f64;
+    for (space, primaries) in [
+        ("display-p3", DISPLAY_P3),
+        ("rec2020", REC2020),
+        ("acescg", ACES_AP1),
+    ] {
+        let ours = rgb_to_rgb(&REC709, &primaries);
+        let theirs = &reference["matrices"][space];
+        for i in 0..3 {
+            for j in 0..3 {
+                let d = (ours[i][j] - theirs[i][j].as_f64().expect("number")).abs();
+                worst = worst.max(d);
+            }
+        }
+    }
+    println!("space matrices: max difference from colour-science {worst:.1e}");
+    assert!(worst <= 1e-12, "{worst}");
+}
+
+#[test]
+fn pq_codes_equal_colour_science_at_every_code_tie_and_neighbour() {
+    let bytes = read(&fixtures().join("reference/pq_codes.bin"));
+    let q = Quantiser::pq16();
+    let mut count = 0;
+    for record in bytes.chunks_exact(10) {
+        let y = f64::from_le_bytes(record[..8].try_into().expect("8 bytes"));
+        let code = u16::from_le_bytes([record[8], record[9]]);
+        assert_eq!(q.code(y), code, "y = {y:e} ({:#x})", y.to_bits());
+        count += 1;
+    }
+    println!("PQ: {count} inputs, every code identical");
+    assert!(count >= 65536 * 3);
+}
+
+#[test]
+fn a_highlight_at_eight_times_white_is_brighter_than_white_and_not_clipped_in_pq() {
+    use swatch::encode::png::quantise;
+    let options = swatch::encode::PngOptions {
+        exposure: 0.0,
+        bits: swatch::encode::Bits::Sixteen,
+        space: PngSpace::Rec2100Pq,
+    };
+    let film = Film {
+        width: 3,
+        height: 1,
+        pixels: vec![
+            [1.0, 1.0, 1.0, 1.0],
+            [8.0, 8.0, 8.0, 1.0],
+            [100.0, 100.0, 100.0, 1.0],
+        ],
+    };
+    let codes = quantise(&film, &options);
+    let (white, highlight, past_peak) = (codes[0], codes[4], codes[8]);
+    // colour-science: eotf_inverse_ST2084(203) = 0.580688881 (code 38055),
+    // eotf_inverse_ST2084(8 x 203 = 1624) = 0.804723433 (code 52738): brighter
+    // than white by 14 683 codes, and below the peak; 100 x 203 cd/m² is past
+    // 10000: clamped to the peak, 65535.
+    assert_eq!((white, highlight, past_peak), (38055, 52738, 65535));
 }

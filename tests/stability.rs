@@ -309,8 +309,13 @@ fn a_light_on_the_surface_with_a0_zero_stays_finite_and_a_far_light_is_exact() {
     );
     let film = render(&s);
     assert!(all_finite(&film), "no inf or NaN with d -> 0");
-    let exr = swatch::encode::encode(&film, &s.output.encoding(swatch::encode::Format::Exr))
-        .expect("exr");
+    let exr = swatch::encode::encode(
+        &film,
+        &s.output
+            .encoding(swatch::encode::Format::Exr)
+            .expect("srgb"),
+    )
+    .expect("exr");
     let image = support::read_exr(exr);
     for channel in &image.layer_data.channel_data.list {
         let exr::prelude::FlatSamples::F32(values) = &channel.sample_data else {
@@ -373,8 +378,13 @@ fn hdr_values_past_the_half_maximum_are_written_as_65504_not_inf() {
         film.pixels.iter().any(|p| p[0] > 65504.0),
         "the scene is past the half maximum"
     );
-    let bytes = swatch::encode::encode(&film, &s.output.encoding(swatch::encode::Format::Exr))
-        .expect("exr");
+    let bytes = swatch::encode::encode(
+        &film,
+        &s.output
+            .encoding(swatch::encode::Format::Exr)
+            .expect("srgb"),
+    )
+    .expect("exr");
     let image = support::read_exr(bytes);
     for channel in &image.layer_data.channel_data.list {
         if let exr::prelude::FlatSamples::F16(values) = &channel.sample_data {

@@ -1,6 +1,7 @@
 //! Scene-linear OpenEXR: R, G, B, A premultiplied, Rec.709 primaries, D65 white.
 //! Values are written as the model computed them: no exposure, no clamp.
 
+use std::borrow::Cow;
 use std::io::Cursor;
 
 use exr::meta::attribute::Chromaticities;
@@ -8,6 +9,7 @@ use exr::prelude::*;
 use half::slice::HalfFloatSliceExt;
 
 use super::EncodeError;
+use crate::colour::spaces::{self, Matrix3, Primaries};
 use crate::film::Film;
 
 /// EXR sample type.
@@ -40,6 +42,51 @@ pub enum Compression {
 
 use self::Compression as Method;
 
+/// The linear RGB space an EXR's samples are written in (contract 6.4); the
+/// chromaticities attribute names it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum ExrSpace {
+    /// Linear Rec.709 / sRGB primaries, D65: the scene's own values (`srgb`).
+    #[default]
+    Rec709,
+    /// Linear P3-D65 (`display-p3`).
+    DisplayP3,
+    /// Linear Rec.2020, D65 (`rec2020`).
+    Rec2020,
+    /// Linear ACES AP1, ACES white, adapted from D65 with Bradford (`acescg`).
+    Acescg,
+}
+
+impl ExrSpace {
+    /// The primaries and white of the space.
+    pub fn primaries(self) -> Primaries {
+        match self {
+            ExrSpace::Rec709 => spaces::REC709,
+            ExrSpace::DisplayP3 => spaces::DISPLAY_P3,
+            ExrSpace::Rec2020 => spaces::REC2020,
+            ExrSpace::Acescg => spaces::ACES_AP1,
+        }
+    }
+
+    /// The matrix from the scene's linear Rec.709 to this space; `None` for
+    /// Rec.709 itself, whose values are written untouched.
+    pub fn matrix(self) -> Option<Matrix3> {
+        (self != ExrSpace::Rec709).then(|| spaces::rgb_to_rgb(&spaces::REC709, &self.primaries()))
+    }
+
+    /// The chromaticities attribute of the space.
+    pub fn chromaticities(self) -> Chromaticities {
+        let p = self.primaries();
+        let xy = |[x, y]: [f64; 2]| Vec2(x as f32, y as f32);
+        Chromaticities {
+            red: xy(p.red),
+            green: xy(p.green),
+            blue: xy(p.blue),
+            white: xy(p.white),
+        }
+    }
+}
+
 /// The EXR choices of an answer.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct ExrOptions {
@@ -47,15 +94,29 @@ pub struct ExrOptions {
     pub precision: Precision,
     /// Block compression.
     pub compression: Method,
+    /// The space of the samples.
+    pub space: ExrSpace,
 }
 
-/// Rec.709 / sRGB primaries with the D65 white point (CIE 1931 xy).
-pub const REC709_CHROMATICITIES: Chromaticities = Chromaticities {
-    red: Vec2(0.64, 0.33),
-    green: Vec2(0.30, 0.60),
-    blue: Vec2(0.15, 0.06),
-    white: Vec2(0.3127, 0.3290),
-};
+/// Premultiplied pixels converted into the answer's space by `matrix` (alpha
+/// untouched: coverage is not a colour), kept within f32's range so that the
+/// f32 cast never makes an infinity (a space's rows sum to about 1, so values
+/// near f32::MAX could round past it).
+fn in_space<'a>(pixels: &'a [[f64; 4]], matrix: Option<&Matrix3>) -> Cow<'a, [[f64; 4]]> {
+    let Some(m) = matrix else {
+        return Cow::Borrowed(pixels);
+    };
+    let limit = f64::from(f32::MAX);
+    Cow::Owned(
+        pixels
+            .iter()
+            .map(|&[r, g, b, a]| {
+                let [r, g, b] = spaces::apply(m, [r, g, b]).map(|v| v.clamp(-limit, limit));
+                [r, g, b, a]
+            })
+            .collect(),
+    )
+}
 
 /// The largest finite half, 65504.
 const HALF_MAX: f32 = 65504.0;
@@ -77,7 +138,10 @@ fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<Fla
         Precision::Float => FlatSamples::F32(values),
         Precision::Half => {
             // f16 rounds values above 65504 to +Inf; clamp first so they stay finite.
-            let clamped: Vec<f32> = values.into_iter().map(|v| v.min(HALF_MAX)).collect();
+            let clamped: Vec<f32> = values
+                .into_iter()
+                .map(|v| v.clamp(-HALF_MAX, HALF_MAX))
+                .collect();
             let mut half = vec![f16::ZERO; clamped.len()];
             // The slice conversion uses the CPU's F16C instructions where it has
             // them (found at run time), 8 values per instruction; it rounds to
@@ -92,13 +156,13 @@ fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<Fla
 /// Encodes `film` as an EXR file (one scan-line layer, increasing y).
 pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<u8>, EncodeError> {
     match options.compression {
-        Method::None => return encode_blocks(film, options.precision, Blocking::Raw),
-        Method::Zips => return encode_blocks(film, options.precision, Blocking::Zips),
-        Method::Zip => return encode_blocks(film, options.precision, Blocking::Zip),
+        Method::None => return encode_blocks(film, options, Blocking::Raw),
+        Method::Zips => return encode_blocks(film, options, Blocking::Zips),
+        Method::Zip => return encode_blocks(film, options, Blocking::Zip),
         Method::Rle | Method::Piz | Method::Pxr24 => {}
     }
     let size = (film.width as usize, film.height as usize);
-    let px = &film.pixels;
+    let px = in_space(&film.pixels, options.space.matrix().as_ref());
     let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = ["R", "G", "B", "A"]
         .iter()
         .enumerate()
@@ -123,7 +187,7 @@ pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<
         AnyChannels::sort(channels),
     );
     let mut image = Image::from_layer(layer);
-    image.attributes.chromaticities = Some(REC709_CHROMATICITIES);
+    image.attributes.chromaticities = Some(options.space.chromaticities());
     let mut out = Cursor::new(Vec::new());
     image.write().to_buffered(&mut out)?;
     Ok(out.into_inner())
@@ -175,9 +239,11 @@ impl Blocking {
 /// and the offset table.
 fn encode_blocks(
     film: &Film,
-    precision: Precision,
+    options: &ExrOptions,
     blocking: Blocking,
 ) -> std::result::Result<Vec<u8>, EncodeError> {
+    let precision = options.precision;
+    let matrix = options.space.matrix();
     use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
     use exr::block::writer::ChunksWriter;
     use exr::image::write::layers::WritableLayers;
@@ -207,15 +273,18 @@ fn encode_blocks(
         AnyChannels::sort(channels),
     );
     let mut attributes = ImageAttributes::new(IntegerBounds::from_dimensions((width, height)));
-    attributes.chromaticities = Some(REC709_CHROMATICITIES);
+    attributes.chromaticities = Some(options.space.chromaticities());
     let headers = layer.infer_headers(&attributes);
 
     let blocks: Vec<Vec<u8>> = film
         .pixels
         .par_chunks(width * lines)
-        .map(|pixels| match blocking {
-            Blocking::Raw => raw_block(pixels, width, precision),
-            Blocking::Zips | Blocking::Zip => zip_block(pixels, width, precision),
+        .map(|pixels| {
+            let pixels = in_space(pixels, matrix.as_ref());
+            match blocking {
+                Blocking::Raw => raw_block(&pixels, width, precision),
+                Blocking::Zips | Blocking::Zip => zip_block(&pixels, width, precision),
+            }
         })
         .collect();
     // The file is the blocks, 16 bytes of offset and block header per block,
@@ -258,7 +327,7 @@ fn raw_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8>
                 Precision::Float => raw.extend(line.iter().flat_map(|v| v.to_le_bytes())),
                 Precision::Half => {
                     for v in line.iter_mut() {
-                        *v = v.min(HALF_MAX);
+                        *v = v.clamp(-HALF_MAX, HALF_MAX);
                     }
                     half.convert_from_f32_slice(&line);
                     raw.extend(half.iter().flat_map(|v| v.to_le_bytes()));
@@ -305,7 +374,14 @@ mod tests {
             .all_attributes()
             .from_buffered(Cursor::new(bytes))
             .expect("readable");
-        assert_eq!(image.attributes.chromaticities, Some(REC709_CHROMATICITIES));
+        // Rec.709 primaries and D65, as the contract names them (f32 in the file).
+        let rec709 = Chromaticities {
+            red: Vec2(0.64, 0.33),
+            green: Vec2(0.30, 0.60),
+            blue: Vec2(0.15, 0.06),
+            white: Vec2(0.3127, 0.3290),
+        };
+        assert_eq!(image.attributes.chromaticities, Some(rec709));
         image
             .layer_data
             .channel_data
@@ -357,6 +433,7 @@ mod tests {
                     &ExrOptions {
                         precision,
                         compression: Method::Rle,
+                        space: ExrSpace::Rec709,
                     },
                 )
                 .expect("encodes"),
@@ -365,6 +442,7 @@ mod tests {
                 let options = ExrOptions {
                     precision,
                     compression,
+                    space: ExrSpace::Rec709,
                 };
                 let zipped = decode(encode_exr(&film, &options).expect("encodes"));
                 assert_eq!(zipped, plain, "{options:?}");

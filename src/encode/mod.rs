@@ -5,8 +5,8 @@ pub mod exr;
 pub mod png;
 pub mod quantise;
 
-pub use self::exr::{encode_exr, Compression, ExrOptions, Precision};
-pub use self::png::{encode_png, Bits, PngOptions};
+pub use self::exr::{encode_exr, Compression, ExrOptions, ExrSpace, Precision};
+pub use self::png::{encode_png, Bits, PngOptions, PngSpace};
 
 use crate::film::Film;
 
@@ -64,6 +64,74 @@ impl Format {
         Format::ALL
             .into_iter()
             .find(|f| extension.eq_ignore_ascii_case(f.name()))
+    }
+}
+
+/// The colour space a request asks its answer in (`output.space`, contract
+/// 6.4). Each exists for the formats its table row gives.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Space {
+    /// sRGB PNG, linear Rec.709 EXR (the default: section 5 unchanged).
+    #[default]
+    Srgb,
+    /// Display P3 PNG, linear P3-D65 EXR.
+    DisplayP3,
+    /// Linear Rec.2020 EXR only.
+    Rec2020,
+    /// Linear ACES AP1 EXR only.
+    Acescg,
+    /// HDR PQ PNG only (16 bits).
+    Rec2100Pq,
+}
+
+impl Space {
+    /// Every space, in the contract's order.
+    pub const ALL: [Space; 5] = [
+        Space::Srgb,
+        Space::DisplayP3,
+        Space::Rec2020,
+        Space::Acescg,
+        Space::Rec2100Pq,
+    ];
+
+    /// The request's name for it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Space::Srgb => "srgb",
+            Space::DisplayP3 => "display-p3",
+            Space::Rec2020 => "rec2020",
+            Space::Acescg => "acescg",
+            Space::Rec2100Pq => "rec2100-pq",
+        }
+    }
+
+    /// Its PNG encoding, where it has one.
+    pub fn png(self) -> Option<PngSpace> {
+        match self {
+            Space::Srgb => Some(PngSpace::Srgb),
+            Space::DisplayP3 => Some(PngSpace::DisplayP3),
+            Space::Rec2100Pq => Some(PngSpace::Rec2100Pq),
+            Space::Rec2020 | Space::Acescg => None,
+        }
+    }
+
+    /// Its EXR encoding, where it has one.
+    pub fn exr(self) -> Option<ExrSpace> {
+        match self {
+            Space::Srgb => Some(ExrSpace::Rec709),
+            Space::DisplayP3 => Some(ExrSpace::DisplayP3),
+            Space::Rec2020 => Some(ExrSpace::Rec2020),
+            Space::Acescg => Some(ExrSpace::Acescg),
+            Space::Rec2100Pq => None,
+        }
+    }
+
+    /// Whether the space exists in `format`.
+    pub fn has(self, format: Format) -> bool {
+        match format {
+            Format::Png => self.png().is_some(),
+            Format::Exr => self.exr().is_some(),
+        }
     }
 }
 

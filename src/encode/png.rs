@@ -6,6 +6,8 @@ use rayon::prelude::*;
 
 use super::quantise::{EightBit, Quantiser};
 use super::EncodeError;
+use crate::colour::spaces::{self, Matrix3};
+use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
 use crate::film::Film;
 
 /// PNG bit depth.
@@ -18,14 +20,109 @@ pub enum Bits {
     Sixteen,
 }
 
+/// The colour encoding of a PNG answer (contract 6.4).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum PngSpace {
+    /// sRGB (section 5): an sRGB chunk, no conversion.
+    #[default]
+    Srgb,
+    /// Display P3: linear P3-D65, clamped, the sRGB transfer; cICP (12, 13, 0, 1).
+    DisplayP3,
+    /// HDR: linear Rec.2020 with 1.0 = 203 cd/m², PQ, 16 bits; cICP (9, 16, 0, 1).
+    Rec2100Pq,
+}
+
+impl PngSpace {
+    /// The matrix from the scene's linear Rec.709 to the space's primaries;
+    /// `None` for sRGB, whose values are quantised as they are.
+    pub fn matrix(self) -> Option<Matrix3> {
+        match self {
+            PngSpace::Srgb => None,
+            PngSpace::DisplayP3 => Some(spaces::rgb_to_rgb(&spaces::REC709, &spaces::DISPLAY_P3)),
+            PngSpace::Rec2100Pq => Some(spaces::rgb_to_rgb(&spaces::REC709, &spaces::REC2020)),
+        }
+    }
+
+    /// The cICP chunk's code points (ITU-T H.273: primaries, transfer, matrix,
+    /// full range), or `None` for sRGB, which is marked by the sRGB chunk.
+    pub fn cicp(self) -> Option<[u8; 4]> {
+        match self {
+            PngSpace::Srgb => None,
+            PngSpace::DisplayP3 => Some([12, 13, 0, 1]),
+            PngSpace::Rec2100Pq => Some([9, 16, 0, 1]),
+        }
+    }
+}
+
 /// The PNG choices of an answer.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct PngOptions {
     /// Stops: the image is scaled by `2^exposure` after un-premultiplying,
     /// finite, in [-126, 126].
     pub exposure: f64,
-    /// Bit depth.
+    /// Bit depth (16 for [`PngSpace::Rec2100Pq`]).
     pub bits: Bits,
+    /// The colour encoding.
+    pub space: PngSpace,
+}
+
+impl PngOptions {
+    /// The file's bit depth: `bits`, except that PQ is always 16.
+    pub fn depth(&self) -> Bits {
+        match self.space {
+            PngSpace::Rec2100Pq => Bits::Sixteen,
+            PngSpace::Srgb | PngSpace::DisplayP3 => self.bits,
+        }
+    }
+}
+
+/// Everything per pixel that a PNG's options decide, resolved once.
+struct Coder {
+    q: &'static Quantiser,
+    /// `2^exposure`.
+    scale: f64,
+    /// Into the space's primaries, for a space other than sRGB.
+    matrix: Option<Matrix3>,
+    /// PQ: scene 1.0 is 203 cd/m², and the quantiser takes `L / 10000`.
+    pq: bool,
+}
+
+impl Coder {
+    fn of(options: &PngOptions) -> Coder {
+        Coder {
+            q: quantiser(options),
+            scale: options.exposure.exp2(),
+            matrix: options.space.matrix(),
+            pq: options.space == PngSpace::Rec2100Pq,
+        }
+    }
+
+    /// The four codes of one premultiplied pixel.
+    #[inline]
+    fn codes(&self, pixel: [f64; 4]) -> [u16; 4] {
+        let Some(m) = &self.matrix else {
+            return codes(self.q, self.scale, pixel);
+        };
+        let [r, g, b, a] = pixel;
+        if a.is_nan() || a <= 0.0 {
+            return [0; 4];
+        }
+        // As for sRGB: un-premultiply, then exposure, then (contract 6.4) the
+        // space's primaries, clamp and transfer (inside the quantiser).
+        let straight = |c: f64| c / a * self.scale;
+        let mut rgb = spaces::apply(m, [straight(r), straight(g), straight(b)]);
+        if self.pq {
+            // cd/m², then the PQ input L / 10000 (clamped to [0, 1] by the
+            // quantiser: 0 to 10000 cd/m²), in colour-science's order.
+            rgb = rgb.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
+        }
+        [
+            self.q.code(rgb[0]),
+            self.q.code(rgb[1]),
+            self.q.code(rgb[2]),
+            self.q.linear_code(a),
+        ]
+    }
 }
 
 /// Quantises a premultiplied film to straight-alpha sRGB codes, row-major RGBA.
@@ -34,24 +131,23 @@ pub struct PngOptions {
 /// `2^exposure`, clamped to [0, 1], sRGB OETF, `floor(V * max + 0.5)`; alpha
 /// quantised the same way without the OETF.
 pub fn quantise(film: &Film, options: &PngOptions) -> Vec<u16> {
-    let q = quantiser(options);
-    let scale = options.exposure.exp2();
+    let coder = Coder::of(options);
     let mut out = vec![0u16; film.pixels.len() * 4];
     out.par_chunks_mut(4 * film.width as usize)
         .zip(film.pixels.par_chunks(film.width as usize))
         .for_each(|(row_out, row_in)| {
             for (o, &pixel) in row_out.chunks_exact_mut(4).zip(row_in) {
-                o.copy_from_slice(&codes(q, scale, pixel));
+                o.copy_from_slice(&coder.codes(pixel));
             }
         });
     out
 }
 
 fn quantiser(options: &PngOptions) -> &'static Quantiser {
-    if options.bits == Bits::Sixteen {
-        Quantiser::sixteen()
-    } else {
-        Quantiser::eight()
+    match (options.space, options.depth()) {
+        (PngSpace::Rec2100Pq, _) => Quantiser::pq16(),
+        (_, Bits::Sixteen) => Quantiser::sixteen(),
+        (_, Bits::Eight) => Quantiser::eight(),
     }
 }
 
@@ -80,12 +176,18 @@ fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
 /// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
 /// code, two (big-endian) per 16-bit code.
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
-    let q = quantiser(options);
-    let scale = options.exposure.exp2();
-    if options.bits == Bits::Sixteen {
+    let coder = Coder::of(options);
+    let (q, scale) = (coder.q, coder.scale);
+    if options.depth() == Bits::Sixteen {
         for (o, &pixel) in out.chunks_exact_mut(8).zip(pixels) {
-            for (slot, code) in o.chunks_exact_mut(2).zip(codes(q, scale, pixel)) {
+            for (slot, code) in o.chunks_exact_mut(2).zip(coder.codes(pixel)) {
                 slot.copy_from_slice(&code.to_be_bytes());
+            }
+        }
+    } else if coder.matrix.is_some() {
+        for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+            for (slot, code) in o.iter_mut().zip(coder.codes(pixel)) {
+                *slot = code as u8;
             }
         }
     } else if scale == 1.0 {
@@ -110,7 +212,7 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
 
 /// Bytes per pixel of the PNG samples: 4 at 8 bits, 8 at 16.
 pub fn bytes_per_pixel(options: &PngOptions) -> usize {
-    if options.bits == Bits::Sixteen {
+    if options.depth() == Bits::Sixteen {
         8
     } else {
         4
@@ -154,18 +256,26 @@ pub fn write_png(
     {
         let mut encoder = ::png::Encoder::new(&mut out, width, height);
         encoder.set_color(::png::ColorType::Rgba);
-        encoder.set_depth(if options.bits == Bits::Sixteen {
+        encoder.set_depth(if options.depth() == Bits::Sixteen {
             ::png::BitDepth::Sixteen
         } else {
             ::png::BitDepth::Eight
         });
-        // Writes only the sRGB chunk: the png crate adds gAMA/cHRM only when asked.
-        encoder.set_source_srgb(::png::SrgbRenderingIntent::Perceptual);
+        if options.space == PngSpace::Srgb {
+            // Writes only the sRGB chunk: the png crate adds gAMA/cHRM only when asked.
+            encoder.set_source_srgb(::png::SrgbRenderingIntent::Perceptual);
+        }
         // fdeflate's fast mode with the Sub filter: smooth shading compresses well
         // under Sub, and it is several times faster than adaptive filtering.
         encoder.set_compression(::png::Compression::Fast);
         encoder.set_filter(::png::Filter::Sub);
         let mut writer = encoder.write_header()?;
+        if let Some(cicp) = options.space.cicp() {
+            // The png crate reads cICP but does not write it from `Info`: it
+            // goes in by hand, after IHDR and before the image data (PNG third
+            // edition, 11.3.2.6), and with no sRGB chunk beside it.
+            writer.write_chunk(::png::chunk::cICP, &cicp)?;
+        }
         writer.write_image_data(samples)?;
         writer.finish()?;
     }

@@ -1,4 +1,5 @@
-//! Exact sRGB quantisation: `floor(OETF(L) * (2^bits - 1) + 0.5)` for f64 `L`.
+//! Exact quantisation: `floor(OETF(L) * (2^bits - 1) + 0.5)` for f64 `L`, with
+//! the sRGB OETF (8 and 16 bits) or SMPTE ST 2084's PQ (16 bits, HDR).
 //!
 //! The reference is the OETF in f64 (palette's float-to-float transfer function),
 //! which is exact to the contract's rule except within ~1e-16 of a rounding tie.
@@ -16,15 +17,44 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use crate::colour::{srgb_decode, srgb_encode};
+use crate::colour::{pq_decode, pq_encode, srgb_decode, srgb_encode};
 
-/// A quantiser for one bit depth.
+/// The transfer function a quantiser encodes with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Curve {
+    /// The sRGB OETF of linear light in [0, 1].
+    Srgb,
+    /// The PQ inverse EOTF of `y = L / 10000 cd/m²` in [0, 1].
+    Pq,
+}
+
+impl Curve {
+    /// The encoded value of `x` in [0, 1], in f64: the contract's reference.
+    pub fn encode(self, x: f64) -> f64 {
+        match self {
+            Curve::Srgb => srgb_encode(x),
+            Curve::Pq => pq_encode(x),
+        }
+    }
+
+    /// The inverse, a first guess for the thresholds.
+    fn decode(self, v: f64) -> f64 {
+        match self {
+            Curve::Srgb => srgb_decode(v),
+            Curve::Pq => pq_decode(v),
+        }
+    }
+}
+
+/// A quantiser for one bit depth and curve.
 pub struct Quantiser {
     max: u32,
+    /// Bucket tables start at this input's bits: everything below has code 0.
+    lowest_bits: u64,
     /// `thresholds[k]`: smallest L with code(L) >= k + 1, for k in 0..max.
     thresholds: Vec<f64>,
     /// The code of the lowest f64 of each bucket: bucket `b` holds the inputs
-    /// whose bits `>> shift` are `LOWEST_BITS >> shift` plus `b` (inputs below the
+    /// whose bits `>> shift` are `lowest_bits >> shift` plus `b` (inputs below the
     /// first bucket all have code 0 and share it).
     buckets: Vec<u16>,
     shift: u32,
@@ -35,25 +65,35 @@ pub struct Quantiser {
 
 const ONE_F64_BITS: u64 = 0x3FF0_0000_0000_0000;
 
-/// 2^-30: every input below it has code 0 at both depths (the first 16-bit
-/// threshold is about 5.9e-7, near 2^-20.7), so the tables start here.
+/// 2^-30: every input below it has sRGB code 0 at both depths (the first
+/// 16-bit threshold is about 5.9e-7, near 2^-20.7), so the sRGB tables start here.
 const LOWEST_BITS: u64 = (1023 - 30) << 52;
 
-/// The contract's rule in f64, for an already clamped `linear` in [0, 1].
+/// 2^-50 for PQ, whose curve rises like `y^0.16` from `c1^m2` (7.3e-7): its
+/// first 16-bit threshold is near 1.6e-13, about 2^-42.5.
+const PQ_LOWEST_BITS: u64 = (1023 - 50) << 52;
+
+/// The contract's sRGB rule in f64, for an already clamped `linear` in [0, 1].
 pub fn reference_code(linear: f64, max: u32) -> u32 {
-    (srgb_encode(linear) * f64::from(max) + 0.5).floor() as u32
+    reference_code_with(Curve::Srgb, linear, max)
+}
+
+/// The contract's rule with `curve`, for an already clamped `x` in [0, 1].
+pub fn reference_code_with(curve: Curve, x: f64, max: u32) -> u32 {
+    (curve.encode(x) * f64::from(max) + 0.5).floor() as u32
 }
 
 /// Smallest f64 in [0, 1] whose reference code is >= `k`.
-fn threshold(k: u32, max: u32) -> f64 {
-    let qualifies = |bits: u64| reference_code(f64::from_bits(bits), max) >= k;
+fn threshold(k: u32, max: u32, curve: Curve) -> f64 {
+    let qualifies = |bits: u64| reference_code_with(curve, f64::from_bits(bits), max) >= k;
     let one = 1f64.to_bits();
     // The EOTF and OETF invert each other to a few ulps, so the threshold is a
     // few steps from the EOTF of the tie: walk there (two to four evaluations
     // of the OETF, where a bisection took fifteen; the 16-bit tables went from
     // 28 ms to a few). Codes grow with L, so the first step that changes the
     // answer is the threshold.
-    let guess = srgb_decode((f64::from(k) - 0.5) / f64::from(max))
+    let guess = curve
+        .decode((f64::from(k) - 0.5) / f64::from(max))
         .to_bits()
         .min(one);
     let mut bits = guess;
@@ -89,15 +129,16 @@ fn threshold(k: u32, max: u32) -> f64 {
 }
 
 impl Quantiser {
-    /// Tables for `bits`-bit codes with buckets of `2^shift` f64 bit patterns.
-    fn build(bits: u32, shift: u32) -> Quantiser {
+    /// Tables for `bits`-bit codes of `curve` with buckets of `2^shift` f64
+    /// bit patterns, from the input whose bits are `lowest_bits`.
+    fn build(bits: u32, shift: u32, curve: Curve, lowest_bits: u64) -> Quantiser {
         let max = (1u32 << bits) - 1;
         // Independent per code: in parallel (65 535 of them at 16 bits).
         let thresholds: Vec<f64> = (1..=max)
             .into_par_iter()
-            .map(|k| threshold(k, max))
+            .map(|k| threshold(k, max, curve))
             .collect();
-        let (first, last) = (LOWEST_BITS >> shift, ONE_F64_BITS >> shift);
+        let (first, last) = (lowest_bits >> shift, ONE_F64_BITS >> shift);
         let mut buckets = Vec::with_capacity((last - first + 1) as usize);
         let mut code = 0usize;
         for b in first..=last {
@@ -119,6 +160,7 @@ impl Quantiser {
         thresholds.extend(std::iter::repeat_n(f64::INFINITY, steps + 1));
         Quantiser {
             max,
+            lowest_bits,
             thresholds,
             buckets,
             shift,
@@ -131,14 +173,21 @@ impl Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         // Buckets keep 7 mantissa bits: under one code step each (the OETF's
         // slope times a bucket's width is at most 0.88 codes), so one comparison.
-        Q.get_or_init(|| Quantiser::build(8, 52 - 7))
+        Q.get_or_init(|| Quantiser::build(8, 52 - 7, Curve::Srgb, LOWEST_BITS))
     }
 
     /// The 16-bit quantiser (tables built on first use, ~1.1 MB).
     pub fn sixteen() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         // Buckets keep 13 mantissa bits: a few code steps each.
-        Q.get_or_init(|| Quantiser::build(16, 52 - 13))
+        Q.get_or_init(|| Quantiser::build(16, 52 - 13, Curve::Srgb, LOWEST_BITS))
+    }
+
+    /// The 16-bit PQ quantiser (HDR PNG), built on first use: its input is
+    /// `y = L / 10000 cd/m²`.
+    pub fn pq16() -> &'static Quantiser {
+        static Q: OnceLock<Quantiser> = OnceLock::new();
+        Q.get_or_init(|| Quantiser::build(16, 52 - 13, Curve::Pq, PQ_LOWEST_BITS))
     }
 
     /// The largest code, `2^bits - 1`.
@@ -146,13 +195,14 @@ impl Quantiser {
         self.max
     }
 
-    /// The sRGB code of linear `l`; `l` is clamped to [0, 1] first (NaN gives 0).
+    /// The code of `l` (linear light for sRGB, `L / 10000` for PQ); `l` is
+    /// clamped to [0, 1] first (NaN gives 0).
     #[inline]
     pub fn code(&self, l: f64) -> u16 {
         let l = if l > 0.0 { l.min(1.0) } else { 0.0 };
         // Non-negative floats order as their bits: the bucket is a subtraction.
         let bucket =
-            ((l.to_bits() >> self.shift).saturating_sub(LOWEST_BITS >> self.shift)) as usize;
+            ((l.to_bits() >> self.shift).saturating_sub(self.lowest_bits >> self.shift)) as usize;
         let mut code = usize::from(self.buckets[bucket]);
         // A fixed number of branch-free steps: each adds 1 while l is past the
         // next threshold (they are sorted, so the first miss ends the climb).

@@ -12,7 +12,8 @@ use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 
 use super::hex::decode_hex;
-use crate::encode::{Bits, Compression, Precision};
+use crate::colour::{kelvin_rgb, KELVIN_RANGE};
+use crate::encode::{Bits, Compression, Precision, Space};
 
 use super::{
     Attenuation, Camera, Encoding, Error, ErrorKind, ExrOptions, Format, Light, Material, Output,
@@ -145,6 +146,17 @@ struct WireOutput {
     bits: Option<u32>,
     precision: Option<WirePrecision>,
     compression: Option<WireCompression>,
+    space: Option<WireSpace>,
+}
+
+#[derive(Deserialize, Clone, Copy)]
+#[serde(rename_all = "kebab-case")]
+enum WireSpace {
+    Srgb,
+    DisplayP3,
+    Rec2020,
+    Acescg,
+    Rec2100Pq,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -194,8 +206,20 @@ impl WirePreset {
     }
 }
 
-/// A colour in any of the contract's three forms, already decoded to linear.
-struct WireColour([f64; 3]);
+/// A colour in any of the contract's forms: `[r, g, b]`, a number or hex
+/// (already decoded to linear), or a colour temperature (section 6.2).
+enum WireColour {
+    Rgb([f64; 3]),
+    Kelvin(WireKelvin),
+}
+
+/// `{ "kelvin": T, "scale": s }`.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct WireKelvin {
+    kelvin: f64,
+    scale: Option<f64>,
+}
 
 /// `samples`: a positive integer or `"auto"`.
 enum WireSamples {
@@ -233,24 +257,29 @@ impl<'de> Deserialize<'de> for WireColour {
             type Value = WireColour;
             fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
                 f.write_str(
-                    "a colour: [r, g, b] (linear), a number, or \"#rrggbb\" / \"#rgb\" (sRGB)",
+                    "a colour: [r, g, b] (linear), a number, \"#rrggbb\" / \"#rgb\" (sRGB), \
+                     or { \"kelvin\": T, \"scale\": s }",
                 )
             }
             fn visit_f64<E: de::Error>(self, v: f64) -> Result<WireColour, E> {
-                Ok(WireColour([v; 3]))
+                Ok(WireColour::Rgb([v; 3]))
             }
             fn visit_u64<E: de::Error>(self, v: u64) -> Result<WireColour, E> {
-                Ok(WireColour([v as f64; 3]))
+                Ok(WireColour::Rgb([v as f64; 3]))
             }
             fn visit_i64<E: de::Error>(self, v: i64) -> Result<WireColour, E> {
-                Ok(WireColour([v as f64; 3]))
+                Ok(WireColour::Rgb([v as f64; 3]))
             }
             fn visit_str<E: de::Error>(self, v: &str) -> Result<WireColour, E> {
-                decode_hex(v).map(WireColour).map_err(E::custom)
+                decode_hex(v).map(WireColour::Rgb).map_err(E::custom)
             }
             fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<WireColour, A::Error> {
                 let values = <[f64; 3]>::deserialize(de::value::SeqAccessDeserializer::new(seq))?;
-                Ok(WireColour(values))
+                Ok(WireColour::Rgb(values))
+            }
+            fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<WireColour, A::Error> {
+                WireKelvin::deserialize(de::value::MapAccessDeserializer::new(map))
+                    .map(WireColour::Kelvin)
             }
         }
         d.deserialize_any(V)
@@ -315,6 +344,8 @@ const AUTO_MAX_SAMPLES: u32 = 64;
 const DEFAULT_AMBIENT: Rgb = [0.05; 3];
 /// `background` when absent: transparent black, linear straight RGBA.
 const DEFAULT_BACKGROUND: [f64; 4] = [0.0; 4];
+/// A colour temperature's `scale` (its luminance Y) when absent.
+const DEFAULT_KELVIN_SCALE: f64 = 1.0;
 /// `output.exposure` when absent, stops.
 const DEFAULT_EXPOSURE: f64 = 0.0;
 /// `output.bits` when absent.
@@ -391,8 +422,12 @@ fn finite_f32(path: &str, v: f64) -> Result<f64, Error> {
 }
 
 fn colour_in(path: &str, c: &WireColour, lo: f64, hi: Option<f64>) -> Result<Rgb, Error> {
+    let rgb = match c {
+        WireColour::Rgb(rgb) => rgb,
+        WireColour::Kelvin(k) => return kelvin_colour(path, k, hi.is_some()),
+    };
     let mut out = [0.0f64; 3];
-    for (i, (&v, o)) in c.0.iter().zip(&mut out).enumerate() {
+    for (i, (&v, o)) in rgb.iter().zip(&mut out).enumerate() {
         let p = format!("{path}[{i}]");
         let value = finite_f32(&p, v)?;
         let ok = v >= lo && hi.is_none_or(|hi| v <= hi);
@@ -406,6 +441,35 @@ fn colour_in(path: &str, c: &WireColour, lo: f64, hi: Option<f64>) -> Result<Rgb
         *o = value;
     }
     Ok(out)
+}
+
+/// A colour temperature (section 6.2) where a colour may exceed 1; a
+/// reflectance (`bounded`) refuses it.
+fn kelvin_colour(path: &str, k: &WireKelvin, bounded: bool) -> Result<Rgb, Error> {
+    if bounded {
+        return Err(Error::invalid(
+            path,
+            "a reflectance is [r, g, b], a number or a hex colour: a colour temperature \
+             ({\"kelvin\": T}) is for light intensities and ambient only",
+        ));
+    }
+    let (lo, hi) = KELVIN_RANGE;
+    if !(k.kelvin >= lo && k.kelvin <= hi) {
+        return Err(Error::invalid(
+            join(path, "kelvin"),
+            format!("must be in [{lo}, {hi}] kelvin, got {}", k.kelvin),
+        ));
+    }
+    let scale = non_negative(
+        &join(path, "scale"),
+        k.scale.unwrap_or(DEFAULT_KELVIN_SCALE),
+    )?;
+    let rgb = kelvin_rgb(k.kelvin, scale);
+    // A huge scale must not make a channel past f32's range (the EXR's type).
+    for v in rgb {
+        finite_f32(&join(path, "scale"), v)?;
+    }
+    Ok(rgb)
 }
 
 fn vector(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
@@ -621,9 +685,48 @@ impl WireOutput {
                 format!("must be in [-126, 126] stops, got {exposure}"),
             ));
         }
-        let bits = match self.bits.unwrap_or(DEFAULT_BITS) {
-            8 => Bits::Eight,
+        let space = match self.space {
+            None => Space::default(),
+            Some(WireSpace::Srgb) => Space::Srgb,
+            Some(WireSpace::DisplayP3) => Space::DisplayP3,
+            Some(WireSpace::Rec2020) => Space::Rec2020,
+            Some(WireSpace::Acescg) => Space::Acescg,
+            Some(WireSpace::Rec2100Pq) => Space::Rec2100Pq,
+        };
+        let format = self.format.map(|f| match f {
+            WireFormat::Png => Format::Png,
+            WireFormat::Exr => Format::Exr,
+        });
+        if let Some(format) = format.filter(|&f| !space.has(f)) {
+            let other = Format::ALL
+                .into_iter()
+                .find(|&f| space.has(f))
+                .unwrap_or(format);
+            return Err(Error::invalid(
+                "output.space",
+                format!(
+                    "{} exists only as {}, but output.format is {}",
+                    space.name(),
+                    other.name(),
+                    format.name()
+                ),
+            ));
+        }
+        // PQ is 16 bits only, and 16 is its default.
+        let default_bits = if space == Space::Rec2100Pq {
+            16
+        } else {
+            DEFAULT_BITS
+        };
+        let bits = match self.bits.unwrap_or(default_bits) {
             16 => Bits::Sixteen,
+            8 if space == Space::Rec2100Pq => {
+                return Err(Error::invalid(
+                    "output.bits",
+                    "rec2100-pq is 16 bits only (8 bits would band an HDR range)",
+                ))
+            }
+            8 => Bits::Eight,
             other => {
                 return Err(Error::invalid(
                     "output.bits",
@@ -646,15 +749,18 @@ impl WireOutput {
             Some(WireCompression::Pxr24) => Compression::Pxr24,
         };
         Ok(Output {
-            format: self.format.map(|f| match f {
-                WireFormat::Png => Format::Png,
-                WireFormat::Exr => Format::Exr,
-            }),
-            png: PngOptions { exposure, bits },
+            format,
+            png: PngOptions {
+                exposure,
+                bits,
+                space: space.png().unwrap_or_default(),
+            },
             exr: ExrOptions {
                 precision,
                 compression,
+                space: space.exr().unwrap_or_default(),
             },
+            space,
         })
     }
 }
@@ -866,15 +972,21 @@ pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
         }
     };
     let encoding = match *encoding {
-        Encoding::Png(PngOptions { exposure, bits }) => {
-            json!({ "png": { "exposure": exposure, "bits": format!("{bits:?}") } })
-        }
+        Encoding::Png(PngOptions {
+            exposure,
+            bits,
+            space,
+        }) => json!({ "png": {
+            "exposure": exposure, "bits": format!("{bits:?}"), "space": format!("{space:?}")
+        } }),
         Encoding::Exr(ExrOptions {
             precision,
             compression,
-        }) => json!({
-            "exr": { "precision": format!("{precision:?}"), "compression": format!("{compression:?}") }
-        }),
+            space,
+        }) => json!({ "exr": {
+            "precision": format!("{precision:?}"), "compression": format!("{compression:?}"),
+            "space": format!("{space:?}")
+        } }),
     };
     let canonical: Value = json!({
         "geometry": geometry.name(),

@@ -10,7 +10,7 @@ mod json;
 
 use glam::DVec3;
 
-pub use crate::encode::{Encoding, ExrOptions, Format, PngOptions};
+pub use crate::encode::{Encoding, ExrOptions, Format, PngOptions, Space};
 pub use crate::geometry::Preset;
 
 pub use error::{Error, ErrorKind};
@@ -155,15 +155,26 @@ pub struct Output {
     pub png: PngOptions,
     /// The EXR settings (precision, compression), used when it is an EXR.
     pub exr: ExrOptions,
+    /// The colour space asked for (its PNG and EXR forms are in `png.space`
+    /// and `exr.space` where it has them).
+    pub space: Space,
 }
 
 impl Output {
-    /// The encoding of an answer in `format` (normally `self.format` when set:
-    /// negotiation and the CLI decide, see `server::negotiate` and `main.rs`).
-    pub fn encoding(&self, format: Format) -> Encoding {
+    /// The encoding of an answer in `format`, or `None` where the request's
+    /// space does not exist in that format (negotiation and the CLI decide
+    /// the format, see `server::negotiate` and `main.rs`; the parser already
+    /// refused a named format the space lacks).
+    pub fn encoding(&self, format: Format) -> Option<Encoding> {
         match format {
-            Format::Png => Encoding::Png(self.png),
-            Format::Exr => Encoding::Exr(self.exr),
+            Format::Png => self
+                .space
+                .png()
+                .map(|space| Encoding::Png(PngOptions { space, ..self.png })),
+            Format::Exr => self
+                .space
+                .exr()
+                .map(|space| Encoding::Exr(ExrOptions { space, ..self.exr })),
         }
     }
 }

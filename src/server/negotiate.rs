@@ -1,12 +1,22 @@
-//! Choosing the response format from `output.format` and the `Accept` header.
+//! Choosing the response format from `output.format`, `output.space` and the
+//! `Accept` header.
 
-use crate::encode::{Encoding, Format};
+use crate::encode::{Encoding, Format, Space};
 use crate::scene::Output;
 
 /// The encoding of the answer to a request with `output` and `accept`: the
 /// one place the service decides it (the CLI's rule is in `main.rs`).
 pub fn encoding(output: &Output, accept: Option<&str>) -> Result<Encoding, String> {
-    choose(output.format, accept).map(|format| output.encoding(format))
+    let format = choose(output.format, output.space, accept)?;
+    // `choose` picks only a format the space has (and the parser refused a
+    // named format it lacks), so this is always an encoding.
+    output.encoding(format).ok_or_else(|| {
+        format!(
+            "output.space {} has no {} form",
+            output.space.name(),
+            format.name()
+        )
+    })
 }
 
 /// The quality the `Accept` header gives `media` (RFC 9110 §12.5.1: the most
@@ -39,12 +49,20 @@ fn quality(accept: &str, media: &str) -> f32 {
 
 /// The format to answer with, or a message for a 406.
 ///
-/// An explicit `output.format` wins but must be acceptable; otherwise the
-/// acceptable format with the highest quality, PNG on a tie; with neither, PNG.
-pub fn choose(requested: Option<Format>, accept: Option<&str>) -> Result<Format, String> {
+/// An explicit `output.format` wins but must be acceptable; otherwise, among
+/// the formats `space` exists in, the acceptable one with the highest
+/// quality, PNG on a tie; with no `Accept`, PNG if the space has it.
+pub fn choose(
+    requested: Option<Format>,
+    space: Space,
+    accept: Option<&str>,
+) -> Result<Format, String> {
+    let candidates: Vec<Format> = Format::ALL.into_iter().filter(|&f| space.has(f)).collect();
     let accept = accept.map(str::trim).filter(|a| !a.is_empty());
     let Some(accept) = accept else {
-        return Ok(requested.unwrap_or(Format::Png));
+        return Ok(requested
+            .or(candidates.first().copied())
+            .unwrap_or(Format::Png));
     };
     let q = |format: Format| quality(accept, format.media_type());
     if let Some(format) = requested {
@@ -56,14 +74,28 @@ pub fn choose(requested: Option<Format>, accept: Option<&str>) -> Result<Format,
             format.media_type()
         ));
     }
-    let (png, exr) = (q(Format::Png), q(Format::Exr));
-    if png <= 0.0 && exr <= 0.0 {
-        return Err(format!(
+    // The first of the best: PNG wins a tie.
+    let mut best: Option<(Format, f32)> = None;
+    for &format in &candidates {
+        let quality = q(format);
+        if quality > 0.0 && best.is_none_or(|(_, b)| quality > b) {
+            best = Some((format, quality));
+        }
+    }
+    if let Some((format, _)) = best {
+        return Ok(format);
+    }
+    match candidates.as_slice() {
+        [only] => Err(format!(
+            "output.space {} exists only as {}, which the Accept header ({accept}) excludes",
+            space.name(),
+            only.media_type()
+        )),
+        _ => Err(format!(
             "the Accept header ({accept}) allows neither image/png nor image/x-exr \
              (curl --json sends Accept: application/json: add -H 'Accept: image/png')"
-        ));
+        )),
     }
-    Ok(if exr > png { Format::Exr } else { Format::Png })
 }
 
 #[cfg(test)]
@@ -72,25 +104,50 @@ mod tests {
 
     #[test]
     fn accept_picks_the_format() {
-        assert_eq!(choose(None, None), Ok(Format::Png));
-        assert_eq!(choose(None, Some("image/x-exr")), Ok(Format::Exr));
-        assert_eq!(choose(None, Some("*/*")), Ok(Format::Png));
+        assert_eq!(choose(None, Space::Srgb, None), Ok(Format::Png));
         assert_eq!(
-            choose(None, Some("image/png;q=0.5, image/x-exr")),
+            choose(None, Space::Srgb, Some("image/x-exr")),
+            Ok(Format::Exr)
+        );
+        assert_eq!(choose(None, Space::Srgb, Some("*/*")), Ok(Format::Png));
+        assert_eq!(
+            choose(None, Space::Srgb, Some("image/png;q=0.5, image/x-exr")),
             Ok(Format::Exr)
         );
         assert_eq!(
-            choose(None, Some("image/*, image/png;q=0")),
+            choose(None, Space::Srgb, Some("image/*, image/png;q=0")),
             Ok(Format::Exr)
         );
-        assert!(choose(None, Some("application/json")).is_err());
-        assert!(choose(None, Some("image/*;q=0")).is_err());
+        assert!(choose(None, Space::Srgb, Some("application/json")).is_err());
+        assert!(choose(None, Space::Srgb, Some("image/*;q=0")).is_err());
+    }
+
+    #[test]
+    fn a_space_with_one_format_picks_it_or_is_not_acceptable() {
+        assert_eq!(choose(None, Space::Acescg, None), Ok(Format::Exr));
+        assert_eq!(choose(None, Space::Rec2020, Some("*/*")), Ok(Format::Exr));
+        assert_eq!(
+            choose(None, Space::Rec2100Pq, Some("image/*")),
+            Ok(Format::Png)
+        );
+        assert!(choose(None, Space::Rec2020, Some("image/png")).is_err());
+        assert!(choose(None, Space::Rec2100Pq, Some("image/x-exr")).is_err());
+        assert_eq!(
+            choose(None, Space::DisplayP3, Some("image/x-exr")),
+            Ok(Format::Exr)
+        );
     }
 
     #[test]
     fn an_explicit_format_must_be_acceptable() {
-        assert_eq!(choose(Some(Format::Exr), None), Ok(Format::Exr));
-        assert_eq!(choose(Some(Format::Exr), Some("*/*")), Ok(Format::Exr));
-        assert!(choose(Some(Format::Exr), Some("image/png")).is_err());
+        assert_eq!(
+            choose(Some(Format::Exr), Space::Srgb, None),
+            Ok(Format::Exr)
+        );
+        assert_eq!(
+            choose(Some(Format::Exr), Space::Srgb, Some("*/*")),
+            Ok(Format::Exr)
+        );
+        assert!(choose(Some(Format::Exr), Space::Srgb, Some("image/png")).is_err());
     }
 }

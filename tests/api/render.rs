@@ -12,7 +12,10 @@ async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
         let scene = swatch::scene::parse(&body).expect("valid");
         let formats: Vec<Format> = match scene.output.format {
             Some(format) => vec![format],
-            None => Format::ALL.to_vec(),
+            None => Format::ALL
+                .into_iter()
+                .filter(|&f| scene.output.space.has(f))
+                .collect(),
         };
         for format in formats {
             let media = format.media_type();
@@ -25,7 +28,7 @@ async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
             );
             let library = swatch::job::run(
                 &scene,
-                &scene.output.encoding(format),
+                &scene.output.encoding(format).expect("the space has it"),
                 &RenderOptions::default(),
             )
             .expect("render");

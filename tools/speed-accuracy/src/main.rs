@@ -84,6 +84,7 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
     let options = PngOptions {
         exposure: 0.0,
         bits: swatch::encode::Bits::Eight,
+        space: swatch::encode::PngSpace::Srgb,
     };
     match encoder {
         Encoder::Exact => quantise(film, &options),
@@ -201,7 +202,10 @@ fn main() -> anyhow::Result<()> {
                         // The real pipeline also deflates the codes.
                         let _ = swatch::encode::encode(
                             &f,
-                            &scene.output.encoding(swatch::encode::Format::Png),
+                            &scene
+                                .output
+                                .encoding(swatch::encode::Format::Png)
+                                .expect("srgb"),
                         );
                     }
                 }
