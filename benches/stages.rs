@@ -142,4 +142,72 @@ fn main() {
         });
         println!("  {:<10} {:>7.2} ms", format!("{isa:?}"), ms(t));
     }
+    // What an output space costs to encode (contract 6.4): one 3x3 per pixel.
+    let film = swatch::render::render(&scene);
+    println!("\nglossy_sphere_floor_4_lights 512² encode by output space (film already rendered)");
+    let png = |space, bits| PngOptions {
+        exposure: 0.0,
+        bits,
+        space,
+    };
+    let exr = |space| ExrOptions {
+        precision: Precision::Float,
+        compression: Compression::None,
+        space,
+    };
+    use swatch::encode::{Bits, ExrSpace, PngSpace};
+    let rows: [(&str, Box<dyn Fn()>); 8] = [
+        (
+            "png8 srgb",
+            Box::new(|| {
+                drop(black_box(
+                    encode_png(&film, &png(PngSpace::Srgb, Bits::Eight)).ok(),
+                ))
+            }),
+        ),
+        (
+            "png8 display-p3",
+            Box::new(|| {
+                drop(black_box(
+                    encode_png(&film, &png(PngSpace::DisplayP3, Bits::Eight)).ok(),
+                ))
+            }),
+        ),
+        (
+            "png16 srgb",
+            Box::new(|| {
+                drop(black_box(
+                    encode_png(&film, &png(PngSpace::Srgb, Bits::Sixteen)).ok(),
+                ))
+            }),
+        ),
+        (
+            "png16 rec2100-pq",
+            Box::new(|| {
+                drop(black_box(
+                    encode_png(&film, &png(PngSpace::Rec2100Pq, Bits::Sixteen)).ok(),
+                ))
+            }),
+        ),
+        (
+            "exr32 srgb",
+            Box::new(|| drop(black_box(encode_exr(&film, &exr(ExrSpace::Rec709)).ok()))),
+        ),
+        (
+            "exr32 display-p3",
+            Box::new(|| drop(black_box(encode_exr(&film, &exr(ExrSpace::DisplayP3)).ok()))),
+        ),
+        (
+            "exr32 rec2020",
+            Box::new(|| drop(black_box(encode_exr(&film, &exr(ExrSpace::Rec2020)).ok()))),
+        ),
+        (
+            "exr32 acescg",
+            Box::new(|| drop(black_box(encode_exr(&film, &exr(ExrSpace::Acescg)).ok()))),
+        ),
+    ];
+    for (name, f) in rows {
+        let t = median(|| f());
+        println!("  {name:<18} {:>7.2} ms", ms(t));
+    }
 }

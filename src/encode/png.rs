@@ -85,6 +85,8 @@ struct Coder {
     matrix: Option<Matrix3>,
     /// PQ: scene 1.0 is 203 cd/m², and the quantiser takes `L / 10000`.
     pq: bool,
+    /// The fixed-size 8-bit sRGB table (the same codes as `q` at 8 bits).
+    eight: Option<&'static EightBit>,
 }
 
 impl Coder {
@@ -94,6 +96,7 @@ impl Coder {
             scale: options.exposure.exp2(),
             matrix: options.space.matrix(),
             pq: options.space == PngSpace::Rec2100Pq,
+            eight: (options.depth() == Bits::Eight).then(EightBit::get),
         }
     }
 
@@ -109,12 +112,21 @@ impl Coder {
         }
         // As for sRGB: un-premultiply, then exposure, then (contract 6.4) the
         // space's primaries, clamp and transfer (inside the quantiser).
-        let straight = |c: f64| c / a * self.scale;
-        let mut rgb = spaces::apply(m, [straight(r), straight(g), straight(b)]);
+        let straight = if a == 1.0 && self.scale == 1.0 {
+            // Exact identities, as in the sRGB path: skip the divisions.
+            [r, g, b]
+        } else {
+            [r / a * self.scale, g / a * self.scale, b / a * self.scale]
+        };
+        let mut rgb = spaces::apply(m, straight);
         if self.pq {
             // cd/m², then the PQ input L / 10000 (clamped to [0, 1] by the
             // quantiser: 0 to 10000 cd/m²), in colour-science's order.
             rgb = rgb.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
+        }
+        if let Some(t) = self.eight {
+            let [r, g, b] = rgb.map(|v| u16::from(t.code(v)));
+            return [r, g, b, self.q.linear_code(a)];
         }
         [
             self.q.code(rgb[0]),

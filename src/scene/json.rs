@@ -460,14 +460,15 @@ fn kelvin_colour(path: &str, k: &WireKelvin, bounded: bool) -> Result<Rgb, Error
             format!("must be in [{lo}, {hi}] kelvin, got {}", k.kelvin),
         ));
     }
-    let scale = non_negative(
-        &join(path, "scale"),
-        k.scale.unwrap_or(DEFAULT_KELVIN_SCALE),
-    )?;
+    let scale = k.scale.unwrap_or(DEFAULT_KELVIN_SCALE);
     let rgb = kelvin_rgb(k.kelvin, scale);
     // A huge scale must not make a channel past f32's range (the EXR's type).
-    for v in rgb {
-        finite_f32(&join(path, "scale"), v)?;
+    let limit = f64::from(f32::MAX);
+    if !(scale >= 0.0 && rgb.iter().all(|v| v.is_finite() && *v <= limit)) {
+        return Err(Error::invalid(
+            join(path, "scale"),
+            format!("must be finite, >= 0 and keep the colour within f32's range, got {scale:e}"),
+        ));
     }
     Ok(rgb)
 }

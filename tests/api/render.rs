@@ -69,6 +69,56 @@ async fn the_format_comes_from_output_then_accept_then_png() {
 }
 
 #[tokio::test]
+async fn a_space_with_one_format_is_negotiated_to_it_or_answers_406_or_422() {
+    let app = spawn_app(config()).await;
+    let acescg = r#"{"width": 8, "height": 8, "output": {"space": "acescg"}}"#;
+    let pq = r#"{"width": 8, "height": 8, "output": {"space": "rec2100-pq"}}"#;
+    let p3 = r#"{"width": 8, "height": 8, "output": {"space": "display-p3"}}"#;
+    // Contract 6.4: with the format left to Accept, negotiation picks the one
+    // format the space has, and 406 if Accept excludes it.
+    let cases: [(&str, &[(&str, &str)], u16, Option<&str>); 8] = [
+        (acescg, &[], 200, Some("image/x-exr")),
+        (acescg, &[("accept", "image/*")], 200, Some("image/x-exr")),
+        (acescg, &[("accept", "image/png")], 406, None),
+        (pq, &[], 200, Some("image/png")),
+        (
+            pq,
+            &[("accept", "image/png;q=0.1, image/x-exr")],
+            200,
+            Some("image/png"),
+        ),
+        (pq, &[("accept", "image/x-exr")], 406, None),
+        (p3, &[("accept", "image/x-exr")], 200, Some("image/x-exr")),
+        (p3, &[], 200, Some("image/png")),
+    ];
+    for (body, headers, status, media) in cases {
+        let reply = render(app.addr, body, headers).await;
+        assert_eq!(reply.status, status, "{body} {headers:?}: {:?}", reply.body);
+        if let Some(media) = media {
+            assert_eq!(
+                reply.header("content-type"),
+                Some(media),
+                "{body} {headers:?}"
+            );
+        } else {
+            assert!(reply.json()["error"]
+                .as_str()
+                .unwrap_or("")
+                .contains("output.space"));
+        }
+    }
+    // A named format the space lacks is the request's fault: 422 at output.space.
+    let named = r#"{"output": {"format": "png", "space": "rec2020"}}"#;
+    let reply = render(app.addr, named, &[]).await;
+    assert_eq!(reply.status, 422);
+    assert_eq!(reply.json()["path"], "output.space");
+    // The same request in two spaces has two ETags.
+    let srgb = render(app.addr, r#"{"width": 8, "height": 8}"#, &[]).await;
+    let p3 = render(app.addr, p3, &[]).await;
+    assert_ne!(srgb.header("etag"), p3.header("etag"));
+}
+
+#[tokio::test]
 async fn a_repeat_with_if_none_match_gets_304_without_a_body() {
     let app = spawn_app(config()).await;
     let body = r#"{"width": 32, "height": 32, "floor": true}"#;
