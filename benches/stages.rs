@@ -156,7 +156,8 @@ fn main() {
         space,
     };
     use swatch::encode::{Bits, ExrSpace, PngSpace};
-    let rows: [(&str, Box<dyn Fn()>); 8] = [
+    type Row<'a> = (&'static str, Box<dyn Fn() + 'a>);
+    let rows: [Row; 8] = [
         (
             "png8 srgb",
             Box::new(|| {
@@ -207,7 +208,7 @@ fn main() {
         ),
     ];
     for (name, f) in rows {
-        let t = median(|| f());
+        let t = median(f);
         println!("  {name:<18} {:>7.2} ms", ms(t));
     }
 }
