@@ -76,7 +76,9 @@ async fn a_space_with_one_format_is_negotiated_to_it_or_answers_406_or_422() {
     let p3 = r#"{"width": 8, "height": 8, "output": {"space": "display-p3"}}"#;
     // Contract 6.4: with the format left to Accept, negotiation picks the one
     // format the space has, and 406 if Accept excludes it.
-    let cases: [(&str, &[(&str, &str)], u16, Option<&str>); 8] = [
+    /// (body, headers, status, content type of a 200).
+    type Case<'a> = (&'a str, &'a [(&'a str, &'a str)], u16, Option<&'a str>);
+    let cases: [Case; 8] = [
         (acescg, &[], 200, Some("image/x-exr")),
         (acescg, &[("accept", "image/*")], 200, Some("image/x-exr")),
         (acescg, &[("accept", "image/png")], 406, None),
