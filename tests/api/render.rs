@@ -3,10 +3,13 @@
 use swatch::encode::Format;
 use swatch::render::RenderOptions;
 
-use crate::helpers::{config, render, send, spawn_app, valid_fixtures};
+use crate::helpers::{config, render, send, spawn_app, valid_fixtures, HEAVY};
 
 #[tokio::test]
 async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
+    // Heavy: every fixture, and the first PQ and 16-bit quantiser tables are
+    // built on the shared rayon pool, which the timing tests must have alone.
+    let _serial = HEAVY.lock().await;
     let app = spawn_app(config()).await;
     for (name, body) in valid_fixtures() {
         let scene = swatch::scene::parse(&body).expect("valid");
@@ -70,6 +73,7 @@ async fn the_format_comes_from_output_then_accept_then_png() {
 
 #[tokio::test]
 async fn a_space_with_one_format_is_negotiated_to_it_or_answers_406_or_422() {
+    let _serial = HEAVY.lock().await;
     let app = spawn_app(config()).await;
     let acescg = r#"{"width": 8, "height": 8, "output": {"space": "acescg"}}"#;
     let pq = r#"{"width": 8, "height": 8, "output": {"space": "rec2100-pq"}}"#;
