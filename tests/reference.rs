@@ -141,6 +141,9 @@ fn every_8_and_16_bit_code_equals_colour_science_at_codes_ties_and_breakpoints()
 struct RenderReference {
     linear: Vec<f64>,
     codes: Vec<u16>,
+    /// Pixels within one pixel of a shadow's edge (contract 6.1: two correct
+    /// implementations may differ there); empty for a scene without shadows.
+    edges: Vec<bool>,
 }
 
 fn reference_render(name: &str) -> RenderReference {
@@ -151,15 +154,36 @@ fn reference_render(name: &str) -> RenderReference {
         codes: std::fs::read(dir.join(format!("{name}.codes.u16")))
             .map(|b| u16s(&b))
             .unwrap_or_default(),
+        edges: std::fs::read(dir.join(format!("{name}.edges.u8")))
+            .map(|b| b.iter().map(|&e| e != 0).collect())
+            .unwrap_or_default(),
     }
 }
 
 /// Worst linear error on pixels whose coverage agrees, and how many disagree.
 fn compare_linear(film: &Film, reference: &[f64]) -> (f64, usize) {
+    let (worst, coverage, _) = compare_linear_off_edges(film, reference, &[], 0.0);
+    (worst, coverage)
+}
+
+/// As [`compare_linear`], skipping shadow-edge pixels; also counts the edge
+/// pixels that are off by more than `bound`.
+fn compare_linear_off_edges(
+    film: &Film,
+    reference: &[f64],
+    edges: &[bool],
+    bound: f64,
+) -> (f64, usize, usize) {
     assert_eq!(film.pixels.len() * 4, reference.len());
     let mut worst = 0.0f64;
     let mut coverage_differs = 0;
-    for (ours, theirs) in film.pixels.iter().zip(reference.chunks_exact(4)) {
+    let mut edge_differs = 0;
+    for (i, (ours, theirs)) in film
+        .pixels
+        .iter()
+        .zip(reference.chunks_exact(4))
+        .enumerate()
+    {
         assert!(
             ours.iter().all(|v| v.is_finite() && *v >= 0.0),
             "non-finite pixel {ours:?}"
@@ -168,11 +192,18 @@ fn compare_linear(film: &Film, reference: &[f64]) -> (f64, usize) {
             coverage_differs += 1;
             continue;
         }
+        if edges.get(i).copied().unwrap_or(false) {
+            let off = (0..4)
+                .map(|c| linear_error(ours[c], theirs[c]))
+                .fold(0.0, f64::max);
+            edge_differs += usize::from(off > bound);
+            continue;
+        }
         for c in 0..4 {
             worst = worst.max(linear_error(ours[c], theirs[c]));
         }
     }
-    (worst, coverage_differs)
+    (worst, coverage_differs, edge_differs)
 }
 
 fn check_render(name: &str, scene: &Scene, precision: ShadingPrecision, bound: f64) -> Film {
@@ -185,9 +216,14 @@ fn check_render(name: &str, scene: &Scene, precision: ShadingPrecision, bound: f
         },
     )
     .expect("not cancelled");
-    let (worst, differs) = compare_linear(&film, &reference.linear);
+    let (worst, differs, edge_differs) =
+        compare_linear_off_edges(&film, &reference.linear, &reference.edges, bound);
     let pixels = film.pixels.len();
-    println!("{name:40} {precision:?}: max linear error {worst:.2e}, coverage differs on {differs}/{pixels}");
+    let edges = reference.edges.iter().filter(|&&e| e).count();
+    println!(
+        "{name:40} {precision:?}: max linear error {worst:.2e}, coverage differs on {differs}/{pixels}, \
+         shadow-edge pixels {edges} of which {edge_differs} differ"
+    );
     assert!(
         worst <= bound,
         "{name}: max linear error {worst:e} > {bound:e}"
@@ -286,7 +322,14 @@ fn png_codes_equal_colour_science_on_999_per_mille_and_never_differ_by_more_than
         assert_eq!(codes.len(), reference.codes.len(), "{name}");
         let mut differ = 0usize;
         let mut worst = 0i32;
-        for (px_ours, px_ref) in codes.chunks_exact(4).zip(reference.codes.chunks_exact(4)) {
+        for (i, (px_ours, px_ref)) in codes
+            .chunks_exact(4)
+            .zip(reference.codes.chunks_exact(4))
+            .enumerate()
+        {
+            if reference.edges.get(i).copied().unwrap_or(false) {
+                continue;
+            }
             let d = px_ours
                 .iter()
                 .zip(px_ref)

@@ -132,6 +132,35 @@ pub enum Shape {
 }
 
 impl Shape {
+    /// A bound on how far rounding can put a hit point of this shape's
+    /// `intersect` off the surface, per coordinate (error along the surface
+    /// needs no offset). Every shape re-projects its point onto the
+    /// surface from quantities of the shape's size (the sphere: `n r` with `n`
+    /// the normalised point, a few roundings of `r`; the cylinder's side and the
+    /// torus likewise; the cube's and the caps' face coordinates are set
+    /// exactly), so the error off the surface is a few ulps of `|p|` and of the
+    /// shape's extent, whatever the camera distance: `gamma(8) (|p| + extent)`
+    /// covers the longest chain (the torus: core point, offset, normalisation,
+    /// `core + n r`, six roundings).
+    pub fn point_error(&self, point: DVec3) -> DVec3 {
+        let extent = match self {
+            Shape::Sphere(s) => s.radius,
+            Shape::Cube(c) => c.half,
+            Shape::Cylinder(c) => c.radius.max(c.half_height),
+            Shape::Torus(t) => t.major + t.minor,
+            Shape::Square(s) => s.half,
+        };
+        (point.abs() + DVec3::splat(extent)) * gamma(8)
+    }
+
+    /// Whether a point of this shape that faces a light (`N.L > 0`) can have
+    /// the shape itself between it and the light: only the torus, the one
+    /// preset that is not convex (the square is flat and the others convex, so
+    /// a ray leaving a point they face away from cannot come back to them).
+    pub fn can_shadow_itself(&self) -> bool {
+        matches!(self, Shape::Torus(_))
+    }
+
     /// The lowest y of the shape (world units): where a floor under it sits.
     pub fn lowest_y(&self) -> f64 {
         match self {
@@ -166,6 +195,47 @@ impl Shape {
             Shape::Square(s) => s.intersect(ray),
         }
     }
+}
+
+/// `gamma(n) = n u / (1 - n u)` with `u = 2^-53`, the unit roundoff: a bound
+/// on the relative error of `n` chained f64 operations (pbrt-v4's `gamma`).
+pub fn gamma(n: u32) -> f64 {
+    let nu = f64::from(n) * (f64::EPSILON * 0.5);
+    nu / (1.0 - nu)
+}
+
+/// The origin of a ray that leaves `point` (with per-coordinate error bound
+/// `error`) through the side of the surface that `towards` points to, past
+/// every position the true surface point could have (pbrt-v4's
+/// `OffsetRayOrigin`): along the normal by the error's projection onto it,
+/// then one ulp further away in each coordinate that moved, since the
+/// addition itself may round back towards the surface.
+///
+/// Why not a fixed epsilon: the error scales with the coordinates (a far or
+/// large scene needs more), and more than the error lets the ray start past a
+/// nearby occluder (light leaking at a contact); this is the least offset that
+/// no rounding can defeat.
+pub fn offset_origin(point: DVec3, error: DVec3, normal: DVec3, towards: DVec3) -> DVec3 {
+    let distance = normal.abs().dot(error);
+    let mut offset = normal * distance;
+    if towards.dot(normal) < 0.0 {
+        offset = -offset;
+    }
+    let moved = point + offset;
+    let away = |p: f64, o: f64| {
+        if o > 0.0 {
+            p.next_up()
+        } else if o < 0.0 {
+            p.next_down()
+        } else {
+            p
+        }
+    };
+    DVec3::new(
+        away(moved.x, offset.x),
+        away(moved.y, offset.y),
+        away(moved.z, offset.z),
+    )
 }
 
 /// Which surface a ray met first.

@@ -42,6 +42,15 @@ pub struct Floor {
 }
 
 impl Floor {
+    /// A bound on how far rounding can put a floor hit off the plane, per
+    /// coordinate: the point's y is set to the plane's exactly, so nothing
+    /// across it; x and z carry the error of `o + t d`, which stays in the
+    /// plane and needs no offset (they are bounded here by their magnitude
+    /// only so the vector is the same kind as [`super::Shape::point_error`]).
+    pub fn point_error(&self, point: DVec3) -> DVec3 {
+        DVec3::new(point.x.abs(), 0.0, point.z.abs()) * super::gamma(8)
+    }
+
     /// The hit with `t > 0`, if the ray crosses the plane.
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
         let (o, d) = (ray.origin, ray.direction);

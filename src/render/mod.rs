@@ -7,6 +7,7 @@
 mod adaptive;
 pub mod camera;
 pub mod shading;
+mod shadows;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -26,7 +27,8 @@ use camera::RayGenerator;
 use shading::inputs;
 #[cfg(test)]
 use shading::to_film;
-use shading::{Real, Shader};
+use shading::{NoShadows, Real, Shader};
+use shadows::{On, ShadowTest};
 
 /// The float type of the shading arithmetic (geometry is always f64).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -51,6 +53,9 @@ pub struct RenderOptions<'a> {
     /// The vector instructions to use (`None`: the best this CPU has). Every
     /// choice gives the same film, bit for bit; this is for benchmarks.
     pub isa: Option<Isa>,
+    /// Trace every shadow ray, with none of the shortcuts that skip rays which
+    /// provably cannot be blocked (tests prove the shortcuts exact with it).
+    pub exhaustive_shadows: bool,
     /// Stops by which the answer's display transform scales linear values (the
     /// PNG's exposure, 0 for an EXR): adaptive sampling measures its error
     /// after it. Set by the job from the resolved encoding.
@@ -192,18 +197,34 @@ struct Tracer<T> {
     isa: Isa,
     /// `2^display_exposure` of [`RenderOptions`], for adaptive sampling.
     display_scale: f64,
+    /// Shadow rays for object points, where any light needs them.
+    object_shadows: Option<ShadowTest>,
+    /// Shadow rays for floor points, where any light needs them.
+    floor_shadows: Option<ShadowTest>,
 }
 
 impl<T: Real> Tracer<T> {
     fn new(scene: &Scene, options: &RenderOptions) -> Self {
         let exact_powers = options.exact_powers;
         let [r, g, b, a] = scene.background;
+        let shape = scene.geometry.shape();
+        let floor = scene.floor.map(|_| Floor {
+            height: scene.geometry.floor_height(),
+        });
+        let shadows = |on| {
+            scene
+                .shadows
+                .then(|| {
+                    ShadowTest::new(on, shape, floor, &scene.lights, options.exhaustive_shadows)
+                })
+                .flatten()
+        };
         Tracer {
             rays: RayGenerator::new(&scene.camera, scene.width, scene.height),
-            shape: scene.geometry.shape(),
-            floor: scene.floor.map(|_| Floor {
-                height: scene.geometry.floor_height(),
-            }),
+            shape,
+            floor,
+            object_shadows: shadows(On::Object),
+            floor_shadows: floor.and_then(|_| shadows(On::Floor)),
             object: Shader::with_powers(
                 &scene.material,
                 scene.ambient,
@@ -268,10 +289,18 @@ impl<T: Real> Tracer<T> {
         let to_eye = V::neg3(d);
         let mut rgb = [V::splat(0.0); 3];
         if on_object.any() {
-            rgb = T::shade_lanes(&self.object, on_object, object.point, object.normal, to_eye);
+            let (p, n) = (object.point, object.normal);
+            rgb = match &self.object_shadows {
+                None => T::shade_lanes(&self.object, on_object, p, n, to_eye, &NoShadows),
+                Some(test) => T::shade_lanes(&self.object, on_object, p, n, to_eye, test),
+            };
         }
         if let Some(shader) = self.floor_shader.as_ref().filter(|_| on_floor.any()) {
-            let lit = T::shade_lanes(shader, on_floor, floor.point, floor.normal, to_eye);
+            let (p, n) = (floor.point, floor.normal);
+            let lit = match &self.floor_shadows {
+                None => T::shade_lanes(shader, on_floor, p, n, to_eye, &NoShadows),
+                Some(test) => T::shade_lanes(shader, on_floor, p, n, to_eye, test),
+            };
             rgb = V::select3(on_floor, lit, rgb);
         }
         let hit = on_object | on_floor;

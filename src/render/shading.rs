@@ -30,22 +30,26 @@ use crate::scene::{Light, Material, Rgb};
 
 /// The float types the shading runs in.
 pub trait Real: Scalar {
+    /// The unit roundoff, half an ulp of 1 (what one rounding may lose).
+    const ROUNDOFF: f64;
     /// Converts from f64 (rounding to nearest).
     fn of(x: f64) -> Self;
     /// Converts to f64 for the film (exact).
     fn to_f64_exact(self) -> f64;
     /// [`Shader::shade_lanes`] of the f64 lanes of `active`, widened exactly to
     /// f64 lanes (other lanes unspecified).
-    fn shade_lanes<V: Vector>(
+    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<Lanes<f32, MAX_LANES>>>(
         shader: &Shader<Self>,
         active: V::Mask,
         point: [V; 3],
         normal: [V; 3],
         to_eye: [V; 3],
+        occluder: &O,
     ) -> [V; 3];
 }
 
 impl Real for f32 {
+    const ROUNDOFF: f64 = f32::EPSILON as f64 * 0.5;
     fn of(x: f64) -> Self {
         x as f32
     }
@@ -55,12 +59,13 @@ impl Real for f32 {
     /// Narrowed to f32 lanes of the portable vector (the chart variant has no
     /// f32 intrinsics), shaded, and widened back.
     #[inline(always)]
-    fn shade_lanes<V: Vector>(
+    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<Lanes<f32, MAX_LANES>>>(
         shader: &Shader<f32>,
         active: V::Mask,
         point: [V; 3],
         normal: [V; 3],
         to_eye: [V; 3],
+        occluder: &O,
     ) -> [V; 3] {
         type F32s = Lanes<f32, MAX_LANES>;
         let narrow = |v: [V; 3]| -> [F32s; 3] {
@@ -72,12 +77,13 @@ impl Real for f32 {
             ]
         };
         let on = Mask(std::array::from_fn(|i| i < V::N && active.lane(i)));
-        let out = shader.shade_lanes(on, narrow(point), narrow(normal), narrow(to_eye));
+        let out = shader.shade_lanes(on, narrow(point), narrow(normal), narrow(to_eye), occluder);
         out.map(|c| V::from_fn(|i| f64::from(c.0[i])))
     }
 }
 
 impl Real for f64 {
+    const ROUNDOFF: f64 = f64::EPSILON * 0.5;
     fn of(x: f64) -> Self {
         x
     }
@@ -85,14 +91,47 @@ impl Real for f64 {
         self
     }
     #[inline(always)]
-    fn shade_lanes<V: Vector>(
+    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<Lanes<f32, MAX_LANES>>>(
         shader: &Shader<f64>,
         active: V::Mask,
         point: [V; 3],
         normal: [V; 3],
         to_eye: [V; 3],
+        occluder: &O,
     ) -> [V; 3] {
-        shader.shade_lanes(active, point, normal, to_eye)
+        shader.shade_lanes(active, point, normal, to_eye, occluder)
+    }
+}
+
+/// What may stand between a shaded point and a light (contract 6.1): asked,
+/// per light, only for the lanes that light would otherwise reach.
+pub trait Occluder<V: Simd> {
+    /// False for the occluder that never blocks: the kernel then does no
+    /// shadow work at all, and its arithmetic is the same as without shadows.
+    const ACTIVE: bool;
+
+    /// The lanes of `candidates` whose open segment from `point` (unit normal
+    /// `normal`) along the unit `to_light`, `distance` long (infinite for a
+    /// directional light), meets a surface, for light `light` (its index).
+    fn blocked(
+        &self,
+        light: usize,
+        candidates: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_light: [V; 3],
+        distance: V,
+    ) -> V::Mask;
+}
+
+/// No shadows: every light reaches every point it faces.
+pub struct NoShadows;
+
+impl<V: Simd> Occluder<V> for NoShadows {
+    const ACTIVE: bool = false;
+    #[inline(always)]
+    fn blocked(&self, _: usize, _: V::Mask, _: [V; 3], _: [V; 3], _: [V; 3], _: V) -> V::Mask {
+        V::Mask::splat(false)
     }
 }
 
@@ -314,7 +353,13 @@ impl<T: Real> Shader<T> {
     /// vector lanes are held to.
     pub fn shade(&self, point: V3<T>, normal: V3<T>, to_eye: V3<T>) -> V3<T> {
         let one = |v: V3<T>| v.map(|c| Lanes([c]));
-        let [r, g, b] = self.shade_lanes(Mask([true]), one(point), one(normal), one(to_eye));
+        let [r, g, b] = self.shade_lanes(
+            Mask([true]),
+            one(point),
+            one(normal),
+            one(to_eye),
+            &NoShadows,
+        );
         [r.0[0], g.0[0], b.0[0]]
     }
 
@@ -323,18 +368,19 @@ impl<T: Real> Shader<T> {
     /// `active`; other lanes hold the ambient term or partial sums and are for
     /// the caller to discard. Finite for every finite input.
     #[inline(always)]
-    pub fn shade_lanes<V: Simd<Scalar = T>>(
+    pub fn shade_lanes<V: Simd<Scalar = T>, O: Occluder<V>>(
         &self,
         active: V::Mask,
         point: [V; 3],
         normal: [V; 3],
         to_eye: [V; 3],
+        occluder: &O,
     ) -> [V; 3] {
         let s = V::splat;
         let (zero, one) = (s(T::zero()), s(T::one()));
         let mut sum = V::splat3(self.ambient);
-        for term in &self.terms {
-            let (to_light, n_dot_l, mut factor, mut lit) = match term.emitter {
+        for (index, term) in self.terms.iter().enumerate() {
+            let (to_light, n_dot_l, mut factor, mut lit, distance) = match term.emitter {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
                     let w = V::sub3(V::splat3(position), point);
                     let n_dot_w = V::dot(normal, w);
@@ -359,7 +405,7 @@ impl<T: Real> Shader<T> {
                             (inv_d, radial)
                         }
                     };
-                    (V::scale3(w, inv_d), n_dot_w * inv_d, radial, lit)
+                    (V::scale3(w, inv_d), n_dot_w * inv_d, radial, lit, d)
                 }
                 Emitter::Directional { to_light } => {
                     let l = V::splat3(to_light);
@@ -368,7 +414,7 @@ impl<T: Real> Shader<T> {
                     if !lit.any() {
                         continue;
                     }
-                    (l, n_dot_l, one, lit)
+                    (l, n_dot_l, one, lit, s(T::infinity()))
                 }
             };
             if let Emitter::Spot {
@@ -384,6 +430,19 @@ impl<T: Real> Shader<T> {
                     continue;
                 }
                 factor = factor * exponent.pow_lanes(lit, cos_phi);
+            }
+            if O::ACTIVE {
+                // Contract 6.1: a shadow ray only where the light would add
+                // something (facing it, inside its cone, not attenuated to 0).
+                let candidates = lit & factor.gt(zero);
+                if candidates.any() {
+                    let blocked =
+                        occluder.blocked(index, candidates, point, normal, to_light, distance);
+                    lit = lit & !blocked;
+                    if !lit.any() {
+                        continue;
+                    }
+                }
             }
             let mut light = V::scale3(V::splat3(term.diffuse), n_dot_l);
             if let Some(ks_is) = term.specular {
@@ -448,7 +507,7 @@ mod tests {
                 let n = [0, 1, 2].map(|a| lane(&|c| c.1[a]));
                 let v = [0, 1, 2].map(|a| lane(&|c| c.2[a]));
                 let active = lane(&|c| f64::from(u8::from(c.3))).gt(V::splat(0.0));
-                let out = self.shader.shade_lanes(active, p, n, v);
+                let out = self.shader.shade_lanes(active, p, n, v, &NoShadows);
                 for (i, &(p, n, v, on)) in chunk.iter().enumerate() {
                     if on {
                         let lanes = [out[0].lane(i), out[1].lane(i), out[2].lane(i)];

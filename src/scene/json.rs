@@ -85,6 +85,7 @@ struct WireRequest {
     material: Option<WireMaterial>,
     lights: Option<Vec<WireLight>>,
     background: Option<WireBackground>,
+    shadows: Option<bool>,
     output: Option<WireOutput>,
 }
 
@@ -346,6 +347,8 @@ const DEFAULT_AMBIENT: Rgb = [0.05; 3];
 const DEFAULT_BACKGROUND: [f64; 4] = [0.0; 4];
 /// A colour temperature's `scale` (its luminance Y) when absent.
 const DEFAULT_KELVIN_SCALE: f64 = 1.0;
+/// `shadows` when absent: the lecture's local model, no visibility term.
+const DEFAULT_SHADOWS: bool = false;
 /// `output.exposure` when absent, stops.
 const DEFAULT_EXPOSURE: f64 = 0.0;
 /// `output.bits` when absent.
@@ -889,6 +892,7 @@ impl WireRequest {
             material,
             lights,
             background,
+            shadows: self.shadows.unwrap_or(DEFAULT_SHADOWS),
             output,
         })
     }
@@ -955,6 +959,7 @@ pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
         material: object,
         lights,
         background,
+        shadows,
         // Resolved into `encoding`: the format the request named is one way
         // to reach the same answer as the one negotiation picked.
         output: _,
@@ -1003,6 +1008,7 @@ pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
         "material": material(object),
         "lights": lights.iter().map(light).collect::<Vec<_>>(),
         "background": background,
+        "shadows": shadows,
         "encoding": encoding,
     });
     canonical.to_string()

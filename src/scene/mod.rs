@@ -202,6 +202,8 @@ pub struct Scene {
     pub lights: Vec<Light>,
     /// Linear RGBA for rays that miss, straight alpha in [0, 1].
     pub background: [f64; 4],
+    /// Whether each light's term is multiplied by its visibility (contract 6.1).
+    pub shadows: bool,
     /// Encoding choices.
     pub output: Output,
 }
