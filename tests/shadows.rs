@@ -78,7 +78,7 @@ fn grazing_light_never_shadows_a_convex_preset_through_rounding() {
     let mut lit_grazing = 0usize;
     for preset in ["sphere", "cube", "cylinder", "plane"] {
         for distance in [1.0, 10.0, 100.0, 1e3, 1e4] {
-            for n_dot_l in [1e-1, 1e-2, 1e-3] {
+            for n_dot_l in [1e-1f64, 1e-2, 1e-3] {
                 // L = (sqrt(1 - c²), 0, c): N.L = c on the +z face and pole.
                 let l = DVec3::new((1.0 - n_dot_l * n_dot_l).sqrt(), 0.0, n_dot_l);
                 let base = format!(
