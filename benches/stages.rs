@@ -142,6 +142,24 @@ fn main() {
         });
         println!("  {:<10} {:>7.2} ms", format!("{isa:?}"), ms(t));
     }
+    // What shadows cost (contract 6.1): the same scene with "shadows": true.
+    let mut shadowed = request.clone();
+    shadowed["shadows"] = true.into();
+    let shadowed =
+        swatch::scene::parse(&serde_json::to_vec(&shadowed).expect("json")).expect("valid");
+    let plain = median(|| {
+        black_box(swatch::render::render(black_box(&scene)));
+    });
+    let with = median(|| {
+        black_box(swatch::render::render(black_box(&shadowed)));
+    });
+    println!(
+        "\nglossy_sphere_floor_4_lights 512² shadows: off {:.2} ms, on {:.2} ms ({:.2}x)",
+        ms(plain),
+        ms(with),
+        with.as_secs_f64() / plain.as_secs_f64()
+    );
+
     // What an output space costs to encode (contract 6.4): one 3x3 per pixel.
     let film = swatch::render::render(&scene);
     println!("\nglossy_sphere_floor_4_lights 512² encode by output space (film already rendered)");

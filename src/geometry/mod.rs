@@ -153,6 +153,24 @@ impl Shape {
         (point.abs() + DVec3::splat(extent)) * gamma(8)
     }
 
+    /// Whether the shape meets the ray at some `t` in `(0, t_max)`: what
+    /// `intersect` would say of the segment, without the hit's point and
+    /// normal (a shadow ray needs only the answer; the sphere skips its
+    /// re-projection, two square roots and a division).
+    pub fn occludes(&self, ray: &Ray, t_max: f64) -> bool {
+        match self {
+            Shape::Sphere(s) => match s.crossings(ray) {
+                // As `Sphere::intersect`: the first crossing with t > 0.
+                Some((t0, t1)) => {
+                    let t = if t0 > 0.0 { t0 } else { t1 };
+                    t > 0.0 && t < t_max
+                }
+                None => false,
+            },
+            _ => self.intersect(ray).is_some_and(|h| h.t < t_max),
+        }
+    }
+
     /// Whether a point of this shape that faces a light (`N.L > 0`) can have
     /// the shape itself between it and the light: only the torus, the one
     /// preset that is not convex (the square is flat and the others convex, so

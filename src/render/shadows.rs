@@ -157,6 +157,14 @@ where
         to_light: [V; 3],
         distance: V,
     ) -> V::Mask {
+        if let (On::Floor, Shape::Sphere(sphere), Some(against)) =
+            (self.on, self.shape, self.lights.get(light))
+        {
+            if V::Scalar::ROUNDOFF <= f64::EPSILON && against.object && !against.floor {
+                return candidates
+                    & sphere_blocks_floor_lanes(sphere.radius, point, to_light, distance);
+            }
+        }
         let lanes = |v: [V; 3]| v.map(|c| c.to_array());
         let (p, n, l, d) = (
             lanes(point),
@@ -192,5 +200,128 @@ where
         let one = <V::Scalar as num_traits::One>::one();
         let zero = <V::Scalar as num_traits::Zero>::zero();
         V::from_fn(|i| if blocked[i] { one } else { zero }).gt(V::splat(zero))
+    }
+}
+
+/// [`Shape::occludes`] of the sphere for shadow rays from floor points, on the
+/// lanes (the commonest shadow ray: a sphere on its floor), with the scalar
+/// operations in the scalar order, so each lane is what the scalar test says.
+///
+/// A floor point's origin needs no offset: its y is the plane's exactly, so
+/// the error bound across the plane is 0 and `offset_origin` returns the point
+/// itself (its normal is +y, exactly).
+#[inline(always)]
+fn sphere_blocks_floor_lanes<V: Simd>(
+    radius: f64,
+    origin: [V; 3],
+    direction: [V; 3],
+    t_max: V,
+) -> V::Mask
+where
+    V::Scalar: Real,
+{
+    let s = |x: f64| V::splat(V::Scalar::of(x));
+    let zero = s(0.0);
+    // As `Sphere::crossings`: b² - c from the distance to the line, no cancellation.
+    let b_half = V::dot(origin, direction);
+    let perp = V::sub_scaled3(origin, b_half, direction);
+    let r2 = s(radius * radius);
+    let disc = r2 - V::dot(perp, perp);
+    let c = V::dot(origin, origin) - r2;
+    // As `roots::quadratic` with a = 1: q = -(b + sqrt(disc) sign(b)), t0 = q, t1 = c / q.
+    let q = -(b_half + disc.sqrt().copysign(b_half));
+    let q_zero = q.equals(zero);
+    let t0 = V::select(q_zero, zero, q / s(1.0));
+    let t1 = V::select(q_zero, zero, c / q);
+    let ordered = t0.le(t1);
+    let (lo, hi) = (V::select(ordered, t0, t1), V::select(ordered, t1, t0));
+    // As `Shape::occludes`: the first crossing with t > 0, before the light.
+    let t = V::select(lo.gt(zero), lo, hi);
+    !disc.lt(zero) & t.gt(zero) & t.lt(t_max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Sphere;
+    use crate::lanes::{dispatch, for_each_isa, LaneKernel, Vector};
+
+    /// Floor points and light directions compared lane by lane with the scalar test.
+    struct Compare<'a>(&'a [(DVec3, DVec3, f64)]);
+
+    impl LaneKernel for Compare<'_> {
+        type Output = usize;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> usize {
+            let sphere = Shape::Sphere(Sphere { radius: 1.0 });
+            let floor = Floor { height: -1.0 };
+            let mut agreed = 0;
+            for chunk in self.0.chunks_exact(V::N) {
+                let lane = |f: &dyn Fn(&(DVec3, DVec3, f64)) -> f64| V::from_fn(|i| f(&chunk[i]));
+                let p = [lane(&|c| c.0.x), lane(&|c| c.0.y), lane(&|c| c.0.z)];
+                let l = [lane(&|c| c.1.x), lane(&|c| c.1.y), lane(&|c| c.1.z)];
+                let d = lane(&|c| c.2);
+                let blocked = sphere_blocks_floor_lanes(1.0, p, l, d);
+                for (i, &(p, l, d)) in chunk.iter().enumerate() {
+                    let origin = offset_origin(p, floor.point_error(p), DVec3::Y, l);
+                    assert_eq!(origin, p, "a floor point needs no offset");
+                    let scalar = sphere.occludes(
+                        &Ray {
+                            origin,
+                            direction: l,
+                        },
+                        d,
+                    );
+                    assert_eq!(blocked.lane(i), scalar, "{p} towards {l}, {d}");
+                    agreed += 1;
+                }
+            }
+            agreed
+        }
+    }
+
+    #[test]
+    fn the_sphere_test_on_lanes_is_the_scalar_test_on_every_isa() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut cases = Vec::new();
+        for k in 0..4096 {
+            let p = DVec3::new(2.0 * next(), -1.0, 2.0 * next());
+            // Up towards lights above; a few straight up through the contact.
+            let l = if k % 64 == 0 {
+                DVec3::Y
+            } else {
+                DVec3::new(next(), next().abs() + 0.05, next()).normalize()
+            };
+            let d = if k % 3 == 0 {
+                f64::INFINITY
+            } else {
+                0.5 + 4.0 * next().abs()
+            };
+            cases.push((p, l, d));
+        }
+        let blocked = cases
+            .iter()
+            .filter(|(p, l, d)| {
+                Shape::Sphere(Sphere { radius: 1.0 }).occludes(
+                    &Ray {
+                        origin: *p,
+                        direction: *l,
+                    },
+                    *d,
+                )
+            })
+            .count();
+        assert!(
+            blocked > 300 && blocked < 3800,
+            "both answers occur: {blocked}"
+        );
+        let ran = for_each_isa(|isa| assert_eq!(dispatch(isa, Compare(&cases)), cases.len()));
+        assert!(ran >= 1);
     }
 }
