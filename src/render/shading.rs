@@ -124,6 +124,19 @@ pub trait Occluder<V: Simd> {
     ) -> V::Mask;
 }
 
+/// What [`Shader::shade_terms_lanes`] gives per lane.
+#[derive(Clone, Copy, Debug)]
+pub struct Terms<V> {
+    /// The whole intensity, as [`Shader::shade_lanes`] gives it.
+    pub total: [V; 3],
+    /// `ka Ia`.
+    pub ambient: [V; 3],
+    /// The sum of the lights' `vis AFrad AFang diff`.
+    pub diffuse: [V; 3],
+    /// The sum of the lights' `vis AFrad AFang spec`.
+    pub specular: [V; 3],
+}
+
 /// No shadows: every light reaches every point it faces.
 pub struct NoShadows;
 
@@ -376,9 +389,40 @@ impl<T: Real> Shader<T> {
         to_eye: [V; 3],
         occluder: &O,
     ) -> [V; 3] {
+        self.kernel::<V, O, false>(active, point, normal, to_eye, occluder)
+            .total
+    }
+
+    /// [`Shader::shade_lanes`] with the terms apart (contract 6.3's layers):
+    /// the ambient term, and the sums of each light's diffuse and specular
+    /// terms times its attenuations and visibility. `total` is what
+    /// `shade_lanes` gives, bit for bit; the parts add up to it within rounding.
+    #[inline(always)]
+    pub fn shade_terms_lanes<V: Simd<Scalar = T>, O: Occluder<V>>(
+        &self,
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_eye: [V; 3],
+        occluder: &O,
+    ) -> Terms<V> {
+        self.kernel::<V, O, true>(active, point, normal, to_eye, occluder)
+    }
+
+    /// The one lighting model; `SPLIT` also keeps the diffuse and specular sums.
+    #[inline(always)]
+    fn kernel<V: Simd<Scalar = T>, O: Occluder<V>, const SPLIT: bool>(
+        &self,
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+        to_eye: [V; 3],
+        occluder: &O,
+    ) -> Terms<V> {
         let s = V::splat;
         let (zero, one) = (s(T::zero()), s(T::one()));
         let mut sum = V::splat3(self.ambient);
+        let (mut diffuse_sum, mut specular_sum) = ([s(T::zero()); 3], [s(T::zero()); 3]);
         for (index, term) in self.terms.iter().enumerate() {
             let (to_light, n_dot_l, mut factor, mut lit, distance) = match term.emitter {
                 Emitter::Point { position } | Emitter::Spot { position, .. } => {
@@ -445,6 +489,11 @@ impl<T: Real> Shader<T> {
                 }
             }
             let mut light = V::scale3(V::splat3(term.diffuse), n_dot_l);
+            if SPLIT {
+                for c in 0..3 {
+                    diffuse_sum[c] = V::select(lit, diffuse_sum[c] + factor * light[c], diffuse_sum[c]);
+                }
+            }
             if let Some(ks_is) = term.specular {
                 let two_nl = n_dot_l + n_dot_l;
                 let reflected = V::scaled_sub3(two_nl, normal, to_light);
@@ -454,6 +503,11 @@ impl<T: Real> Shader<T> {
                     let highlight = self.ns.pow_lanes(shiny, v_dot_r);
                     for c in 0..3 {
                         light[c] = V::select(shiny, light[c] + s(ks_is[c]) * highlight, light[c]);
+                        if SPLIT {
+                            let spec = factor * (s(ks_is[c]) * highlight);
+                            specular_sum[c] =
+                                V::select(shiny & lit, specular_sum[c] + spec, specular_sum[c]);
+                        }
                     }
                 }
             }
@@ -461,7 +515,12 @@ impl<T: Real> Shader<T> {
                 sum[c] = V::select(lit, sum[c] + factor * light[c], sum[c]);
             }
         }
-        sum
+        Terms {
+            total: sum,
+            ambient: V::splat3(self.ambient),
+            diffuse: diffuse_sum,
+            specular: specular_sum,
+        }
     }
 }
 
