@@ -93,6 +93,7 @@ fn main() {
                     precision: Precision::Float,
                     compression: Compression::None,
                     space: swatch::encode::ExrSpace::Rec709,
+                    layers: swatch::encode::Layers::default(),
                 };
                 black_box(encode_exr(&film, &o).ok());
             });
@@ -101,6 +102,7 @@ fn main() {
                     precision: Precision::Half,
                     compression: Compression::Zip,
                     space: swatch::encode::ExrSpace::Rec709,
+                    layers: swatch::encode::Layers::default(),
                 };
                 black_box(encode_exr(&film, &o).ok());
             });
@@ -172,6 +174,7 @@ fn main() {
         precision: Precision::Float,
         compression: Compression::None,
         space,
+        layers: swatch::encode::Layers::default(),
     };
     use swatch::encode::{Bits, ExrSpace, PngSpace};
     type Row<'a> = (&'static str, Box<dyn Fn() + 'a>);

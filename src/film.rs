@@ -31,3 +31,31 @@ impl Film {
         self.pixels[y as usize * self.width as usize + x as usize]
     }
 }
+
+/// One pixel of the AOV layers (contract 6.3), linear, in the scene's
+/// Rec.709 primaries: plain means over the pixel's samples (a sample that hits
+/// nothing adds 0), except `depth`, the mean over the samples that hit.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LayerPixel {
+    /// `ka Ia`.
+    pub ambient: [f64; 3],
+    /// The lights' diffuse terms, attenuated and shadowed.
+    pub diffuse: [f64; 3],
+    /// The lights' specular terms, attenuated and shadowed.
+    pub specular: [f64; 3],
+    /// The unit world-space shading normal.
+    pub normal: [f64; 3],
+    /// `(P - eye) . forward`, world units; `+inf` where no sample hit.
+    pub depth: f64,
+}
+
+/// The AOV layers of a film, row-major, top row first, the film's size.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LayerFilm {
+    /// Width in pixels.
+    pub width: u32,
+    /// Height in pixels.
+    pub height: u32,
+    /// `width * height` pixels; every value finite except a missed `depth`.
+    pub pixels: Vec<LayerPixel>,
+}

@@ -4,8 +4,8 @@
 use std::time::{Duration, Instant};
 
 use crate::encode::png::{bytes_per_pixel, quantise_rows, write_png};
-use crate::encode::{encode_exr, EncodeError, Encoding};
-use crate::render::{render_rows_into, render_with, Cancelled, RenderOptions};
+use crate::encode::{encode_exr, encode_exr_layers, EncodeError, Encoding};
+use crate::render::{render_rows_into, render_with, render_with_layers, Cancelled, RenderOptions};
 use crate::scene::Scene;
 
 /// An encoded image and what it cost.
@@ -65,6 +65,11 @@ pub fn run(
                 write_png(scene.width, scene.height, &samples, png)?,
                 rendered,
             )
+        }
+        Encoding::Exr(exr) if exr.layers.any() => {
+            let (film, layers) = render_with_layers(scene, options)?;
+            let rendered = Instant::now();
+            (encode_exr_layers(&film, Some(&layers), exr)?, rendered)
         }
         Encoding::Exr(exr) => {
             let film = render_with(scene, options)?;

@@ -10,7 +10,7 @@ use half::slice::HalfFloatSliceExt;
 
 use super::EncodeError;
 use crate::colour::spaces::{self, Matrix3, Primaries};
-use crate::film::Film;
+use crate::film::{Film, LayerFilm, LayerPixel};
 
 /// EXR sample type.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -87,6 +87,121 @@ impl ExrSpace {
     }
 }
 
+/// The AOV layers an EXR carries beside R, G, B, A (contract 6.3).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub struct Layers {
+    /// `ambient.R/G/B`.
+    pub ambient: bool,
+    /// `diffuse.R/G/B`.
+    pub diffuse: bool,
+    /// `specular.R/G/B`.
+    pub specular: bool,
+    /// `N.X/Y/Z`.
+    pub normal: bool,
+    /// `Z`.
+    pub depth: bool,
+}
+
+impl Layers {
+    /// Whether any layer is asked for.
+    pub fn any(self) -> bool {
+        self.ambient || self.diffuse || self.specular || self.normal || self.depth
+    }
+}
+
+/// Where a channel's samples come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Source {
+    /// The beauty's channel `c` (R, G, B, A), in the file's space.
+    Beauty(usize),
+    /// A colour layer's channel `c`, in the file's space.
+    Ambient(usize),
+    Diffuse(usize),
+    Specular(usize),
+    /// The normal's component `c`.
+    Normal(usize),
+    /// The depth.
+    Depth,
+}
+
+/// The file's channels in name order (as OpenEXR stores and sorts them:
+/// byte order, so upper case before lower case).
+fn channel_list(layers: Layers) -> Vec<(&'static str, Source)> {
+    let mut list = vec![
+        ("R", Source::Beauty(0)),
+        ("G", Source::Beauty(1)),
+        ("B", Source::Beauty(2)),
+        ("A", Source::Beauty(3)),
+    ];
+    if layers.ambient {
+        let names = ["ambient.R", "ambient.G", "ambient.B"];
+        list.extend((0..3).map(|c| (names[c], Source::Ambient(c))));
+    }
+    if layers.diffuse {
+        let names = ["diffuse.R", "diffuse.G", "diffuse.B"];
+        list.extend((0..3).map(|c| (names[c], Source::Diffuse(c))));
+    }
+    if layers.specular {
+        let names = ["specular.R", "specular.G", "specular.B"];
+        list.extend((0..3).map(|c| (names[c], Source::Specular(c))));
+    }
+    if layers.normal {
+        let names = ["N.X", "N.Y", "N.Z"];
+        list.extend((0..3).map(|c| (names[c], Source::Normal(c))));
+    }
+    if layers.depth {
+        list.push(("Z", Source::Depth));
+    }
+    list.sort_by(|a, b| a.0.as_bytes().cmp(b.0.as_bytes()));
+    list
+}
+
+/// The samples of a block of pixels: the beauty converted once, the layers
+/// converted as they are read.
+struct Samples<'a> {
+    beauty: Cow<'a, [[f64; 4]]>,
+    layers: Option<&'a [LayerPixel]>,
+    matrix: Option<&'a Matrix3>,
+    /// What a pixel that no sample hit has as its depth: the largest finite
+    /// value of the channel's type (f32::MAX, or 65504 in half).
+    no_depth: f32,
+}
+
+impl Samples<'_> {
+    fn value(&self, source: Source, i: usize) -> f32 {
+        let colour = |rgb: [f64; 3], c: usize| {
+            let v = match self.matrix {
+                None => rgb[c],
+                Some(m) => spaces::apply(m, rgb)[c],
+            };
+            let limit = f64::from(f32::MAX);
+            v.clamp(-limit, limit) as f32
+        };
+        let layer = |i: usize| {
+            self.layers
+                .and_then(|l| l.get(i))
+                .copied()
+                .unwrap_or_default()
+        };
+        match source {
+            // The film is within f32's range by construction: the cast only rounds.
+            Source::Beauty(c) => self.beauty[i][c] as f32,
+            Source::Ambient(c) => colour(layer(i).ambient, c),
+            Source::Diffuse(c) => colour(layer(i).diffuse, c),
+            Source::Specular(c) => colour(layer(i).specular, c),
+            Source::Normal(c) => layer(i).normal[c] as f32,
+            Source::Depth => {
+                let z = layer(i).depth;
+                if z.is_finite() {
+                    (z as f32).clamp(-self.no_depth, self.no_depth)
+                } else {
+                    self.no_depth
+                }
+            }
+        }
+    }
+}
+
 /// The EXR choices of an answer.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
 pub struct ExrOptions {
@@ -96,6 +211,8 @@ pub struct ExrOptions {
     pub compression: Method,
     /// The space of the samples.
     pub space: ExrSpace,
+    /// The AOV layers beside the beauty.
+    pub layers: Layers,
 }
 
 /// Premultiplied pixels converted into the answer's space by `matrix` (alpha
@@ -153,26 +270,46 @@ fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<Fla
     AnyChannel::new(name, samples)
 }
 
-/// Encodes `film` as an EXR file (one scan-line layer, increasing y).
+/// Encodes `film` as an EXR file (one scan-line part, increasing y).
 pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<u8>, EncodeError> {
+    encode_exr_layers(film, None, options)
+}
+
+/// Encodes `film` and, where `options.layers` asks for them, its AOV layers
+/// (`layers` must then be the film's), all channels in one part.
+pub fn encode_exr_layers(
+    film: &Film,
+    layers: Option<&LayerFilm>,
+    options: &ExrOptions,
+) -> std::result::Result<Vec<u8>, EncodeError> {
+    let wanted = if layers.is_some() {
+        options.layers
+    } else {
+        Layers::default()
+    };
+    let list = channel_list(wanted);
+    let layer_pixels = layers.map(|l| l.pixels.as_slice());
     match options.compression {
-        Method::None => return encode_blocks(film, options, Blocking::Raw),
-        Method::Zips => return encode_blocks(film, options, Blocking::Zips),
-        Method::Zip => return encode_blocks(film, options, Blocking::Zip),
+        Method::None => return encode_blocks(film, layer_pixels, &list, options, Blocking::Raw),
+        Method::Zips => return encode_blocks(film, layer_pixels, &list, options, Blocking::Zips),
+        Method::Zip => return encode_blocks(film, layer_pixels, &list, options, Blocking::Zip),
         Method::Rle | Method::Piz | Method::Pxr24 => {}
     }
     let size = (film.width as usize, film.height as usize);
-    let px = in_space(&film.pixels, options.space.matrix().as_ref());
-    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = ["R", "G", "B", "A"]
+    let matrix = options.space.matrix();
+    let samples = Samples {
+        beauty: in_space(&film.pixels, matrix.as_ref()),
+        layers: layer_pixels,
+        matrix: matrix.as_ref(),
+        no_depth: no_depth(options.precision),
+    };
+    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = list
         .iter()
-        .enumerate()
-        .map(|(c, name)| {
-            // The film is within f32's range by construction: the cast only rounds.
-            channel(
-                name,
-                px.iter().map(|p| p[c] as f32).collect(),
-                options.precision,
-            )
+        .map(|&(name, source)| {
+            let values = (0..film.pixels.len())
+                .map(|i| samples.value(source, i))
+                .collect();
+            channel(name, values, options.precision)
         })
         .collect();
     let encoding = Encoding {
@@ -191,6 +328,14 @@ pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<
     let mut out = Cursor::new(Vec::new());
     image.write().to_buffered(&mut out)?;
     Ok(out.into_inner())
+}
+
+/// The depth of a pixel no sample hit: the largest finite value of the type.
+fn no_depth(precision: Precision) -> f32 {
+    match precision {
+        Precision::Float => f32::MAX,
+        Precision::Half => HALF_MAX,
+    }
 }
 
 /// Deflate level of the ZIP blocks. OpenEXR's own default is zlib level 4, as
@@ -239,6 +384,8 @@ impl Blocking {
 /// and the offset table.
 fn encode_blocks(
     film: &Film,
+    layers: Option<&[LayerPixel]>,
+    list: &[(&'static str, Source)],
     options: &ExrOptions,
     blocking: Blocking,
 ) -> std::result::Result<Vec<u8>, EncodeError> {
@@ -265,7 +412,7 @@ fn encode_blocks(
         line_order: LineOrder::Increasing,
     };
     let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
-        ["R", "G", "B", "A"].into_iter().map(empty).collect();
+        list.iter().map(|&(name, _)| empty(name)).collect();
     let layer = Layer::new(
         (width, height),
         LayerAttributes::default(),
@@ -279,11 +426,20 @@ fn encode_blocks(
     let blocks: Vec<Vec<u8>> = film
         .pixels
         .par_chunks(width * lines)
-        .map(|pixels| {
-            let pixels = in_space(pixels, matrix.as_ref());
+        .enumerate()
+        .map(|(block, pixels)| {
+            let first = block * width * lines;
+            let samples = Samples {
+                beauty: in_space(pixels, matrix.as_ref()),
+                layers: layers.map(|l| &l[first..(first + pixels.len()).min(l.len())]),
+                matrix: matrix.as_ref(),
+                no_depth: no_depth(precision),
+            };
             match blocking {
-                Blocking::Raw => raw_block(&pixels, width, precision),
-                Blocking::Zips | Blocking::Zip => zip_block(&pixels, width, precision),
+                Blocking::Raw => raw_block(&samples, pixels.len(), width, precision, list),
+                Blocking::Zips | Blocking::Zip => {
+                    zip_block(&samples, pixels.len(), width, precision, list)
+                }
             }
         })
         .collect();
@@ -307,21 +463,26 @@ fn encode_blocks(
     Ok(out.into_inner())
 }
 
-/// The little-endian samples of whole lines `pixels`, channels in name order.
-fn raw_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8> {
+/// The little-endian samples of `count` pixels of whole lines, channels in
+/// name order (`list`).
+fn raw_block(
+    samples: &Samples,
+    count: usize,
+    width: usize,
+    precision: Precision,
+    list: &[(&'static str, Source)],
+) -> Vec<u8> {
     let bytes_per_sample = match precision {
         Precision::Float => 4,
         Precision::Half => 2,
     };
-    let mut raw = Vec::with_capacity(pixels.len() * 4 * bytes_per_sample);
+    let mut raw = Vec::with_capacity(count * list.len() * bytes_per_sample);
     let mut line = vec![0.0f32; width];
     let mut half = vec![f16::ZERO; width];
-    for row in pixels.chunks(width) {
-        // Channels in name order: A, B, G, R.
-        for c in [3, 2, 1, 0] {
-            for (v, p) in line.iter_mut().zip(row) {
-                // The film is within f32's range by construction: the cast only rounds.
-                *v = p[c] as f32;
+    for row in (0..count).step_by(width.max(1)) {
+        for &(_, source) in list {
+            for (x, v) in line.iter_mut().enumerate() {
+                *v = samples.value(source, row + x);
             }
             match precision {
                 Precision::Float => raw.extend(line.iter().flat_map(|v| v.to_le_bytes())),
@@ -339,8 +500,14 @@ fn raw_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8>
 }
 
 /// One ZIP block of whole lines `pixels` (see [`encode_blocks`]).
-fn zip_block(pixels: &[[f64; 4]], width: usize, precision: Precision) -> Vec<u8> {
-    let raw = raw_block(pixels, width, precision);
+fn zip_block(
+    samples: &Samples,
+    count: usize,
+    width: usize,
+    precision: Precision,
+    list: &[(&'static str, Source)],
+) -> Vec<u8> {
+    let raw = raw_block(samples, count, width, precision, list);
     // Even-indexed bytes, then odd-indexed ones.
     let mut split = Vec::with_capacity(raw.len());
     split.extend(raw.iter().step_by(2));
@@ -422,7 +589,19 @@ mod tests {
         // The noisy rows do not shrink, so that block is stored raw.
         let noisy = &film.pixels[32 * width as usize..];
         assert_eq!(
-            zip_block(noisy, width as usize, Precision::Float).len(),
+            zip_block(
+                &Samples {
+                    beauty: Cow::Borrowed(noisy),
+                    layers: None,
+                    matrix: None,
+                    no_depth: f32::MAX,
+                },
+                noisy.len(),
+                width as usize,
+                Precision::Float,
+                &channel_list(Layers::default()),
+            )
+            .len(),
             noisy.len() * 4 * 4
         );
         for precision in [Precision::Half, Precision::Float] {
@@ -434,6 +613,7 @@ mod tests {
                         precision,
                         compression: Method::Rle,
                         space: ExrSpace::Rec709,
+                        layers: Layers::default(),
                     },
                 )
                 .expect("encodes"),
@@ -443,6 +623,7 @@ mod tests {
                     precision,
                     compression,
                     space: ExrSpace::Rec709,
+                    layers: Layers::default(),
                 };
                 let zipped = decode(encode_exr(&film, &options).expect("encodes"));
                 assert_eq!(zipped, plain, "{options:?}");

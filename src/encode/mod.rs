@@ -5,7 +5,9 @@ pub mod exr;
 pub mod png;
 pub mod quantise;
 
-pub use self::exr::{encode_exr, Compression, ExrOptions, ExrSpace, Precision};
+pub use self::exr::{
+    encode_exr, encode_exr_layers, Compression, ExrOptions, ExrSpace, Layers, Precision,
+};
 pub use self::png::{encode_png, Bits, PngOptions, PngSpace};
 
 use crate::film::Film;

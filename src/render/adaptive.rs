@@ -224,7 +224,7 @@ pub(super) fn run<T: Real>(
     tolerance: f64,
     max: u32,
     cancel: Option<&AtomicBool>,
-) -> Result<Film, Cancelled> {
+) -> Result<(Film, Vec<bool>), Cancelled> {
     let (width, height) = (scene.width as usize, scene.height as usize);
     let coarse = sample_pattern(4);
     let fine = sample_pattern(max.max(4));
@@ -296,7 +296,8 @@ pub(super) fn run<T: Real>(
             lanes::dispatch(tracer.isa, kernel);
         });
     cancelled(cancel)?;
-    Ok(film)
+    // Which pixels took the full pattern: what the AOV layers must sample too.
+    Ok((film, rerender))
 }
 
 #[cfg(test)]

@@ -6,8 +6,11 @@
 
 mod adaptive;
 pub mod camera;
+mod layers;
 pub mod shading;
 mod shadows;
+
+pub use layers::render_with_layers;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -178,6 +181,18 @@ impl<V: Vector> LaneSamples<V> {
     }
 }
 
+/// Where a vector of camera rays met the object and the floor.
+#[derive(Clone, Copy, Debug)]
+struct Seen<V: Vector> {
+    /// The rays' unit directions.
+    d: [V; 3],
+    object: LaneHits<V>,
+    floor: LaneHits<V>,
+    /// Rays whose first surface is the object; likewise the floor.
+    on_object: V::Mask,
+    on_floor: V::Mask,
+}
+
 /// A ray that met nothing.
 const SEEN_BACKGROUND: u8 = 1;
 /// A ray that met the preset shape first.
@@ -271,10 +286,9 @@ impl<T: Real> Tracer<T> {
         acc.map(|v| v * inv)
     }
 
-    /// The rays through image-plane positions `(px, py)`, a vector at once:
-    /// what [`Tracer::sample`] gives for each, bit for bit.
+    /// What the rays through image-plane positions `(px, py)` meet first.
     #[inline(always)]
-    fn trace_lanes<V: Vector>(&self, px: V, py: V) -> LaneSamples<V> {
+    fn hits_lanes<V: Vector>(&self, px: V, py: V) -> Seen<V> {
         let origin = self.rays.origin();
         let d = self.rays.directions(px, py);
         let object = self.shape.intersect_lanes(origin, d);
@@ -285,6 +299,26 @@ impl<T: Real> Tracer<T> {
         // As `nearest`: the floor where it is strictly nearer or the object missed.
         let on_floor = floor.hit & (!object.hit | floor.t.lt(object.t));
         let on_object = object.hit & !on_floor;
+        Seen {
+            d,
+            object,
+            floor,
+            on_object,
+            on_floor,
+        }
+    }
+
+    /// The rays through image-plane positions `(px, py)`, a vector at once:
+    /// what [`Tracer::sample`] gives for each, bit for bit.
+    #[inline(always)]
+    fn trace_lanes<V: Vector>(&self, px: V, py: V) -> LaneSamples<V> {
+        let Seen {
+            d,
+            object,
+            floor,
+            on_object,
+            on_floor,
+        } = self.hits_lanes(px, py);
         // V = -ray direction (see `inputs`).
         let to_eye = V::neg3(d);
         let mut rgb = [V::splat(0.0); 3];
@@ -340,9 +374,19 @@ impl<T: Real> Tracer<T> {
     }
 
     fn run(&self, scene: &Scene, cancel: Option<&AtomicBool>) -> Result<Film, Cancelled> {
+        Ok(self.run_with_patterns(scene, cancel)?.0)
+    }
+
+    /// The film, and for adaptive sampling which pixels took the full pattern.
+    fn run_with_patterns(
+        &self,
+        scene: &Scene,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(Film, Option<Vec<bool>>), Cancelled> {
         match scene.samples {
-            Samples::Fixed(n) => self.run_fixed(scene, &sample_pattern(n), cancel),
-            Samples::Auto { tolerance, max } => adaptive::run(self, scene, tolerance, max, cancel),
+            Samples::Fixed(n) => Ok((self.run_fixed(scene, &sample_pattern(n), cancel)?, None)),
+            Samples::Auto { tolerance, max } => adaptive::run(self, scene, tolerance, max, cancel)
+                .map(|(film, fine)| (film, Some(fine))),
         }
     }
 

@@ -491,7 +491,8 @@ impl<T: Real> Shader<T> {
             let mut light = V::scale3(V::splat3(term.diffuse), n_dot_l);
             if SPLIT {
                 for c in 0..3 {
-                    diffuse_sum[c] = V::select(lit, diffuse_sum[c] + factor * light[c], diffuse_sum[c]);
+                    diffuse_sum[c] =
+                        V::select(lit, diffuse_sum[c] + factor * light[c], diffuse_sum[c]);
                 }
             }
             if let Some(ks_is) = term.specular {

@@ -13,7 +13,7 @@ use serde::Deserialize;
 
 use super::hex::decode_hex;
 use crate::colour::{kelvin_rgb, KELVIN_RANGE};
-use crate::encode::{Bits, Compression, Precision, Space};
+use crate::encode::{Bits, Compression, Layers, Precision, Space};
 
 use super::{
     Attenuation, Camera, Encoding, Error, ErrorKind, ExrOptions, Format, Light, Material, Output,
@@ -148,6 +148,17 @@ struct WireOutput {
     precision: Option<WirePrecision>,
     compression: Option<WireCompression>,
     space: Option<WireSpace>,
+    layers: Option<Vec<WireLayer>>,
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+enum WireLayer {
+    Ambient,
+    Diffuse,
+    Specular,
+    Normal,
+    Depth,
 }
 
 #[derive(Deserialize, Clone, Copy)]
@@ -752,6 +763,23 @@ impl WireOutput {
             Some(WireCompression::Piz) => Compression::Piz,
             Some(WireCompression::Pxr24) => Compression::Pxr24,
         };
+        let mut layers = Layers::default();
+        for (i, &layer) in self.layers.iter().flatten().enumerate() {
+            let slot = match layer {
+                WireLayer::Ambient => &mut layers.ambient,
+                WireLayer::Diffuse => &mut layers.diffuse,
+                WireLayer::Specular => &mut layers.specular,
+                WireLayer::Normal => &mut layers.normal,
+                WireLayer::Depth => &mut layers.depth,
+            };
+            if *slot {
+                return Err(Error::invalid(
+                    format!("output.layers[{i}]"),
+                    "names a layer already in the list",
+                ));
+            }
+            *slot = true;
+        }
         Ok(Output {
             format,
             png: PngOptions {
@@ -763,6 +791,7 @@ impl WireOutput {
                 precision,
                 compression,
                 space: space.exr().unwrap_or_default(),
+                layers,
             },
             space,
         })
@@ -989,9 +1018,10 @@ pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
             precision,
             compression,
             space,
+            layers,
         }) => json!({ "exr": {
             "precision": format!("{precision:?}"), "compression": format!("{compression:?}"),
-            "space": format!("{space:?}")
+            "space": format!("{space:?}"), "layers": format!("{layers:?}")
         } }),
     };
     let canonical: Value = json!({
