@@ -551,3 +551,219 @@ fn a_highlight_at_eight_times_white_is_brighter_than_white_and_not_clipped_in_pq
     // 10000: clamped to the peak, 65535.
     assert_eq!((white, highlight, past_peak), (38055, 52738, 65535));
 }
+
+#[test]
+fn exr_layers_equal_the_reference_and_add_up_to_the_beauty() {
+    use exr::prelude::FlatSamples;
+    let colour = json(&fixtures().join("reference/colour.json"));
+    let mut layered = 0;
+    for (name, body) in valid_scenes() {
+        let scene = scene::parse(&body).expect("valid");
+        let Some(swatch::encode::Encoding::Exr(options)) = scene.output.encoding(Format::Exr)
+        else {
+            continue;
+        };
+        if !options.layers.any() {
+            continue;
+        }
+        layered += 1;
+        let encoding = swatch::encode::Encoding::Exr(options);
+        let bytes = swatch::job::run(&scene, &encoding, &RenderOptions::default())
+            .expect("renders")
+            .bytes;
+        let image = read_exr(bytes);
+        let half = options.precision == Precision::Half;
+        let channel = |n: &str| -> Option<Vec<f64>> {
+            image
+                .layer_data
+                .channel_data
+                .list
+                .iter()
+                .find(|c| c.name.to_string() == n)
+                .map(|c| match &c.sample_data {
+                    FlatSamples::F32(v) if !half => v.iter().map(|&x| f64::from(x)).collect(),
+                    FlatSamples::F16(v) if half => {
+                        v.iter().map(|x| f64::from(x.to_f32())).collect()
+                    }
+                    _ => panic!("{name}: {n} has the wrong sample type"),
+                })
+        };
+        // Channel names, sorted as OpenEXR stores them (contract 6.3).
+        let names: Vec<String> = image
+            .layer_data
+            .channel_data
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect();
+        let mut sorted = names.clone();
+        sorted.sort();
+        assert_eq!(names, sorted, "{name}");
+        let reference = f64s(&read(
+            &fixtures().join(format!("reference/{name}.layers.f64")),
+        ));
+        let edges = reference_render(&name).edges;
+        // The reference is in Rec.709; a colour layer in another space is
+        // compared through colour-science's matrix.
+        let matrix: Option<[[f64; 3]; 3]> = match options.space {
+            ExrSpace::Rec709 => None,
+            space => {
+                let key = match space {
+                    ExrSpace::DisplayP3 => "display-p3",
+                    ExrSpace::Rec2020 => "rec2020",
+                    _ => "acescg",
+                };
+                let m = &colour["matrices"][key];
+                Some(std::array::from_fn(|i| {
+                    std::array::from_fn(|j| m[i][j].as_f64().expect("number"))
+                }))
+            }
+        };
+        let file_bound = if half { 2e-3 } else { 5e-5 };
+        let mut worst = 0.0f64;
+        let groups = [
+            (
+                options.layers.ambient,
+                ["ambient.R", "ambient.G", "ambient.B"],
+                0usize,
+                true,
+            ),
+            (
+                options.layers.diffuse,
+                ["diffuse.R", "diffuse.G", "diffuse.B"],
+                3,
+                true,
+            ),
+            (
+                options.layers.specular,
+                ["specular.R", "specular.G", "specular.B"],
+                6,
+                true,
+            ),
+            (options.layers.normal, ["N.X", "N.Y", "N.Z"], 9, false),
+        ];
+        for (wanted, names, offset, is_colour) in groups {
+            let values: Vec<Option<Vec<f64>>> = names.iter().map(|n| channel(n)).collect();
+            assert_eq!(
+                values.iter().all(Option::is_some),
+                wanted,
+                "{name}: {names:?}"
+            );
+            if !wanted {
+                continue;
+            }
+            let values: Vec<Vec<f64>> = values.into_iter().flatten().collect();
+            for (i, px) in reference.chunks_exact(13).enumerate() {
+                if edges.get(i).copied().unwrap_or(false) {
+                    continue;
+                }
+                let mut expected = [px[offset], px[offset + 1], px[offset + 2]];
+                if let (true, Some(m)) = (is_colour, matrix) {
+                    expected = std::array::from_fn(|r| {
+                        m[r][0] * expected[0] + m[r][1] * expected[1] + m[r][2] * expected[2]
+                    });
+                }
+                for c in 0..3 {
+                    worst = worst.max(linear_error(values[c][i], expected[c]));
+                }
+            }
+        }
+        assert_eq!(channel("Z").is_some(), options.layers.depth, "{name}: Z");
+        if let Some(z) = channel("Z") {
+            let missing = if half { 65504.0 } else { f64::from(f32::MAX) };
+            for (i, px) in reference.chunks_exact(13).enumerate() {
+                if px[12] < 0.0 {
+                    assert_eq!(z[i], missing, "{name}: pixel {i} has no hit");
+                } else if !edges.get(i).copied().unwrap_or(false) {
+                    worst = worst.max(linear_error(z[i], px[12]));
+                }
+            }
+        }
+        // The identity of contract 6.3, from the file's own channels:
+        // R = ambient.R + diffuse.R + specular.R + mean(miss ? bg.r bg.a : 0).
+        if options.layers.ambient && options.layers.diffuse && options.layers.specular {
+            let [br, bgc, bb, ba] = scene.background;
+            let (a, mut identity) = (channel("A").expect("A"), 0.0f64);
+            for (c, (beauty, bgv)) in ["R", "G", "B"].into_iter().zip([br, bgc, bb]).enumerate() {
+                let r = channel(beauty).expect("beauty");
+                let names = [
+                    ["ambient.R", "ambient.G", "ambient.B"],
+                    ["diffuse.R", "diffuse.G", "diffuse.B"],
+                    ["specular.R", "specular.G", "specular.B"],
+                ];
+                let parts: Vec<Vec<f64>> = names
+                    .iter()
+                    .map(|n| channel(n[c]).expect("layer"))
+                    .collect();
+                for i in 0..r.len() {
+                    // The share of samples that missed: (1 - A) / (1 - bg.a).
+                    let missed = if ba < 1.0 {
+                        (1.0 - a[i]) / (1.0 - ba)
+                    } else {
+                        0.0
+                    };
+                    let mut bg_term = [0.0; 3];
+                    bg_term[c] = missed * bgv * ba;
+                    let bg_term = match matrix {
+                        None => bg_term[c],
+                        Some(m) => {
+                            let v = [br * ba * missed, bgc * ba * missed, bb * ba * missed];
+                            m[c][0] * v[0] + m[c][1] * v[1] + m[c][2] * v[2]
+                        }
+                    };
+                    let sum = parts[0][i] + parts[1][i] + parts[2][i] + bg_term;
+                    identity = identity.max((r[i] - sum).abs() / r[i].abs().max(1.0));
+                }
+            }
+            println!("{name:40} layers: max error {worst:.2e} vs reference, identity within {identity:.1e}");
+            assert!(
+                identity <= if half { 4e-3 } else { 1e-6 },
+                "{name}: identity {identity}"
+            );
+        } else {
+            println!("{name:40} layers: max error {worst:.2e} vs reference");
+        }
+        assert!(worst <= file_bound, "{name}: {worst}");
+    }
+    assert!(layered >= 3, "{layered} layered fixtures");
+}
+
+#[test]
+fn layers_with_adaptive_sampling_add_up_to_the_beauty() {
+    // The layers sample each pixel as the adaptive beauty did (4 rays, or the
+    // full pattern where it refined), so the identity holds there too. (A
+    // transparent background: its term is 0, R = ambient + diffuse + specular.)
+    let body = br#"{"geometry": "torus", "floor": true, "shadows": true, "samples": "auto",
+        "width": 48, "height": 36,
+        "output": {"format": "exr", "layers": ["ambient", "diffuse", "specular"]}}"#;
+    let scene = scene::parse(body).expect("valid");
+    let encoding = scene.output.encoding(Format::Exr).expect("exr");
+    let bytes = swatch::job::run(&scene, &encoding, &RenderOptions::default())
+        .expect("renders")
+        .bytes;
+    let image = read_exr(bytes);
+    let channel = |n: &str| -> Vec<f64> {
+        let c = image
+            .layer_data
+            .channel_data
+            .list
+            .iter()
+            .find(|c| c.name.to_string() == n);
+        c.expect("channel")
+            .sample_data
+            .values_as_f32()
+            .map(f64::from)
+            .collect()
+    };
+    let mut worst = 0.0f64;
+    for c in ["R", "G", "B"] {
+        let r = channel(c);
+        let parts = ["ambient", "diffuse", "specular"].map(|l| channel(&format!("{l}.{c}")));
+        for i in 0..r.len() {
+            let sum = parts[0][i] + parts[1][i] + parts[2][i];
+            worst = worst.max((r[i] - sum).abs() / r[i].abs().max(1.0));
+        }
+    }
+    println!("adaptive layers: identity within {worst:.1e}");
+    assert!(worst <= 1e-6, "{worst}");
+}
