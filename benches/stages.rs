@@ -162,6 +162,43 @@ fn main() {
         with.as_secs_f64() / plain.as_secs_f64()
     );
 
+    // What AOV layers cost (contract 6.3): all five, f32, no compression.
+    let options = RenderOptions::default();
+    let beauty = median(|| {
+        black_box(swatch::render::render_with(black_box(&scene), &options).ok());
+    });
+    let layered = median(|| {
+        black_box(swatch::render::render_with_layers(black_box(&scene), &options).ok());
+    });
+    let all = swatch::encode::Layers {
+        ambient: true,
+        diffuse: true,
+        specular: true,
+        normal: true,
+        depth: true,
+    };
+    let exr_options = |layers| ExrOptions {
+        precision: Precision::Float,
+        compression: Compression::None,
+        space: swatch::encode::ExrSpace::Rec709,
+        layers,
+    };
+    let (film, layers) = swatch::render::render_with_layers(&scene, &options).expect("renders");
+    let plain_encode = median(|| {
+        black_box(encode_exr(&film, &exr_options(swatch::encode::Layers::default())).ok());
+    });
+    let layered_encode = median(|| {
+        black_box(swatch::encode::encode_exr_layers(&film, Some(&layers), &exr_options(all)).ok());
+    });
+    println!(
+        "\nglossy_sphere_floor_4_lights 512² layers (all five, f32 EXR): render {:.2} -> {:.2} ms, \
+         encode {:.2} -> {:.2} ms (4 -> 17 channels)",
+        ms(beauty),
+        ms(layered),
+        ms(plain_encode),
+        ms(layered_encode)
+    );
+
     // What an output space costs to encode (contract 6.4): one 3x3 per pixel.
     let film = swatch::render::render(&scene);
     println!("\nglossy_sphere_floor_4_lights 512² encode by output space (film already rendered)");

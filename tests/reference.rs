@@ -767,3 +767,20 @@ fn layers_with_adaptive_sampling_add_up_to_the_beauty() {
     println!("adaptive layers: identity within {worst:.1e}");
     assert!(worst <= 1e-6, "{worst}");
 }
+
+#[test]
+fn the_beauty_of_a_layered_render_is_the_plain_renders_bit_for_bit() {
+    for body in [
+        &br#"{"geometry": "sphere", "floor": true, "shadows": true, "width": 37, "height": 23, "samples": 3,
+             "background": [0.1, 0.2, 0.3, 0.4]}"#[..],
+        br#"{"geometry": "torus", "width": 31, "height": 17, "samples": "auto"}"#,
+        br#"{"geometry": "cube", "floor": true, "width": 29, "height": 19,
+             "lights": [{"kind": "spot", "position": [0, 4, 1], "cutoff_deg": 40}]}"#,
+    ] {
+        let scene = scene::parse(body).expect("valid");
+        let options = RenderOptions::default();
+        let (beauty, _) = swatch::render::render_with_layers(&scene, &options).expect("renders");
+        let plain = render_with(&scene, &options).expect("renders");
+        assert_eq!(beauty.pixels, plain.pixels, "{}", String::from_utf8_lossy(body));
+    }
+}

@@ -160,44 +160,71 @@ fn channel_list(layers: Layers) -> Vec<(&'static str, Source)> {
 /// converted as they are read.
 struct Samples<'a> {
     beauty: Cow<'a, [[f64; 4]]>,
-    layers: Option<&'a [LayerPixel]>,
-    matrix: Option<&'a Matrix3>,
+    /// The layers, their colours already in the file's space.
+    layers: Cow<'a, [LayerPixel]>,
     /// What a pixel that no sample hit has as its depth: the largest finite
     /// value of the channel's type (f32::MAX, or 65504 in half).
     no_depth: f32,
 }
 
-impl Samples<'_> {
-    fn value(&self, source: Source, i: usize) -> f32 {
-        let colour = |rgb: [f64; 3], c: usize| {
-            let v = match self.matrix {
-                None => rgb[c],
-                Some(m) => spaces::apply(m, rgb)[c],
-            };
-            let limit = f64::from(f32::MAX);
-            v.clamp(-limit, limit) as f32
+impl<'a> Samples<'a> {
+    fn new(
+        beauty: &'a [[f64; 4]],
+        layers: &'a [LayerPixel],
+        matrix: Option<&Matrix3>,
+        no_depth: f32,
+    ) -> Samples<'a> {
+        let layers = match matrix {
+            Some(m) if !layers.is_empty() => {
+                let limit = f64::from(f32::MAX);
+                let convert = |rgb: [f64; 3]| spaces::apply(m, rgb).map(|v| v.clamp(-limit, limit));
+                Cow::Owned(
+                    layers
+                        .iter()
+                        .map(|l| LayerPixel {
+                            ambient: convert(l.ambient),
+                            diffuse: convert(l.diffuse),
+                            specular: convert(l.specular),
+                            ..*l
+                        })
+                        .collect(),
+                )
+            }
+            _ => Cow::Borrowed(layers),
         };
-        let layer = |i: usize| {
-            self.layers
-                .and_then(|l| l.get(i))
-                .copied()
-                .unwrap_or_default()
+        Samples {
+            beauty: in_space(beauty, matrix),
+            layers,
+            no_depth,
+        }
+    }
+
+    /// Channel `source` of pixels `first..first + out.len()`, as f32.
+    fn fill(&self, source: Source, first: usize, out: &mut [f32]) {
+        let range = first..first + out.len();
+        // The film and the layers are within f32's range by construction (the
+        // depth aside): the casts only round.
+        let layers = || self.layers.get(range.clone()).unwrap_or_default().iter();
+        let each = |out: &mut [f32], f: &dyn Fn(&LayerPixel) -> f32| {
+            out.iter_mut().zip(layers()).for_each(|(o, l)| *o = f(l));
         };
         match source {
-            // The film is within f32's range by construction: the cast only rounds.
-            Source::Beauty(c) => self.beauty[i][c] as f32,
-            Source::Ambient(c) => colour(layer(i).ambient, c),
-            Source::Diffuse(c) => colour(layer(i).diffuse, c),
-            Source::Specular(c) => colour(layer(i).specular, c),
-            Source::Normal(c) => layer(i).normal[c] as f32,
-            Source::Depth => {
-                let z = layer(i).depth;
-                if z.is_finite() {
-                    (z as f32).clamp(-self.no_depth, self.no_depth)
+            Source::Beauty(c) => {
+                for (o, p) in out.iter_mut().zip(&self.beauty[range.clone()]) {
+                    *o = p[c] as f32;
+                }
+            }
+            Source::Ambient(c) => each(out, &|l| l.ambient[c] as f32),
+            Source::Diffuse(c) => each(out, &|l| l.diffuse[c] as f32),
+            Source::Specular(c) => each(out, &|l| l.specular[c] as f32),
+            Source::Normal(c) => each(out, &|l| l.normal[c] as f32),
+            Source::Depth => each(out, &|l| {
+                if l.depth.is_finite() {
+                    (l.depth as f32).clamp(-self.no_depth, self.no_depth)
                 } else {
                     self.no_depth
                 }
-            }
+            }),
         }
     }
 }
@@ -297,18 +324,17 @@ pub fn encode_exr_layers(
     }
     let size = (film.width as usize, film.height as usize);
     let matrix = options.space.matrix();
-    let samples = Samples {
-        beauty: in_space(&film.pixels, matrix.as_ref()),
-        layers: layer_pixels,
-        matrix: matrix.as_ref(),
-        no_depth: no_depth(options.precision),
-    };
+    let samples = Samples::new(
+        &film.pixels,
+        layer_pixels.unwrap_or_default(),
+        matrix.as_ref(),
+        no_depth(options.precision),
+    );
     let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = list
         .iter()
         .map(|&(name, source)| {
-            let values = (0..film.pixels.len())
-                .map(|i| samples.value(source, i))
-                .collect();
+            let mut values = vec![0.0f32; film.pixels.len()];
+            samples.fill(source, 0, &mut values);
             channel(name, values, options.precision)
         })
         .collect();
@@ -429,12 +455,10 @@ fn encode_blocks(
         .enumerate()
         .map(|(block, pixels)| {
             let first = block * width * lines;
-            let samples = Samples {
-                beauty: in_space(pixels, matrix.as_ref()),
-                layers: layers.map(|l| &l[first..(first + pixels.len()).min(l.len())]),
-                matrix: matrix.as_ref(),
-                no_depth: no_depth(precision),
-            };
+            let block_layers = layers.map_or(&[][..], |l| {
+                &l[first.min(l.len())..(first + pixels.len()).min(l.len())]
+            });
+            let samples = Samples::new(pixels, block_layers, matrix.as_ref(), no_depth(precision));
             match blocking {
                 Blocking::Raw => raw_block(&samples, pixels.len(), width, precision, list),
                 Blocking::Zips | Blocking::Zip => {
@@ -481,9 +505,7 @@ fn raw_block(
     let mut half = vec![f16::ZERO; width];
     for row in (0..count).step_by(width.max(1)) {
         for &(_, source) in list {
-            for (x, v) in line.iter_mut().enumerate() {
-                *v = samples.value(source, row + x);
-            }
+            samples.fill(source, row, &mut line);
             match precision {
                 Precision::Float => raw.extend(line.iter().flat_map(|v| v.to_le_bytes())),
                 Precision::Half => {
@@ -590,12 +612,7 @@ mod tests {
         let noisy = &film.pixels[32 * width as usize..];
         assert_eq!(
             zip_block(
-                &Samples {
-                    beauty: Cow::Borrowed(noisy),
-                    layers: None,
-                    matrix: None,
-                    no_depth: f32::MAX,
-                },
+                &Samples::new(noisy, &[], None, f32::MAX),
                 noisy.len(),
                 width as usize,
                 Precision::Float,

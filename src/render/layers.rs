@@ -26,6 +26,9 @@ pub fn render_with_layers(
         ..*options
     };
     let tracer = Tracer::<f64>::new(scene, &options);
+    if let Samples::Fixed(n) = scene.samples {
+        return fixed(&tracer, scene, &sample_pattern(n), options.cancel);
+    }
     let (film, fine) = tracer.run_with_patterns(scene, options.cancel)?;
     let (coarse, full) = match scene.samples {
         Samples::Fixed(n) => (sample_pattern(n), None),
@@ -62,6 +65,137 @@ pub fn render_with_layers(
             pixels,
         },
     ))
+}
+
+/// Fixed sampling: the beauty and its layers in one pass, `N` neighbouring
+/// pixels at a time; the beauty is summed as the plain fixed pass sums it (the
+/// same samples, in pattern order), so it is that pass's film, bit for bit.
+fn fixed(
+    tracer: &Tracer<f64>,
+    scene: &Scene,
+    offsets: &[[f64; 2]],
+    cancel: Option<&std::sync::atomic::AtomicBool>,
+) -> Result<(Film, LayerFilm), Cancelled> {
+    let width = scene.width as usize;
+    let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
+    let mut pixels = vec![LayerPixel::default(); film.pixels.len()];
+    film.pixels
+        .par_chunks_mut(width)
+        .zip(pixels.par_chunks_mut(width))
+        .enumerate()
+        .for_each(|(y, (beauty, layers))| {
+            if cancelled(cancel).is_err() {
+                return;
+            }
+            let kernel = FixedLayerRow {
+                tracer,
+                forward: scene.camera.forward,
+                y: y as u32,
+                offsets,
+                beauty,
+                layers,
+            };
+            lanes::dispatch(tracer.isa, kernel);
+        });
+    cancelled(cancel)?;
+    Ok((
+        film,
+        LayerFilm {
+            width: scene.width,
+            height: scene.height,
+            pixels,
+        },
+    ))
+}
+
+/// One row of beauty and layers at fixed sampling.
+struct FixedLayerRow<'a> {
+    tracer: &'a Tracer<f64>,
+    forward: DVec3,
+    y: u32,
+    offsets: &'a [[f64; 2]],
+    beauty: &'a mut [[f64; 4]],
+    layers: &'a mut [LayerPixel],
+}
+
+impl LaneKernel for FixedLayerRow<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        let inv = 1.0 / self.offsets.len() as f64;
+        let py = f64::from(self.y);
+        let bg = self.tracer.background;
+        for ((x0, out), layer_out) in (0u32..)
+            .step_by(V::N)
+            .zip(self.beauty.chunks_mut(V::N))
+            .zip(self.layers.chunks_mut(V::N))
+        {
+            let x = V::from_fn(|i| f64::from(x0 + i as u32));
+            let zero = V::splat(0.0);
+            let mut acc = [zero; 4];
+            let mut parts = [[zero; 3]; 4];
+            let (mut depth, mut hits) = (zero, zero);
+            for &[ox, oy] in self.offsets {
+                let l = layer_lanes(
+                    self.tracer,
+                    self.forward,
+                    x + V::splat(ox),
+                    V::splat(py + oy),
+                );
+                // The beauty exactly as `trace_lanes` gives it.
+                let [r, g, b] = l.terms.total;
+                let rgba = [
+                    V::select(l.hit, super::film_lanes(r), V::splat(bg[0])),
+                    V::select(l.hit, super::film_lanes(g), V::splat(bg[1])),
+                    V::select(l.hit, super::film_lanes(b), V::splat(bg[2])),
+                    V::select(l.hit, V::splat(1.0), V::splat(bg[3])),
+                ];
+                acc = [
+                    acc[0] + rgba[0],
+                    acc[1] + rgba[1],
+                    acc[2] + rgba[2],
+                    acc[3] + rgba[3],
+                ];
+                let terms = [l.terms.ambient, l.terms.diffuse, l.terms.specular, l.normal];
+                for k in 0..4 {
+                    for c in 0..3 {
+                        parts[k][c] = parts[k][c] + terms[k][c];
+                    }
+                }
+                depth = depth + l.depth;
+                hits = hits + V::select(l.hit, V::splat(1.0), zero);
+            }
+            let inv = V::splat(inv);
+            let mean = [
+                (acc[0] * inv).to_array(),
+                (acc[1] * inv).to_array(),
+                (acc[2] * inv).to_array(),
+                (acc[3] * inv).to_array(),
+            ];
+            let mut arrays = [[[0.0; crate::lanes::MAX_LANES]; 3]; 4];
+            for k in 0..4 {
+                for c in 0..3 {
+                    arrays[k][c] = (parts[k][c] * inv).to_array();
+                }
+            }
+            let (depth, hits) = (depth.to_array(), hits.to_array());
+            for (i, (o, lo)) in out.iter_mut().zip(layer_out.iter_mut()).enumerate() {
+                *o = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
+                let pick = |k: usize| [arrays[k][0][i], arrays[k][1][i], arrays[k][2][i]];
+                *lo = LayerPixel {
+                    ambient: pick(0).map(to_film),
+                    diffuse: pick(1).map(to_film),
+                    specular: pick(2).map(to_film),
+                    normal: pick(3),
+                    depth: if hits[i] > 0.0 {
+                        depth[i] / hits[i]
+                    } else {
+                        f64::INFINITY
+                    },
+                };
+            }
+        }
+    }
 }
 
 /// What a vector of rays gives the layers.
@@ -149,16 +283,16 @@ fn layer_lanes<V: Vector>(tracer: &Tracer<f64>, forward: DVec3, px: V, py: V) ->
     let hit = on_object | on_floor;
     let eye = V::splat3(tracer.rays.origin().to_array());
     let depth = V::dot(V::sub3(point, eye), V::splat3(forward.to_array()));
-    let keep = |v: [V; 3]| V::select3(hit, v, [zero; 3]);
+    let none = [zero; 3];
     LayerLanes {
         hit,
         terms: Terms {
-            total: keep(t.total),
-            ambient: keep(t.ambient),
-            diffuse: keep(t.diffuse),
-            specular: keep(t.specular),
+            total: V::select3(hit, t.total, none),
+            ambient: V::select3(hit, t.ambient, none),
+            diffuse: V::select3(hit, t.diffuse, none),
+            specular: V::select3(hit, t.specular, none),
         },
-        normal: keep(normal),
+        normal: V::select3(hit, normal, none),
         depth: V::select(hit, depth, zero),
     }
 }
