@@ -38,6 +38,8 @@ struct Variant {
     precision: ShadingPrecision,
     exact_powers: bool,
     encoder: Encoder,
+    /// Shadows on (contract 6.1): compared with a reference with shadows.
+    shadows: bool,
 }
 
 fn variants() -> Vec<Variant> {
@@ -47,6 +49,15 @@ fn variants() -> Vec<Variant> {
         precision,
         exact_powers,
         encoder,
+        shadows: false,
+    };
+    let shadowed = |name, samples| Variant {
+        name,
+        samples,
+        precision: ShadingPrecision::Double,
+        exact_powers: false,
+        encoder: Encoder::Exact,
+        shadows: true,
     };
     use Encoder::*;
     use ShadingPrecision::*;
@@ -77,6 +88,8 @@ fn variants() -> Vec<Variant> {
             false,
             Table4096,
         ),
+        shadowed("1 spp shadows", Samples::Fixed(1)),
+        shadowed("16 spp shadows", Samples::Fixed(16)),
     ]
 }
 
@@ -173,21 +186,28 @@ fn main() -> anyhow::Result<()> {
         request["width"] = SIZE.into();
         request["height"] = SIZE.into();
         let base: Scene = swatch::scene::parse(&serde_json::to_vec(&request)?)?;
-        let reference = {
+        let reference_of = |shadows: bool| {
             let mut s = base.clone();
             s.samples = Samples::Fixed(256);
+            s.shadows = shadows;
             render_with(
                 &s,
                 &RenderOptions {
                     exact_powers: true,
                     ..RenderOptions::default()
                 },
-            )?
+            )
         };
-        let reference_codes = encode_codes(&reference, Encoder::Exact);
+        let references = [reference_of(false)?, reference_of(true)?];
+        let reference_codes = references
+            .each_ref()
+            .map(|r| encode_codes(r, Encoder::Exact));
         for v in variants() {
+            let reference = &references[usize::from(v.shadows)];
+            let reference_codes = &reference_codes[usize::from(v.shadows)];
             let mut scene = base.clone();
             scene.samples = v.samples;
+            scene.shadows = v.shadows;
             let options = RenderOptions {
                 precision: v.precision,
                 exact_powers: v.exact_powers,
