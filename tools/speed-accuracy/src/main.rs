@@ -230,14 +230,14 @@ fn main() -> anyhow::Result<()> {
                     }
                 }
             });
-            let (max_abs, mean_abs) = errors(&film, &reference);
+            let (max_abs, mean_abs) = errors(&film, reference);
             rows.push(Row {
                 scene: name.clone(),
                 variant: v.name,
                 time_ms: time.as_secs_f64() * 1e3,
                 max_abs,
                 mean_abs,
-                code_fraction: fraction_differing(&codes, &reference_codes),
+                code_fraction: fraction_differing(&codes, reference_codes),
                 encoder_code_fraction: fraction_differing(
                     &codes,
                     &encode_codes(&film, Encoder::Exact),
