@@ -33,7 +33,20 @@ pub struct ServeConfig {
     /// Time limit of one request (queueing and rendering), in milliseconds; past it, 503.
     #[arg(long, env = "SWATCH_TIMEOUT_MS", default_value_t = 10_000)]
     pub timeout_ms: u64,
+    /// Time a connection has to send complete request headers, in milliseconds
+    /// (also between requests on a kept-alive connection); past it, closed.
+    #[arg(long, env = "SWATCH_HEADER_TIMEOUT_MS", default_value_t = 10_000)]
+    pub header_timeout_ms: u64,
+    /// Connections served at once; past it, new ones wait in the kernel's
+    /// listen queue (the backlog, `LISTEN_BACKLOG`) until one closes.
+    #[arg(long, env = "SWATCH_MAX_CONNECTIONS", default_value_t = 1024)]
+    pub max_connections: usize,
 }
+
+/// The listen backlog: connections the kernel queues before the service
+/// accepts them. The usual 128 overflows when a thousand clients connect at
+/// once, and an overflowing SYN queue stalls healthy clients for a second.
+pub const LISTEN_BACKLOG: u32 = 1024;
 
 impl ServeConfig {
     /// The defaults, as if no flag or variable were given.
@@ -62,5 +75,10 @@ impl ServeConfig {
     /// The per-request time limit.
     pub fn timeout(&self) -> Duration {
         Duration::from_millis(self.timeout_ms)
+    }
+
+    /// The time limit for a request's headers.
+    pub fn header_timeout(&self) -> Duration {
+        Duration::from_millis(self.header_timeout_ms)
     }
 }

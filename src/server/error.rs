@@ -34,6 +34,12 @@ pub enum AppError {
         /// The limit, milliseconds, where the error knows it.
         ms: Option<u64>,
     },
+    /// The request body did not arrive within the request's time limit.
+    #[error("the request body did not arrive within {ms} ms")]
+    BodyTimeout {
+        /// The limit, milliseconds.
+        ms: u64,
+    },
     /// No such route.
     #[error("no route {0}")]
     NotFound(String),
@@ -92,6 +98,7 @@ impl AppError {
             AppError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             AppError::NotAcceptable(_) => StatusCode::NOT_ACCEPTABLE,
             AppError::Busy | AppError::Timeout { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            AppError::BodyTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
             AppError::NotFound(_) => StatusCode::NOT_FOUND,
             AppError::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
             AppError::BadBody(_) => StatusCode::BAD_REQUEST,

@@ -101,6 +101,20 @@ fn require_json(headers: &HeaderMap) -> Result<(), AppError> {
     )))
 }
 
+/// The body, by `deadline`: one trickled past it is a 408, and the request
+/// never reaches the render queue.
+async fn read_body_by(
+    headers: &HeaderMap,
+    body: Body,
+    state: &AppState,
+    deadline: tokio::time::Instant,
+) -> Result<Bytes, AppError> {
+    let ms = state.timeout.as_millis() as u64;
+    tokio::time::timeout_at(deadline, read_body(headers, body, state.max_body_bytes))
+        .await
+        .map_err(|_| AppError::BodyTimeout { ms })?
+}
+
 async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Bytes, AppError> {
     let declared = headers
         .get(header::CONTENT_LENGTH)
@@ -149,7 +163,9 @@ pub(super) async fn render(
     body: Body,
 ) -> Result<Response, AppError> {
     require_json(&headers)?;
-    let body = read_body(&headers, body, state.max_body_bytes).await?;
+    // The request's time limit starts now, with its headers complete.
+    let deadline = tokio::time::Instant::now() + state.timeout;
+    let body = read_body_by(&headers, body, &state, deadline).await?;
     let scene = scene::parse_with_limits(&body, &state.limits)?;
     let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
     let encoding = negotiate::encoding(&scene.output, accept).map_err(AppError::NotAcceptable)?;
@@ -158,7 +174,7 @@ pub(super) async fn render(
         return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, tag)]).into_response());
     }
     let pixels = u64::from(scene.width) * u64::from(scene.height);
-    let rendered = run_job(&state, scene, encoding).await?;
+    let rendered = run_job(&state, scene, encoding, deadline).await?;
     let stats = RenderStats {
         pixels,
         render_ms: rendered.render_time.as_secs_f64() * 1e3,
@@ -187,6 +203,7 @@ async fn run_job(
     state: &AppState,
     scene: Scene,
     encoding: Encoding,
+    deadline: tokio::time::Instant,
 ) -> Result<job::Rendered, AppError> {
     let admission = state.admit().ok_or(AppError::Busy)?;
     let cancel = Arc::new(AtomicBool::new(false));
@@ -214,7 +231,7 @@ async fn run_job(
         Ok::<_, AppError>(task.await??)
     };
     let ms = Some(state.timeout.as_millis() as u64);
-    tokio::time::timeout(state.timeout, work)
+    tokio::time::timeout_at(deadline, work)
         .await
         .map_err(|_elapsed| AppError::Timeout { ms })?
 }

@@ -5,5 +5,6 @@ mod helpers;
 mod load;
 mod render;
 mod shutdown;
+mod slow;
 #[path = "../support/mod.rs"]
 mod support;

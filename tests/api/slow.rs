@@ -1,0 +1,172 @@
+//! Slow and hostile clients, over real TCP: half-sent headers are closed at the
+//! header timeout while /healthz keeps answering, idle kept-alive connections
+//! are closed, a trickled body ends at the request's time limit with 408, and
+//! past --max-connections the server recovers once the holders go.
+
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpStream};
+use std::time::{Duration, Instant};
+
+use crate::helpers::{config, spawn_app, HEAVY};
+
+/// Whether the server has closed `stream` (EOF or reset) within `within`.
+fn closed_within(stream: &mut TcpStream, within: Duration) -> bool {
+    stream.set_read_timeout(Some(within)).expect("timeout");
+    let mut buf = [0u8; 512];
+    loop {
+        match stream.read(&mut buf) {
+            Ok(0) => return true,
+            Ok(_) => continue, // a 408 or similar before the close
+            Err(e)
+                if e.kind() == std::io::ErrorKind::WouldBlock
+                    || e.kind() == std::io::ErrorKind::TimedOut =>
+            {
+                return false
+            }
+            Err(_) => return true,
+        }
+    }
+}
+
+/// GET /healthz on a fresh connection: the status line and how long it took.
+fn healthz(addr: SocketAddr) -> (String, Duration) {
+    let start = Instant::now();
+    let mut s = TcpStream::connect(addr).expect("connect");
+    s.set_read_timeout(Some(Duration::from_secs(5)))
+        .expect("timeout");
+    s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n")
+        .expect("write");
+    let mut reply = String::new();
+    let _ = s.read_to_string(&mut reply);
+    (
+        reply.lines().next().unwrap_or("").to_owned(),
+        start.elapsed(),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn half_sent_headers_are_closed_at_the_header_timeout_while_healthz_answers() {
+    let _serial = HEAVY.lock().await;
+    let mut config = config();
+    config.header_timeout_ms = 500;
+    let app = spawn_app(config).await;
+    let addr = app.addr;
+    let result = tokio::task::spawn_blocking(move || {
+        // 400 half-sent requests (the test's client and server share one
+        // process and its descriptor limit, 1024 by default: 800 sockets).
+        let mut held: Vec<TcpStream> = (0..400)
+            .map(|_| {
+                let mut s = TcpStream::connect(addr).expect("connect");
+                s.write_all(b"POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Ty")
+                    .expect("write");
+                s
+            })
+            .collect();
+        let (status, took) = healthz(addr);
+        assert!(status.starts_with("HTTP/1.1 200"), "{status}");
+        assert!(took < Duration::from_millis(100), "healthz took {took:?}");
+        let start = Instant::now();
+        let mut closed = 0;
+        for s in held.iter_mut() {
+            // Each wait ends at its connection's close, so the total is ~the timeout.
+            let left = Duration::from_millis(2500).saturating_sub(start.elapsed());
+            closed += usize::from(closed_within(s, left.max(Duration::from_millis(1))));
+        }
+        (closed, start.elapsed(), took)
+    })
+    .await
+    .expect("join");
+    let (closed, elapsed, took) = result;
+    println!(
+        "half-sent headers: {closed}/400 closed within {elapsed:?}; healthz {took:?} meanwhile"
+    );
+    assert_eq!(closed, 400);
+    assert!(elapsed < Duration::from_millis(500 + 2000), "{elapsed:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_idle_kept_alive_connection_is_closed() {
+    let mut config = config();
+    config.header_timeout_ms = 300;
+    let app = spawn_app(config).await;
+    let addr = app.addr;
+    let closed = tokio::task::spawn_blocking(move || {
+        let mut s = TcpStream::connect(addr).expect("connect");
+        s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
+            .expect("write");
+        let mut buf = [0u8; 1024];
+        s.set_read_timeout(Some(Duration::from_secs(2)))
+            .expect("timeout");
+        let n = s.read(&mut buf).expect("a reply");
+        assert!(buf[..n].starts_with(b"HTTP/1.1 200"));
+        // Kept alive, then silent: closed within the header timeout + slack.
+        closed_within(&mut s, Duration::from_millis(2300))
+    })
+    .await
+    .expect("join");
+    assert!(closed, "an idle kept-alive connection stayed open");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_trickled_body_ends_at_the_time_limit_with_408() {
+    let mut config = config();
+    config.timeout_ms = 400;
+    let app = spawn_app(config).await;
+    let addr = app.addr;
+    let (reply, took) = tokio::task::spawn_blocking(move || {
+        let start = Instant::now();
+        let mut s = TcpStream::connect(addr).expect("connect");
+        s.write_all(
+            b"POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 1000\r\n\r\n{",
+        )
+        .expect("write");
+        s.set_read_timeout(Some(Duration::from_millis(100))).expect("timeout");
+        let mut reply = Vec::new();
+        let mut buf = [0u8; 1024];
+        // One byte every 100 ms, until the server answers.
+        while start.elapsed() < Duration::from_secs(5) {
+            if s.write_all(b" ").is_err() {
+                break;
+            }
+            match s.read(&mut buf) {
+                Ok(0) => break,
+                Ok(n) => {
+                    reply.extend_from_slice(&buf[..n]);
+                    break;
+                }
+                Err(_) => continue,
+            }
+        }
+        (String::from_utf8_lossy(&reply).into_owned(), start.elapsed())
+    })
+    .await
+    .expect("join");
+    println!("trickled body: {:?} after {took:?}", reply.lines().next());
+    assert!(reply.starts_with("HTTP/1.1 408"), "{reply}");
+    assert!(took < Duration::from_millis(400 + 1000), "{took:?}");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn past_max_connections_the_server_recovers() {
+    let mut config = config();
+    config.max_connections = 8;
+    config.header_timeout_ms = 300;
+    let app = spawn_app(config).await;
+    let addr = app.addr;
+    let (status, took) = tokio::task::spawn_blocking(move || {
+        // 20 silent connections hold every place (the rest wait in the backlog).
+        let held: Vec<TcpStream> = (0..20)
+            .map(|_| TcpStream::connect(addr).expect("connect"))
+            .collect();
+        let start = Instant::now();
+        // Once the header timeout frees the places, a client is served again.
+        let (status, _) = healthz(addr);
+        drop(held);
+        (status, start.elapsed())
+    })
+    .await
+    .expect("join");
+    println!("past max-connections: {status} after {took:?}");
+    assert!(status.starts_with("HTTP/1.1 200"), "{status}");
+    assert!(took < Duration::from_secs(3), "{took:?}");
+}
