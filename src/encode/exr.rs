@@ -127,27 +127,37 @@ enum Source {
 /// The file's channels in name order (as OpenEXR stores and sorts them:
 /// byte order, so upper case before lower case).
 fn channel_list(layers: Layers) -> Vec<(&'static str, Source)> {
-    let mut list = vec![
+    let beauty = [
         ("R", Source::Beauty(0)),
         ("G", Source::Beauty(1)),
         ("B", Source::Beauty(2)),
         ("A", Source::Beauty(3)),
     ];
-    if layers.ambient {
-        let names = ["ambient.R", "ambient.G", "ambient.B"];
-        list.extend((0..3).map(|c| (names[c], Source::Ambient(c))));
-    }
-    if layers.diffuse {
-        let names = ["diffuse.R", "diffuse.G", "diffuse.B"];
-        list.extend((0..3).map(|c| (names[c], Source::Diffuse(c))));
-    }
-    if layers.specular {
-        let names = ["specular.R", "specular.G", "specular.B"];
-        list.extend((0..3).map(|c| (names[c], Source::Specular(c))));
-    }
-    if layers.normal {
-        let names = ["N.X", "N.Y", "N.Z"];
-        list.extend((0..3).map(|c| (names[c], Source::Normal(c))));
+    /// Whether a layer is wanted, its channel names in component order, its source.
+    type Triple = (bool, [&'static str; 3], fn(usize) -> Source);
+    let triples: [Triple; 4] = [
+        (
+            layers.ambient,
+            ["ambient.R", "ambient.G", "ambient.B"],
+            Source::Ambient,
+        ),
+        (
+            layers.diffuse,
+            ["diffuse.R", "diffuse.G", "diffuse.B"],
+            Source::Diffuse,
+        ),
+        (
+            layers.specular,
+            ["specular.R", "specular.G", "specular.B"],
+            Source::Specular,
+        ),
+        (layers.normal, ["N.X", "N.Y", "N.Z"], Source::Normal),
+    ];
+    let mut list = beauty.to_vec();
+    for (wanted, names, source) in triples {
+        if wanted {
+            list.extend(names.into_iter().enumerate().map(|(c, n)| (n, source(c))));
+        }
     }
     if layers.depth {
         list.push(("Z", Source::Depth));

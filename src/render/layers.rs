@@ -143,13 +143,7 @@ impl LaneKernel for FixedLayerRow<'_> {
                     V::splat(py + oy),
                 );
                 // The beauty exactly as `trace_lanes` gives it.
-                let [r, g, b] = l.terms.total;
-                let rgba = [
-                    V::select(l.hit, super::film_lanes(r), V::splat(bg[0])),
-                    V::select(l.hit, super::film_lanes(g), V::splat(bg[1])),
-                    V::select(l.hit, super::film_lanes(b), V::splat(bg[2])),
-                    V::select(l.hit, V::splat(1.0), V::splat(bg[3])),
-                ];
+                let rgba = super::sample_lanes(l.hit, l.terms.total, bg);
                 acc = [
                     acc[0] + rgba[0],
                     acc[1] + rgba[1],

@@ -337,15 +337,8 @@ impl<T: Real> Tracer<T> {
             };
             rgb = V::select3(on_floor, lit, rgb);
         }
-        let hit = on_object | on_floor;
-        let bg = self.background;
         LaneSamples {
-            rgba: [
-                V::select(hit, film_lanes(rgb[0]), V::splat(bg[0])),
-                V::select(hit, film_lanes(rgb[1]), V::splat(bg[1])),
-                V::select(hit, film_lanes(rgb[2]), V::splat(bg[2])),
-                V::select(hit, V::splat(1.0), V::splat(bg[3])),
-            ],
+            rgba: sample_lanes(on_object | on_floor, rgb, self.background),
             on_object,
             on_floor,
         }
@@ -494,6 +487,19 @@ impl<T: Real> LaneKernel for FixedRow<'_, T> {
             }
         }
     }
+}
+
+/// A sample's premultiplied RGBA: the shaded value brought to the film's
+/// range where the ray hit, the (premultiplied) background elsewhere.
+#[inline(always)]
+fn sample_lanes<V: Vector>(hit: V::Mask, rgb: [V; 3], background: [f64; 4]) -> [V; 4] {
+    let bg = background;
+    [
+        V::select(hit, film_lanes(rgb[0]), V::splat(bg[0])),
+        V::select(hit, film_lanes(rgb[1]), V::splat(bg[1])),
+        V::select(hit, film_lanes(rgb[2]), V::splat(bg[2])),
+        V::select(hit, V::splat(1.0), V::splat(bg[3])),
+    ]
 }
 
 /// [`to_film`] on lanes, bit for bit: NaN to 0, then clamped to [0, f32::MAX]
