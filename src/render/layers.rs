@@ -8,11 +8,10 @@
 //! shadow tests.
 
 use glam::DVec3;
-use rayon::prelude::*;
 
 use super::shading::{to_film, NoShadows, Terms};
 use super::{cancelled, sample_pattern, Cancelled, RenderOptions, Seen, Tracer};
-use crate::film::{Film, LayerFilm, LayerPixel};
+use crate::film::{par_rows, par_rows_beside, Film, LayerFilm, LayerPixel, RowWriter};
 use crate::lanes::{self, LaneKernel, Vector, VectorMask};
 use crate::scene::{Samples, Scene};
 
@@ -35,28 +34,26 @@ pub fn render_with_layers(
         Samples::Auto { max, .. } => (sample_pattern(4), Some(sample_pattern(max.max(4)))),
     };
     let width = scene.width as usize;
-    let mut pixels = vec![LayerPixel::default(); width * scene.height as usize];
     let forward = scene.camera.forward;
-    pixels
-        .par_chunks_mut(width)
-        .enumerate()
-        .for_each(|(y, row)| {
-            if cancelled(options.cancel).is_err() {
-                return;
-            }
-            let fine_row = fine.as_ref().map(|f| &f[y * width..(y + 1) * width]);
-            let kernel = LayerRow {
-                tracer: &tracer,
-                forward,
-                y: y as u32,
-                coarse: &coarse,
-                full: full.as_deref(),
-                fine: fine_row,
-                row,
-            };
-            lanes::dispatch(tracer.isa, kernel);
-        });
+    let pixels = par_rows(width, scene.height as usize, |y, row| {
+        if cancelled(options.cancel).is_err() {
+            return;
+        }
+        let fine_row = fine.as_ref().map(|f| &f[y * width..(y + 1) * width]);
+        let kernel = LayerRow {
+            tracer: &tracer,
+            forward,
+            y: y as u32,
+            coarse: &coarse,
+            full: full.as_deref(),
+            fine: fine_row,
+            row,
+            width,
+        };
+        lanes::dispatch(tracer.isa, kernel);
+    });
     cancelled(options.cancel)?;
+    let pixels = pixels.ok_or(Cancelled)?;
     Ok((
         film,
         LayerFilm {
@@ -78,12 +75,11 @@ fn fixed(
 ) -> Result<(Film, LayerFilm), Cancelled> {
     let width = scene.width as usize;
     let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
-    let mut pixels = vec![LayerPixel::default(); film.pixels.len()];
-    film.pixels
-        .par_chunks_mut(width)
-        .zip(pixels.par_chunks_mut(width))
-        .enumerate()
-        .for_each(|(y, (beauty, layers))| {
+    let pixels = par_rows_beside(
+        width,
+        scene.height as usize,
+        &mut film.pixels,
+        |y, beauty, layers| {
             if cancelled(cancel).is_err() {
                 return;
             }
@@ -96,8 +92,10 @@ fn fixed(
                 layers,
             };
             lanes::dispatch(tracer.isa, kernel);
-        });
+        },
+    );
     cancelled(cancel)?;
+    let pixels = pixels.ok_or(Cancelled)?;
     Ok((
         film,
         LayerFilm {
@@ -109,27 +107,23 @@ fn fixed(
 }
 
 /// One row of beauty and layers at fixed sampling.
-struct FixedLayerRow<'a> {
+struct FixedLayerRow<'a, 'b> {
     tracer: &'a Tracer<f64>,
     forward: DVec3,
     y: u32,
     offsets: &'a [[f64; 2]],
     beauty: &'a mut [[f64; 4]],
-    layers: &'a mut [LayerPixel],
+    layers: &'a mut RowWriter<'b, LayerPixel>,
 }
 
-impl LaneKernel for FixedLayerRow<'_> {
+impl LaneKernel for FixedLayerRow<'_, '_> {
     type Output = ();
     #[inline(always)]
     fn run<V: Vector>(self) {
         let inv = 1.0 / self.offsets.len() as f64;
         let py = f64::from(self.y);
         let bg = self.tracer.background;
-        for ((x0, out), layer_out) in (0u32..)
-            .step_by(V::N)
-            .zip(self.beauty.chunks_mut(V::N))
-            .zip(self.layers.chunks_mut(V::N))
-        {
+        for (x0, out) in (0u32..).step_by(V::N).zip(self.beauty.chunks_mut(V::N)) {
             let x = V::from_fn(|i| f64::from(x0 + i as u32));
             let zero = V::splat(0.0);
             let mut acc = [zero; 4];
@@ -173,10 +167,10 @@ impl LaneKernel for FixedLayerRow<'_> {
                 }
             }
             let (depth, hits) = (depth.to_array(), hits.to_array());
-            for (i, (o, lo)) in out.iter_mut().zip(layer_out.iter_mut()).enumerate() {
+            for (i, o) in out.iter_mut().enumerate() {
                 *o = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
                 let pick = |k: usize| [arrays[k][0][i], arrays[k][1][i], arrays[k][2][i]];
-                *lo = LayerPixel {
+                self.layers.push(LayerPixel {
                     ambient: pick(0).map(to_film),
                     diffuse: pick(1).map(to_film),
                     specular: pick(2).map(to_film),
@@ -186,7 +180,7 @@ impl LaneKernel for FixedLayerRow<'_> {
                     } else {
                         f64::INFINITY
                     },
-                };
+                });
             }
         }
     }
@@ -201,7 +195,7 @@ struct LayerLanes<V: Vector> {
 }
 
 /// One row of layer pixels.
-struct LayerRow<'a> {
+struct LayerRow<'a, 'b> {
     tracer: &'a Tracer<f64>,
     forward: DVec3,
     y: u32,
@@ -209,19 +203,21 @@ struct LayerRow<'a> {
     full: Option<&'a [[f64; 2]]>,
     /// Adaptive sampling: which pixels of the row took `full`.
     fine: Option<&'a [bool]>,
-    row: &'a mut [LayerPixel],
+    row: &'a mut RowWriter<'b, LayerPixel>,
+    width: usize,
 }
 
-impl LaneKernel for LayerRow<'_> {
+impl LaneKernel for LayerRow<'_, '_> {
     type Output = ();
     #[inline(always)]
     fn run<V: Vector>(self) {
-        for (x, out) in self.row.iter_mut().enumerate() {
+        for x in 0..self.width {
             let pattern = match (self.fine.map(|f| f[x]), self.full) {
                 (Some(true), Some(full)) => full,
                 _ => self.coarse,
             };
-            *out = layer_pixel::<V>(self.tracer, self.forward, x as u32, self.y, pattern);
+            let pixel = layer_pixel::<V>(self.tracer, self.forward, x as u32, self.y, pattern);
+            self.row.push(pixel);
         }
     }
 }

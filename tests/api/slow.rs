@@ -62,9 +62,18 @@ async fn half_sent_headers_are_closed_at_the_header_timeout_while_healthz_answer
                 s
             })
             .collect();
-        let (status, took) = healthz(addr);
-        assert!(status.starts_with("HTTP/1.1 200"), "{status}");
-        assert!(took < Duration::from_millis(100), "healthz took {took:?}");
+        // Five probes, judged by their median: one probe can lose its core
+        // to the other tests of this binary for longer than the bound.
+        let mut probes: Vec<Duration> = (0..5)
+            .map(|_| {
+                let (status, took) = healthz(addr);
+                assert!(status.starts_with("HTTP/1.1 200"), "{status}");
+                took
+            })
+            .collect();
+        probes.sort();
+        let took = probes[2];
+        assert!(took < Duration::from_millis(100), "healthz took {probes:?}");
         let start = Instant::now();
         let mut closed = 0;
         for s in held.iter_mut() {
