@@ -76,8 +76,8 @@ pub fn parse_with_limits(body: &[u8], limits: &Limits) -> Result<Scene, Error> {
 struct WireRequest {
     geometry: Option<WirePreset>,
     floor: Option<WireFloor>,
-    width: Option<u32>,
-    height: Option<u32>,
+    width: Option<WireWhole>,
+    height: Option<WireWhole>,
     samples: Option<WireSamples>,
     tolerance: Option<f64>,
     camera: Option<WireCamera>,
@@ -144,7 +144,7 @@ struct WireLight {
 struct WireOutput {
     format: Option<WireFormat>,
     exposure: Option<f64>,
-    bits: Option<u32>,
+    bits: Option<WireWhole>,
     precision: Option<WirePrecision>,
     compression: Option<WireCompression>,
     space: Option<WireSpace>,
@@ -233,10 +233,52 @@ struct WireKelvin {
     scale: Option<f64>,
 }
 
+/// An integer field (contract section 4): any JSON number whose value is a
+/// whole number, so `39` and `39.0` (and `3.9e1`) are both 39, as JSON Schema
+/// counts integers; the field's own range is checked where it is lowered, so
+/// `-1` gets the same message as `0`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct WireWhole(i128);
+
+/// The largest magnitude a whole-valued float is read at: every such f64 is an
+/// exact i128, and all are far outside every integer field's range.
+const WHOLE_LIMIT: f64 = 9_223_372_036_854_775_808.0; // 2^63
+
 /// `samples`: a positive integer or `"auto"`.
 enum WireSamples {
-    Count(u64),
+    Count(WireWhole),
     Auto,
+}
+
+/// [`WireWhole`] from a JSON float: whole values only.
+fn whole_from_f64<E: de::Error>(v: f64, expected: &dyn de::Expected) -> Result<WireWhole, E> {
+    if v.fract() == 0.0 && v.abs() < WHOLE_LIMIT {
+        Ok(WireWhole(v as i128))
+    } else {
+        Err(E::invalid_value(de::Unexpected::Float(v), expected))
+    }
+}
+
+impl<'de> Deserialize<'de> for WireWhole {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = WireWhole;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a whole number")
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<WireWhole, E> {
+                Ok(WireWhole(i128::from(v)))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<WireWhole, E> {
+                Ok(WireWhole(i128::from(v)))
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<WireWhole, E> {
+                whole_from_f64(v, &self)
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// `background`: `[r, g, b, a]` (straight alpha) or `[r, g, b]` (opaque).
@@ -307,13 +349,13 @@ impl<'de> Deserialize<'de> for WireSamples {
                 f.write_str("a positive integer or \"auto\"")
             }
             fn visit_u64<E: de::Error>(self, v: u64) -> Result<WireSamples, E> {
-                Ok(WireSamples::Count(v))
+                Ok(WireSamples::Count(WireWhole(i128::from(v))))
             }
             fn visit_i64<E: de::Error>(self, v: i64) -> Result<WireSamples, E> {
-                Err(E::invalid_value(de::Unexpected::Signed(v), &self))
+                Ok(WireSamples::Count(WireWhole(i128::from(v))))
             }
             fn visit_f64<E: de::Error>(self, v: f64) -> Result<WireSamples, E> {
-                Err(E::invalid_type(de::Unexpected::Float(v), &self))
+                whole_from_f64(v, &self).map(WireSamples::Count)
             }
             fn visit_str<E: de::Error>(self, v: &str) -> Result<WireSamples, E> {
                 if v == "auto" {
@@ -349,7 +391,7 @@ const DEFAULT_GEOMETRY: Preset = Preset::Sphere;
 /// `width` and `height` when absent, pixels.
 const DEFAULT_DIMENSION: u32 = 512;
 /// Rays per pixel when `samples` is absent: the pixel centre, as the contract's `samples: 1`.
-const DEFAULT_SAMPLES: u64 = 1;
+const DEFAULT_SAMPLES: u32 = 1;
 /// Most rays one pixel may take with `samples: "auto"` (lower if the service's limit is).
 const AUTO_MAX_SAMPLES: u32 = 64;
 /// `Ia` when `ambient` is absent, linear per channel.
@@ -733,7 +775,7 @@ impl WireOutput {
         } else {
             DEFAULT_BITS
         };
-        let bits = match self.bits.unwrap_or(default_bits) {
+        let bits = match self.bits.map_or(i128::from(default_bits), |w| w.0) {
             16 => Bits::Sixteen,
             8 if space == Space::Rec2100Pq => {
                 return Err(Error::invalid(
@@ -803,21 +845,25 @@ const DEFAULT_AUTO_TOLERANCE: f64 = 0.5 / 255.0;
 
 impl WireRequest {
     fn lower(self, limits: &Limits) -> Result<Scene, Error> {
-        let dimension = |name: &str, v: Option<u32>| -> Result<u32, Error> {
-            let v = v.unwrap_or(DEFAULT_DIMENSION);
-            if v == 0 || v > limits.max_dimension {
-                return Err(Error::invalid(
+        let dimension = |name: &str, v: Option<WireWhole>| -> Result<u32, Error> {
+            let v = v.map_or(i128::from(DEFAULT_DIMENSION), |w| w.0);
+            match u32::try_from(v) {
+                Ok(v) if (1..=limits.max_dimension).contains(&v) => Ok(v),
+                _ => Err(Error::invalid(
                     name,
                     format!("must be in [1, {}], got {v}", limits.max_dimension),
-                ));
+                )),
             }
-            Ok(v)
         };
         let width = dimension("width", self.width)?;
         let height = dimension("height", self.height)?;
-        let samples = match self.samples.unwrap_or(WireSamples::Count(DEFAULT_SAMPLES)) {
-            WireSamples::Count(n) => {
-                if n == 0 || n > u64::from(limits.max_samples) {
+        let default_samples = WireSamples::Count(WireWhole(i128::from(DEFAULT_SAMPLES)));
+        let samples = match self.samples.unwrap_or(default_samples) {
+            WireSamples::Count(WireWhole(n)) => {
+                let Some(n) = u32::try_from(n)
+                    .ok()
+                    .filter(|n| (1..=limits.max_samples).contains(n))
+                else {
                     return Err(Error::invalid(
                         "samples",
                         format!(
@@ -825,14 +871,14 @@ impl WireRequest {
                             limits.max_samples
                         ),
                     ));
-                }
+                };
                 if self.tolerance.is_some() {
                     return Err(Error::invalid(
                         "tolerance",
                         "only applies to samples: \"auto\"",
                     ));
                 }
-                Samples::Fixed(n as u32)
+                Samples::Fixed(n)
             }
             WireSamples::Auto => {
                 let tolerance = self.tolerance.unwrap_or(DEFAULT_AUTO_TOLERANCE);
