@@ -40,6 +40,15 @@ pub enum AppError {
         /// The limit, milliseconds.
         ms: u64,
     },
+    /// `GET /v1/render` without a usable `scene` parameter.
+    #[error("{0}")]
+    BadQuery(String),
+    /// The URL of a `GET /v1/render` is longer than the limit.
+    #[error("the URL is longer than the limit of {limit} bytes; POST the request body to /v1/render instead")]
+    UriTooLong {
+        /// The limit, bytes.
+        limit: usize,
+    },
     /// No such route.
     #[error("no route {0}")]
     NotFound(String),
@@ -101,7 +110,8 @@ impl AppError {
             AppError::BodyTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
             AppError::NotFound(_) => StatusCode::NOT_FOUND,
             AppError::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
-            AppError::BadBody(_) => StatusCode::BAD_REQUEST,
+            AppError::BadBody(_) | AppError::BadQuery(_) => StatusCode::BAD_REQUEST,
+            AppError::UriTooLong { .. } => StatusCode::URI_TOO_LONG,
             AppError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }

@@ -166,15 +166,78 @@ pub(super) async fn render(
     // The request's time limit starts now, with its headers complete.
     let deadline = tokio::time::Instant::now() + state.timeout;
     let body = read_body_by(&headers, body, &state, deadline).await?;
-    let scene = scene::parse_with_limits(&body, &state.limits)?;
+    render_request(&state, &headers, &body, deadline).await
+}
+
+/// The longest URL `GET /v1/render` takes, bytes: a preview scene is a few
+/// hundred bytes URL-encoded; past this, clients and caches start to differ
+/// in what they pass on, and the POST takes any body up to `--max-body-bytes`.
+pub const MAX_URI_BYTES: usize = 16 * 1024;
+
+/// How long a cache may keep a `GET /v1/render` answer, seconds: the same URL
+/// renders to the same bytes for as long as the renderer's version holds
+/// (the ETag names the version).
+const GET_MAX_AGE_S: u32 = 86_400;
+
+/// `GET /v1/render?scene=<URL-encoded request JSON>` (contract 6.5): the POST
+/// of that body, cacheable by URL.
+pub(super) async fn render_get(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    uri: Uri,
+) -> Result<Response, AppError> {
+    let deadline = tokio::time::Instant::now() + state.timeout;
+    let length = uri.path_and_query().map_or(0, |p| p.as_str().len());
+    if length > MAX_URI_BYTES {
+        return Err(AppError::UriTooLong {
+            limit: MAX_URI_BYTES,
+        });
+    }
+    let scene = scene_parameter(uri.query().unwrap_or(""))?;
+    let mut response = render_request(&state, &headers, scene.as_bytes(), deadline).await?;
+    let headers = response.headers_mut();
+    if let Ok(v) = HeaderValue::from_str(&format!("public, max-age={GET_MAX_AGE_S}")) {
+        headers.insert(header::CACHE_CONTROL, v);
+    }
+    // Without `output.format` the answer depends on Accept: a shared cache
+    // must key on it too.
+    headers.insert(header::VARY, HeaderValue::from_static("accept"));
+    Ok(response)
+}
+
+/// The one `scene` parameter of a query string, decoded (`+` and `%20` are
+/// both a space, as browsers and `URLSearchParams` write them); other
+/// parameters (a cache-buster) are ignored.
+fn scene_parameter(query: &str) -> Result<String, AppError> {
+    let mut scenes = form_urlencoded::parse(query.as_bytes())
+        .filter(|(name, _)| name == "scene")
+        .map(|(_, value)| value.into_owned());
+    let usage = "GET /v1/render takes the request JSON, URL-encoded, as ?scene=...";
+    match (scenes.next(), scenes.next()) {
+        (Some(scene), None) => Ok(scene),
+        (None, _) => Err(AppError::BadQuery(format!("no scene parameter: {usage}"))),
+        (Some(_), Some(_)) => Err(AppError::BadQuery(format!(
+            "more than one scene parameter: {usage}"
+        ))),
+    }
+}
+
+/// A request body, read: validation, negotiation, the ETag and 304, the render.
+async fn render_request(
+    state: &AppState,
+    headers: &HeaderMap,
+    body: &[u8],
+    deadline: tokio::time::Instant,
+) -> Result<Response, AppError> {
+    let scene = scene::parse_with_limits(body, &state.limits)?;
     let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
     let encoding = negotiate::encoding(&scene.output, accept).map_err(AppError::NotAcceptable)?;
     let tag = etag(&scene, &encoding)?;
-    if if_none_match(&headers, tag.to_str().unwrap_or_default()) {
+    if if_none_match(headers, tag.to_str().unwrap_or_default()) {
         return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, tag)]).into_response());
     }
     let pixels = u64::from(scene.width) * u64::from(scene.height);
-    let rendered = run_job(&state, scene, encoding, deadline).await?;
+    let rendered = run_job(state, scene, encoding, deadline).await?;
     let stats = RenderStats {
         pixels,
         render_ms: rendered.render_time.as_secs_f64() * 1e3,

@@ -108,7 +108,7 @@ async fn protocol_errors_have_json_bodies() {
     assert_eq!(missing.status, 404);
     assert!(missing.json()["error"].is_string());
 
-    let method = send(app.addr, "GET", "/v1/render", &[], "").await;
+    let method = send(app.addr, "PUT", "/v1/render", &[], "").await;
     assert_eq!(method.status, 405);
     assert!(method.json()["error"].is_string());
     let method = send(app.addr, "DELETE", "/healthz", &[], "").await;
