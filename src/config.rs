@@ -41,6 +41,85 @@ pub struct ServeConfig {
     /// listen queue (the backlog, `LISTEN_BACKLOG`) until one closes.
     #[arg(long, env = "SWATCH_MAX_CONNECTIONS", default_value_t = 1024)]
     pub max_connections: usize,
+    /// Memory the renders in flight may hold together, bytes, with an optional
+    /// suffix: K, M, G (powers of 1000) or Ki/KiB, Mi/MiB, Gi/GiB (of 1024).
+    /// Each request reserves its estimated peak before it renders and waits
+    /// for room (within its time limit, else 503); one that alone exceeds the
+    /// budget is 413. Default: 75 % of the cgroup's memory limit when one is
+    /// set, else 2 GiB.
+    #[arg(long, env = "SWATCH_MAX_MEMORY", value_parser = parse_bytes)]
+    pub max_memory: Option<u64>,
+    /// Log lines as plain text or as JSON objects, one per line (for a log
+    /// shipper); both carry the same fields and the request id.
+    #[arg(long, env = "SWATCH_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
+    pub log_format: LogFormat,
+}
+
+/// How log lines are written (`--log-format`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, clap::ValueEnum)]
+pub enum LogFormat {
+    /// `2026-12-14T02:00:00Z INFO request{id=...}: request method=POST ...`.
+    #[default]
+    Text,
+    /// `{"timestamp":...,"level":"INFO","fields":{...},"span":{"id":...}}`.
+    Json,
+}
+
+/// What `--max-memory` is without a cgroup limit.
+pub const DEFAULT_MAX_MEMORY: u64 = 2 << 30;
+
+/// The share of a cgroup's memory limit the renders may reserve: the rest is
+/// the process (~10 MiB), the responses being written, and the estimate's
+/// error (tests/memory.rs: within 1.5x above the measured peaks).
+const CGROUP_SHARE: f64 = 0.75;
+
+/// Bytes from `"1073741824"`, `"512Mi"`, `"1GiB"`, `"2G"`: K/M/G are powers of
+/// 1000 and Ki/Mi/Gi (or KiB/MiB/GiB) of 1024, as Kubernetes writes them.
+pub fn parse_bytes(text: &str) -> Result<u64, String> {
+    let text = text.trim();
+    let split = text
+        .find(|c: char| !(c.is_ascii_digit() || c == '.'))
+        .unwrap_or(text.len());
+    let (number, suffix) = text.split_at(split);
+    let scale: u64 = match suffix.trim() {
+        "" | "B" => 1,
+        "K" | "KB" => 1_000,
+        "M" | "MB" => 1_000_000,
+        "G" | "GB" => 1_000_000_000,
+        "Ki" | "KiB" => 1 << 10,
+        "Mi" | "MiB" => 1 << 20,
+        "Gi" | "GiB" => 1 << 30,
+        other => {
+            return Err(format!(
+                "unknown unit {other:?} (use K, M, G, Ki, Mi, Gi, KiB, MiB or GiB)"
+            ))
+        }
+    };
+    let value: f64 = number
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number of bytes"))?;
+    let bytes = value * scale as f64;
+    if !(bytes.is_finite() && bytes >= 1.0 && bytes < u64::MAX as f64) {
+        return Err(format!("{text:?} is not a positive number of bytes"));
+    }
+    Ok(bytes.round() as u64)
+}
+
+/// `--max-memory` when not given, for a cgroup memory limit (bytes) or none.
+fn default_budget(cgroup_limit: Option<u64>) -> u64 {
+    cgroup_limit.map_or(DEFAULT_MAX_MEMORY, |limit| {
+        (limit as f64 * CGROUP_SHARE) as u64
+    })
+}
+
+/// The memory limit of this process's cgroup (v2 `memory.max`, else v1
+/// `memory.limit_in_bytes`), if one is set.
+fn cgroup_memory_limit() -> Option<u64> {
+    let v2 = std::fs::read_to_string("/sys/fs/cgroup/memory.max").ok();
+    let v1 = || std::fs::read_to_string("/sys/fs/cgroup/memory/memory.limit_in_bytes").ok();
+    let text = v2.or_else(v1)?;
+    // "max" (v2) or a page-rounded i64::MAX (v1) mean no limit.
+    text.trim().parse::<u64>().ok().filter(|&b| b < 1 << 60)
 }
 
 /// The listen backlog: connections the kernel queues before the service
@@ -72,6 +151,13 @@ impl ServeConfig {
         }
     }
 
+    /// The memory budget of the renders in flight, bytes (`--max-memory`, or
+    /// its default).
+    pub fn memory_budget(&self) -> u64 {
+        self.max_memory
+            .unwrap_or_else(|| default_budget(cgroup_memory_limit()))
+    }
+
     /// The per-request time limit.
     pub fn timeout(&self) -> Duration {
         Duration::from_millis(self.timeout_ms)
@@ -80,5 +166,40 @@ impl ServeConfig {
     /// The time limit for a request's headers.
     pub fn header_timeout(&self) -> Duration {
         Duration::from_millis(self.header_timeout_ms)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn byte_sizes_read_as_kubernetes_writes_them() {
+        for (text, bytes) in [
+            ("1073741824", 1 << 30),
+            ("1GiB", 1 << 30),
+            ("1Gi", 1 << 30),
+            ("512MiB", 512 << 20),
+            ("1.5Gi", 3 << 29),
+            ("64KiB", 64 << 10),
+            ("2G", 2_000_000_000),
+            ("750M", 750_000_000),
+            ("10K", 10_000),
+            (" 3 MiB ", 3 << 20),
+        ] {
+            assert_eq!(parse_bytes(text), Ok(bytes), "{text}");
+        }
+        for text in ["", "GiB", "-1", "0", "1TiB", "1 gigabyte", "1e3", "0.1"] {
+            assert!(parse_bytes(text).is_err(), "{text} accepted");
+        }
+    }
+
+    #[test]
+    fn the_flag_wins_over_the_default() {
+        let config = <ServeConfig as clap::Parser>::parse_from(["swatch", "--max-memory", "1GiB"]);
+        assert_eq!(config.memory_budget(), 1 << 30);
+        assert_eq!(default_budget(None), 2 << 30);
+        assert_eq!(default_budget(Some(4 << 30)), 3 << 30);
+        assert_eq!(default_budget(Some(1 << 30)), 805_306_368);
     }
 }

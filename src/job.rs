@@ -85,6 +85,53 @@ pub fn run(
     })
 }
 
+/// Bytes per pixel of the f64 RGBA film.
+const FILM_BYTES: u64 = 32;
+/// Bytes per pixel of the f64 layer film ([`crate::film::LayerPixel`]).
+const LAYER_BYTES: u64 = 104;
+/// Bytes per pixel adaptive sampling holds beside its film: the coarse
+/// verdicts of pass 1 and the refine mask (measured: 36 B/px for a PNG
+/// with "auto", of which 32 are the film).
+const ADAPTIVE_BYTES: u64 = 16;
+
+/// An honest upper estimate of the memory a job holds at its peak, bytes,
+/// from the request alone (the service reserves it before rendering):
+///
+/// - PNG: the file's samples (`w·h·4`, or `·8` at 16 bits) twice (the samples
+///   and the deflated file, which is at most about as large), plus with
+///   `samples: "auto"` the film and pass 1's per-pixel state (32 + 16 B/px).
+/// - EXR: the film (32 B/px), the layer film with layers (104 B/px), the
+///   file (`w·h·channels·4`, or `·2` in half) and the encoder's copy of the
+///   samples as it builds blocks (the same again), plus with `"auto"` the
+///   16 B/px of pass 1.
+///
+/// `tests/memory.rs` holds it to measured peaks.
+pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
+    let pixels = u64::from(scene.width) * u64::from(scene.height);
+    let adaptive = matches!(scene.samples, crate::scene::Samples::Auto { .. });
+    let per_pixel = match encoding {
+        Encoding::Png(png) => {
+            let samples = bytes_per_pixel(png) as u64;
+            2 * samples
+                + if adaptive {
+                    FILM_BYTES + ADAPTIVE_BYTES
+                } else {
+                    0
+                }
+        }
+        Encoding::Exr(exr) => {
+            let sample = match exr.precision {
+                crate::encode::Precision::Float => 4,
+                crate::encode::Precision::Half => 2,
+            };
+            let file = exr.layers.channel_count() as u64 * sample;
+            let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
+            FILM_BYTES + layers + 2 * file + if adaptive { ADAPTIVE_BYTES } else { 0 }
+        }
+    };
+    pixels * per_pixel
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

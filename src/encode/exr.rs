@@ -107,6 +107,12 @@ impl Layers {
     pub fn any(self) -> bool {
         self.ambient || self.diffuse || self.specular || self.normal || self.depth
     }
+
+    /// The file's channels with these layers: R, G, B, A and each layer's.
+    pub fn channel_count(self) -> usize {
+        let three = [self.ambient, self.diffuse, self.specular, self.normal];
+        4 + 3 * three.iter().filter(|&&on| on).count() + usize::from(self.depth)
+    }
 }
 
 /// Where a channel's samples come from.

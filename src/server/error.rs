@@ -25,6 +25,18 @@ pub enum AppError {
     /// The Accept header excludes every format we can produce.
     #[error("{0}")]
     NotAcceptable(String),
+    /// The request's estimated peak memory alone exceeds `--max-memory`.
+    #[error(
+        "this render would need about {} MiB at its peak, over the service's memory budget of {} MiB (--max-memory): make it smaller, or use PNG or half-precision EXR",
+        .estimate.div_ceil(1 << 20),
+        .budget >> 20
+    )]
+    OverMemory {
+        /// The estimate, bytes.
+        estimate: u64,
+        /// The budget, bytes.
+        budget: u64,
+    },
     /// The render queue is full.
     #[error("the render queue is full; retry shortly")]
     Busy,
@@ -103,7 +115,9 @@ impl AppError {
                 ErrorKind::Invalid => StatusCode::UNPROCESSABLE_ENTITY,
                 ErrorKind::OverLimit => StatusCode::PAYLOAD_TOO_LARGE,
             },
-            AppError::BodyTooLarge { .. } => StatusCode::PAYLOAD_TOO_LARGE,
+            AppError::BodyTooLarge { .. } | AppError::OverMemory { .. } => {
+                StatusCode::PAYLOAD_TOO_LARGE
+            }
             AppError::UnsupportedMediaType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             AppError::NotAcceptable(_) => StatusCode::NOT_ACCEPTABLE,
             AppError::Busy | AppError::Timeout { .. } => StatusCode::SERVICE_UNAVAILABLE,

@@ -7,6 +7,7 @@
 //! is answered 503 at once rather than queued without bound.
 
 mod error;
+mod metrics;
 mod negotiate;
 mod routes;
 
@@ -37,12 +38,20 @@ pub struct AppState {
     /// Most render requests admitted at once.
     capacity: usize,
     timeout: Duration,
+    /// What `/metrics` reports.
+    metrics: Arc<metrics::Metrics>,
+    /// The memory budget in KiB permits: a render holds its estimated peak
+    /// (`job::estimated_peak_bytes`, rounded up to KiB) while it runs.
+    memory: Arc<Semaphore>,
+    /// The budget, bytes (`--max-memory`).
+    memory_budget: u64,
 }
 
 impl AppState {
     /// State for `config`.
     pub fn new(config: &ServeConfig) -> Self {
         let concurrency = config.concurrency();
+        let budget = config.memory_budget().min(MAX_BUDGET);
         AppState {
             limits: config.limits(),
             max_body_bytes: config.max_body_bytes,
@@ -50,6 +59,9 @@ impl AppState {
             admitted: Arc::new(AtomicUsize::new(0)),
             capacity: concurrency + config.queue_depth,
             timeout: config.timeout(),
+            metrics: metrics::Metrics::new(),
+            memory: Arc::new(Semaphore::new(kib(budget) as usize)),
+            memory_budget: budget,
         }
     }
 
@@ -73,6 +85,15 @@ impl AppState {
     }
 }
 
+/// The largest budget the KiB permits can count (tokio's semaphore takes at
+/// most `u32::MAX` permits at once): 4 TiB.
+const MAX_BUDGET: u64 = (u32::MAX as u64) << 10;
+
+/// Bytes as KiB permits, rounded up.
+fn kib(bytes: u64) -> u32 {
+    u32::try_from(bytes.div_ceil(1024)).unwrap_or(u32::MAX)
+}
+
 /// A place in the render queue, given back when dropped.
 #[derive(Debug)]
 struct Admission(Arc<AtomicUsize>);
@@ -89,9 +110,13 @@ pub fn app(state: AppState) -> Router {
         .route("/v1/render", post(routes::render).get(routes::render_get))
         .route("/v1/geometry", get(routes::geometry))
         .route("/healthz", get(routes::healthz))
+        .route("/metrics", get(routes::metrics))
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
-        .layer(axum::middleware::from_fn(routes::log_request))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            routes::log_request,
+        ))
         .with_state(state)
 }
 
@@ -207,15 +232,23 @@ pub async fn shutdown_signal() {
     tracing::info!("shutdown signal received: finishing in-flight requests");
 }
 
-/// Logs to stderr, filtered by `RUST_LOG` (default `info`); colours only on a
-/// terminal, so files, pipes and container logs get plain text.
-pub fn init_tracing() {
+/// Logs to stderr, filtered by `RUST_LOG` (default `info`), as text (colours
+/// only on a terminal, so files, pipes and container logs get plain text) or
+/// as JSON lines with the current span's fields (the request id) on each.
+pub fn init_tracing(format: crate::config::LogFormat) {
     let filter = tracing_subscriber::EnvFilter::try_from_default_env()
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
-    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let _ = tracing_subscriber::fmt()
+    let builder = tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
-        .with_ansi(ansi)
-        .try_init();
+        .with_writer(std::io::stderr);
+    let _ = match format {
+        crate::config::LogFormat::Text => builder
+            .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+            .try_init(),
+        crate::config::LogFormat::Json => builder
+            .json()
+            .with_current_span(true)
+            .with_span_list(false)
+            .try_init(),
+    };
 }

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use axum::body::{Body, Bytes};
-use axum::extract::{Request, State};
+use axum::extract::{MatchedPath, Request, State};
 use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode, Uri};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
@@ -13,6 +13,7 @@ use axum::Json;
 use sha2::{Digest, Sha256};
 
 use super::error::AppError;
+use super::metrics::{FormatLabels, GaugeGuard, RequestLabels};
 use super::negotiate;
 use super::AppState;
 use crate::encode::Encoding;
@@ -37,15 +38,53 @@ struct RenderStats {
     encode_ms: f64,
 }
 
-/// One log line per request: method, path, status, pixels, render and encode ms.
-pub(super) async fn log_request(request: Request, next: Next) -> Response {
+/// The longest `x-request-id` taken from a client; a longer or non-printable
+/// one is replaced by a fresh id (it goes into every log line).
+const MAX_REQUEST_ID: usize = 128;
+
+/// The request's `x-request-id` if the client (or a proxy in front) sent a
+/// usable one, else a fresh UUID.
+fn request_id(headers: &HeaderMap) -> HeaderValue {
+    headers
+        .get(REQUEST_ID)
+        .filter(|v| {
+            let b = v.as_bytes();
+            !b.is_empty() && b.len() <= MAX_REQUEST_ID && b.iter().all(|c| c.is_ascii_graphic())
+        })
+        .cloned()
+        .unwrap_or_else(|| {
+            HeaderValue::from_str(&uuid::Uuid::new_v4().to_string())
+                .unwrap_or_else(|_| HeaderValue::from_static("unknown"))
+        })
+}
+
+/// The request id header.
+const REQUEST_ID: &str = "x-request-id";
+
+/// Per request: a span carrying its id (so every log line of the request,
+/// the render thread's included, names it), the id echoed in the response,
+/// one log line at the end (method, path, status, pixels, render and encode
+/// ms), and the request counted in `/metrics` by route template and status.
+pub(super) async fn log_request(
+    State(state): State<AppState>,
+    request: Request,
+    next: Next,
+) -> Response {
+    use tracing::Instrument;
     let method = request.method().clone();
     let path = request.uri().path().to_owned();
+    let route = request
+        .extensions()
+        .get::<MatchedPath>()
+        .map_or("unmatched", |m| m.as_str())
+        .to_owned();
+    let id = request_id(request.headers());
+    let span = tracing::info_span!("request", id = id.to_str().unwrap_or_default());
     let start = Instant::now();
-    let response = next.run(request).await;
+    let mut response = next.run(request).instrument(span.clone()).await;
     let status = response.status().as_u16();
     let total_ms = start.elapsed().as_secs_f64() * 1e3;
-    match response.extensions().get::<RenderStats>() {
+    span.in_scope(|| match response.extensions().get::<RenderStats>() {
         Some(s) => tracing::info!(
             %method, path, status, pixels = s.pixels,
             render_ms = format!("{:.2}", s.render_ms), encode_ms = format!("{:.2}", s.encode_ms),
@@ -54,8 +93,27 @@ pub(super) async fn log_request(request: Request, next: Next) -> Response {
         None => {
             tracing::info!(%method, path, status, total_ms = format!("{total_ms:.2}"), "request")
         }
-    }
+    });
+    state
+        .metrics
+        .requests
+        .get_or_create(&RequestLabels { route, status })
+        .inc();
+    response.headers_mut().insert(REQUEST_ID, id);
     response
+}
+
+/// `GET /metrics`: the Prometheus (OpenMetrics) text exposition. Like
+/// `/healthz` it never waits for a render slot.
+pub(super) async fn metrics(State(state): State<AppState>) -> Response {
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/openmetrics-text; version=1.0.0; charset=utf-8"),
+        )],
+        state.metrics.encode(),
+    )
+        .into_response()
 }
 
 pub(super) async fn healthz() -> Json<serde_json::Value> {
@@ -237,7 +295,15 @@ async fn render_request(
         return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, tag)]).into_response());
     }
     let pixels = u64::from(scene.width) * u64::from(scene.height);
+    let format = encoding.format().name();
     let rendered = run_job(state, scene, encoding, deadline).await?;
+    state
+        .metrics
+        .render_seconds
+        .get_or_create(&FormatLabels {
+            format: format.to_owned(),
+        })
+        .observe((rendered.render_time + rendered.encode_time).as_secs_f64());
     let stats = RenderStats {
         pixels,
         render_ms: rendered.render_time.as_secs_f64() * 1e3,
@@ -268,23 +334,46 @@ async fn run_job(
     encoding: Encoding,
     deadline: tokio::time::Instant,
 ) -> Result<job::Rendered, AppError> {
-    let admission = state.admit().ok_or(AppError::Busy)?;
+    let estimate = job::estimated_peak_bytes(&scene, &encoding);
+    if estimate > state.memory_budget {
+        return Err(AppError::OverMemory {
+            estimate,
+            budget: state.memory_budget,
+        });
+    }
+    let Some(admission) = state.admit() else {
+        state.metrics.shed.inc();
+        return Err(AppError::Busy);
+    };
+    let metrics = state.metrics.clone();
+    let memory = state.memory.clone();
+    let reserved = i64::try_from(estimate).unwrap_or(i64::MAX);
     let cancel = Arc::new(AtomicBool::new(false));
     // Set when this future ends or is dropped (the client went away, or the
     // time limit passed): the render then stops instead of finishing for nobody.
     let _stop = CancelOnDrop(cancel.clone());
     let slots = state.slots.clone();
     let work = async move {
+        let waiting = GaugeGuard::add(&metrics.waiting, 1);
+        // Memory first, then a slot: a slot is only taken by a render that
+        // can start (the estimate fits the budget, checked above).
+        let room = memory
+            .acquire_many_owned(super::kib(estimate))
+            .await
+            .map_err(|e| AppError::Internal(e.into()))?;
+        let room = (room, GaugeGuard::add(&metrics.memory_reserved, reserved));
         let permit = slots
             .acquire_owned()
             .await
             .map_err(|e| AppError::Internal(e.into()))?;
+        drop(waiting);
+        let running = (room, GaugeGuard::add(&metrics.in_flight, 1));
         let span = tracing::Span::current();
         let task = tokio::task::spawn_blocking(move || {
             let _in_span = span.enter();
-            // Both are held until the render really stops, timed out or not,
+            // All are held until the render really stops, timed out or not,
             // so abandoned renders still count against the queue.
-            let (_permit, _admission) = (permit, admission);
+            let (_permit, _admission, _running) = (permit, admission, running);
             let options = RenderOptions {
                 cancel: Some(&cancel),
                 ..RenderOptions::default()

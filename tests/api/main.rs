@@ -4,6 +4,7 @@ mod errors;
 mod get;
 mod helpers;
 mod load;
+mod metrics;
 mod render;
 mod shutdown;
 mod slow;
