@@ -37,6 +37,9 @@ enum Command {
     },
     /// Exit 0 if the service at `--addr` answers GET /healthz with 200 (for
     /// container health checks: the runtime image has no curl).
+    /// Print the OpenAPI 3.1 document the service serves with its default
+    /// limits (`docs/openapi.json` is this output).
+    Openapi,
     Healthcheck {
         /// The service's address; an unspecified IP (0.0.0.0) means this host.
         #[arg(long, env = "SWATCH_ADDR", default_value = "127.0.0.1:8080")]
@@ -56,6 +59,19 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some(Command::Openapi) => {
+            let document = swatch::server::openapi_document(&ServeConfig::defaults().limits());
+            match serde_json::to_string_pretty(&document) {
+                Ok(text) => {
+                    println!("{text}");
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("swatch: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
         Some(Command::Render { request, output }) => match render(&request, &output) {
             Ok(()) => ExitCode::SUCCESS,
             Err(Failure::Invalid(message)) => {

@@ -8,6 +8,7 @@
 //! 3. lowering: every range of the contract, with the path of the field.
 
 use glam::DVec3;
+use schemars::JsonSchema;
 use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
 
@@ -71,26 +72,39 @@ pub fn parse_with_limits(body: &[u8], limits: &Limits) -> Result<Scene, Error> {
 // ---------------------------------------------------------------------------
 // Wire structs: every field optional, unknown fields refused.
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(transform = schema::request_rules)]
+#[schemars(
+    title = "RenderRequest",
+    description = "A swatch render request (contract sections 4 and 6); every field is optional, and null means absent."
+)]
 struct WireRequest {
     geometry: Option<WirePreset>,
     floor: Option<WireFloor>,
     width: Option<WireWhole>,
     height: Option<WireWhole>,
     samples: Option<WireSamples>,
+    /// Only with `samples: "auto"`: display-space units.
+    #[schemars(extend("exclusiveMinimum" = 0, "maximum" = 1))]
     tolerance: Option<f64>,
     camera: Option<WireCamera>,
+    /// `Ia`, per channel.
+    #[schemars(with = "Option<schema::Intensity>")]
     ambient: Option<WireColour>,
     material: Option<WireMaterial>,
+    /// `[]` is valid: ambient only.
+    #[schemars(extend("x-swatch-limit" = "max_lights"))]
     lights: Option<Vec<WireLight>>,
     background: Option<WireBackground>,
+    /// Each light's term times its visibility (contract 6.1).
     shadows: Option<bool>,
     output: Option<WireOutput>,
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(rename = "FloorMaterial")]
 struct WireFloorObject {
     material: Option<WireMaterial>,
 }
@@ -101,25 +115,40 @@ enum WireFloor {
     Object(WireFloorObject),
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(rename = "Camera")]
 struct WireCamera {
+    /// World units.
+    #[schemars(with = "Option<schema::Vector>")]
     position: Option<[f64; 3]>,
+    /// Must differ from `position`.
+    #[schemars(with = "Option<schema::Vector>")]
     target: Option<[f64; 3]>,
+    /// Non-zero, not parallel to the view direction.
+    #[schemars(with = "Option<schema::Direction>")]
     up: Option<[f64; 3]>,
+    /// Vertical field of view, degrees.
+    #[schemars(extend("exclusiveMinimum" = 0, "exclusiveMaximum" = 180))]
     fov_deg: Option<f64>,
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(rename = "Material")]
 struct WireMaterial {
+    #[schemars(with = "Option<schema::Reflectance>")]
     ka: Option<WireColour>,
+    #[schemars(with = "Option<schema::Reflectance>")]
     kd: Option<WireColour>,
+    #[schemars(with = "Option<schema::Reflectance>")]
     ks: Option<WireColour>,
+    /// The Phong exponent.
+    #[schemars(range(min = 0.0, max = f32::MAX))]
     ns: Option<f64>,
 }
 
-#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 enum LightKind {
     Point,
@@ -127,32 +156,54 @@ enum LightKind {
     Directional,
 }
 
-#[derive(Deserialize)]
+#[derive(Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(rename = "Light", transform = schema::light_rules)]
 struct WireLight {
     kind: Option<LightKind>,
+    /// Point and spot only.
+    #[schemars(with = "Option<schema::Vector>")]
     position: Option<[f64; 3]>,
+    /// Spot and directional only; non-zero.
+    #[schemars(with = "Option<schema::Direction>")]
     direction: Option<[f64; 3]>,
+    /// `Is`, per channel; may exceed 1.
+    #[schemars(with = "Option<schema::Intensity>")]
     intensity: Option<WireColour>,
+    /// Point and spot only: `[a0, a1, a2]` of `1 / (a0 + a1 d + a2 d^2)`, not all zero.
+    #[schemars(with = "Option<schema::Attenuation>")]
     attenuation: Option<[f64; 3]>,
+    /// Spot only: the cone's half-angle, degrees.
+    #[schemars(extend("exclusiveMinimum" = 0, "maximum" = 90))]
     cutoff_deg: Option<f64>,
+    /// Spot only: `cos^e` of the angle off the axis.
+    #[schemars(range(min = 0.0, max = f32::MAX))]
     exponent: Option<f64>,
 }
 
-#[derive(Deserialize, Default)]
+#[derive(Deserialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(rename = "Output", transform = schema::output_rules)]
 struct WireOutput {
+    /// Absent: `Accept` decides, else PNG.
     format: Option<WireFormat>,
+    /// PNG only: stops.
+    #[schemars(range(min = -126.0, max = 126.0))]
     exposure: Option<f64>,
+    /// PNG only: 8 or 16 (16, and only 16, with `rec2100-pq`).
+    #[schemars(with = "Option<schema::Bits>")]
     bits: Option<WireWhole>,
     precision: Option<WirePrecision>,
     compression: Option<WireCompression>,
     space: Option<WireSpace>,
+    /// EXR only: each layer at most once.
+    #[schemars(with = "Option<schema::LayerList>")]
     layers: Option<Vec<WireLayer>>,
 }
 
-#[derive(Deserialize, Clone, Copy, PartialEq, Eq)]
+#[derive(Deserialize, Clone, Copy, PartialEq, Eq, JsonSchema)]
 #[serde(rename_all = "lowercase")]
+#[schemars(rename = "Layer")]
 enum WireLayer {
     Ambient,
     Diffuse,
@@ -161,8 +212,9 @@ enum WireLayer {
     Depth,
 }
 
-#[derive(Deserialize, Clone, Copy)]
+#[derive(Deserialize, Clone, Copy, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
+#[schemars(rename = "Space")]
 enum WireSpace {
     Srgb,
     DisplayP3,
@@ -171,22 +223,25 @@ enum WireSpace {
     Rec2100Pq,
 }
 
-#[derive(Deserialize, Clone, Copy)]
+#[derive(Deserialize, Clone, Copy, JsonSchema)]
 #[serde(rename_all = "lowercase")]
+#[schemars(rename = "Format")]
 enum WireFormat {
     Png,
     Exr,
 }
 
-#[derive(Deserialize, Clone, Copy)]
+#[derive(Deserialize, Clone, Copy, JsonSchema)]
 #[serde(rename_all = "lowercase")]
+#[schemars(rename = "Precision")]
 enum WirePrecision {
     Float,
     Half,
 }
 
-#[derive(Deserialize, Clone, Copy)]
+#[derive(Deserialize, Clone, Copy, JsonSchema)]
 #[serde(rename_all = "lowercase")]
+#[schemars(rename = "Compression")]
 enum WireCompression {
     None,
     Rle,
@@ -196,8 +251,9 @@ enum WireCompression {
     Pxr24,
 }
 
-#[derive(Deserialize, Clone, Copy)]
+#[derive(Deserialize, Clone, Copy, JsonSchema)]
 #[serde(rename_all = "lowercase")]
+#[schemars(rename = "Geometry")]
 enum WirePreset {
     Sphere,
     Cube,
@@ -226,10 +282,15 @@ enum WireColour {
 }
 
 /// `{ "kelvin": T, "scale": s }`.
-#[derive(Deserialize)]
+#[derive(Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
+#[schemars(rename = "Kelvin")]
 struct WireKelvin {
+    /// The black body's temperature, kelvin.
+    #[schemars(range(min = KELVIN_RANGE.0, max = KELVIN_RANGE.1))]
     kelvin: f64,
+    /// The colour's luminance Y (the colour must stay within f32's range).
+    #[schemars(range(min = 0.0))]
     scale: Option<f64>,
 }
 
@@ -239,6 +300,10 @@ struct WireKelvin {
 /// `-1` gets the same message as `0`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 struct WireWhole(i128);
+
+#[path = "schema.rs"]
+mod schema;
+pub use schema::{request_schema, RULES_BEYOND_THE_SCHEMA};
 
 /// The largest magnitude a whole-valued float is read at: every such f64 is an
 /// exact i128, and all are far outside every integer field's range.

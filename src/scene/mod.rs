@@ -14,7 +14,9 @@ pub use crate::encode::{Encoding, ExrOptions, Format, PngOptions, Space};
 pub use crate::geometry::Preset;
 
 pub use error::{Error, ErrorKind};
-pub use json::{canonical_json, parse, parse_with_limits, Limits};
+pub use json::{
+    canonical_json, parse, parse_with_limits, request_schema, Limits, RULES_BEYOND_THE_SCHEMA,
+};
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
 pub type Rgb = [f64; 3];

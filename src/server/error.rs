@@ -99,9 +99,14 @@ fn limit_text(ms: Option<u64>) -> String {
     }
 }
 
-#[derive(serde::Serialize)]
-struct Body<'a> {
+/// The body of every error answer.
+#[derive(serde::Serialize, schemars::JsonSchema)]
+#[schemars(rename = "Error")]
+pub(super) struct Body<'a> {
+    /// What is wrong, in words a user can act on.
     error: String,
+    /// The offending field in the contract's notation (`lights[1].cutoff_deg`);
+    /// absent where no field is at fault.
     #[serde(skip_serializing_if = "Option::is_none")]
     path: Option<&'a str>,
 }

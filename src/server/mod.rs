@@ -9,6 +9,7 @@
 mod error;
 mod metrics;
 mod negotiate;
+mod openapi;
 mod routes;
 
 use std::future::Future;
@@ -22,6 +23,7 @@ use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 
 pub use error::AppError;
+pub use openapi::{document as openapi_document, request_json_schema};
 
 use crate::config::ServeConfig;
 use crate::scene::Limits;
@@ -111,6 +113,8 @@ pub fn app(state: AppState) -> Router {
         .route("/v1/geometry", get(routes::geometry))
         .route("/healthz", get(routes::healthz))
         .route("/metrics", get(routes::metrics))
+        .route("/v1/openapi.json", get(routes::openapi))
+        .route("/v1/schema/request.json", get(routes::request_schema))
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(axum::middleware::from_fn_with_state(

@@ -116,6 +116,23 @@ pub(super) async fn metrics(State(state): State<AppState>) -> Response {
         .into_response()
 }
 
+/// `GET /v1/openapi.json`.
+pub(super) async fn openapi(State(state): State<AppState>) -> Json<serde_json::Value> {
+    Json(super::openapi::document(&state.limits))
+}
+
+/// `GET /v1/schema/request.json`.
+pub(super) async fn request_schema(State(state): State<AppState>) -> Response {
+    (
+        [(
+            header::CONTENT_TYPE,
+            HeaderValue::from_static("application/schema+json"),
+        )],
+        Json(super::openapi::request_json_schema(&state.limits)),
+    )
+        .into_response()
+}
+
 pub(super) async fn healthz() -> Json<serde_json::Value> {
     Json(serde_json::json!({ "status": "ok" }))
 }

@@ -5,6 +5,7 @@ mod get;
 mod helpers;
 mod load;
 mod metrics;
+mod openapi;
 mod render;
 mod shutdown;
 mod slow;

@@ -1,0 +1,65 @@
+//! The served contract documents (contract 6.5).
+
+use crate::helpers::{config, send, spawn_app};
+
+#[tokio::test]
+async fn the_served_openapi_document_is_the_committed_one() {
+    let app = spawn_app(config()).await;
+    let reply = send(app.addr, "GET", "/v1/openapi.json", &[], "").await;
+    assert_eq!(reply.status, 200);
+    assert_eq!(reply.header("content-type"), Some("application/json"));
+    let served = reply.json();
+    let committed: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(crate::support::root().join("docs/openapi.json"))
+            .expect("docs/openapi.json"),
+    )
+    .expect("json");
+    assert!(
+        served == committed,
+        "docs/openapi.json is stale: regenerate it with `cargo run -- openapi > docs/openapi.json`"
+    );
+    assert_eq!(served["openapi"], "3.1.0");
+    for route in [
+        "/v1/render",
+        "/v1/geometry",
+        "/healthz",
+        "/metrics",
+        "/v1/openapi.json",
+        "/v1/schema/request.json",
+    ] {
+        assert!(served["paths"][route].is_object(), "{route} undocumented");
+    }
+
+    let schema = send(app.addr, "GET", "/v1/schema/request.json", &[], "").await;
+    assert_eq!(schema.status, 200);
+    assert_eq!(
+        schema.header("content-type"),
+        Some("application/schema+json")
+    );
+    let schema = schema.json();
+    assert_eq!(
+        schema["$schema"],
+        "https://json-schema.org/draft/2020-12/schema"
+    );
+    assert_eq!(schema["additionalProperties"], false);
+    // The server's own limits are in it.
+    assert_eq!(schema["$defs"]["Dimension"]["maximum"], 4096);
+}
+
+#[tokio::test]
+async fn the_schema_states_the_limits_of_the_server_serving_it() {
+    let mut config = config();
+    config.max_dimension = 1000;
+    let app = spawn_app(config).await;
+    let schema = send(app.addr, "GET", "/v1/schema/request.json", &[], "")
+        .await
+        .json();
+    assert_eq!(schema["$defs"]["Dimension"]["maximum"], 1000);
+    let document = send(app.addr, "GET", "/v1/openapi.json", &[], "")
+        .await
+        .json();
+    assert_eq!(
+        document["components"]["schemas"]["Dimension"]["maximum"],
+        1000
+    );
+}
