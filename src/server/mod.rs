@@ -109,6 +109,7 @@ impl Drop for Admission {
 /// The router with every route, fallback and the request log.
 pub fn app(state: AppState) -> Router {
     Router::new()
+        .route("/", get(routes::playground))
         .route("/v1/render", post(routes::render).get(routes::render_get))
         .route("/v1/geometry", get(routes::geometry))
         .route("/healthz", get(routes::healthz))

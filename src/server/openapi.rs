@@ -116,6 +116,16 @@ pub fn document(limits: &Limits) -> Value {
             "description": "Colour-accurate HDR material previews: a small JSON scene in, a PNG or OpenEXR image out (shared/spec/render-api.md)."
         },
         "paths": {
+            "/": {
+                "get": {
+                    "operationId": "playground",
+                    "summary": "The playground: a page to try materials in a browser",
+                    "responses": { "200": {
+                        "description": "the page",
+                        "content": { "text/html": { "schema": { "type": "string" } } }
+                    } }
+                }
+            },
             "/v1/render": {
                 "post": {
                     "operationId": "render",

@@ -116,6 +116,33 @@ pub(super) async fn metrics(State(state): State<AppState>) -> Response {
         .into_response()
 }
 
+/// The playground page (contract 6.5): one file, its CSS and script inline,
+/// embedded at compile time.
+const PLAYGROUND: &str = include_str!("playground.html");
+
+/// `GET /`: the playground. Its content security policy lets it talk to this
+/// service only (no other host, no CDN), and show the previews it fetched.
+pub(super) async fn playground() -> Response {
+    (
+        [
+            (
+                header::CONTENT_TYPE,
+                HeaderValue::from_static("text/html; charset=utf-8"),
+            ),
+            (
+                header::CONTENT_SECURITY_POLICY,
+                HeaderValue::from_static(
+                    "default-src 'none'; connect-src 'self' blob:; img-src 'self' blob: data:; \
+                     style-src 'unsafe-inline'; script-src 'unsafe-inline'; base-uri 'none'; \
+                     form-action 'none'",
+                ),
+            ),
+        ],
+        PLAYGROUND,
+    )
+        .into_response()
+}
+
 /// `GET /v1/openapi.json`.
 pub(super) async fn openapi(State(state): State<AppState>) -> Json<serde_json::Value> {
     Json(super::openapi::document(&state.limits))

@@ -63,3 +63,39 @@ async fn the_schema_states_the_limits_of_the_server_serving_it() {
         1000
     );
 }
+
+#[tokio::test]
+async fn the_playground_is_one_self_contained_page_with_its_hooks() {
+    let app = spawn_app(config()).await;
+    let page = send(app.addr, "GET", "/", &[], "").await;
+    assert_eq!(page.status, 200);
+    assert_eq!(
+        page.header("content-type"),
+        Some("text/html; charset=utf-8")
+    );
+    let csp = page.header("content-security-policy").unwrap_or("");
+    assert!(
+        csp.contains("default-src 'none'") && csp.contains("connect-src 'self'"),
+        "{csp}"
+    );
+    let html = String::from_utf8(page.body.to_vec()).expect("utf-8");
+    for hook in [
+        r#"<img id="preview""#,
+        r#"<textarea id="request""#,
+        r#"id="error""#,
+        r#"id="curl""#,
+        r#"name="geometry""#,
+        r#"name="floor""#,
+        r#"name="shadows""#,
+        r#"name="samples""#,
+        r#"name="material.ns""#,
+        r#"name="material.kd""#,
+        "name=\"lights[${i}].intensity\"",
+    ] {
+        assert!(html.contains(hook), "no {hook}");
+    }
+    // Nothing from another host: no absolute URL in a src or href.
+    for attribute in ["src=\"http", "href=\"http", "src=\"//", "href=\"//"] {
+        assert!(!html.contains(attribute), "{attribute}");
+    }
+}

@@ -1,0 +1,175 @@
+"""The playground in a real browser: Debian's Chromium, driven by playwright.
+
+Usage: playground_test.py BASE_URL [SCREENSHOT.png]
+
+Checks what a person relies on and what outside tools hook into: the page
+loads with no console error and no request to any other host; the preview is
+exactly the POST of #request's JSON; moving material.ns changes the image;
+editing #request re-renders; an invalid value shows its path in #error and
+next to its control; the page fits 360 px without horizontal scrolling; the
+keyboard orbits the camera; #curl holds a command for the same request.
+"""
+
+import base64
+import json
+import sys
+import urllib.parse
+import urllib.request
+
+from playwright.sync_api import sync_playwright
+
+BASE = sys.argv[1].rstrip("/")
+SCREENSHOT = sys.argv[2] if len(sys.argv) > 2 else None
+HOST = urllib.parse.urlsplit(BASE).netloc
+
+
+def post(body: str) -> bytes:
+    request = urllib.request.Request(
+        BASE + "/v1/render",
+        data=body.encode(),
+        headers={"Content-Type": "application/json", "Accept": "image/png"},
+    )
+    with urllib.request.urlopen(request, timeout=30) as reply:
+        return reply.read()
+
+
+def shown_image(page) -> tuple[bytes, str]:
+    """The bytes the preview shows, and the request body they were rendered from."""
+    data = page.evaluate(
+        """async () => {
+            const img = document.getElementById('preview');
+            const buf = await (await fetch(img.src)).arrayBuffer();
+            let s = ''; for (const b of new Uint8Array(buf)) s += String.fromCharCode(b);
+            return [btoa(s), img.dataset.body];
+        }"""
+    )
+    return base64.b64decode(data[0]), data[1]
+
+
+def wait_for_new_image(page, old_src):
+    page.wait_for_function(
+        "old => { const i = document.getElementById('preview'); return i.src && i.src !== old && i.complete && i.naturalWidth > 0; }",
+        arg=old_src,
+        timeout=15000,
+    )
+    return page.eval_on_selector("#preview", "i => i.src")
+
+
+def main():
+    errors, foreign = [], []
+    with sync_playwright() as p:
+        browser = p.chromium.launch(
+            executable_path="/usr/bin/chromium", headless=True, args=["--no-sandbox"]
+        )
+        page = browser.new_page(viewport={"width": 1100, "height": 780})
+        page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        page.on("pageerror", lambda e: errors.append(str(e)))
+
+        def check_host(request):
+            url = urllib.parse.urlsplit(request.url)
+            if url.scheme in ("http", "https") and url.netloc != HOST:
+                foreign.append(request.url)
+
+        page.on("request", check_host)
+        page.goto(BASE + "/")
+        src = wait_for_new_image(page, "")
+
+        # The preview is the POST of the request shown.
+        shown, body = shown_image(page)
+        request_json = json.loads(page.input_value("#request"))
+        assert json.loads(body) == request_json, "the preview is not of #request"
+        assert shown == post(json.dumps(request_json)), "preview bytes differ from the POST"
+        print("preview = POST of #request:", len(shown), "bytes")
+
+        # Moving material.ns re-renders, to another image.
+        page.fill('[name="material.ns"]', "900")
+        src = wait_for_new_image(page, src)
+        after, body = shown_image(page)
+        assert after != shown, "moving material.ns did not change the image"
+        assert json.loads(page.input_value("#request"))["material"]["ns"] > 1000
+        assert after == post(body)
+        print("material.ns moved: a new image, still the POST of #request")
+
+        # Keyboard: the focused preview orbits the camera.
+        before = json.loads(page.input_value("#request"))["camera"]["position"]
+        page.focus("#preview")
+        page.keyboard.press("ArrowLeft")
+        src = wait_for_new_image(page, src)
+        moved = json.loads(page.input_value("#request"))["camera"]["position"]
+        assert moved != before, "the arrow key did not orbit the camera"
+        print("keyboard orbit:", before, "->", moved)
+
+        # Editing the textarea re-renders.
+        edited = json.loads(page.input_value("#request"))
+        edited["geometry"] = "torus"
+        page.fill("#request", json.dumps(edited))
+        src = wait_for_new_image(page, src)
+        assert page.input_value('[name="geometry"]') == "torus"
+        torus, body = shown_image(page)
+        assert torus == post(body)
+        print("edited #request: re-rendered, controls follow")
+
+        # Up to here nothing may have logged an error; the invalid value below
+        # makes the browser log its 422, which is the point.
+        assert not errors, f"console errors: {errors}"
+        # An invalid value: the server's message with its path, at the control.
+        edited["material"]["ks"] = 2
+        page.fill("#request", json.dumps(edited))
+        page.wait_for_function(
+            "() => document.getElementById('error').textContent.includes('material.ks')",
+            timeout=15000,
+        )
+        assert page.get_attribute('[name="material.ks"]', "aria-invalid") == "true"
+        print("invalid value:", page.text_content("#error"))
+        edited["material"]["ks"] = 0.5
+        page.fill("#request", json.dumps(edited))
+        src = wait_for_new_image(page, src)
+        assert page.text_content("#error") == "", "the error stayed after a fix"
+        expected = [e for e in errors if "422" in e]
+        assert errors == expected and len(expected) == 1, f"console errors: {errors}"
+        errors.clear()
+
+        # Lights: add one, it is in the request and re-renders.
+        count = len(json.loads(page.input_value("#request"))["lights"])
+        page.click("#add-light")
+        src = wait_for_new_image(page, src)
+        assert len(json.loads(page.input_value("#request"))["lights"]) == count + 1
+        page.select_option(f'[name="lights[{count}].kind"]', "spot")
+        src = wait_for_new_image(page, src)
+        assert page.locator(f'[name="lights[{count}].cutoff_deg"]').count() == 1
+        print("light added, made a spot with a cone control")
+
+        # curl: the same request.
+        page.click("#show-curl")
+        curl = page.text_content("#curl")
+        assert "--data-binary" in curl and "/v1/render" in curl
+        body = curl.split("--data-binary '", 1)[1].rsplit("' ", 1)[0].replace("'\\''", "'")
+        assert post(body) == shown_image(page)[0], "the curl command renders other bytes"
+        print("#curl renders the same bytes")
+
+        if SCREENSHOT:
+            # A fresh page with the shadows toggle on, for the README.
+            shot = browser.new_page(viewport={"width": 1100, "height": 700})
+            shot.goto(BASE + "/")
+            first = wait_for_new_image(shot, "")
+            shot.check('[name="shadows"]')
+            wait_for_new_image(shot, first)
+            shot.screenshot(path=SCREENSHOT)
+
+        # 360 px wide: no horizontal scrolling, every control reachable.
+        narrow = browser.new_page(viewport={"width": 360, "height": 740})
+        narrow.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        narrow.goto(BASE + "/")
+        wait_for_new_image(narrow, "")
+        width = narrow.evaluate("document.documentElement.scrollWidth")
+        assert width <= 360, f"the page is {width} px wide at 360"
+        print("360 px: scroll width", width)
+        browser.close()
+
+    assert not errors, f"console errors: {errors}"
+    assert not foreign, f"requests to other hosts: {foreign}"
+    print("playground: no console error, no request to another host")
+
+
+if __name__ == "__main__":
+    main()
