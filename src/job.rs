@@ -85,6 +85,22 @@ pub fn run(
     })
 }
 
+/// The request's content hash: SHA-256 over the renderer's version and the
+/// canonical form of the validated request and its encoding, first 16 bytes
+/// in hex. The same hash always renders to the same bytes: the service's
+/// ETag, and what `render-many` records to skip work already done.
+pub fn request_hash(scene: &Scene, encoding: &Encoding) -> String {
+    use sha2::{Digest, Sha256};
+    let canonical = crate::scene::canonical_json(scene, encoding);
+    let mut hasher = Sha256::new();
+    hasher.update(concat!("swatch ", env!("CARGO_PKG_VERSION"), "\n"));
+    hasher.update(canonical.as_bytes());
+    hasher.finalize()[..16]
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
 /// Bytes per pixel of the f64 RGBA film.
 const FILM_BYTES: u64 = 32;
 /// Bytes per pixel of the f64 layer film ([`crate::film::LayerPixel`]).

@@ -7,8 +7,11 @@
 //! this block and fails on any import it does not allow.
 //!
 //! ```text
-//! main.rs  -> server, config, job, scene, encode, render
+//! main.rs  -> server, config, batch, job, scene, encode, render
 //!                                 (the binary; anyhow only in main.rs and server)
+//! batch    -> job, scene, encode, render
+//!                                 (render-many: a library of requests to a
+//!                                  directory, resumable and sharded)
 //! server   -> job, scene, encode, render, config
 //!                                 (the only module that names axum, tokio, http;
 //!                                  negotiation decides the answer's Encoding)
@@ -51,6 +54,7 @@
     deny(clippy::unwrap_used, clippy::expect_used, clippy::panic)
 )]
 
+pub mod batch;
 pub mod colour;
 pub mod config;
 pub mod encode;

@@ -37,6 +37,24 @@ enum Command {
     },
     /// Exit 0 if the service at `--addr` answers GET /healthz with 200 (for
     /// container health checks: the runtime image has no curl).
+    /// Render a library of requests into a directory: several at once on
+    /// every core, a progress bar, resumable (what is already there with the
+    /// same request is skipped), shardable across machines.
+    RenderMany {
+        /// A JSON Lines manifest (one request object per line, each with a
+        /// "name" for its file), or a directory of request files (*.json).
+        library: PathBuf,
+        /// The directory the files go to (made if missing).
+        #[arg(long)]
+        out_dir: PathBuf,
+        /// Render again what is already there.
+        #[arg(long)]
+        force: bool,
+        /// Render every N-th request from the K-th (0-based): `K/N`, e.g.
+        /// `$(JOB_COMPLETION_INDEX)/4` in a Kubernetes Indexed Job.
+        #[arg(long, env = "SWATCH_SHARD")]
+        shard: Option<swatch::batch::Shard>,
+    },
     /// Print the OpenAPI 3.1 document the service serves with its default
     /// limits (`docs/openapi.json` is this output).
     Openapi,
@@ -59,6 +77,12 @@ fn main() -> ExitCode {
                 ExitCode::FAILURE
             }
         },
+        Some(Command::RenderMany {
+            library,
+            out_dir,
+            force,
+            shard,
+        }) => render_many(&library, &out_dir, force, shard),
         Some(Command::Openapi) => {
             let document = swatch::server::openapi_document(&ServeConfig::defaults().limits());
             match serde_json::to_string_pretty(&document) {
@@ -142,8 +166,78 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     })?;
     let rendered = swatch::job::run(&scene, &encoding, &RenderOptions::default())
         .map_err(|e| Failure::Other(e.into()))?;
-    write_atomically(output, &rendered.bytes)?;
+    swatch::batch::write_atomically(output, &rendered.bytes)
+        .with_context(|| format!("writing {}", output.display()))?;
     Ok(())
+}
+
+/// `swatch render-many`: exit 2 when any request is invalid, 1 when any
+/// failed otherwise, 0 when all are there.
+fn render_many(
+    library: &Path,
+    out_dir: &Path,
+    force: bool,
+    shard: Option<swatch::batch::Shard>,
+) -> ExitCode {
+    use swatch::batch;
+    let items = if library.is_dir() {
+        batch::read_directory(library)
+    } else {
+        batch::read_manifest(library)
+    };
+    let items = match items {
+        Ok(items) => batch::select(items, shard),
+        Err(e) => {
+            eprintln!("swatch: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let Err(e) = std::fs::create_dir_all(out_dir) {
+        eprintln!("swatch: making {}: {e}", out_dir.display());
+        return ExitCode::FAILURE;
+    }
+    let start = std::time::Instant::now();
+    let summary = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+        let bar = indicatif::ProgressBar::new(items.len() as u64).with_style(
+            indicatif::ProgressStyle::with_template(
+                "{elapsed_precise} [{bar:40}] {pos}/{len} ({per_sec}, {eta} left)",
+            )
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        let summary = batch::render_many(&items, out_dir, force, &|_, _| bar.inc(1));
+        bar.finish_and_clear();
+        summary
+    } else {
+        // Not a terminal (a log, CI): a plain line every two seconds.
+        let last = std::sync::Mutex::new(std::time::Instant::now());
+        batch::render_many(&items, out_dir, force, &|done, total| {
+            if let Ok(mut last) = last.lock() {
+                if last.elapsed().as_secs_f64() >= 2.0 && done < total {
+                    eprintln!("swatch: render-many: {done}/{total}");
+                    *last = std::time::Instant::now();
+                }
+            }
+        })
+    };
+    eprintln!(
+        "swatch: render-many: {} rendered, {} skipped (already there), {} invalid, {} failed, of {} in {:.2} s",
+        summary.rendered,
+        summary.skipped,
+        summary.invalid.len(),
+        summary.failed.len(),
+        items.len(),
+        start.elapsed().as_secs_f64()
+    );
+    for (source, error) in summary.invalid.iter().chain(&summary.failed) {
+        eprintln!("  {source}: {error}");
+    }
+    if !summary.invalid.is_empty() {
+        ExitCode::from(2)
+    } else if !summary.failed.is_empty() {
+        ExitCode::FAILURE
+    } else {
+        ExitCode::SUCCESS
+    }
 }
 
 /// The CLI's rule for the format: the request's `output.format`, else the
@@ -169,37 +263,6 @@ fn cli_format(requested: Option<Format>, output: &Path) -> Result<Format, Failur
             output.display()
         ))),
     }
-}
-
-/// Writes through a temporary file in the same directory and renames it, so a
-/// failure never leaves a partial file under the requested name.
-///
-/// No fsync: the rename already makes the result all-or-nothing for every
-/// reader, and a render is reproducible from its request, so paying ~0.7 ms
-/// per file (a tenth of a preview's budget) for durability across a power loss
-/// buys nothing a caller needs.
-fn write_atomically(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .context("the output path has no file name")?;
-    let tmp = dir.join(format!(
-        ".{}.{}.tmp",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| {
-        let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(bytes)?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.with_context(|| format!("writing {}", path.display()))
 }
 
 /// One GET /healthz over a plain socket, with short timeouts.

@@ -10,7 +10,6 @@ use axum::http::{header, HeaderMap, HeaderValue, Method, StatusCode, Uri};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use axum::Json;
-use sha2::{Digest, Sha256};
 
 use super::error::AppError;
 use super::metrics::{FormatLabels, GaugeGuard, RequestLabels};
@@ -239,13 +238,8 @@ async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Byte
 /// A strong validator: the same canonical request (validated scene, resolved
 /// encoding, renderer version) always renders to the same bytes.
 fn etag(scene: &Scene, encoding: &Encoding) -> Result<HeaderValue, AppError> {
-    let canonical = scene::canonical_json(scene, encoding);
-    let mut hasher = Sha256::new();
-    hasher.update(concat!("swatch ", env!("CARGO_PKG_VERSION"), "\n"));
-    hasher.update(canonical.as_bytes());
-    let digest = hasher.finalize();
-    let hex: String = digest[..16].iter().map(|b| format!("{b:02x}")).collect();
-    HeaderValue::from_str(&format!("\"{hex}\"")).map_err(|e| AppError::Internal(e.into()))
+    let hash = job::request_hash(scene, encoding);
+    HeaderValue::from_str(&format!("\"{hash}\"")).map_err(|e| AppError::Internal(e.into()))
 }
 
 fn if_none_match(headers: &HeaderMap, tag: &str) -> bool {

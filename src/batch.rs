@@ -1,0 +1,352 @@
+//! `swatch render-many`: a library of requests rendered into a directory, all
+//! cores busy, resumable, shardable across machines, never a partial file.
+//!
+//! A request's output is `DIR/<name>.<png|exr>` and beside it, in
+//! `DIR/.swatch/<name>.<ext>.sum`, the request's content hash (the service's
+//! ETag: the canonical validated request, its encoding and the renderer's
+//! version) and the SHA-256 of the file written. A later run skips a request
+//! whose file still has that SHA-256 and whose request still has that hash,
+//! so an edited request, a new renderer version or a damaged file renders
+//! again, and an interrupted run resumes where it stopped.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use rayon::prelude::*;
+use sha2::{Digest, Sha256};
+
+use crate::encode::Format;
+use crate::job;
+use crate::render::RenderOptions;
+use crate::scene;
+
+/// One request of the library.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Item {
+    /// The output's file stem (`[A-Za-z0-9][A-Za-z0-9._-]*`, at most 128).
+    pub name: String,
+    /// The request JSON, without its `name`.
+    pub body: Vec<u8>,
+    /// Where it came from, for messages: `manifest.jsonl:12` or a file path.
+    pub source: String,
+    /// Why it cannot be rendered at all (a manifest line that is not an
+    /// object with a usable name), found while reading.
+    pub defect: Option<String>,
+}
+
+/// What can stop a batch before it starts.
+#[derive(Debug, thiserror::Error)]
+pub enum BatchError {
+    /// The manifest or directory could not be read.
+    #[error("reading {path}: {source}")]
+    Read {
+        /// What was being read.
+        path: String,
+        /// Why it failed.
+        source: std::io::Error,
+    },
+    /// `--shard` is not `K/N` with `K < N`.
+    #[error("--shard must be K/N with 0 <= K < N, got {0:?}")]
+    Shard(String),
+}
+
+/// Which part of the library this run renders: every `n`-th request from the
+/// `k`-th (0-based, as Kubernetes' `JOB_COMPLETION_INDEX` counts).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, `0..n`.
+    pub k: usize,
+    /// How many shards.
+    pub n: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = BatchError;
+    fn from_str(text: &str) -> Result<Shard, BatchError> {
+        let bad = || BatchError::Shard(text.to_owned());
+        let (k, n) = text.split_once('/').ok_or_else(bad)?;
+        let (k, n): (usize, usize) = (
+            k.trim().parse().map_err(|_| bad())?,
+            n.trim().parse().map_err(|_| bad())?,
+        );
+        if n == 0 || k >= n {
+            return Err(bad());
+        }
+        Ok(Shard { k, n })
+    }
+}
+
+/// How one request ended.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Outcome {
+    /// Rendered and written.
+    Rendered,
+    /// Its file is already there with the content of this request.
+    Skipped,
+    /// The request is not valid: `swatch render-many` exits 2.
+    Invalid(String),
+    /// Rendering or writing failed: exit 1.
+    Failed(String),
+}
+
+/// What a batch did.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Summary {
+    /// Requests rendered.
+    pub rendered: usize,
+    /// Requests skipped (already rendered).
+    pub skipped: usize,
+    /// Invalid requests: source and message.
+    pub invalid: Vec<(String, String)>,
+    /// Failed requests: source and message.
+    pub failed: Vec<(String, String)>,
+}
+
+/// The longest file stem a request may name.
+const MAX_NAME: usize = 128;
+
+fn name_defect(name: &str) -> Option<String> {
+    let mut chars = name.chars();
+    let first_ok = chars.next().is_some_and(|c| c.is_ascii_alphanumeric());
+    let rest_ok = chars.all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '_' | '-'));
+    if first_ok && rest_ok && name.len() <= MAX_NAME {
+        None
+    } else {
+        Some(format!(
+            "name {name:?} must be 1 to {MAX_NAME} of A-Z a-z 0-9 . _ - starting with a letter or digit (it names the output file)"
+        ))
+    }
+}
+
+/// The requests of a JSON Lines manifest: one request object per line with a
+/// `"name"` (blank lines are skipped). A line that is not such an object is
+/// an item with a defect, so that it is reported, not silently dropped; a
+/// name used twice is a defect of its second use.
+pub fn read_manifest(path: &Path) -> Result<Vec<Item>, BatchError> {
+    let text = std::fs::read_to_string(path).map_err(|source| BatchError::Read {
+        path: path.display().to_string(),
+        source,
+    })?;
+    let mut items = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    for (index, line) in text.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let source = format!("{}:{}", path.display(), index + 1);
+        let mut item = Item {
+            name: format!("line-{}", index + 1),
+            body: Vec::new(),
+            source,
+            defect: None,
+        };
+        match serde_json::from_str::<serde_json::Value>(line) {
+            Ok(serde_json::Value::Object(mut object)) => match object.remove("name") {
+                Some(serde_json::Value::String(name)) => {
+                    item.defect = name_defect(&name).or_else(|| {
+                        (!seen.insert(name.clone()))
+                            .then(|| format!("name {name:?} is used by an earlier line"))
+                    });
+                    item.name = name;
+                    item.body = serde_json::to_vec(&object).unwrap_or_default();
+                }
+                _ => {
+                    item.defect =
+                        Some("each line needs a string \"name\" (the output's file stem)".into())
+                }
+            },
+            Ok(_) => {
+                item.defect =
+                    Some("each line must be a JSON object (a request with a \"name\")".into())
+            }
+            Err(e) => item.defect = Some(format!("not JSON: {e}")),
+        }
+        items.push(item);
+    }
+    Ok(items)
+}
+
+/// The requests of a directory: every `*.json` file, named by its stem, in
+/// name order.
+pub fn read_directory(dir: &Path) -> Result<Vec<Item>, BatchError> {
+    let read_error = |source| BatchError::Read {
+        path: dir.display().to_string(),
+        source,
+    };
+    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map_err(read_error)?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "json") && p.is_file())
+        .collect();
+    paths.sort();
+    paths
+        .into_iter()
+        .map(|path| {
+            let name = path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            let body = std::fs::read(&path).map_err(|source| BatchError::Read {
+                path: path.display().to_string(),
+                source,
+            })?;
+            Ok(Item {
+                defect: name_defect(&name),
+                name,
+                body,
+                source: path.display().to_string(),
+            })
+        })
+        .collect()
+}
+
+/// The items of shard `shard` (all with `None`), in library order.
+pub fn select(items: Vec<Item>, shard: Option<Shard>) -> Vec<Item> {
+    match shard {
+        None => items,
+        Some(Shard { k, n }) => items
+            .into_iter()
+            .enumerate()
+            .filter(|(i, _)| i % n == k)
+            .map(|(_, item)| item)
+            .collect(),
+    }
+}
+
+/// Renders `items` into `out_dir`, several at once (each render also uses
+/// every core), calling `progress(done, total)` after each.
+pub fn render_many(
+    items: &[Item],
+    out_dir: &Path,
+    force: bool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Summary {
+    let done = AtomicUsize::new(0);
+    let outcomes: Vec<Outcome> = items
+        .par_iter()
+        .map(|item| {
+            let outcome = render_one(item, out_dir, force);
+            progress(done.fetch_add(1, Ordering::Relaxed) + 1, items.len());
+            outcome
+        })
+        .collect();
+    let mut summary = Summary::default();
+    for (item, outcome) in items.iter().zip(outcomes) {
+        match outcome {
+            Outcome::Rendered => summary.rendered += 1,
+            Outcome::Skipped => summary.skipped += 1,
+            Outcome::Invalid(e) => summary.invalid.push((item.source.clone(), e)),
+            Outcome::Failed(e) => summary.failed.push((item.source.clone(), e)),
+        }
+    }
+    summary
+}
+
+/// The SHA-256 of `bytes`, hex.
+fn sha256_hex(bytes: &[u8]) -> String {
+    Sha256::digest(bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect()
+}
+
+/// Renders one request, unless its file is already there.
+pub fn render_one(item: &Item, out_dir: &Path, force: bool) -> Outcome {
+    if let Some(defect) = &item.defect {
+        return Outcome::Invalid(defect.clone());
+    }
+    let scene = match scene::parse(&item.body) {
+        Ok(scene) => scene,
+        Err(e) => return Outcome::Invalid(e.to_string()),
+    };
+    // The request's format, else the one its space has (PNG first), as the
+    // service's negotiation picks without an Accept.
+    let format = scene.output.format.unwrap_or_else(|| {
+        Format::ALL
+            .into_iter()
+            .find(|&f| scene.output.space.has(f))
+            .unwrap_or(Format::Png)
+    });
+    let Some(encoding) = scene.output.encoding(format) else {
+        return Outcome::Invalid(format!(
+            "output.space: {} has no {} form",
+            scene.output.space.name(),
+            format.name()
+        ));
+    };
+    let file = format!("{}.{}", item.name, format.name());
+    let output = out_dir.join(&file);
+    let sum = out_dir.join(".swatch").join(format!("{file}.sum"));
+    let request = job::request_hash(&scene, &encoding);
+    if !force && up_to_date(&output, &sum, &request) {
+        return Outcome::Skipped;
+    }
+    let rendered = match job::run(&scene, &encoding, &RenderOptions::default()) {
+        Ok(rendered) => rendered,
+        Err(e) => return Outcome::Failed(e.to_string()),
+    };
+    let record = format!("request {request}\nfile {}\n", sha256_hex(&rendered.bytes));
+    let written = write_atomically(&output, &rendered.bytes).and_then(|()| {
+        std::fs::create_dir_all(out_dir.join(".swatch"))
+            .and_then(|()| write_atomically(&sum, record.as_bytes()))
+    });
+    match written {
+        Ok(()) => Outcome::Rendered,
+        Err(e) => Outcome::Failed(format!("writing {}: {e}", output.display())),
+    }
+}
+
+/// Whether `output` holds what `sum` recorded for a request hashing to `request`.
+fn up_to_date(output: &Path, sum: &Path, request: &str) -> bool {
+    let Ok(record) = std::fs::read_to_string(sum) else {
+        return false;
+    };
+    let field = |key: &str| {
+        record
+            .lines()
+            .find_map(|l| l.strip_prefix(key)?.strip_prefix(' '))
+            .map(str::to_owned)
+    };
+    if field("request").as_deref() != Some(request) {
+        return false;
+    }
+    std::fs::read(output).is_ok_and(|bytes| field("file") == Some(sha256_hex(&bytes)))
+}
+
+/// Writes through a temporary file in the same directory and renames it, so a
+/// failure never leaves a partial file under the requested name.
+///
+/// No fsync: the rename already makes the result all-or-nothing for every
+/// reader, and a render is reproducible from its request, so paying ~0.7 ms
+/// per file (a tenth of a preview's budget) for durability across a power loss
+/// buys nothing a caller needs.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| {
+        std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "the output path has no file name",
+        )
+    })?;
+    // Unique per process and thread: parallel jobs never share a temporary.
+    static NEXT: AtomicUsize = AtomicUsize::new(0);
+    let tmp = dir.join(format!(
+        ".{}.{}.{}.tmp",
+        name.to_string_lossy(),
+        std::process::id(),
+        NEXT.fetch_add(1, Ordering::Relaxed)
+    ));
+    let result = (|| {
+        let mut file = std::fs::File::create(&tmp)?;
+        file.write_all(bytes)?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
