@@ -94,3 +94,122 @@ fn the_estimate_covers_the_measured_peak_and_stays_within_twice_it() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The server's peak resident memory so far (`VmHWM`), bytes.
+fn vm_hwm(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("status");
+    let kib: u64 = status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .expect("VmHWM");
+    kib * 1024
+}
+
+/// One POST over a plain socket: the status, the Retry-After header, and the
+/// body's length (read and dropped as it arrives, so the client holds none).
+fn post(addr: &str, body: &str) -> (u16, Option<String>, u64) {
+    use std::io::{BufRead, BufReader, Read, Write};
+    let mut stream = std::net::TcpStream::connect(addr).expect("connect");
+    write!(
+        stream,
+        "POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+        body.len()
+    )
+    .expect("write");
+    let mut reader = BufReader::new(stream);
+    let mut line = String::new();
+    reader.read_line(&mut line).expect("status line");
+    let status = line
+        .split(' ')
+        .nth(1)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let (mut retry, mut length) = (None, 0u64);
+    loop {
+        line.clear();
+        reader.read_line(&mut line).expect("header");
+        let header = line.trim_end();
+        if header.is_empty() {
+            break;
+        }
+        let lower = header.to_ascii_lowercase();
+        if let Some(v) = lower.strip_prefix("retry-after:") {
+            retry = Some(v.trim().to_owned());
+        }
+        if let Some(v) = lower.strip_prefix("content-length:") {
+            length = v.trim().parse().unwrap_or(0);
+        }
+    }
+    let read =
+        std::io::copy(&mut reader.by_ref().take(length), &mut std::io::sink()).expect("body");
+    assert_eq!(read, length, "a truncated answer");
+    (status, retry, read)
+}
+
+/// Issue 11's bound: with a 1 GiB budget and two render slots, six 4096² f32
+/// EXR requests at once all end as whole files or 503 + Retry-After, an 8192²
+/// one is 413, and the server's peak RSS stays under 1.25 GiB.
+#[test]
+fn six_large_exr_requests_stay_inside_the_memory_budget() {
+    let port = 18_300 + (std::process::id() % 500) as u16;
+    let addr = format!("127.0.0.1:{port}");
+    let mut server = Command::new(env!("CARGO_BIN_EXE_swatch"))
+        .args([
+            "serve",
+            "--addr",
+            &addr,
+            "--max-memory",
+            "1GiB",
+            "--concurrency",
+            "2",
+        ])
+        .args(["--max-dimension", "8192", "--timeout-ms", "20000"])
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("spawn the server");
+    let started = std::time::Instant::now();
+    while std::net::TcpStream::connect(&addr).is_err() {
+        assert!(started.elapsed().as_secs() < 10, "the server did not start");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let big = r#"{"width": 4096, "height": 4096, "output": {"format": "exr"}}"#;
+    let replies: Vec<_> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..6).map(|_| s.spawn(|| post(&addr, big))).collect();
+        handles
+            .into_iter()
+            .map(|h| h.join().expect("client"))
+            .collect()
+    });
+    let too_big = post(
+        &addr,
+        r#"{"width": 8192, "height": 8192, "output": {"format": "exr"}}"#,
+    );
+    let peak = vm_hwm(server.id());
+    let _ = server.kill();
+    let _ = server.wait();
+    // The samples (RGBA f32) plus the header, offset table and chunk headers.
+    let samples: u64 = 4096 * 4096 * 16;
+    let mut whole = 0;
+    for (status, retry, length) in &replies {
+        match status {
+            200 => {
+                assert!(
+                    *length > samples && *length < samples + (1 << 20),
+                    "{length}"
+                );
+                whole += 1;
+            }
+            503 => assert_eq!(retry.as_deref(), Some("1")),
+            other => panic!("a 4096² EXR answered {other}"),
+        }
+    }
+    assert_eq!(too_big.0, 413, "an 8192² EXR is over any 1 GiB budget");
+    println!(
+        "six 4096² f32 EXR at once, 1 GiB budget: {whole} whole files, {} x 503; 8192²: 413; peak RSS {:.0} MiB",
+        6 - whole,
+        peak as f64 / f64::from(1 << 20)
+    );
+    assert!(whole >= 1, "none rendered");
+    assert!(peak < 5 << 28, "peak RSS {peak} over 1.25 GiB");
+}
