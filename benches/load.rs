@@ -16,8 +16,13 @@ use hyper_util::client::legacy::Client;
 use hyper_util::rt::TokioExecutor;
 use tokio::sync::Mutex;
 
-const BODY: &str = r#"{"width": 256, "height": 256, "floor": true,
-  "camera": {"position": [0, 1, 4.5], "target": [0, -0.2, 0]}}"#;
+/// The request at `size`² (a sphere on a floor, default lights).
+fn body(size: u32) -> Bytes {
+    Bytes::from(format!(
+        r#"{{"width": {size}, "height": {size}, "floor": true,
+  "camera": {{"position": [0, 1, 4.5], "target": [0, -0.2, 0]}}}}"#
+    ))
+}
 
 #[derive(Default)]
 struct Tally {
@@ -35,10 +40,14 @@ fn percentile(sorted: &[Duration], p: f64) -> Duration {
 }
 
 fn main() {
-    let seconds: u64 = std::env::args()
+    // `-- SECONDS [SIZE]`: seconds per level (3), image size (256).
+    let numbers: Vec<u64> = std::env::args()
         .skip(1)
-        .find_map(|a| a.parse().ok())
-        .unwrap_or(3);
+        .filter_map(|a| a.parse().ok())
+        .collect();
+    let seconds = numbers.first().copied().unwrap_or(3);
+    let size = numbers.get(1).copied().unwrap_or(256) as u32;
+    let payload = body(size);
     let runtime = tokio::runtime::Runtime::new().expect("runtime");
     runtime.block_on(async move {
         let listener = tokio::net::TcpListener::bind("127.0.0.1:0")
@@ -54,7 +63,7 @@ fn main() {
         let uri: hyper::Uri = format!("http://{addr}/v1/render").parse().expect("uri");
         let client = Client::builder(TokioExecutor::new()).build_http::<Full<Bytes>>();
 
-        println!("POST /v1/render, 256x256 PNG, {seconds} s per level, keep-alive");
+        println!("POST /v1/render, {size}x{size} PNG, {seconds} s per level, keep-alive");
         println!(
             "{:>11} {:>9} {:>10} {:>8} {:>8} {:>6} {:>7}",
             "concurrency", "requests", "req/s", "p50 ms", "p99 ms", "503s", "failed"
@@ -66,11 +75,12 @@ fn main() {
             let workers: Vec<_> = (0..concurrency)
                 .map(|_| {
                     let (client, uri, tally) = (client.clone(), uri.clone(), tally.clone());
+                    let payload = payload.clone();
                     tokio::spawn(async move {
                         while Instant::now() < deadline {
                             let request = Request::post(uri.clone())
                                 .header("content-type", "application/json")
-                                .body(Full::new(Bytes::from_static(BODY.as_bytes())))
+                                .body(Full::new(payload.clone()))
                                 .expect("request");
                             let t = Instant::now();
                             let result = client.request(request).await;
