@@ -8,12 +8,15 @@ shadows) with a few bad requests mixed in, from `--clients` closed-loop
 clients (6 on 2 cores is about 80 % of the measured capacity at these sizes:
 the server stays busy without a queue). Reports per minute; fails on any 5xx
 other than a deliberate 503, or if the RSS after the run is more than 10 %
-above the RSS after the first minute.
+above the RSS after the first minute. The server runs with MALLOC_ARENA_MAX=2
+as the image sets it (override it in the environment to measure glibc's
+default: 74 -> 90 MiB, +21 %, over 10 minutes here).
 """
 
 import argparse
 import http.client
 import json
+import os
 import random
 import subprocess
 import threading
@@ -70,7 +73,9 @@ def main():
     parser.add_argument("--port", type=int, default=18500)
     args = parser.parse_args()
     addr = f"127.0.0.1:{args.port}"
-    server = subprocess.Popen([args.binary, "serve", "--addr", addr], stderr=subprocess.DEVNULL)
+    # As the image runs it (Dockerfile): two glibc heaps, unless told otherwise.
+    env = {**os.environ, "MALLOC_ARENA_MAX": os.environ.get("MALLOC_ARENA_MAX", "2")}
+    server = subprocess.Popen([args.binary, "serve", "--addr", addr], stderr=subprocess.DEVNULL, env=env)
     time.sleep(0.5)
     stop, tally, lock = threading.Event(), {}, threading.Lock()
     threads = [threading.Thread(target=client, args=(addr, stop, tally, lock, i)) for i in range(args.clients)]

@@ -17,6 +17,8 @@ data:
   SWATCH_TIMEOUT_MS: "10000"
   SWATCH_LOG_FORMAT: "json"
   RUST_LOG: "info"
+  # glibc: two heaps, not 8 per core (see the Dockerfile; soak figures there).
+  MALLOC_ARENA_MAX: "2"
 ---
 apiVersion: apps/v1
 kind: Deployment
