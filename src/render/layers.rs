@@ -53,15 +53,16 @@ pub fn render_with_layers(
         lanes::dispatch(tracer.isa, kernel);
     });
     cancelled(options.cancel)?;
-    let pixels = pixels.ok_or(Cancelled)?;
-    Ok((
-        film,
-        LayerFilm {
-            width: scene.width,
-            height: scene.height,
-            pixels,
-        },
-    ))
+    Ok((film, layer_film(scene, pixels)?))
+}
+
+/// The layer film of `scene` from its rows, if every row was written.
+fn layer_film(scene: &Scene, pixels: Option<Vec<LayerPixel>>) -> Result<LayerFilm, Cancelled> {
+    Ok(LayerFilm {
+        width: scene.width,
+        height: scene.height,
+        pixels: pixels.ok_or(Cancelled)?,
+    })
 }
 
 /// Fixed sampling: the beauty and its layers in one pass, `N` neighbouring
@@ -95,15 +96,7 @@ fn fixed(
         },
     );
     cancelled(cancel)?;
-    let pixels = pixels.ok_or(Cancelled)?;
-    Ok((
-        film,
-        LayerFilm {
-            width: scene.width,
-            height: scene.height,
-            pixels,
-        },
-    ))
+    Ok((film, layer_film(scene, pixels)?))
 }
 
 /// One row of beauty and layers at fixed sampling.

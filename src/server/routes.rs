@@ -270,10 +270,10 @@ pub(super) async fn render(
 /// in what they pass on, and the POST takes any body up to `--max-body-bytes`.
 pub const MAX_URI_BYTES: usize = 16 * 1024;
 
-/// How long a cache may keep a `GET /v1/render` answer, seconds: the same URL
-/// renders to the same bytes for as long as the renderer's version holds
-/// (the ETag names the version).
-const GET_MAX_AGE_S: u32 = 86_400;
+/// How a cache may keep a `GET /v1/render` answer: a day (the same URL
+/// renders to the same bytes for as long as the renderer's version holds,
+/// and the ETag names the version).
+const GET_CACHE_CONTROL: &str = "public, max-age=86400";
 
 /// `GET /v1/render?scene=<URL-encoded request JSON>` (contract 6.5): the POST
 /// of that body, cacheable by URL.
@@ -292,9 +292,10 @@ pub(super) async fn render_get(
     let scene = scene_parameter(uri.query().unwrap_or(""))?;
     let mut response = render_request(&state, &headers, scene.as_bytes(), deadline).await?;
     let headers = response.headers_mut();
-    if let Ok(v) = HeaderValue::from_str(&format!("public, max-age={GET_MAX_AGE_S}")) {
-        headers.insert(header::CACHE_CONTROL, v);
-    }
+    headers.insert(
+        header::CACHE_CONTROL,
+        HeaderValue::from_static(GET_CACHE_CONTROL),
+    );
     // Without `output.format` the answer depends on Accept: a shared cache
     // must key on it too.
     headers.insert(header::VARY, HeaderValue::from_static("accept"));

@@ -121,3 +121,20 @@ pub static HEAVY: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 /// isolation per ray keeps it slow however fast the sphere path gets).
 pub const SLOW_RENDER: &str =
     r#"{"geometry": "torus", "width": 2048, "height": 2048, "samples": 2, "floor": true}"#;
+
+/// A server with one render slot and one queue place, both taken by
+/// [`SLOW_RENDER`]s still running when this returns (the next render request
+/// is shed with 503): the app and the two requests in flight.
+pub async fn saturated() -> (TestApp, Vec<tokio::task::JoinHandle<Reply>>) {
+    let mut config = config();
+    config.concurrency = 1;
+    config.queue_depth = 1;
+    let app = spawn_app(config).await;
+    let addr = app.addr;
+    let running = (0..2)
+        .map(|_| tokio::spawn(async move { render(addr, SLOW_RENDER, &[]).await }))
+        .collect();
+    // Time for both to be admitted: one runs, one waits.
+    tokio::time::sleep(std::time::Duration::from_millis(200)).await;
+    (app, running)
+}

@@ -2,21 +2,14 @@
 
 use std::time::{Duration, Instant};
 
-use crate::helpers::{config, render, send, spawn_app, HEAVY, SLOW_RENDER};
+use crate::helpers::{config, render, saturated, send, spawn_app, HEAVY, SLOW_RENDER};
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_full_queue_answers_503_with_retry_after_while_healthz_stays_fast() {
     let _serial = HEAVY.lock().await;
-    let mut config = config();
-    config.concurrency = 1;
-    config.queue_depth = 1;
-    let app = spawn_app(config).await;
-    let addr = app.addr;
     // One render runs, one waits: the queue is full.
-    let running: Vec<_> = (0..2)
-        .map(|_| tokio::spawn(async move { render(addr, SLOW_RENDER, &[]).await }))
-        .collect();
-    tokio::time::sleep(Duration::from_millis(150)).await;
+    let (app, running) = saturated().await;
+    let addr = app.addr;
 
     let shed = render(addr, SLOW_RENDER, &[]).await;
     assert_eq!(shed.status, 503, "{:?}", shed.body);

@@ -2,7 +2,7 @@
 
 use std::time::{Duration, Instant};
 
-use crate::helpers::{config, render, send, spawn_app, HEAVY, SLOW_RENDER};
+use crate::helpers::{config, render, saturated, send, spawn_app, HEAVY, SLOW_RENDER};
 
 /// The value of the series `name` (with its labels exactly as written), or
 /// `None` when the exposition has no such line.
@@ -92,15 +92,9 @@ async fn requests_and_renders_are_counted_by_route_status_and_format() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn gauges_show_a_running_render_and_sheds_are_counted_while_scrapes_stay_fast() {
     let _serial = HEAVY.lock().await;
-    let mut config = config();
-    config.concurrency = 1;
-    config.queue_depth = 1;
-    let app = spawn_app(config).await;
+    // One render runs, one waits: the queue is full.
+    let (app, running) = saturated().await;
     let addr = app.addr;
-    let running: Vec<_> = (0..2)
-        .map(|_| tokio::spawn(async move { render(addr, SLOW_RENDER, &[]).await }))
-        .collect();
-    tokio::time::sleep(Duration::from_millis(200)).await;
     assert_eq!(render(addr, SLOW_RENDER, &[]).await.status, 503);
     let start = Instant::now();
     let text = scrape(addr).await;
