@@ -15,6 +15,7 @@
 //! Refined pixels are re-rendered in pass 2 with the full `max`-ray pattern, so
 //! they equal a fixed-`max` render of that pixel bit for bit.
 
+use std::ops::Range;
 use std::sync::atomic::AtomicBool;
 use std::sync::OnceLock;
 
@@ -23,7 +24,6 @@ use rayon::prelude::*;
 use super::shading::Real;
 use super::{cancelled, sample_pattern, Cancelled, Tracer};
 use crate::colour::srgb_encode;
-use crate::film::Film;
 use crate::lanes::{self, LaneKernel, Vector, MAX_LANES};
 use crate::scene::Scene;
 
@@ -218,33 +218,51 @@ impl<T: Real> LaneKernel for RefineRow<'_, T> {
     }
 }
 
+/// Rows `rows` of the film, and which of their pixels took the full pattern.
+///
+/// A pixel's verdict reads its 8 neighbours' pass-1 results, so pass 1 runs
+/// over `rows` and one row beyond each end (within the image); those extra
+/// rows' means are dropped.
 pub(super) fn run<T: Real>(
     tracer: &Tracer<T>,
     scene: &Scene,
+    rows: Range<usize>,
     tolerance: f64,
     max: u32,
     cancel: Option<&AtomicBool>,
-) -> Result<(Film, Vec<bool>), Cancelled> {
+) -> Result<(Vec<[f64; 4]>, Vec<bool>), Cancelled> {
     let (width, height) = (scene.width as usize, scene.height as usize);
     let coarse = sample_pattern(4);
     let fine = sample_pattern(max.max(4));
     let scale = tracer.display_scale;
 
-    let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
-    let mut refine = vec![Refine::Settled; width * height];
-    let mut seen = vec![0u8; width * height];
-    film.pixels
-        .par_chunks_mut(width)
+    // Pass 1 over `seen_rows`: the band's means straight into its pixels,
+    // the rows beyond it into scratch rows.
+    let seen_rows = rows.start.saturating_sub(1)..(rows.end + 1).min(height);
+    let mut pixels = vec![[0.0; 4]; width * rows.len()];
+    let (mut above, mut below) = (vec![[0.0; 4]; width], vec![[0.0; 4]; width]);
+    let mut means: Vec<&mut [[f64; 4]]> = Vec::with_capacity(seen_rows.len());
+    if seen_rows.start < rows.start {
+        means.push(&mut above);
+    }
+    means.extend(pixels.chunks_mut(width.max(1)));
+    if seen_rows.end > rows.end {
+        means.push(&mut below);
+    }
+    let mut refine = vec![Refine::Settled; width * seen_rows.len()];
+    let mut seen = vec![0u8; width * seen_rows.len()];
+    means
+        .into_par_iter()
         .zip(refine.par_chunks_mut(width))
         .zip(seen.par_chunks_mut(width))
         .enumerate()
-        .for_each(|(y, ((row, refine), seen))| {
+        .for_each(|(i, ((row, refine), seen))| {
             if cancelled(cancel).is_err() {
                 return;
             }
             let kernel = CoarseRow {
                 tracer,
-                y: y as u32,
+                y: (seen_rows.start + i) as u32,
                 coarse: &coarse,
                 tolerance,
                 scale,
@@ -258,13 +276,16 @@ pub(super) fn run<T: Real>(
     cancelled(cancel)?;
 
     // Re-render every pixel not settled, and every neighbour of a pixel that
-    // asks for its neighbourhood or saw another set of surfaces.
-    let mut rerender = vec![false; width * height];
+    // asks for its neighbourhood or saw another set of surfaces (rows are
+    // indexed within `seen_rows`).
+    let mut rerender = vec![false; width * rows.len()];
+    let last = seen_rows.len() - 1;
     rerender
         .par_chunks_mut(width)
         .enumerate()
-        .for_each(|(y, row)| {
-            let (y0, y1) = (y.saturating_sub(1), (y + 1).min(height - 1));
+        .for_each(|(band_y, row)| {
+            let y = rows.start + band_y - seen_rows.start;
+            let (y0, y1) = (y.saturating_sub(1), (y + 1).min(last));
             for (x, again) in row.iter_mut().enumerate() {
                 let i = y * width + x;
                 let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
@@ -278,17 +299,17 @@ pub(super) fn run<T: Real>(
             }
         });
 
-    film.pixels
+    pixels
         .par_chunks_mut(width)
         .zip(rerender.par_chunks(width))
         .enumerate()
-        .for_each(|(y, (row, rerender))| {
+        .for_each(|(band_y, (row, rerender))| {
             if cancelled(cancel).is_err() {
                 return;
             }
             let kernel = RefineRow {
                 tracer,
-                y: y as u32,
+                y: (rows.start + band_y) as u32,
                 fine: &fine,
                 rerender,
                 row,
@@ -297,7 +318,7 @@ pub(super) fn run<T: Real>(
         });
     cancelled(cancel)?;
     // Which pixels took the full pattern: what the AOV layers must sample too.
-    Ok((film, rerender))
+    Ok((pixels, rerender))
 }
 
 #[cfg(test)]

@@ -7,6 +7,9 @@
 //! Layers are shaded in f64 whatever the chart variant, with the beauty's
 //! shadow tests.
 
+use std::ops::Range;
+use std::sync::atomic::AtomicBool;
+
 use glam::DVec3;
 
 use super::shading::{to_film, NoShadows, Terms};
@@ -20,30 +23,43 @@ pub fn render_with_layers(
     scene: &Scene,
     options: &RenderOptions,
 ) -> Result<(Film, LayerFilm), Cancelled> {
-    let options = RenderOptions {
-        precision: super::ShadingPrecision::Double,
-        ..*options
-    };
-    let tracer = Tracer::<f64>::new(scene, &options);
+    let mut whole = None;
+    super::render_bands(scene, options, true, scene.height as usize, |band| {
+        whole = Some((band.film, band.layers.ok_or(Cancelled)?));
+        Ok::<_, Cancelled>(())
+    })?;
+    whole.ok_or(Cancelled)
+}
+
+/// Rows `rows` of the beauty and of its layers (see [`super::render_bands`]).
+pub(super) fn band(
+    tracer: &Tracer<f64>,
+    scene: &Scene,
+    rows: Range<usize>,
+    cancel: Option<&AtomicBool>,
+) -> Result<(Vec<[f64; 4]>, Vec<LayerPixel>), Cancelled> {
     if let Samples::Fixed(n) = scene.samples {
-        return fixed(&tracer, scene, &sample_pattern(n), options.cancel);
+        return fixed(tracer, scene, rows, &sample_pattern(n), cancel);
     }
-    let (film, fine) = tracer.run_with_patterns(scene, options.cancel)?;
+    let first = rows.start;
+    let (beauty, fine) = tracer.run_rows(scene, rows.clone(), cancel)?;
     let (coarse, full) = match scene.samples {
         Samples::Fixed(n) => (sample_pattern(n), None),
         Samples::Auto { max, .. } => (sample_pattern(4), Some(sample_pattern(max.max(4)))),
     };
     let width = scene.width as usize;
     let forward = scene.camera.forward;
-    let pixels = par_rows(width, scene.height as usize, |y, row| {
-        if cancelled(options.cancel).is_err() {
+    let pixels = par_rows(width, rows.len(), |band_y, row| {
+        if cancelled(cancel).is_err() {
             return;
         }
-        let fine_row = fine.as_ref().map(|f| &f[y * width..(y + 1) * width]);
+        let fine_row = fine
+            .as_ref()
+            .map(|f| &f[band_y * width..(band_y + 1) * width]);
         let kernel = LayerRow {
-            tracer: &tracer,
+            tracer,
             forward,
-            y: y as u32,
+            y: (first + band_y) as u32,
             coarse: &coarse,
             full: full.as_deref(),
             fine: fine_row,
@@ -52,17 +68,8 @@ pub fn render_with_layers(
         };
         lanes::dispatch(tracer.isa, kernel);
     });
-    cancelled(options.cancel)?;
-    Ok((film, layer_film(scene, pixels)?))
-}
-
-/// The layer film of `scene` from its rows, if every row was written.
-fn layer_film(scene: &Scene, pixels: Option<Vec<LayerPixel>>) -> Result<LayerFilm, Cancelled> {
-    Ok(LayerFilm {
-        width: scene.width,
-        height: scene.height,
-        pixels: pixels.ok_or(Cancelled)?,
-    })
+    cancelled(cancel)?;
+    Ok((beauty, pixels.ok_or(Cancelled)?))
 }
 
 /// Fixed sampling: the beauty and its layers in one pass, `N` neighbouring
@@ -71,32 +78,28 @@ fn layer_film(scene: &Scene, pixels: Option<Vec<LayerPixel>>) -> Result<LayerFil
 fn fixed(
     tracer: &Tracer<f64>,
     scene: &Scene,
+    rows: Range<usize>,
     offsets: &[[f64; 2]],
-    cancel: Option<&std::sync::atomic::AtomicBool>,
-) -> Result<(Film, LayerFilm), Cancelled> {
+    cancel: Option<&AtomicBool>,
+) -> Result<(Vec<[f64; 4]>, Vec<LayerPixel>), Cancelled> {
     let width = scene.width as usize;
-    let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
-    let pixels = par_rows_beside(
-        width,
-        scene.height as usize,
-        &mut film.pixels,
-        |y, beauty, layers| {
-            if cancelled(cancel).is_err() {
-                return;
-            }
-            let kernel = FixedLayerRow {
-                tracer,
-                forward: scene.camera.forward,
-                y: y as u32,
-                offsets,
-                beauty,
-                layers,
-            };
-            lanes::dispatch(tracer.isa, kernel);
-        },
-    );
+    let mut beauty = vec![[0.0; 4]; width * rows.len()];
+    let pixels = par_rows_beside(width, rows.len(), &mut beauty, |band_y, beauty, layers| {
+        if cancelled(cancel).is_err() {
+            return;
+        }
+        let kernel = FixedLayerRow {
+            tracer,
+            forward: scene.camera.forward,
+            y: (rows.start + band_y) as u32,
+            offsets,
+            beauty,
+            layers,
+        };
+        lanes::dispatch(tracer.isa, kernel);
+    });
     cancelled(cancel)?;
-    Ok((film, layer_film(scene, pixels)?))
+    Ok((beauty, pixels.ok_or(Cancelled)?))
 }
 
 /// One row of beauty and layers at fixed sampling.

@@ -12,11 +12,12 @@ mod shadows;
 
 pub use layers::render_with_layers;
 
+use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
-use crate::film::Film;
+use crate::film::{Film, LayerFilm, LayerPixel};
 #[cfg(test)]
 use crate::geometry::Ray;
 #[cfg(test)]
@@ -81,11 +82,93 @@ pub fn render(scene: &Scene) -> Film {
 
 /// Renders `scene`, honouring `options`.
 pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cancelled> {
+    let mut film = None;
+    render_bands(scene, options, false, scene.height as usize, |band| {
+        film = Some(band.film);
+        Ok::<_, Cancelled>(())
+    })?;
+    film.ok_or(Cancelled)
+}
+
+/// Rows `first..first + film.height` of a render (see [`render_bands`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Band {
+    /// The image row of the band's top row.
+    pub first: u32,
+    /// The band's pixels: the image's width, the band's rows.
+    pub film: Film,
+    /// Their AOV layers, when asked for.
+    pub layers: Option<LayerFilm>,
+}
+
+/// Renders `scene` a band of `rows` rows at a time, top to bottom, handing
+/// each band to `consume` before the next is rendered (the last band may be
+/// shorter): the EXR encoder writes a band's blocks and drops it, so a job
+/// holds one band's film instead of the whole image's (512 MiB at 4096²).
+///
+/// Each band's pixels are the rows of the whole film [`render_with`] (or,
+/// with `layers`, [`render_with_layers`]) gives, bit for bit: fixed patterns
+/// make every pixel independent of the others, and adaptive sampling, whose
+/// verdicts look one pixel beyond a row, takes its first pass over the band
+/// plus one row above and below (3 % more coarse rays for 64-row bands).
+/// With `layers`, shading is f64 whatever `options.precision` says.
+pub fn render_bands<E: From<Cancelled>>(
+    scene: &Scene,
+    options: &RenderOptions,
+    layers: bool,
+    rows: usize,
+    mut consume: impl FnMut(Band) -> Result<(), E>,
+) -> Result<(), E> {
+    let (width, height) = (scene.width, scene.height as usize);
+    let mut each = |render: &dyn Fn(Range<usize>) -> Result<BandPixels, Cancelled>| {
+        for first in (0..height).step_by(rows.max(1)) {
+            let range = first..(first + rows.max(1)).min(height);
+            let band_height = range.len() as u32;
+            let (pixels, layer_pixels) = render(range)?;
+            consume(Band {
+                first: first as u32,
+                film: Film {
+                    width,
+                    height: band_height,
+                    pixels,
+                },
+                layers: layer_pixels.map(|pixels| LayerFilm {
+                    width,
+                    height: band_height,
+                    pixels,
+                }),
+            })?;
+        }
+        Ok(())
+    };
+    if layers {
+        let options = RenderOptions {
+            precision: ShadingPrecision::Double,
+            ..*options
+        };
+        let tracer = Tracer::<f64>::new(scene, &options);
+        return each(&|range| {
+            let (pixels, layers) = layers::band(&tracer, scene, range, options.cancel)?;
+            Ok((pixels, Some(layers)))
+        });
+    }
     match options.precision {
-        ShadingPrecision::Double => Tracer::<f64>::new(scene, options).run(scene, options.cancel),
-        ShadingPrecision::Single => Tracer::<f32>::new(scene, options).run(scene, options.cancel),
+        ShadingPrecision::Double => {
+            let tracer = Tracer::<f64>::new(scene, options);
+            each(&|range| Ok((tracer.run_rows(scene, range, options.cancel)?.0, None)))
+        }
+        ShadingPrecision::Single => {
+            let tracer = Tracer::<f32>::new(scene, options);
+            each(&|range| Ok((tracer.run_rows(scene, range, options.cancel)?.0, None)))
+        }
     }
 }
+
+/// Rows of beauty pixels and, for adaptive sampling, which took the full pattern.
+type RowsAndPatterns = (Vec<[f64; 4]>, Option<Vec<bool>>);
+
+/// A band's beauty pixels and, when asked for, its layer pixels.
+type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 
 /// Renders `scene` row by row without keeping a film: each row, as
 /// [`render_with`] would have it, is handed to `consume` with the matching
@@ -366,36 +449,42 @@ impl<T: Real> Tracer<T> {
         acc.map(|v| v * inv)
     }
 
-    fn run(&self, scene: &Scene, cancel: Option<&AtomicBool>) -> Result<Film, Cancelled> {
-        Ok(self.run_with_patterns(scene, cancel)?.0)
-    }
-
-    /// The film, and for adaptive sampling which pixels took the full pattern.
-    fn run_with_patterns(
+    /// Rows `rows` of the film, and for adaptive sampling which of their
+    /// pixels took the full pattern.
+    fn run_rows(
         &self,
         scene: &Scene,
+        rows: Range<usize>,
         cancel: Option<&AtomicBool>,
-    ) -> Result<(Film, Option<Vec<bool>>), Cancelled> {
+    ) -> Result<RowsAndPatterns, Cancelled> {
         match scene.samples {
-            Samples::Fixed(n) => Ok((self.run_fixed(scene, &sample_pattern(n), cancel)?, None)),
-            Samples::Auto { tolerance, max } => adaptive::run(self, scene, tolerance, max, cancel)
-                .map(|(film, fine)| (film, Some(fine))),
+            Samples::Fixed(n) => Ok((
+                self.run_fixed(scene, rows, &sample_pattern(n), cancel)?,
+                None,
+            )),
+            Samples::Auto { tolerance, max } => {
+                adaptive::run(self, scene, rows, tolerance, max, cancel)
+                    .map(|(pixels, fine)| (pixels, Some(fine)))
+            }
         }
     }
 
+    /// Rows `rows` of the film at fixed sampling.
     fn run_fixed(
         &self,
         scene: &Scene,
+        rows: Range<usize>,
         offsets: &[[f64; 2]],
         cancel: Option<&AtomicBool>,
-    ) -> Result<Film, Cancelled> {
-        let mut film = Film::filled(scene.width, scene.height, [0.0; 4]);
-        film.pixels
-            .par_chunks_mut(scene.width as usize)
+    ) -> Result<Vec<[f64; 4]>, Cancelled> {
+        let width = scene.width as usize;
+        let mut pixels = vec![[0.0; 4]; width * rows.len()];
+        pixels
+            .par_chunks_mut(width)
             .enumerate()
-            .for_each(|(y, row)| self.fixed_row(y, offsets, cancel, row));
+            .for_each(|(i, row)| self.fixed_row(rows.start + i, offsets, cancel, row));
         cancelled(cancel)?;
-        Ok(film)
+        Ok(pixels)
     }
 
     /// [`render_rows_into`] at fixed sampling.
@@ -561,7 +650,14 @@ mod tests {
             let mut tracer = Tracer::<f64>::new(&scene, &RenderOptions::default());
             let ran = lanes::for_each_isa(|isa| {
                 tracer.isa = isa;
-                let film = tracer.run(&scene, None).expect("not cancelled");
+                let (pixels, _) = tracer
+                    .run_rows(&scene, 0..scene.height as usize, None)
+                    .expect("not cancelled");
+                let film = Film {
+                    width: scene.width,
+                    height: scene.height,
+                    pixels,
+                };
                 for y in 0..scene.height {
                     for x in 0..scene.width {
                         let scalar = tracer.pixel(x, y, &offsets);
@@ -591,5 +687,47 @@ mod tests {
         let scene = crate::scene::parse(br#"{"width":48,"height":32,"samples":5,"floor":true}"#)
             .expect("valid");
         assert_eq!(render(&scene), render(&scene));
+    }
+
+    #[test]
+    fn bands_are_the_rows_of_the_whole_film() {
+        // Fixed and adaptive (whose verdicts read the rows beyond a band),
+        // with and without layers, in f64 and f32, bands of 1, 5 and 7 rows
+        // (19 is not a multiple of either: a short last band).
+        for body in [
+            &br#"{"width":23,"height":19,"samples":4,"floor":true,"shadows":true}"#[..],
+            br#"{"width":23,"height":19,"samples":"auto","floor":true,"geometry":"torus"}"#,
+            br#"{"width":23,"height":19,"samples":"auto","geometry":"cube"}"#,
+        ] {
+            let scene = crate::scene::parse(body).expect("valid");
+            for precision in [ShadingPrecision::Double, ShadingPrecision::Single] {
+                let options = RenderOptions {
+                    precision,
+                    ..RenderOptions::default()
+                };
+                let whole = render_with(&scene, &options).expect("renders");
+                let (layered, layers) = render_with_layers(&scene, &options).expect("renders");
+                for rows in [1, 5, 7] {
+                    for with_layers in [false, true] {
+                        let mut next = 0;
+                        render_bands(&scene, &options, with_layers, rows, |band| {
+                            assert_eq!(band.first, next);
+                            let at = band.first as usize * 23;
+                            let range = at..at + band.film.pixels.len();
+                            let expected = if with_layers { &layered } else { &whole };
+                            assert_eq!(band.film.pixels, expected.pixels[range.clone()]);
+                            match band.layers {
+                                Some(l) => assert_eq!(l.pixels, layers.pixels[range]),
+                                None => assert!(!with_layers),
+                            }
+                            next += band.film.height;
+                            Ok::<_, Cancelled>(())
+                        })
+                        .expect("renders");
+                        assert_eq!(next, 19);
+                    }
+                }
+            }
+        }
     }
 }
