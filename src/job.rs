@@ -3,9 +3,10 @@
 
 use std::time::{Duration, Instant};
 
+use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
 use crate::encode::png::{bytes_per_pixel, quantise_rows, write_png};
-use crate::encode::{encode_exr, encode_exr_layers, EncodeError, Encoding};
-use crate::render::{render_rows_into, render_with, render_with_layers, Cancelled, RenderOptions};
+use crate::encode::{EncodeError, Encoding, Format, PngOptions};
+use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
 use crate::scene::Scene;
 
 /// An encoded image and what it cost.
@@ -37,12 +38,6 @@ pub enum JobError {
 /// Adaptive sampling measures its error through the answer's display
 /// transform ([`Encoding::display_exposure`]), so a PNG's exposure shapes
 /// where it refines and an EXR's rays do not depend on a PNG-only field.
-///
-/// A PNG is made row by row, each rendered row quantised straight into the
-/// file's samples ([`render_rows_into`]): the same bytes as encoding the whole
-/// film, without the film's memory (8 MiB at 512²) and its page faults (with
-/// adaptive sampling the renderer still makes a film, see there). Its
-/// `render_time` then includes quantising, and `encode_time` is the deflate.
 pub fn run(
     scene: &Scene,
     encoding: &Encoding,
@@ -52,37 +47,72 @@ pub fn run(
         display_exposure: encoding.display_exposure(),
         ..*options
     };
+    match encoding {
+        Encoding::Png(png) => run_png(scene, png, options),
+        Encoding::Exr(exr) => run_exr(scene, exr, options),
+    }
+}
+
+/// A PNG is made row by row, each rendered row quantised straight into the
+/// file's samples ([`render_rows_into`]): the same bytes as encoding the whole
+/// film, without the film's memory (8 MiB at 512²) and its page faults (with
+/// adaptive sampling the renderer still makes a film, see there). Its
+/// `render_time` then includes quantising, and `encode_time` is the deflate.
+fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
-    let (bytes, rendered) = match encoding {
-        Encoding::Png(png) => {
-            let mut samples =
-                vec![0u8; scene.width as usize * scene.height as usize * bytes_per_pixel(png)];
-            render_rows_into(scene, options, &mut samples, |row, out| {
-                quantise_rows(row, png, out)
-            })?;
-            let rendered = Instant::now();
-            (
-                write_png(scene.width, scene.height, &samples, png)?,
-                rendered,
-            )
-        }
-        Encoding::Exr(exr) if exr.layers.any() => {
-            let (film, layers) = render_with_layers(scene, options)?;
-            let rendered = Instant::now();
-            (encode_exr_layers(&film, Some(&layers), exr)?, rendered)
-        }
-        Encoding::Exr(exr) => {
-            let film = render_with(scene, options)?;
-            let rendered = Instant::now();
-            (encode_exr(&film, exr)?, rendered)
-        }
-    };
+    let mut samples =
+        vec![0u8; scene.width as usize * scene.height as usize * bytes_per_pixel(png)];
+    render_rows_into(scene, options, &mut samples, |row, out| {
+        quantise_rows(row, png, out)
+    })?;
+    let rendered = Instant::now();
+    let bytes = write_png(scene.width, scene.height, &samples, png)?;
     Ok(Rendered {
         bytes,
-        content_type: encoding.media_type(),
+        content_type: Format::Png.media_type(),
         render_time: rendered - start,
         encode_time: rendered.elapsed(),
     })
+}
+
+/// An EXR is rendered and written a band of [`band_rows`] rows at a time
+/// ([`render_bands`], [`write_exr`]): the job holds the file and one band,
+/// never the whole film (512 MiB at 4096², 1.6 GiB more with layers), and
+/// the bytes are those of encoding the whole film. Render and encode
+/// alternate, so `encode_time` is the sum of the bands' encodes and
+/// `render_time` the rest.
+fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
+    let start = Instant::now();
+    let mut encoding = Duration::ZERO;
+    let rows = band_rows(scene.width, exr);
+    let bytes = write_exr(scene.width, scene.height, exr, |file| {
+        render_bands(scene, options, exr.layers.any(), rows, |band| {
+            let started = Instant::now();
+            file.write_band(&band.film, band.layers.as_ref().map(|l| &l.pixels[..]))?;
+            encoding += started.elapsed();
+            Ok::<_, JobError>(())
+        })
+    })?;
+    Ok(Rendered {
+        bytes,
+        content_type: Format::Exr.media_type(),
+        render_time: start.elapsed().saturating_sub(encoding),
+        encode_time: encoding,
+    })
+}
+
+/// Pixels in one band of an EXR job: 2^18, 8 MiB of f64 film (36 MiB with
+/// the layer film), the whole image up to 512². Large enough that each band
+/// keeps both cores busy in its render and in its blocks (64 rows at 4096
+/// wide), small beside the file, which is what a job must hold anyway.
+const BAND_PIXELS: usize = 1 << 18;
+
+/// Rows per band of an EXR job: about [`BAND_PIXELS`], a whole number of
+/// the compression's blocks (at least one).
+fn band_rows(width: u32, exr: &ExrOptions) -> usize {
+    let lines = lines_per_block(exr.compression);
+    let blocks = (BAND_PIXELS / (width as usize * lines).max(1)).max(1);
+    blocks * lines
 }
 
 /// The request's content hash: SHA-256 over the renderer's version and the
@@ -116,24 +146,23 @@ const ADAPTIVE_BYTES: u64 = 16;
 /// - PNG: the file's samples (`w·h·4`, or `·8` at 16 bits) twice (the samples
 ///   and the deflated file, which is at most about as large), plus with
 ///   `samples: "auto"` the film and pass 1's per-pixel state (32 + 16 B/px).
-/// - EXR: the film (32 B/px), the layer film with layers (104 B/px), the
-///   file (`w·h·channels·4`, or `·2` in half) and the encoder's copy of the
-///   samples as it builds blocks (the same again), plus with `"auto"` the
+/// - EXR: the file at its uncompressed size (`w·h·channels·4`, or `·2` in
+///   half; a compressed file is smaller, but a block that does not shrink is
+///   stored raw), plus one band ([`band_rows`] rows): its film (32 B/px), its
+///   layer film with layers (104 B/px), its encoded blocks before they are
+///   appended (the file's bytes per pixel again), and with `"auto"` the
 ///   16 B/px of pass 1.
 ///
 /// `tests/memory.rs` holds it to measured peaks.
 pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
     let pixels = u64::from(scene.width) * u64::from(scene.height);
     let adaptive = matches!(scene.samples, crate::scene::Samples::Auto { .. });
-    let per_pixel = match encoding {
+    let pass_one = if adaptive { ADAPTIVE_BYTES } else { 0 };
+    match encoding {
         Encoding::Png(png) => {
             let samples = bytes_per_pixel(png) as u64;
-            2 * samples
-                + if adaptive {
-                    FILM_BYTES + ADAPTIVE_BYTES
-                } else {
-                    0
-                }
+            let film = if adaptive { FILM_BYTES } else { 0 };
+            pixels * (2 * samples + film + pass_one)
         }
         Encoding::Exr(exr) => {
             let sample = match exr.precision {
@@ -142,16 +171,17 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
             };
             let file = exr.layers.channel_count() as u64 * sample;
             let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
-            FILM_BYTES + layers + 2 * file + if adaptive { ADAPTIVE_BYTES } else { 0 }
+            let band = pixels.min(u64::from(scene.width) * band_rows(scene.width, exr) as u64);
+            pixels * file + band * (FILM_BYTES + layers + file + pass_one)
         }
-    };
-    pixels * per_pixel
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::encode::encode;
+    use crate::render::render_with;
 
     #[test]
     fn a_streamed_png_has_the_bytes_of_the_encoded_film() {
@@ -174,6 +204,37 @@ mod tests {
             let film = render_with(&scene, &options).expect("renders");
             let whole = encode(&film, &encoding).expect("encodes");
             assert_eq!(streamed.bytes, whole);
+        }
+    }
+
+    #[test]
+    fn a_banded_exr_has_the_bytes_of_the_encoded_film() {
+        // 2048 x 140: bands of 128 rows (16-line ZIP blocks) and of 12; the
+        // adaptive one's second band reads its first pass one row back.
+        for body in [
+            &br#"{"width":2048,"height":140,"floor":true,"output":{"compression":"zip"}}"#[..],
+            br#"{"width":2048,"height":140,"samples":"auto","geometry":"torus","output":{"layers":["diffuse","depth"],"space":"rec2020"}}"#,
+        ] {
+            let scene = crate::scene::parse(body).expect("valid");
+            let encoding = scene
+                .output
+                .encoding(crate::encode::Format::Exr)
+                .expect("exr");
+            let Encoding::Exr(exr) = encoding else {
+                unreachable!("asked for an EXR")
+            };
+            assert_eq!(band_rows(scene.width, &exr), 128);
+            let banded = run(&scene, &encoding, &RenderOptions::default()).expect("renders");
+            let options = RenderOptions::default();
+            let whole = if exr.layers.any() {
+                let (film, layers) =
+                    crate::render::render_with_layers(&scene, &options).expect("renders");
+                crate::encode::encode_exr_layers(&film, Some(&layers), &exr)
+            } else {
+                encode(&render_with(&scene, &options).expect("renders"), &encoding)
+            }
+            .expect("encodes");
+            assert!(banded.bytes == whole, "{}", String::from_utf8_lossy(body));
         }
     }
 }

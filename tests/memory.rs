@@ -95,6 +95,37 @@ fn the_estimate_covers_the_measured_peak_and_stays_within_twice_it() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// Issue 11's CLI bound: one 4096² f32 EXR (268 MB) is written a band at a
+/// time, so the process peaks under 1.15 x the file + 64 MiB (it was 3.4 x
+/// the file with a whole f64 film and a copy of the samples).
+#[test]
+fn a_4096_square_exr_peaks_near_its_file_size() {
+    let dir = std::env::temp_dir().join(format!("swatch-memory-big-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let request = dir.join("big.json");
+    std::fs::write(&request, r#"{"width":4096,"height":4096,"floor":true}"#).expect("write");
+    let out = dir.join("big.exr");
+    let peak = peak_rss(&request, &out);
+    let file = std::fs::metadata(&out).expect("written").len();
+    let _ = std::fs::remove_dir_all(&dir);
+    let bound = file as f64 * 1.15 + f64::from(64 << 20);
+    let mib = |b: f64| b / f64::from(1 << 20);
+    println!(
+        "4096² f32 EXR: file {:.1} MiB, peak {:.1} MiB ({:.3} x the file), bound {:.1} MiB",
+        mib(file as f64),
+        mib(peak as f64),
+        peak as f64 / file as f64,
+        mib(bound)
+    );
+    // The samples, 16 bytes of offset and block header per line, a header.
+    let pixels_and_blocks = 4096 * 4096 * 16 + 4096 * 16;
+    assert!(
+        (pixels_and_blocks..pixels_and_blocks + 4096).contains(&file),
+        "{file}"
+    );
+    assert!((peak as f64) < bound, "peak {peak} over {bound}");
+}
+
 /// The server's peak resident memory so far (`VmHWM`), bytes.
 fn vm_hwm(pid: u32) -> u64 {
     let status = std::fs::read_to_string(format!("/proc/{pid}/status")).expect("status");

@@ -293,83 +293,232 @@ fn compression(method: Method) -> exr::compression::Compression {
     }
 }
 
-fn channel(name: &str, values: Vec<f32>, precision: Precision) -> AnyChannel<FlatSamples> {
-    let samples = match precision {
-        Precision::Float => FlatSamples::F32(values),
-        Precision::Half => {
-            // f16 rounds values above 65504 to +Inf; clamp first so they stay finite.
-            let clamped: Vec<f32> = values
-                .into_iter()
-                .map(|v| v.clamp(-HALF_MAX, HALF_MAX))
-                .collect();
-            let mut half = vec![f16::ZERO; clamped.len()];
-            // The slice conversion uses the CPU's F16C instructions where it has
-            // them (found at run time), 8 values per instruction; it rounds to
-            // nearest even, as `f16::from_f32` does, so the bits are the same.
-            half.convert_from_f32_slice(&clamped);
-            FlatSamples::F16(half)
-        }
-    };
-    AnyChannel::new(name, samples)
-}
-
 /// Encodes `film` as an EXR file (one scan-line part, increasing y).
 pub fn encode_exr(film: &Film, options: &ExrOptions) -> std::result::Result<Vec<u8>, EncodeError> {
     encode_exr_layers(film, None, options)
 }
 
 /// Encodes `film` and, where `options.layers` asks for them, its AOV layers
-/// (`layers` must then be the film's), all channels in one part.
+/// (`layers` must then be the film's), all channels in one part. Without
+/// `layers` the file has the beauty's channels only.
 pub fn encode_exr_layers(
     film: &Film,
     layers: Option<&LayerFilm>,
     options: &ExrOptions,
 ) -> std::result::Result<Vec<u8>, EncodeError> {
-    let wanted = if layers.is_some() {
-        options.layers
-    } else {
-        Layers::default()
+    let options = ExrOptions {
+        layers: if layers.is_some() {
+            options.layers
+        } else {
+            Layers::default()
+        },
+        ..*options
     };
-    let list = channel_list(wanted);
-    let layer_pixels = layers.map(|l| l.pixels.as_slice());
-    match options.compression {
-        Method::None => return encode_blocks(film, layer_pixels, &list, options, Blocking::Raw),
-        Method::Zips => return encode_blocks(film, layer_pixels, &list, options, Blocking::Zips),
-        Method::Zip => return encode_blocks(film, layer_pixels, &list, options, Blocking::Zip),
-        Method::Rle | Method::Piz | Method::Pxr24 => {}
-    }
-    let size = (film.width as usize, film.height as usize);
-    let matrix = options.space.matrix();
-    let samples = Samples::new(
-        &film.pixels,
-        layer_pixels.unwrap_or_default(),
-        matrix.as_ref(),
-        no_depth(options.precision),
-    );
-    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> = list
-        .iter()
-        .map(|&(name, source)| {
-            let mut values = vec![0.0f32; film.pixels.len()];
-            samples.fill(source, 0, &mut values);
-            channel(name, values, options.precision)
-        })
-        .collect();
+    write_exr(film.width, film.height, &options, |rows| {
+        rows.write_band(film, layers.map(|l| l.pixels.as_slice()))
+    })
+}
+
+/// Scan lines per block of `compression`, as OpenEXR fixes them (1 for none,
+/// RLE and ZIPS, 16 for ZIP and PXR24, 32 for PIZ): a band handed to
+/// [`ExrRows::write_band`] is a whole number of blocks.
+pub fn lines_per_block(compression: Method) -> usize {
+    self::compression(compression).scan_lines_per_block()
+}
+
+/// Writes an EXR file whose rows `produce` hands over in order, a band at a
+/// time through [`ExrRows::write_band`], so that the caller never holds more
+/// than a band of pixels: the file grows block by block (compressed blocks
+/// are kept compressed) and nothing else of the image is kept.
+///
+/// The file is the same, byte for byte, however the rows are banded. An
+/// error of `produce` abandons the file and is returned as it is.
+pub fn write_exr<E: From<EncodeError>>(
+    width: u32,
+    height: u32,
+    options: &ExrOptions,
+    produce: impl FnOnce(&mut ExrRows<'_, '_>) -> std::result::Result<(), E>,
+) -> std::result::Result<Vec<u8>, E> {
+    let (w, h) = (width as usize, height as usize);
+    let list = channel_list(options.layers);
+    let headers = headers(w, h, &list, options);
+    let lines = lines_per_block(options.compression);
+    let blocks = h.div_ceil(lines);
+    let sample = match options.precision {
+        Precision::Float => 4,
+        Precision::Half => 2,
+    };
+    // The file is the blocks, 16 bytes of offset and block header per block,
+    // and a header of a few hundred bytes. Reserved once at its uncompressed
+    // size (an upper bound: a block that does not shrink is stored raw)
+    // instead of grown by doubling, which would copy it and hold up to twice
+    // its size; pages a compressed file never reaches are never touched.
+    let capacity = w * h * list.len() * sample + 16 * blocks + 4096;
+    let mut out = Cursor::new(Vec::with_capacity(capacity));
+    let mut failure = None;
+    exr::block::write(&mut out, headers, true, |meta, writer| {
+        let mut rows = ExrRows {
+            writer,
+            headers: &meta.headers,
+            list: &list,
+            options,
+            width: w,
+            height: h,
+            lines,
+            next_row: 0,
+        };
+        match produce(&mut rows) {
+            Ok(()) if rows.next_row == h => Ok(()),
+            Ok(()) => {
+                failure = Some(E::from(EncodeError::Rows("rows missing from the image")));
+                Err(exr::error::Error::Aborted)
+            }
+            Err(error) => {
+                failure = Some(error);
+                Err(exr::error::Error::Aborted)
+            }
+        }
+    })
+    .map_err(|error| match failure.take() {
+        Some(failure) => failure,
+        None => E::from(EncodeError::from(error)),
+    })?;
+    let mut bytes = out.into_inner();
+    bytes.shrink_to_fit();
+    Ok(bytes)
+}
+
+/// The one part's header: the channels in name order, scan-line blocks of
+/// the method's height, increasing y, the space's chromaticities.
+fn headers(
+    width: usize,
+    height: usize,
+    list: &[(&'static str, Source)],
+    options: &ExrOptions,
+) -> exr::meta::Headers {
+    use exr::image::write::layers::WritableLayers;
+    // Sample-free channels: the header needs only their names and types.
+    let empty = |name: &str| {
+        let samples = match options.precision {
+            Precision::Float => FlatSamples::F32(Vec::new()),
+            Precision::Half => FlatSamples::F16(Vec::new()),
+        };
+        AnyChannel::new(name, samples)
+    };
     let encoding = Encoding {
         compression: compression(options.compression),
         blocks: Blocks::ScanLines,
         line_order: LineOrder::Increasing,
     };
+    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
+        list.iter().map(|&(name, _)| empty(name)).collect();
     let layer = Layer::new(
-        size,
+        (width, height),
         LayerAttributes::default(),
         encoding,
         AnyChannels::sort(channels),
     );
-    let mut image = Image::from_layer(layer);
-    image.attributes.chromaticities = Some(options.space.chromaticities());
-    let mut out = Cursor::new(Vec::new());
-    image.write().to_buffered(&mut out)?;
-    Ok(out.into_inner())
+    let mut attributes = ImageAttributes::new(IntegerBounds::from_dimensions((width, height)));
+    attributes.chromaticities = Some(options.space.chromaticities());
+    layer.infer_headers(&attributes)
+}
+
+/// The open file of [`write_exr`]: takes the image's rows in order.
+pub struct ExrRows<'a, 'w> {
+    writer: &'a mut exr::block::writer::ChunkWriter<&'w mut Cursor<Vec<u8>>>,
+    headers: &'a [exr::meta::header::Header],
+    list: &'a [(&'static str, Source)],
+    options: &'a ExrOptions,
+    width: usize,
+    height: usize,
+    lines: usize,
+    /// The first row not yet written.
+    next_row: usize,
+}
+
+impl ExrRows<'_, '_> {
+    /// Encodes the next `film.height` rows of the image and appends their
+    /// blocks to the file, with the same rows of the layers when the file
+    /// has layer channels (`layers` is then `film.pixels.len()` long).
+    ///
+    /// A band must be the image's width and a whole number of blocks
+    /// ([`lines_per_block`]) unless it ends the image. Its blocks are made in
+    /// parallel on the rayon pool, then appended in order.
+    pub fn write_band(
+        &mut self,
+        film: &Film,
+        layers: Option<&[LayerPixel]>,
+    ) -> std::result::Result<(), EncodeError> {
+        use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
+        use exr::block::writer::ChunksWriter;
+        use rayon::prelude::*;
+
+        let invalid = EncodeError::Rows;
+        let rows = film.height as usize;
+        let end = self.next_row + rows;
+        if film.width as usize != self.width || film.pixels.len() != self.width * rows {
+            return Err(invalid("a band of another width"));
+        }
+        if end > self.height || (end < self.height && !rows.is_multiple_of(self.lines)) {
+            return Err(invalid("a band that is not a whole number of blocks"));
+        }
+        let layers = match layers {
+            Some(l) if l.len() == film.pixels.len() => l,
+            None if !self.options.layers.any() => &[][..],
+            _ => return Err(invalid("layer channels without the band's layers")),
+        };
+        let (width, lines, first_row) = (self.width, self.lines, self.next_row);
+        let precision = self.options.precision;
+        let matrix = self.options.space.matrix();
+        let (list, headers, method) = (self.list, self.headers, self.options.compression);
+        let blocks: Vec<std::result::Result<Vec<u8>, EncodeError>> = film
+            .pixels
+            .par_chunks((width * lines).max(1))
+            .enumerate()
+            .map(|(block, pixels)| {
+                let first = block * width * lines;
+                let block_layers = layers.get(first..first + pixels.len()).unwrap_or_default();
+                let samples =
+                    Samples::new(pixels, block_layers, matrix.as_ref(), no_depth(precision));
+                let raw = raw_block(&samples, pixels.len(), width, precision, list);
+                match method {
+                    Method::None => Ok(raw),
+                    Method::Zips | Method::Zip => Ok(zip_block(raw)),
+                    // The exr crate's own codecs, given the block as it lays
+                    // out an uncompressed one (little-endian on every target
+                    // this builds for).
+                    Method::Rle | Method::Piz | Method::Pxr24 => {
+                        let block = exr::block::UncompressedBlock {
+                            index: exr::block::BlockIndex {
+                                layer: 0,
+                                pixel_position: Vec2(0, first_row + block * lines),
+                                pixel_size: Vec2(width, pixels.len() / width.max(1)),
+                                level: Vec2(0, 0),
+                            },
+                            data: raw,
+                        };
+                        match block.compress_to_chunk(headers)?.compressed_block {
+                            CompressedBlock::ScanLine(b) => Ok(b.compressed_pixels_le),
+                            _ => Err(invalid("a scan-line image made another block")),
+                        }
+                    }
+                }
+            })
+            .collect();
+        for (block, pixels) in blocks.into_iter().enumerate() {
+            let y = first_row + block * lines;
+            let chunk = Chunk {
+                layer_index: 0,
+                compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
+                    y_coordinate: y as i32,
+                    compressed_pixels_le: pixels?,
+                }),
+            };
+            self.writer.write_chunk(y / lines, chunk)?;
+        }
+        self.next_row = end;
+        Ok(())
+    }
 }
 
 /// The depth of a pixel no sample hit: the largest finite value of the type.
@@ -389,119 +538,6 @@ fn no_depth(precision: Precision) -> f32 {
 /// more bytes than level 4, and is still the smallest method offered. Readers
 /// accept any zlib stream.
 const ZIP_LEVEL: u8 = 2;
-
-/// How [`encode_blocks`] fills a scan-line block.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Blocking {
-    /// Uncompressed: one line per block, little-endian samples.
-    Raw,
-    /// ZIPS: zlib, one line per block.
-    Zips,
-    /// ZIP: zlib, 16 lines per block.
-    Zip,
-}
-
-impl Blocking {
-    /// The header's compression and the scan lines per block it implies.
-    fn compression(self) -> (exr::compression::Compression, usize) {
-        use exr::compression::Compression as C;
-        let compression = match self {
-            Blocking::Raw => C::Uncompressed,
-            Blocking::Zips => C::ZIP1,
-            Blocking::Zip => C::ZIP16,
-        };
-        (compression, compression.scan_lines_per_block())
-    }
-}
-
-/// Uncompressed, ZIP (16 lines per block) and ZIPS (1 line) files, with the
-/// pixel blocks written here rather than by the exr crate (whose writer goes
-/// through a per-line closure, builds a thread pool per file and fixes the
-/// deflate level): each block holds the little-endian samples of its lines,
-/// channels in name order, as OpenEXR lays them out; for ZIP its bytes are
-/// then split into even and odd halves, each byte replaced by its difference
-/// from the previous one plus 128, and deflated (zlib), as OpenEXR's ZIP codec
-/// prescribes, and a block that does not shrink is stored raw, as the format
-/// allows. Blocks are made on the rayon pool; the exr crate writes the header
-/// and the offset table.
-fn encode_blocks(
-    film: &Film,
-    layers: Option<&[LayerPixel]>,
-    list: &[(&'static str, Source)],
-    options: &ExrOptions,
-    blocking: Blocking,
-) -> std::result::Result<Vec<u8>, EncodeError> {
-    let precision = options.precision;
-    let matrix = options.space.matrix();
-    use exr::block::chunk::{Chunk, CompressedBlock, CompressedScanLineBlock};
-    use exr::block::writer::ChunksWriter;
-    use exr::image::write::layers::WritableLayers;
-    use rayon::prelude::*;
-
-    let (width, height) = (film.width as usize, film.height as usize);
-    // Sample-free channels: the header needs only their names and types.
-    let empty = |name: &str| {
-        let samples = match precision {
-            Precision::Float => FlatSamples::F32(Vec::new()),
-            Precision::Half => FlatSamples::F16(Vec::new()),
-        };
-        AnyChannel::new(name, samples)
-    };
-    let (compression, lines) = blocking.compression();
-    let encoding = Encoding {
-        compression,
-        blocks: Blocks::ScanLines,
-        line_order: LineOrder::Increasing,
-    };
-    let channels: SmallVec<[AnyChannel<FlatSamples>; 4]> =
-        list.iter().map(|&(name, _)| empty(name)).collect();
-    let layer = Layer::new(
-        (width, height),
-        LayerAttributes::default(),
-        encoding,
-        AnyChannels::sort(channels),
-    );
-    let mut attributes = ImageAttributes::new(IntegerBounds::from_dimensions((width, height)));
-    attributes.chromaticities = Some(options.space.chromaticities());
-    let headers = layer.infer_headers(&attributes);
-
-    let blocks: Vec<Vec<u8>> = film
-        .pixels
-        .par_chunks(width * lines)
-        .enumerate()
-        .map(|(block, pixels)| {
-            let first = block * width * lines;
-            let block_layers = layers.map_or(&[][..], |l| {
-                &l[first.min(l.len())..(first + pixels.len()).min(l.len())]
-            });
-            let samples = Samples::new(pixels, block_layers, matrix.as_ref(), no_depth(precision));
-            match blocking {
-                Blocking::Raw => raw_block(&samples, pixels.len(), width, precision, list),
-                Blocking::Zips | Blocking::Zip => {
-                    zip_block(&samples, pixels.len(), width, precision, list)
-                }
-            }
-        })
-        .collect();
-    // The file is the blocks, 16 bytes of offset and block header per block,
-    // and a header of a few hundred bytes: reserve it once instead of growing.
-    let pixel_bytes: usize = blocks.iter().map(Vec::len).sum();
-    let mut out = Cursor::new(Vec::with_capacity(pixel_bytes + 16 * blocks.len() + 4096));
-    let chunks = blocks.into_iter().enumerate().map(|(block, pixels)| Chunk {
-        layer_index: 0,
-        compressed_block: CompressedBlock::ScanLine(CompressedScanLineBlock {
-            y_coordinate: (block * lines) as i32,
-            compressed_pixels_le: pixels,
-        }),
-    });
-    exr::block::write(&mut out, headers, true, |_, writer| {
-        for (index, chunk) in chunks.enumerate() {
-            writer.write_chunk(index, chunk)?;
-        }
-        Ok(())
-    })?;
-    Ok(out.into_inner())
-}
 
 /// The little-endian samples of `count` pixels of whole lines, channels in
 /// name order (`list`).
@@ -528,6 +564,10 @@ fn raw_block(
                     for v in line.iter_mut() {
                         *v = v.clamp(-HALF_MAX, HALF_MAX);
                     }
+                    // The slice conversion uses the CPU's F16C instructions
+                    // where it has them (found at run time), 8 values per
+                    // instruction; it rounds to nearest even, as
+                    // `f16::from_f32` does, so the bits are the same.
                     half.convert_from_f32_slice(&line);
                     raw.extend(half.iter().flat_map(|v| v.to_le_bytes()));
                 }
@@ -537,15 +577,13 @@ fn raw_block(
     raw
 }
 
-/// One ZIP block of whole lines `pixels` (see [`encode_blocks`]).
-fn zip_block(
-    samples: &Samples,
-    count: usize,
-    width: usize,
-    precision: Precision,
-    list: &[(&'static str, Source)],
-) -> Vec<u8> {
-    let raw = raw_block(samples, count, width, precision, list);
+/// One ZIP block from its raw samples ([`raw_block`]): the bytes split into
+/// even and odd halves, each byte replaced by its difference from the
+/// previous one plus 128, deflated (zlib), as OpenEXR's ZIP codec
+/// prescribes; a block that does not shrink is stored raw, as the format
+/// allows. Written here rather than by the exr crate, whose deflate level is
+/// fixed (see [`ZIP_LEVEL`]).
+fn zip_block(raw: Vec<u8>) -> Vec<u8> {
     // Even-indexed bytes, then odd-indexed ones.
     let mut split = Vec::with_capacity(raw.len());
     split.extend(raw.iter().step_by(2));
@@ -627,18 +665,18 @@ mod tests {
         // The noisy rows do not shrink, so that block is stored raw.
         let noisy = &film.pixels[32 * width as usize..];
         assert_eq!(
-            zip_block(
+            zip_block(raw_block(
                 &Samples::new(noisy, &[], None, f32::MAX),
                 noisy.len(),
                 width as usize,
                 Precision::Float,
                 &channel_list(Layers::default()),
-            )
+            ))
             .len(),
             noisy.len() * 4 * 4
         );
         for precision in [Precision::Half, Precision::Float] {
-            // RLE is lossless and written by the exr crate itself.
+            // RLE is lossless and compressed by the exr crate's own codec.
             let plain = decode(
                 encode_exr(
                     &film,
@@ -662,5 +700,115 @@ mod tests {
                 assert_eq!(zipped, plain, "{options:?}");
             }
         }
+    }
+
+    #[test]
+    fn banded_files_have_the_bytes_of_the_whole_film() {
+        // 37 rows: PIZ's 32-line blocks, ZIP's 16 and single lines, with a
+        // short last block; every layer, in another space than the scene's.
+        let (width, height) = (11u32, 37u32);
+        let n = (width * height) as usize;
+        let value = |i: usize, k: f64| (i as f64 * 0.37 + k).sin().abs() * 3.0;
+        let film = Film {
+            width,
+            height,
+            pixels: (0..n)
+                .map(|i| [value(i, 0.0), value(i, 1.0), value(i, 2.0), 1.0])
+                .collect(),
+        };
+        let layers = LayerFilm {
+            width,
+            height,
+            pixels: (0..n)
+                .map(|i| LayerPixel {
+                    ambient: [value(i, 3.0); 3],
+                    diffuse: [value(i, 4.0), 0.5, 0.25],
+                    specular: [value(i, 5.0), 0.0, 1e-3],
+                    normal: [0.0, 1.0, 0.0],
+                    depth: if i % 5 == 0 {
+                        f64::INFINITY
+                    } else {
+                        value(i, 6.0)
+                    },
+                })
+                .collect(),
+        };
+        let all = Layers {
+            ambient: true,
+            diffuse: true,
+            specular: true,
+            normal: true,
+            depth: true,
+        };
+        for compression in [
+            Method::None,
+            Method::Rle,
+            Method::Zips,
+            Method::Zip,
+            Method::Piz,
+            Method::Pxr24,
+        ] {
+            for precision in [Precision::Float, Precision::Half] {
+                let options = ExrOptions {
+                    precision,
+                    compression,
+                    space: ExrSpace::Acescg,
+                    layers: all,
+                };
+                let whole = encode_exr_layers(&film, Some(&layers), &options).expect("encodes");
+                let lines = lines_per_block(compression);
+                let banded = write_exr(width, height, &options, |rows| {
+                    let step = width as usize * lines;
+                    for (pixels, layers) in film.pixels.chunks(step).zip(layers.pixels.chunks(step))
+                    {
+                        let band = Film {
+                            width,
+                            height: (pixels.len() / width as usize) as u32,
+                            pixels: pixels.to_vec(),
+                        };
+                        rows.write_band(&band, Some(layers))?;
+                    }
+                    Ok::<_, EncodeError>(())
+                })
+                .expect("encodes");
+                assert!(whole == banded, "{options:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_band_out_of_shape_or_a_failed_producer_gives_no_file() {
+        let options = ExrOptions {
+            compression: Method::Zip,
+            ..ExrOptions::default()
+        };
+        let band = |rows: u32| Film::filled(4, rows, [0.5; 4]);
+        // 8 rows of 16-line blocks before the image's end.
+        let short = write_exr(4, 20, &options, |rows| rows.write_band(&band(8), None));
+        assert!(matches!(short, Err(EncodeError::Rows(_))), "{short:?}");
+        // Fewer rows than the image has.
+        let missing = write_exr(4, 20, &options, |rows| rows.write_band(&band(16), None));
+        assert!(matches!(missing, Err(EncodeError::Rows(_))), "{missing:?}");
+        // Layer channels without layers.
+        let layered = ExrOptions {
+            layers: Layers {
+                depth: true,
+                ..Layers::default()
+            },
+            ..options
+        };
+        let bare = write_exr(4, 2, &layered, |rows| rows.write_band(&band(2), None));
+        assert!(matches!(bare, Err(EncodeError::Rows(_))), "{bare:?}");
+        // The producer's own error comes back as it was.
+        #[derive(Debug, PartialEq)]
+        struct Stop;
+        impl From<EncodeError> for Stop {
+            fn from(_: EncodeError) -> Stop {
+                panic!("the producer's error was replaced")
+            }
+        }
+        assert_eq!(write_exr(4, 20, &options, |_| Err(Stop)), Err(Stop));
+        // And a whole image in one band is fine.
+        assert!(write_exr(4, 20, &options, |rows| rows.write_band(&band(20), None)).is_ok());
     }
 }

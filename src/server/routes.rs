@@ -335,7 +335,7 @@ async fn render_request(
     }
     let pixels = u64::from(scene.width) * u64::from(scene.height);
     let format = encoding.format().name();
-    let rendered = run_job(state, scene, encoding, deadline).await?;
+    let (rendered, file) = run_job(state, scene, encoding, deadline).await?;
     state
         .metrics
         .render_seconds
@@ -355,7 +355,7 @@ async fn render_request(
     let content_type = HeaderValue::from_static(rendered.content_type);
     let mut response = (
         [(header::CONTENT_TYPE, content_type), (header::ETAG, tag)],
-        rendered.bytes,
+        file,
     )
         .into_response();
     if let Ok(v) = HeaderValue::from_str(&timing) {
@@ -366,13 +366,16 @@ async fn render_request(
 }
 
 /// Runs the job on a blocking thread once the queue admits it and a render
-/// slot is free, within the request's time limit (503 past either).
+/// slot is free, within the request's time limit (503 past either). Gives
+/// the job's timings and its file, which keeps its part of the memory
+/// reservation until the file's last byte is sent or the client is gone
+/// (see [`HeldFile`]).
 async fn run_job(
     state: &AppState,
     scene: Scene,
     encoding: Encoding,
     deadline: tokio::time::Instant,
-) -> Result<job::Rendered, AppError> {
+) -> Result<(job::Rendered, Bytes), AppError> {
     let estimate = job::estimated_peak_bytes(&scene, &encoding);
     if estimate > state.memory_budget {
         return Err(AppError::OverMemory {
@@ -400,29 +403,69 @@ async fn run_job(
             .acquire_many_owned(super::kib(estimate))
             .await
             .map_err(|e| AppError::Internal(e.into()))?;
-        let room = (room, GaugeGuard::add(&metrics.memory_reserved, reserved));
+        let reserved = GaugeGuard::add(&metrics.memory_reserved, reserved);
         let permit = slots
             .acquire_owned()
             .await
             .map_err(|e| AppError::Internal(e.into()))?;
         drop(waiting);
-        let running = (room, GaugeGuard::add(&metrics.in_flight, 1));
+        let running = GaugeGuard::add(&metrics.in_flight, 1);
         let span = tracing::Span::current();
         let task = tokio::task::spawn_blocking(move || {
             let _in_span = span.enter();
             // All are held until the render really stops, timed out or not,
-            // so abandoned renders still count against the queue.
+            // so abandoned renders still count against the queue; the
+            // memory comes back with the result, to be split below.
             let (_permit, _admission, _running) = (permit, admission, running);
             let options = RenderOptions {
                 cancel: Some(&cancel),
                 ..RenderOptions::default()
             };
-            job::run(&scene, &encoding, &options)
+            (job::run(&scene, &encoding, &options), room, reserved)
         });
-        Ok::<_, AppError>(task.await??)
+        let (rendered, mut room, reserved) = task.await?;
+        let mut rendered = rendered?;
+        // The file stays in memory until it is sent: it keeps the KiB of
+        // its length (at most the estimate, which counts it) and the rest
+        // of the reservation is given back now.
+        let bytes = std::mem::take(&mut rendered.bytes);
+        let held = match room.split(super::kib(bytes.len() as u64) as usize) {
+            Some(part) => {
+                drop(room);
+                part
+            }
+            // A file over its estimate (never seen; the tests bound it)
+            // keeps the whole reservation.
+            None => room,
+        };
+        let length = i64::try_from(bytes.len()).unwrap_or(i64::MAX);
+        let file = HeldFile {
+            bytes,
+            _memory: held,
+            _gauge: GaugeGuard::add(&metrics.memory_reserved, length),
+        };
+        drop(reserved);
+        Ok::<_, AppError>((rendered, Bytes::from_owner(file)))
     };
     let ms = Some(state.timeout.as_millis() as u64);
     tokio::time::timeout_at(deadline, work)
         .await
         .map_err(|_elapsed| AppError::Timeout { ms })?
+}
+
+/// A rendered file and its share of the memory budget: the body's bytes are
+/// this owner's, so the reservation ends exactly when the allocation is
+/// freed (the body fully written, or dropped with its connection), not when
+/// the render ends; a slow reader of a 268 MB EXR holds its 268 MB against
+/// the budget for as long as it reads.
+struct HeldFile {
+    bytes: Vec<u8>,
+    _memory: tokio::sync::OwnedSemaphorePermit,
+    _gauge: GaugeGuard,
+}
+
+impl AsRef<[u8]> for HeldFile {
+    fn as_ref(&self) -> &[u8] {
+        &self.bytes
+    }
 }

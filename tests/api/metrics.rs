@@ -127,7 +127,63 @@ async fn gauges_show_a_running_render_and_sheds_are_counted_while_scrapes_stay_f
     }
     let after = scrape(addr).await;
     assert_eq!(series(&after, "swatch_renders_in_flight"), Some(0.0));
-    assert_eq!(series(&after, "swatch_memory_reserved_bytes"), Some(0.0));
+    assert_eq!(reserved_once_freed(addr).await, 0.0);
+}
+
+/// `swatch_memory_reserved_bytes` once it stops falling (within a second): a
+/// file's reservation ends when the server frees it, just after its last
+/// byte is written, which a fast client can see before it happens.
+async fn reserved_once_freed(addr: std::net::SocketAddr) -> f64 {
+    let start = Instant::now();
+    loop {
+        let now = series(&scrape(addr).await, "swatch_memory_reserved_bytes").expect("series");
+        if now == 0.0 || start.elapsed() > Duration::from_secs(1) {
+            return now;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+}
+
+/// A rendered file keeps its bytes reserved until it is sent: a client that
+/// reads only the headers of a 2048² EXR (67 MB, more than the socket
+/// buffers take) holds exactly the file's length against the budget, and
+/// closing the connection gives it back.
+#[tokio::test]
+async fn an_unread_file_holds_its_reservation_until_the_client_goes() {
+    use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+    let app = spawn_app(config()).await;
+    let body = r#"{"width": 2048, "height": 2048, "output": {"format": "exr"}}"#;
+    let stream = tokio::net::TcpStream::connect(app.addr)
+        .await
+        .expect("connect");
+    let mut stream = BufReader::new(stream);
+    let request = format!(
+        "POST /v1/render HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{body}",
+        body.len()
+    );
+    stream
+        .get_mut()
+        .write_all(request.as_bytes())
+        .await
+        .expect("send");
+    let mut length = None;
+    loop {
+        let mut line = String::new();
+        stream.read_line(&mut line).await.expect("header");
+        let line = line.trim_end().to_ascii_lowercase();
+        if line.is_empty() {
+            break;
+        }
+        if let Some(v) = line.strip_prefix("content-length:") {
+            length = v.trim().parse::<f64>().ok();
+        }
+    }
+    let length = length.expect("a content-length");
+    assert!(length > 2048.0 * 2048.0 * 16.0, "{length}");
+    let held = series(&scrape(app.addr).await, "swatch_memory_reserved_bytes");
+    assert_eq!(held, Some(length));
+    drop(stream);
+    assert_eq!(reserved_once_freed(app.addr).await, 0.0);
 }
 
 #[tokio::test]
@@ -159,25 +215,33 @@ async fn the_request_id_is_echoed_or_made() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_memory_budget_refuses_what_cannot_fit_and_queues_what_can() {
     let _serial = HEAVY.lock().await;
-    // Room for one 512² f32 EXR (512² x 64 B = 16 MiB) at a time.
+    // Room for one 512² f32 EXR at a time: its file (512² x 16 B = 4 MiB)
+    // and its one band (the whole image, 48 B/px: 12 MiB).
     let mut config = config();
     config.max_memory = Some(16 << 20);
     let app = spawn_app(config).await;
     let addr = app.addr;
-    let big = render(
-        addr,
-        r#"{"width": 1024, "height": 1024}"#,
-        &[("accept", "image/x-exr")],
-    )
-    .await;
+    let estimate = |body: &str| {
+        let scene = swatch::scene::parse(body.as_bytes()).expect("valid");
+        let encoding = scene
+            .output
+            .encoding(swatch::encode::Format::Exr)
+            .expect("exr");
+        swatch::job::estimated_peak_bytes(&scene, &encoding)
+    };
+    let fits = r#"{"width": 512, "height": 512, "geometry": "torus", "floor": true}"#;
+    assert_eq!(estimate(fits), 512 * 512 * 64);
+    // 1024²: a 16 MiB file and a 256-row band (12 MiB): 28 MiB.
+    let too_big = r#"{"width": 1024, "height": 1024}"#;
+    assert_eq!(estimate(too_big), 28 << 20);
+    let big = render(addr, too_big, &[("accept", "image/x-exr")]).await;
     assert_eq!(big.status, 413, "{:?}", big.body);
     let message = big.json()["error"].as_str().unwrap_or("").to_owned();
     assert!(
-        message.contains("64 MiB") && message.contains("16 MiB"),
+        message.contains("28 MiB") && message.contains("16 MiB"),
         "{message}"
     );
     // Two that fit one at a time both finish: the second waits for room.
-    let fits = r#"{"width": 512, "height": 512, "geometry": "torus", "floor": true}"#;
     let both: Vec<_> = (0..2)
         .map(|_| {
             tokio::spawn(async move { render(addr, fits, &[("accept", "image/x-exr")]).await })
