@@ -45,6 +45,9 @@ http {{
     upstream swatch {{
 {servers}
         keepalive 32;
+        # Below the replicas' --idle-timeout-ms (60 s): nginx lets an idle
+        # upstream connection go before a replica closes it under a request.
+        keepalive_timeout 50s;
     }}
     server {{
         listen 127.0.0.1:{port};

@@ -33,10 +33,16 @@ pub struct ServeConfig {
     /// Time limit of one request (queueing and rendering), in milliseconds; past it, 503.
     #[arg(long, env = "SWATCH_TIMEOUT_MS", default_value_t = 10_000)]
     pub timeout_ms: u64,
-    /// Time a connection has to send complete request headers, in milliseconds
-    /// (also between requests on a kept-alive connection); past it, closed.
+    /// Time a connection has to send a request's complete headers, in
+    /// milliseconds, from its first byte (from the connection's start for its
+    /// first request); past it, closed.
     #[arg(long, env = "SWATCH_HEADER_TIMEOUT_MS", default_value_t = 10_000)]
     pub header_timeout_ms: u64,
+    /// Time a kept-alive connection may wait between requests, in
+    /// milliseconds (from the end of an answer to the next request's first
+    /// byte); past it, closed.
+    #[arg(long, env = "SWATCH_IDLE_TIMEOUT_MS", default_value_t = 60_000)]
+    pub idle_timeout_ms: u64,
     /// Connections served at once; past it, new ones wait in the kernel's
     /// listen queue (the backlog, `LISTEN_BACKLOG`) until one closes.
     #[arg(long, env = "SWATCH_MAX_CONNECTIONS", default_value_t = 1024)]
@@ -166,6 +172,11 @@ impl ServeConfig {
     /// The time limit for a request's headers.
     pub fn header_timeout(&self) -> Duration {
         Duration::from_millis(self.header_timeout_ms)
+    }
+
+    /// The time limit between requests on a kept-alive connection.
+    pub fn idle_timeout(&self) -> Duration {
+        Duration::from_millis(self.idle_timeout_ms)
     }
 }
 

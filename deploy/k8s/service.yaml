@@ -15,6 +15,8 @@ data:
   SWATCH_CONCURRENCY: "0"
   SWATCH_QUEUE_DEPTH: "64"
   SWATCH_TIMEOUT_MS: "10000"
+  SWATCH_HEADER_TIMEOUT_MS: "10000"
+  SWATCH_IDLE_TIMEOUT_MS: "60000"
   SWATCH_LOG_FORMAT: "json"
   RUST_LOG: "info"
   # glibc: two heaps, not 8 per core (see the Dockerfile; soak figures there).

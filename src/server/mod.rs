@@ -11,6 +11,7 @@ mod metrics;
 mod negotiate;
 mod openapi;
 mod routes;
+mod timers;
 
 use std::future::Future;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -129,11 +130,12 @@ pub fn app(state: AppState) -> Router {
 /// accepting and lets in-flight requests finish.
 ///
 /// Served with hyper's own connection builder rather than `axum::serve`,
-/// which hides the knobs a slow client needs: headers must be complete within
-/// `--header-timeout-ms` (hyper's header read timeout, also between requests
-/// on a kept-alive connection), and at most `--max-connections` are served at
-/// once (past it the accept loop waits, and new connections wait in the
-/// kernel's backlog).
+/// which hides the knobs a slow client needs: each socket keeps the header
+/// and idle timers apart ([`timers::Timed`]: headers complete within
+/// `--header-timeout-ms` of a request's first byte, the next request started
+/// within `--idle-timeout-ms` of an answer), and at most `--max-connections`
+/// are served at once (past it the accept loop waits, and new connections
+/// wait in the kernel's backlog).
 pub async fn run(
     listener: TcpListener,
     config: &ServeConfig,
@@ -147,7 +149,7 @@ pub async fn run(
     let app = app(AppState::new(config));
     let graceful = GracefulShutdown::new();
     let connections = Arc::new(Semaphore::new(config.max_connections.max(1)));
-    let header_timeout = config.header_timeout();
+    let (header_timeout, idle_timeout) = (config.header_timeout(), config.idle_timeout());
     tokio::pin!(shutdown);
     loop {
         let permit = tokio::select! {
@@ -170,11 +172,14 @@ pub async fn run(
             () = &mut shutdown => break,
         };
         let mut builder = Builder::new(TokioExecutor::new());
+        // hyper's own header timer (30 s by default once a timer is set)
+        // would also end idle connections: `Timed` keeps both clocks.
         builder
             .http1()
             .timer(TokioTimer::new())
-            .header_read_timeout(header_timeout);
+            .header_read_timeout(None);
         let service = TowerToHyperService::new(app.clone());
+        let stream = timers::Timed::new(stream, header_timeout, idle_timeout);
         let connection = builder
             .serve_connection_with_upgrades(TokioIo::new(stream), service)
             .into_owned();

@@ -144,18 +144,14 @@ async fn reserved_once_freed(addr: std::net::SocketAddr) -> f64 {
     }
 }
 
-/// A rendered file keeps its bytes reserved until it is sent: a client that
-/// reads only the headers of a 2048² EXR (67 MB, more than the socket
-/// buffers take) holds exactly the file's length against the budget, and
-/// closing the connection gives it back.
-#[tokio::test]
-async fn an_unread_file_holds_its_reservation_until_the_client_goes() {
+/// Sends a POST for a 2048² EXR (67 MB, more than the socket buffers take)
+/// and reads only the answer's headers: its Content-Length.
+async fn request_and_stall(
+    addr: std::net::SocketAddr,
+) -> (tokio::io::BufReader<tokio::net::TcpStream>, f64) {
     use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
-    let app = spawn_app(config()).await;
     let body = r#"{"width": 2048, "height": 2048, "output": {"format": "exr"}}"#;
-    let stream = tokio::net::TcpStream::connect(app.addr)
-        .await
-        .expect("connect");
+    let stream = tokio::net::TcpStream::connect(addr).await.expect("connect");
     let mut stream = BufReader::new(stream);
     let request = format!(
         "POST /v1/render HTTP/1.1\r\nhost: x\r\ncontent-type: application/json\r\ncontent-length: {}\r\n\r\n{body}",
@@ -180,6 +176,33 @@ async fn an_unread_file_holds_its_reservation_until_the_client_goes() {
     }
     let length = length.expect("a content-length");
     assert!(length > 2048.0 * 2048.0 * 16.0, "{length}");
+    (stream, length)
+}
+
+/// A client that stops reading its answer is cut off at the idle timeout
+/// (no byte of the answer went out for that long), which frees its file.
+#[tokio::test]
+async fn a_stalled_reader_is_dropped_at_the_idle_timeout() {
+    let mut config = config();
+    config.idle_timeout_ms = 400;
+    let app = spawn_app(config).await;
+    let (stream, length) = request_and_stall(app.addr).await;
+    let held = series(&scrape(app.addr).await, "swatch_memory_reserved_bytes");
+    assert_eq!(held, Some(length));
+    tokio::time::sleep(Duration::from_millis(400 + 600)).await;
+    let after = series(&scrape(app.addr).await, "swatch_memory_reserved_bytes");
+    assert_eq!(after, Some(0.0), "the stalled answer is still held");
+    drop(stream);
+}
+
+/// A rendered file keeps its bytes reserved until it is sent: a client that
+/// reads only the headers of a 2048² EXR (67 MB, more than the socket
+/// buffers take) holds exactly the file's length against the budget, and
+/// closing the connection gives it back.
+#[tokio::test]
+async fn an_unread_file_holds_its_reservation_until_the_client_goes() {
+    let app = spawn_app(config()).await;
+    let (stream, length) = request_and_stall(app.addr).await;
     let held = series(&scrape(app.addr).await, "swatch_memory_reserved_bytes");
     assert_eq!(held, Some(length));
     drop(stream);

@@ -93,27 +93,63 @@ async fn half_sent_headers_are_closed_at_the_header_timeout_while_healthz_answer
     assert!(elapsed < Duration::from_millis(500 + 2000), "{elapsed:?}");
 }
 
+/// The idle timer and the header timer are apart: a kept-alive connection
+/// may pause between requests for longer than the header timeout (up to the
+/// idle timeout) and is still served; silent past the idle timeout, it is
+/// closed; a request started on it must still finish its headers in time.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn an_idle_kept_alive_connection_is_closed() {
+async fn an_idle_kept_alive_connection_is_closed_at_the_idle_timeout() {
     let mut config = config();
     config.header_timeout_ms = 300;
+    config.idle_timeout_ms = 1500;
     let app = spawn_app(config).await;
     let addr = app.addr;
-    let closed = tokio::task::spawn_blocking(move || {
+    let (paused, idle, headers) = tokio::task::spawn_blocking(move || {
+        let request = b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n";
+        let answered = |s: &mut TcpStream| {
+            let mut buf = [0u8; 1024];
+            let n = s.read(&mut buf).unwrap_or(0);
+            buf[..n].starts_with(b"HTTP/1.1 200")
+        };
         let mut s = TcpStream::connect(addr).expect("connect");
-        s.write_all(b"GET /healthz HTTP/1.1\r\nHost: x\r\n\r\n")
-            .expect("write");
-        let mut buf = [0u8; 1024];
         s.set_read_timeout(Some(Duration::from_secs(2)))
             .expect("timeout");
-        let n = s.read(&mut buf).expect("a reply");
-        assert!(buf[..n].starts_with(b"HTTP/1.1 200"));
-        // Kept alive, then silent: closed within the header timeout + slack.
-        closed_within(&mut s, Duration::from_millis(2300))
+        s.write_all(request).expect("write");
+        assert!(answered(&mut s), "the first request");
+        // Paused for twice the header timeout, well within the idle one.
+        std::thread::sleep(Duration::from_millis(600));
+        s.write_all(request).expect("write");
+        let paused = answered(&mut s);
+        // Then silent: closed at the idle timeout (not the header timeout).
+        let start = Instant::now();
+        let closed = closed_within(&mut s, Duration::from_millis(1500 + 2000));
+        let idle = closed.then(|| start.elapsed());
+        // On a fresh kept-alive connection, a request begun after a pause
+        // and left half-sent is closed at the header timeout.
+        let mut t = TcpStream::connect(addr).expect("connect");
+        t.write_all(request).expect("write");
+        assert!(answered(&mut t), "the first request");
+        std::thread::sleep(Duration::from_millis(400));
+        t.write_all(b"GET /healthz HTTP/1.1\r\nHo").expect("write");
+        let start = Instant::now();
+        let closed = closed_within(&mut t, Duration::from_millis(300 + 2000));
+        let headers = closed.then(|| start.elapsed());
+        (paused, idle, headers)
     })
     .await
     .expect("join");
-    assert!(closed, "an idle kept-alive connection stayed open");
+    println!("idle connection closed after {idle:?}; half-sent headers after {headers:?}");
+    assert!(
+        paused,
+        "a pause longer than the header timeout closed the connection"
+    );
+    let idle = idle.expect("an idle kept-alive connection stayed open");
+    assert!(
+        idle >= Duration::from_millis(1400),
+        "closed early: {idle:?}"
+    );
+    let headers = headers.expect("half-sent headers after an idle pause stayed open");
+    assert!(headers < Duration::from_millis(1000), "{headers:?}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
