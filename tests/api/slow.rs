@@ -44,6 +44,30 @@ fn healthz(addr: SocketAddr) -> (String, Duration) {
     )
 }
 
+/// Connections of the half-sent-headers test (issue 11 asks for 1,000).
+const HALF_SENT: usize = 1000;
+
+/// Raises this process's soft limit on open descriptors to `wanted` (or the
+/// hard limit, if lower); gives the soft limit now in force.
+fn raise_descriptor_limit(wanted: u64) -> u64 {
+    let mut limit = libc::rlimit {
+        rlim_cur: 0,
+        rlim_max: 0,
+    };
+    // SAFETY: plain syscalls with a valid pointer to a POD struct.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) != 0 {
+            return 0;
+        }
+        if limit.rlim_cur < wanted {
+            limit.rlim_cur = wanted.min(limit.rlim_max);
+            libc::setrlimit(libc::RLIMIT_NOFILE, &limit);
+            libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit);
+        }
+    }
+    limit.rlim_cur
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn half_sent_headers_are_closed_at_the_header_timeout_while_healthz_answers() {
     let _serial = HEAVY.lock().await;
@@ -51,10 +75,15 @@ async fn half_sent_headers_are_closed_at_the_header_timeout_while_healthz_answer
     config.header_timeout_ms = 500;
     let app = spawn_app(config).await;
     let addr = app.addr;
+    // The test's client and server share one process: 1,000 half-sent
+    // requests are 2,000 sockets, past the common soft limit of 1024.
+    let limit = raise_descriptor_limit(4096);
+    assert!(
+        limit >= 2 * HALF_SENT as u64 + 200,
+        "the descriptor limit ({limit}) is too low for {HALF_SENT} connections"
+    );
     let result = tokio::task::spawn_blocking(move || {
-        // 400 half-sent requests (the test's client and server share one
-        // process and its descriptor limit, 1024 by default: 800 sockets).
-        let mut held: Vec<TcpStream> = (0..400)
+        let mut held: Vec<TcpStream> = (0..HALF_SENT)
             .map(|_| {
                 let mut s = TcpStream::connect(addr).expect("connect");
                 s.write_all(b"POST /v1/render HTTP/1.1\r\nHost: x\r\nContent-Ty")
@@ -87,9 +116,9 @@ async fn half_sent_headers_are_closed_at_the_header_timeout_while_healthz_answer
     .expect("join");
     let (closed, elapsed, took) = result;
     println!(
-        "half-sent headers: {closed}/400 closed within {elapsed:?}; healthz {took:?} meanwhile"
+        "half-sent headers: {closed}/{HALF_SENT} closed within {elapsed:?}; healthz {took:?} meanwhile"
     );
-    assert_eq!(closed, 400);
+    assert_eq!(closed, HALF_SENT);
     assert!(elapsed < Duration::from_millis(500 + 2000), "{elapsed:?}");
 }
 
