@@ -2,7 +2,8 @@
 
 use glam::DVec3;
 
-use super::{Hit, Ray};
+use super::{Hit, LaneHits, Ray};
+use crate::lanes::{Vector, VectorMask};
 
 /// An axis-aligned cube centred at the origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,6 +65,68 @@ impl Cube {
             point: DVec3::from(point),
             normal: DVec3::from(normal),
         })
+    }
+}
+
+impl Cube {
+    /// [`Cube::intersect`] for `N` rays from one `origin`: the same
+    /// operations in the same order on each lane, the branches turned into
+    /// selects, so each lane equals the scalar hit bit for bit.
+    #[inline(always)]
+    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
+        let (o, d, half) = (origin.to_array(), direction, self.half);
+        let (zero, one) = (V::splat(0.0), V::splat(1.0));
+        let mut outside = V::Mask::splat(false);
+        let (mut t_near, mut near_axis) = (V::splat(f64::NEG_INFINITY), zero);
+        let (mut t_far, mut far_axis) = (V::splat(f64::INFINITY), zero);
+        for axis in 0..3 {
+            // Parallel lanes take no part in the slabs (their t are ±inf or NaN).
+            let parallel = d[axis].equals(zero);
+            if o[axis].abs() > half {
+                outside = outside | parallel;
+            }
+            let inv = one / d[axis];
+            let (a, b) = (
+                V::splat(-half - o[axis]) * inv,
+                V::splat(half - o[axis]) * inv,
+            );
+            let swap = a.gt(b);
+            let (t0, t1) = (V::select(swap, b, a), V::select(swap, a, b));
+            let label = V::splat(axis as f64);
+            let nearer = t0.gt(t_near) & !parallel;
+            t_near = V::select(nearer, t0, t_near);
+            near_axis = V::select(nearer, label, near_axis);
+            let farther = t1.lt(t_far) & !parallel;
+            t_far = V::select(farther, t1, t_far);
+            far_axis = V::select(farther, label, far_axis);
+        }
+        let hit = !(outside | t_near.gt(t_far) | t_far.le(zero));
+        if !hit.any() {
+            return LaneHits::none();
+        }
+        let front = t_near.gt(zero);
+        let t = V::select(front, t_near, t_far);
+        let axis = V::select(front, near_axis, far_axis);
+        let on = [0, 1, 2].map(|i| axis.equals(V::splat(f64::from(i))));
+        let d_axis = V::select(on[0], d[0], V::select(on[1], d[1], d[2]));
+        // `-signum(d)` entering, `signum(d)` leaving; d is not 0 on the axis
+        // that set t, so signum is copysign(1, d).
+        let sign = one.copysign(d_axis);
+        let sign = V::select(front, -sign, sign);
+        let p = V::add_scaled3(V::splat3(o), t, d);
+        let (lo, hi) = (V::splat(-half), V::splat(half));
+        let face = sign * hi;
+        let point = [0, 1, 2].map(|i| {
+            let clamped = V::select(p[i].lt(lo), lo, V::select(p[i].gt(hi), hi, p[i]));
+            V::select(on[i], face, clamped)
+        });
+        let normal = [0, 1, 2].map(|i| V::select(on[i], sign, zero));
+        LaneHits {
+            hit,
+            t,
+            point,
+            normal,
+        }
     }
 }
 

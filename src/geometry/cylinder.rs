@@ -3,7 +3,8 @@
 use glam::DVec3;
 
 use super::roots::quadratic;
-use super::{Hit, Ray};
+use super::{Hit, LaneHits, Ray};
+use crate::lanes::Vector;
 
 /// A cylinder around the y axis, `x² + z² <= radius²`, `|y| <= half_height`, flat caps.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -64,6 +65,68 @@ impl Cylinder {
             }
         }
         best
+    }
+}
+
+impl Cylinder {
+    /// [`Cylinder::intersect`] for `N` rays from one `origin`: the same
+    /// operations in the same order on each lane (side, then the top cap,
+    /// then the bottom one, each taken where it is nearer), so each lane
+    /// equals the scalar hit bit for bit.
+    #[inline(always)]
+    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
+        let (o, d) = (origin, direction);
+        let (r, h) = (self.radius, self.half_height);
+        let zero = V::splat(0.0);
+        let splat_o = V::splat3(o.to_array());
+
+        // Side: `quadratic(a, b_half, c, disc)` on lanes.
+        let a = d[0] * d[0] + d[2] * d[2];
+        let b_half = splat_o[0] * d[0] + splat_o[2] * d[2];
+        let cross = splat_o[0] * d[2] - splat_o[2] * d[0];
+        let disc = a * V::splat(r) * V::splat(r) - cross * cross;
+        let c = V::splat(o.x * o.x + o.z * o.z - r * r);
+        let real = a.gt(zero) & !disc.lt(zero);
+        let q = -(b_half + disc.sqrt().copysign(b_half));
+        let double_zero = q.equals(zero);
+        let (t0, t1) = (q / a, c / q);
+        let ordered = t0.le(t1);
+        let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
+        let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
+        // The first of the two within the height.
+        let within = |t: V| {
+            let p = V::add_scaled3(splat_o, t, d);
+            (t.gt(zero) & p[1].copysign(V::splat(1.0)).le(V::splat(h)), p)
+        };
+        let ((first, p_lo), (second, p_hi)) = (within(lo), within(hi));
+        let side = real & (first | second);
+        let mut t = V::select(first, lo, hi);
+        let p = V::select3(first, p_lo, p_hi);
+        let radial = [p[0], zero, p[2]];
+        let length = V::dot(radial, radial).sqrt();
+        let n = [p[0] / length, zero / length, p[2] / length];
+        let mut point = [n[0] * V::splat(r), p[1], n[2] * V::splat(r)];
+        let mut normal = n;
+        let mut hit = side;
+
+        // Caps: y = ±half_height, where the ray is not parallel to them.
+        let crosses = !d[1].equals(zero);
+        for sign in [1.0, -1.0] {
+            let t_cap = V::splat(sign * h - o.y) / d[1];
+            let p = V::add_scaled3(splat_o, t_cap, d);
+            let inside = (p[0] * p[0] + p[2] * p[2]).le(V::splat(r * r));
+            let take = crosses & t_cap.gt(zero) & inside & (!hit | t_cap.lt(t));
+            t = V::select(take, t_cap, t);
+            point = V::select3(take, [p[0], V::splat(sign * h), p[2]], point);
+            normal = V::select3(take, [zero, V::splat(sign), zero], normal);
+            hit = hit | take;
+        }
+        LaneHits {
+            hit,
+            t,
+            point,
+            normal,
+        }
     }
 }
 

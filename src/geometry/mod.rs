@@ -80,8 +80,17 @@ impl<V: Vector> LaneHits<V> {
     /// The scalar intersection of each lane's ray, gathered into lanes.
     #[inline(always)]
     pub fn gather(origin: DVec3, direction: [V; 3], shape: &Shape) -> Self {
+        Self::gather_where(origin, direction, shape, V::Mask::splat(true))
+    }
+
+    /// [`LaneHits::gather`] of the lanes of `wanted`; the others miss.
+    #[inline(always)]
+    pub fn gather_where(origin: DVec3, direction: [V; 3], shape: &Shape, wanted: V::Mask) -> Self {
         let mut hits = [None; MAX_LANES];
         for (i, slot) in hits.iter_mut().enumerate().take(V::N) {
+            if !wanted.lane(i) {
+                continue;
+            }
             let ray = Ray {
                 origin,
                 direction: DVec3::new(
@@ -191,15 +200,25 @@ impl Shape {
     }
 
     /// [`Shape::intersect`] of several rays from one origin, a vector at once,
-    /// bit for bit. Each shape owns its lane path: the sphere solves on lanes,
-    /// the others intersect lane by lane ([`LaneHits::gather`]) for now.
+    /// bit for bit. Each shape owns its lane path: the sphere, the cube and
+    /// the cylinder solve on lanes; the torus and the square intersect lane by
+    /// lane ([`LaneHits::gather`]).
     #[inline(always)]
     pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
         match self {
             Shape::Sphere(s) => s.intersect_lanes(origin, direction),
-            Shape::Cube(_) | Shape::Cylinder(_) | Shape::Torus(_) | Shape::Square(_) => {
-                LaneHits::gather(origin, direction, self)
+            Shape::Cube(c) => c.intersect_lanes(origin, direction),
+            Shape::Cylinder(c) => c.intersect_lanes(origin, direction),
+            // The quartic is the torus's cost: solved only for the rays
+            // that its bounding shapes cannot rule out.
+            Shape::Torus(t) => {
+                let candidates = t.may_hit_lanes(origin, direction);
+                if !candidates.any() {
+                    return LaneHits::none();
+                }
+                LaneHits::gather_where(origin, direction, self, candidates)
             }
+            Shape::Square(_) => LaneHits::gather(origin, direction, self),
         }
     }
 
@@ -274,5 +293,161 @@ pub fn nearest(shape: &Shape, floor: Option<&Floor>, ray: &Ray) -> Option<(Surfa
     match (object, floor) {
         (Some(o), Some(f)) => Some(if f.1.t < o.1.t { f } else { o }),
         (o, f) => o.or(f),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::{self, LaneKernel};
+
+    /// Each lane of `intersect_lanes` against the scalar `intersect` of its ray.
+    struct Compare<'a> {
+        shape: &'a Shape,
+        origin: DVec3,
+        directions: &'a [DVec3],
+    }
+
+    impl LaneKernel for Compare<'_> {
+        type Output = usize;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> usize {
+            let mut hits = 0;
+            for chunk in self.directions.chunks(V::N) {
+                let pick = |i: usize| chunk[i.min(chunk.len() - 1)];
+                let d = [
+                    V::from_fn(|i| pick(i).x),
+                    V::from_fn(|i| pick(i).y),
+                    V::from_fn(|i| pick(i).z),
+                ];
+                let lanes = self.shape.intersect_lanes(self.origin, d);
+                for (i, &direction) in chunk.iter().enumerate() {
+                    let ray = Ray {
+                        origin: self.origin,
+                        direction,
+                    };
+                    let scalar = self.shape.intersect(&ray);
+                    assert_eq!(lanes.hit.lane(i), scalar.is_some(), "{ray:?}");
+                    if let Some(h) = scalar {
+                        hits += 1;
+                        let bits = |v: [f64; 3]| v.map(f64::to_bits);
+                        let lane = |v: [V; 3]| [v[0].lane(i), v[1].lane(i), v[2].lane(i)];
+                        assert_eq!(lanes.t.lane(i).to_bits(), h.t.to_bits(), "{ray:?}");
+                        assert_eq!(bits(lane(lanes.point)), bits(h.point.to_array()), "{ray:?}");
+                        assert_eq!(
+                            bits(lane(lanes.normal)),
+                            bits(h.normal.to_array()),
+                            "{ray:?}"
+                        );
+                    }
+                }
+            }
+            hits
+        }
+    }
+
+    #[test]
+    fn lane_intersections_are_the_scalar_ones_bit_for_bit() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut uniform = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let shapes = [
+            crate::geometry::Preset::Cube.shape(),
+            crate::geometry::Preset::Cylinder.shape(),
+            crate::geometry::Preset::Sphere.shape(),
+            crate::geometry::Preset::Torus.shape(),
+        ];
+        // Outside, inside, on a face's plane, far; rays aimed near the shape,
+        // along the axes (zero components: parallel to slabs and caps),
+        // through edges and corners.
+        let origins = [
+            DVec3::new(0.3, 2.5, 4.0),
+            DVec3::new(0.1, -0.2, 0.3),
+            DVec3::new(0.8, 0.8, 3.0),
+            DVec3::new(0.0, 1.0, 0.0),
+            DVec3::new(-2.0, 0.0, 1e6),
+        ];
+        for shape in &shapes {
+            for origin in origins {
+                let mut directions: Vec<DVec3> = (0..600)
+                    .map(|_| {
+                        let target = DVec3::new(uniform(), uniform(), uniform()) * 1.2;
+                        (target - origin).normalize()
+                    })
+                    .collect();
+                for axis in [DVec3::X, DVec3::Y, DVec3::Z] {
+                    directions.extend([axis, -axis]);
+                }
+                for corner in [DVec3::new(0.8, 0.8, 0.8), DVec3::new(0.8, 1.0, 0.0)] {
+                    directions.push((corner - origin).normalize());
+                }
+                let ran = lanes::for_each_isa(|isa| {
+                    let hits = lanes::dispatch(
+                        isa,
+                        Compare {
+                            shape,
+                            origin,
+                            directions: &directions,
+                        },
+                    );
+                    assert!(hits > 0, "{shape:?} from {origin}: no ray hit");
+                });
+                assert!(ran >= 1);
+            }
+        }
+    }
+
+    /// The torus's rejection must keep every ray the quartic hits: rays aimed
+    /// at points on the surface and just off it (grazing the tube's top and
+    /// bottom, the hole's rim, the outer equator), from near, far, above and
+    /// level cameras, all compared with the scalar quartic lane by lane.
+    #[test]
+    fn the_torus_rejection_keeps_every_hit_of_the_quartic() {
+        let shape = crate::geometry::Preset::Torus.shape();
+        let Shape::Torus(torus) = shape else {
+            unreachable!("the torus preset")
+        };
+        let (big, small) = (torus.major, torus.minor);
+        let mut targets = Vec::new();
+        for i in 0..48 {
+            let theta = f64::from(i) * std::f64::consts::TAU / 48.0 + 0.01;
+            for j in 0..24 {
+                let phi = f64::from(j) * std::f64::consts::TAU / 24.0;
+                let normal =
+                    DVec3::new(phi.cos() * theta.cos(), phi.sin(), phi.cos() * theta.sin());
+                let core = DVec3::new(theta.cos(), 0.0, theta.sin()) * big;
+                for off in [-1e-7, -1e-12, 0.0, 1e-12, 1e-9, 1e-7] {
+                    targets.push(core + normal * (small + off));
+                }
+            }
+        }
+        let origins = [
+            DVec3::new(0.0, 2.0, 3.5),
+            DVec3::new(0.0, small, 4.0),
+            DVec3::new(0.1, -small + 1e-12, 3.0),
+            DVec3::new(0.0, 0.0, 1e6),
+            DVec3::new(0.0, 6.0, 0.01),
+            DVec3::new(0.6, 0.0, 0.0),
+        ];
+        for origin in origins {
+            let directions: Vec<DVec3> =
+                targets.iter().map(|&t| (t - origin).normalize()).collect();
+            let ran = lanes::for_each_isa(|isa| {
+                let hits = lanes::dispatch(
+                    isa,
+                    Compare {
+                        shape: &shape,
+                        origin,
+                        directions: &directions,
+                    },
+                );
+                assert!(hits > 0, "from {origin}: no ray hit");
+            });
+            assert!(ran >= 1);
+        }
     }
 }

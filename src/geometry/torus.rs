@@ -13,6 +13,7 @@ use glam::DVec3;
 use super::roots::first_polynomial_root;
 use super::sphere::Sphere;
 use super::{Hit, Ray};
+use crate::lanes::Vector;
 
 /// `(|p|² + R² - r²)² = 4 R² (x² + z²)`: a tube of radius `minor` around the
 /// circle of radius `major` in the xz-plane.
@@ -79,6 +80,60 @@ impl Torus {
             point: core + normal * self.minor,
             normal,
         })
+    }
+}
+
+impl Torus {
+    /// Which of `N` rays from `origin` may meet the torus: false only where a
+    /// ray provably misses it, so that [`Torus::intersect`] (the quartic)
+    /// runs only for the others and gives every ray the same hit as before.
+    ///
+    /// A ray misses when it misses the bounding sphere, or when the part of
+    /// it inside both that sphere and the slab `|y| <= r` (where the whole
+    /// tube lies) is empty or lies wholly inside the hole's cylinder
+    /// `x² + z² < (R - r)²`: x² + z² is convex along a ray, so a segment whose
+    /// two ends are inside that cylinder is inside it throughout. Each bound
+    /// is widened (radii by a relative 1e-6, ray parameters by 1e-6 plus 1e-9
+    /// of their size) far past the rounding of these few operations and of
+    /// the quartic's own hits (within ~1e-14 of the surface), so no ray the
+    /// quartic would hit is rejected; a few the quartic would miss are kept.
+    #[inline(always)]
+    pub fn may_hit_lanes<V: Vector>(&self, origin: DVec3, d: [V; 3]) -> V::Mask {
+        const WIDEN: f64 = 1e-6;
+        let (zero, one) = (V::splat(0.0), V::splat(1.0));
+        let widen = |t: V| V::splat(WIDEN) + V::splat(1e-9) * t.copysign(one);
+        let o = V::splat3(origin.to_array());
+        // The bounding sphere's chord.
+        let outer = (self.major + self.minor) * (1.0 + WIDEN);
+        let b = V::dot(o, d);
+        let perp = V::sub_scaled3(o, b, d);
+        let disc = V::splat(outer * outer) - V::dot(perp, perp);
+        let half = disc.sqrt();
+        let (t_in, t_out) = (-b - half, -b + half);
+        // The slab's, in either order (d.y may be negative or ±0).
+        let tube = self.minor * (1.0 + WIDEN);
+        let (a, c) = (
+            V::splat(-tube - origin.y) / d[1],
+            V::splat(tube - origin.y) / d[1],
+        );
+        let (s_in, s_out) = (V::select(a.lt(c), a, c), V::select(a.lt(c), c, a));
+        let max = |x: V, y: V| V::select(x.gt(y), x, y);
+        let min = |x: V, y: V| V::select(x.lt(y), x, y);
+        let lo = max(max(t_in - widen(t_in), s_in - widen(s_in)), zero);
+        let hi = min(t_out + widen(t_out), s_out + widen(s_out));
+        // Squared distance from the axis at the segment's ends.
+        let axis2 = |t: V| {
+            let x = o[0] + t * d[0];
+            let z = o[2] + t * d[2];
+            x * x + z * z
+        };
+        let hole = (self.major - self.minor) * (1.0 - WIDEN);
+        let hole2 = V::splat(hole * hole);
+        let in_hole = axis2(lo).lt(hole2) & axis2(hi).lt(hole2);
+        // NaN (a ray in the slab's plane through its edge) rejects nothing.
+        let sane = s_in.equals(s_in) & s_out.equals(s_out);
+        let misses = disc.lt(zero) | (sane & (lo.gt(hi) | in_hole));
+        !misses
     }
 }
 

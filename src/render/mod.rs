@@ -640,6 +640,7 @@ mod tests {
             br#"{"geometry":"torus","width":30,"height":17,"floor":{"material":{"ks":0.4,"ns":9}},
                 "lights":[{"kind":"spot","position":[0,3,1]},{"attenuation":[0.5,0.1,0.2]}]}"#,
             br#"{"geometry":"cylinder","width":19,"height":23,"samples":2,"floor":true}"#,
+            br#"{"geometry":"cube","width":21,"height":19,"samples":2,"floor":true}"#,
             br#"{"geometry":"plane","width":16,"height":16,"background":[0.1,0.2,0.3,0.5]}"#,
         ] {
             let scene = crate::scene::parse(body).expect("valid");
