@@ -107,7 +107,13 @@ impl Cube {
         let front = t_near.gt(zero);
         let t = V::select(front, t_near, t_far);
         let axis = V::select(front, near_axis, far_axis);
-        let on = [0, 1, 2].map(|i| axis.equals(V::splat(f64::from(i))));
+        // Plain code, no closures: see `crate::lanes` on closures and
+        // target features.
+        let on = [
+            axis.equals(zero),
+            axis.equals(one),
+            axis.equals(V::splat(2.0)),
+        ];
         let d_axis = V::select(on[0], d[0], V::select(on[1], d[1], d[2]));
         // `-signum(d)` entering, `signum(d)` leaving; d is not 0 on the axis
         // that set t, so signum is copysign(1, d).
@@ -116,11 +122,13 @@ impl Cube {
         let p = V::add_scaled3(V::splat3(o), t, d);
         let (lo, hi) = (V::splat(-half), V::splat(half));
         let face = sign * hi;
-        let point = [0, 1, 2].map(|i| {
+        let mut point = p;
+        let mut normal = [zero; 3];
+        for i in 0..3 {
             let clamped = V::select(p[i].lt(lo), lo, V::select(p[i].gt(hi), hi, p[i]));
-            V::select(on[i], face, clamped)
-        });
-        let normal = [0, 1, 2].map(|i| V::select(on[i], sign, zero));
+            point[i] = V::select(on[i], face, clamped);
+            normal[i] = V::select(on[i], sign, zero);
+        }
         LaneHits {
             hit,
             t,

@@ -93,12 +93,15 @@ impl Cylinder {
         let ordered = t0.le(t1);
         let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
         let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
-        // The first of the two within the height.
-        let within = |t: V| {
-            let p = V::add_scaled3(splat_o, t, d);
-            (t.gt(zero) & p[1].copysign(V::splat(1.0)).le(V::splat(h)), p)
-        };
-        let ((first, p_lo), (second, p_hi)) = (within(lo), within(hi));
+        // The first of the two within the height (plain code, no closure:
+        // see `crate::lanes` on closures and target features).
+        let (p_lo, p_hi) = (
+            V::add_scaled3(splat_o, lo, d),
+            V::add_scaled3(splat_o, hi, d),
+        );
+        let (one, height) = (V::splat(1.0), V::splat(h));
+        let first = lo.gt(zero) & p_lo[1].copysign(one).le(height);
+        let second = hi.gt(zero) & p_hi[1].copysign(one).le(height);
         let side = real & (first | second);
         let mut t = V::select(first, lo, hi);
         let p = V::select3(first, p_lo, p_hi);

@@ -99,9 +99,7 @@ impl Torus {
     /// quartic would hit is rejected; a few the quartic would miss are kept.
     #[inline(always)]
     pub fn may_hit_lanes<V: Vector>(&self, origin: DVec3, d: [V; 3]) -> V::Mask {
-        const WIDEN: f64 = 1e-6;
         let (zero, one) = (V::splat(0.0), V::splat(1.0));
-        let widen = |t: V| V::splat(WIDEN) + V::splat(1e-9) * t.copysign(one);
         let o = V::splat3(origin.to_array());
         // The bounding sphere's chord.
         let outer = (self.major + self.minor) * (1.0 + WIDEN);
@@ -117,24 +115,45 @@ impl Torus {
             V::splat(tube - origin.y) / d[1],
         );
         let (s_in, s_out) = (V::select(a.lt(c), a, c), V::select(a.lt(c), c, a));
-        let max = |x: V, y: V| V::select(x.gt(y), x, y);
-        let min = |x: V, y: V| V::select(x.lt(y), x, y);
-        let lo = max(max(t_in - widen(t_in), s_in - widen(s_in)), zero);
-        let hi = min(t_out + widen(t_out), s_out + widen(s_out));
+        let lo = max(max(t_in - widen(t_in, one), s_in - widen(s_in, one)), zero);
+        let hi = min(t_out + widen(t_out, one), s_out + widen(s_out, one));
         // Squared distance from the axis at the segment's ends.
-        let axis2 = |t: V| {
-            let x = o[0] + t * d[0];
-            let z = o[2] + t * d[2];
-            x * x + z * z
-        };
         let hole = (self.major - self.minor) * (1.0 - WIDEN);
         let hole2 = V::splat(hole * hole);
-        let in_hole = axis2(lo).lt(hole2) & axis2(hi).lt(hole2);
+        let in_hole = axis_distance2(o, d, lo).lt(hole2) & axis_distance2(o, d, hi).lt(hole2);
         // NaN (a ray in the slab's plane through its edge) rejects nothing.
         let sane = s_in.equals(s_in) & s_out.equals(s_out);
         let misses = disc.lt(zero) | (sane & (lo.gt(hi) | in_hole));
         !misses
     }
+}
+
+/// The relative widening of [`Torus::may_hit_lanes`]'s bounds.
+const WIDEN: f64 = 1e-6;
+
+/// How far a ray parameter `t` is widened: 1e-6 plus 1e-9 of `|t|`.
+/// (Helpers are functions, not closures: see `crate::lanes`.)
+#[inline(always)]
+fn widen<V: Vector>(t: V, one: V) -> V {
+    V::splat(WIDEN) + V::splat(1e-9) * t.copysign(one)
+}
+
+#[inline(always)]
+fn max<V: Vector>(x: V, y: V) -> V {
+    V::select(x.gt(y), x, y)
+}
+
+#[inline(always)]
+fn min<V: Vector>(x: V, y: V) -> V {
+    V::select(x.lt(y), x, y)
+}
+
+/// `x² + z²` of the points at `t` along the rays.
+#[inline(always)]
+fn axis_distance2<V: Vector>(o: [V; 3], d: [V; 3], t: V) -> V {
+    let x = o[0] + t * d[0];
+    let z = o[2] + t * d[2];
+    x * x + z * z
 }
 
 #[cfg(test)]
