@@ -100,56 +100,88 @@ impl Roots {
 /// All real roots in `[lo, hi]` of the polynomial with coefficients `c` (lowest
 /// degree first, degree 1 to 4, leading coefficient non-zero), ascending.
 pub fn polynomial_roots(c: &[f64], lo: f64, hi: f64) -> Roots {
-    roots_in(c, lo, hi, false)
+    let mut out = Roots::default();
+    each_root(c, lo, hi, &mut |x| {
+        out.push(x);
+        true
+    });
+    out
 }
 
 /// The smallest real root in `[lo, hi]`, as [`polynomial_roots`] would give it
-/// first, without refining the roots after it (a ray needs only its first hit).
+/// first, without the work of the roots after it (a ray needs only its
+/// first hit).
 pub fn first_polynomial_root(c: &[f64], lo: f64, hi: f64) -> Option<f64> {
-    roots_in(c, lo, hi, true).as_slice().first().copied()
+    let mut first = None;
+    each_root(c, lo, hi, &mut |x| {
+        first = Some(x);
+        false
+    });
+    first
 }
 
-fn roots_in(c: &[f64], lo: f64, hi: f64, first_only: bool) -> Roots {
-    let mut out = Roots::default();
+/// Hands each real root in `[lo, hi]` to `emit`, ascending, until `emit`
+/// returns false; returns whether every root was handed over.
+///
+/// Lazily: the critical points that bound the monotone pieces come from
+/// the derivative's own `each_root` one at a time, so once the first root
+/// is found nothing beyond it is refined (for a torus hit, the cubic's later
+/// roots and the quartic's later pieces). Each root is computed exactly as
+/// from the complete list of critical points (its bracket and its Newton
+/// steps depend only on the pieces before it), so the roots are the same,
+/// bit for bit; as [`Roots::push`] keeps them, a root not above the last
+/// one handed over (a double root found twice) is skipped.
+fn each_root(c: &[f64], lo: f64, hi: f64, emit: &mut dyn FnMut(f64) -> bool) -> bool {
     let degree = c.len().saturating_sub(1);
     if degree == 0 || lo.is_nan() || hi.is_nan() || lo > hi {
-        return out;
+        return true;
     }
+    let mut last: Option<f64> = None;
+    let mut count = 0;
+    let mut push = |x: f64| -> bool {
+        if count < 4 && last.is_none_or(|l| l < x) {
+            last = Some(x);
+            count += 1;
+            emit(x)
+        } else {
+            true
+        }
+    };
     if degree == 1 {
         if c[1] != 0.0 {
             let x = -c[0] / c[1];
             if x >= lo && x <= hi {
-                out.push(x);
+                return push(x);
             }
         }
-        return out;
+        return true;
     }
     // Derivative coefficients: k * c[k] at degree k - 1.
     let mut d = [0.0; 4];
     for k in 1..=degree {
         d[k - 1] = k as f64 * c[k];
     }
-    // Every critical point is needed: they bound the monotone pieces.
-    let critical = roots_in(&d[..degree], lo, hi, false);
     let mut a = lo;
     let mut fa = eval(c, a);
-    if fa == 0.0 {
-        out.push(a);
+    if fa == 0.0 && !push(a) {
+        return false;
     }
-    for &b in critical.as_slice().iter().chain(std::iter::once(&hi)) {
-        if first_only && !out.as_slice().is_empty() {
-            break;
-        }
+    // The piece from the last critical point (or `lo`) to `b`.
+    let mut piece = |b: f64| -> bool {
         let fb = eval(c, b);
-        if fb == 0.0 {
-            out.push(b);
+        let going = if fb == 0.0 {
+            push(b)
         } else if fa != 0.0 && (fa < 0.0) != (fb < 0.0) {
-            out.push(refine_bracketed(c, a, b, fa));
-        }
+            push(refine_bracketed(c, a, b, fa))
+        } else {
+            true
+        };
         a = b;
         fa = fb;
-    }
-    out
+        going
+    };
+    // Every critical point bounds a monotone piece, in order, then `hi`.
+    each_root(&d[..degree], lo, hi, &mut piece) && piece(hi)
 }
 
 #[cfg(test)]
