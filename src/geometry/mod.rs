@@ -209,15 +209,7 @@ impl Shape {
             Shape::Sphere(s) => s.intersect_lanes(origin, direction),
             Shape::Cube(c) => c.intersect_lanes(origin, direction),
             Shape::Cylinder(c) => c.intersect_lanes(origin, direction),
-            // The quartic is the torus's cost: solved only for the rays
-            // that its bounding shapes cannot rule out.
-            Shape::Torus(t) => {
-                let candidates = t.may_hit_lanes(origin, direction);
-                if !candidates.any() {
-                    return LaneHits::none();
-                }
-                LaneHits::gather_where(origin, direction, self, candidates)
-            }
+            Shape::Torus(t) => t.intersect_lanes(origin, direction),
             Shape::Square(_) => LaneHits::gather(origin, direction, self),
         }
     }

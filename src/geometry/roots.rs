@@ -14,6 +14,8 @@
 //!   closed form, so no root is lost to a resolvent, and a near-double root
 //!   (grazing ray) is still bracketed by the critical point between its halves.
 
+use crate::lanes::{Vector, VectorMask};
+
 /// Roots of `a t² + 2 b_half t + c` given `disc_quarter = b_half² - a c`, computed
 /// by the caller without cancellation. Returns `(t0, t1)` ascending, or `None`
 /// when the discriminant is negative.
@@ -182,6 +184,184 @@ fn each_root(c: &[f64], lo: f64, hi: f64, emit: &mut dyn FnMut(f64) -> bool) -> 
     };
     // Every critical point bounds a monotone piece, in order, then `hi`.
     each_root(&d[..degree], lo, hi, &mut piece) && piece(hi)
+}
+
+/// The first root of `N` quartics at once: [`first_polynomial_root`] of each
+/// lane's `c` (lowest degree first) in `[lo, hi]`, bit for bit, where
+/// `wanted`; the mask says which lanes have one.
+///
+/// The scalar recursion unrolled: the linear third derivative's root, the
+/// quadratic's, the cubic's and the quartic's pieces, each level taking the
+/// critical points below it in order, as fixed slots with masks (a lane's
+/// slot is live where the scalar code would have produced that point), and
+/// each bracketed refinement run on the lanes that need it until every one
+/// of them has stopped. Every lane performs the scalar operations in the
+/// scalar order, so it stops where the scalar code stops, with its bits.
+#[inline(always)]
+pub fn first_quartic_root_lanes<V: Vector>(
+    c: &[V; 5],
+    lo: V,
+    hi: V,
+    wanted: V::Mask,
+) -> (V::Mask, V) {
+    // As `each_root`'s guard (the same at every level).
+    let ok = wanted & lo.equals(lo) & hi.equals(hi) & !lo.gt(hi);
+    let none = V::Mask::splat(false);
+    // Derivatives: k * c[k] at degree k - 1.
+    let d3 = [
+        V::splat(1.0) * c[1],
+        V::splat(2.0) * c[2],
+        V::splat(3.0) * c[3],
+        V::splat(4.0) * c[4],
+    ];
+    let d2 = [
+        V::splat(1.0) * d3[1],
+        V::splat(2.0) * d3[2],
+        V::splat(3.0) * d3[3],
+    ];
+    let d1 = [V::splat(1.0) * d2[1], V::splat(2.0) * d2[2]];
+
+    // Level 1: the linear root, if within [lo, hi].
+    let x1 = -d1[0] / d1[1];
+    let m1 = ok & !d1[1].equals(V::splat(0.0)) & x1.ge(lo) & x1.le(hi);
+    let mut l2 = Level::new(&d2, lo, ok);
+    let q0 = l2.start(lo, ok);
+    let q1 = l2.piece(&d2, x1, m1);
+    let q2 = l2.piece(&d2, hi, ok);
+    let quadratic = [q0, q1, q2];
+
+    let mut l3 = Level::new(&d3, lo, ok);
+    let mut cubic = [(none, lo); 5];
+    cubic[0] = l3.start(lo, ok);
+    for (slot, &(m, b)) in cubic[1..4].iter_mut().zip(&quadratic) {
+        *slot = l3.piece(&d3, b, m);
+    }
+    cubic[4] = l3.piece(&d3, hi, ok);
+
+    let mut l4 = Level::new(c, lo, ok);
+    let (mut found, mut root) = l4.start(lo, ok);
+    for &(m, b) in &cubic {
+        let (m, x) = l4.piece(c, b, m & !found);
+        root = V::select(m, x, root);
+        found = found | m;
+    }
+    let (m, x) = l4.piece(c, hi, ok & !found);
+    root = V::select(m, x, root);
+    (found | m, root)
+}
+
+/// One level of [`first_quartic_root_lanes`]: the start of the current
+/// monotone piece (`a`, `fa`) and [`Roots::push`]'s filter (`last`, `count`).
+struct Level<V: Vector> {
+    a: V,
+    fa: V,
+    last: V,
+    has_last: V::Mask,
+    count: V,
+}
+
+impl<V: Vector> Level<V> {
+    #[inline(always)]
+    fn new(c: &[V], lo: V, _ok: V::Mask) -> Level<V> {
+        Level {
+            a: lo,
+            fa: eval_lanes(c, lo),
+            last: lo,
+            has_last: V::Mask::splat(false),
+            count: V::splat(0.0),
+        }
+    }
+
+    /// `lo` itself, where the polynomial is 0 there.
+    #[inline(always)]
+    fn start(&mut self, lo: V, ok: V::Mask) -> (V::Mask, V) {
+        let zero = ok & self.fa.equals(V::splat(0.0));
+        (self.push(lo, zero), lo)
+    }
+
+    /// The piece from `a` to `b` where `live`: `b` if the polynomial is 0
+    /// there, else the refined root if the sign changes; then `a = b`.
+    #[inline(always)]
+    fn piece(&mut self, c: &[V], b: V, live: V::Mask) -> (V::Mask, V) {
+        let zero = V::splat(0.0);
+        let fb = eval_lanes(c, b);
+        let at_b = live & fb.equals(zero);
+        let (a_neg, b_neg) = (self.fa.lt(zero), fb.lt(zero));
+        let flips = (a_neg & !b_neg) | (!a_neg & b_neg);
+        let change = live & !at_b & !self.fa.equals(zero) & flips;
+        let refined = refine_lanes(c, self.a, b, self.fa, change);
+        let x = V::select(at_b, b, refined);
+        let accepted = self.push(x, at_b | change);
+        self.a = V::select(live, b, self.a);
+        self.fa = V::select(live, fb, self.fa);
+        (accepted, x)
+    }
+
+    /// [`Roots::push`]: kept if fewer than 4 and above the last kept.
+    #[inline(always)]
+    fn push(&mut self, x: V, live: V::Mask) -> V::Mask {
+        let accepted = live & self.count.lt(V::splat(4.0)) & (!self.has_last | self.last.lt(x));
+        self.last = V::select(accepted, x, self.last);
+        self.has_last = self.has_last | accepted;
+        self.count = V::select(accepted, self.count + V::splat(1.0), self.count);
+        accepted
+    }
+}
+
+/// [`eval`] on lanes.
+#[inline(always)]
+fn eval_lanes<V: Vector>(c: &[V], x: V) -> V {
+    let mut p = V::splat(0.0);
+    for &k in c.iter().rev() {
+        p = p * x + k;
+    }
+    p
+}
+
+/// [`refine_bracketed`] on the lanes of `active`, each until it stops as the
+/// scalar loop would (the others' values are unspecified).
+#[inline(always)]
+fn refine_lanes<V: Vector>(c: &[V], mut lo: V, mut hi: V, f_lo: V, mut active: V::Mask) -> V {
+    let (zero, half) = (V::splat(0.0), V::splat(0.5));
+    if !active.any() {
+        return lo;
+    }
+    let lo_negative = f_lo.lt(zero);
+    let mut x = half * (lo + hi);
+    let mut result = x;
+    for _ in 0..100 {
+        if !active.any() {
+            return result;
+        }
+        // `eval_with_derivative`.
+        let (mut f, mut df) = (zero, zero);
+        for &k in c.iter().rev() {
+            df = df * x + f;
+            f = f * x + k;
+        }
+        let exact = active & f.equals(zero);
+        result = V::select(exact, x, result);
+        active = active & !exact;
+        let negative = f.lt(zero);
+        let same = (negative & lo_negative) | (!negative & !lo_negative);
+        lo = V::select(active & same, x, lo);
+        hi = V::select(active & !same, x, hi);
+        let newton = x - f / df;
+        let inside = newton.gt(lo) & newton.lt(hi);
+        let next = V::select(inside, newton, half * (lo + hi));
+        let one = V::splat(1.0);
+        let scale = x.copysign(one);
+        let floor = V::splat(f64::MIN_POSITIVE);
+        let scale = V::select(scale.gt(floor), scale, floor);
+        let step = (next - x).copysign(one);
+        let close = step.le(V::splat(4.0 * f64::EPSILON) * scale)
+            | (hi - lo).le(V::splat(f64::EPSILON) * hi.copysign(one));
+        let done = active & close;
+        result = V::select(done, next, result);
+        active = active & !done;
+        x = V::select(active, next, x);
+    }
+    V::select(active, x, result)
 }
 
 #[cfg(test)]

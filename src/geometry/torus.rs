@@ -10,10 +10,10 @@
 
 use glam::DVec3;
 
-use super::roots::first_polynomial_root;
+use super::roots::{first_polynomial_root, first_quartic_root_lanes};
 use super::sphere::Sphere;
-use super::{Hit, Ray};
-use crate::lanes::Vector;
+use super::{Hit, LaneHits, Ray};
+use crate::lanes::{Vector, VectorMask};
 
 /// `(|p|² + R² - r²)² = 4 R² (x² + z²)`: a tube of radius `minor` around the
 /// circle of radius `major` in the xz-plane.
@@ -125,6 +125,82 @@ impl Torus {
         let sane = s_in.equals(s_in) & s_out.equals(s_out);
         let misses = disc.lt(zero) | (sane & (lo.gt(hi) | in_hole));
         !misses
+    }
+}
+
+impl Torus {
+    /// [`Torus::intersect`] for `N` rays from one `origin`, the quartic
+    /// solved on lanes ([`first_quartic_root_lanes`]) for the rays
+    /// [`Torus::may_hit_lanes`] keeps: the same operations in the same order
+    /// on each lane, so each lane equals the scalar hit bit for bit.
+    #[inline(always)]
+    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, d: [V; 3]) -> LaneHits<V> {
+        let candidates = self.may_hit_lanes(origin, d);
+        if !candidates.any() {
+            return LaneHits::none();
+        }
+        let (zero, one) = (V::splat(0.0), V::splat(1.0));
+        let splat_o = V::splat3(origin.to_array());
+        // `Sphere::crossings` of the bounding sphere (as `Sphere::intersect_lanes`).
+        let outer = self.major + self.minor;
+        let b_half = V::dot(splat_o, d);
+        let perp = V::sub_scaled3(splat_o, b_half, d);
+        let r2 = outer * outer;
+        let disc = V::splat(r2) - V::dot(perp, perp);
+        let c = V::splat(origin.length_squared() - r2);
+        let real = !disc.lt(zero);
+        let q = -(b_half + disc.sqrt().copysign(b_half));
+        let double_zero = q.equals(zero);
+        // `q / a` with a = 1 is q exactly.
+        let (t0, t1) = (q, c / q);
+        let ordered = t0.le(t1);
+        let t_in = V::select(double_zero, zero, V::select(ordered, t0, t1));
+        let t_out = V::select(double_zero, zero, V::select(ordered, t1, t0));
+        // `if t_out <= 0.0 { return None }` (NaN goes on, as there).
+        let live = candidates & real & !t_out.le(zero);
+        if !live.any() {
+            return LaneHits::none();
+        }
+        let margin = V::splat(0.01 * self.minor);
+        // `(t_in - margin).max(0.0)`: NaN gives 0, as `f64::max` does.
+        let entry = t_in - margin;
+        let start = V::select(entry.gt(zero), entry, zero);
+        let o = V::add_scaled3(splat_o, start, d);
+        let (rr, big) = (self.minor * self.minor, self.major * self.major);
+        let k = V::dot(o, d);
+        let m = V::dot(o, o) + V::splat(big) - V::splat(rr);
+        let dxz = d[0] * d[0] + d[2] * d[2];
+        let odxz = o[0] * d[0] + o[2] * d[2];
+        let oxz = o[0] * o[0] + o[2] * o[2];
+        let (four, four_big) = (V::splat(4.0), V::splat(4.0 * big));
+        let coefficients = [
+            m * m - four_big * oxz,
+            four * k * m - V::splat(8.0 * big) * odxz,
+            four * k * k + V::splat(2.0) * m - four_big * dxz,
+            four * k,
+            one,
+        ];
+        let length = t_out + margin - start;
+        let lo = V::select(start.gt(zero), zero, V::splat(f64::MIN_POSITIVE));
+        let (found, s) = first_quartic_root_lanes(&coefficients, lo, length, live);
+        let t = start + s;
+        // Project onto the surface: nearest core-circle point, then out by r.
+        let p = V::add_scaled3(o, s, d);
+        let radial = [p[0], zero, p[2]];
+        let radial_len = V::dot(radial, radial).sqrt();
+        let hit = found & !radial_len.equals(zero);
+        let scale = V::splat(self.major) / radial_len;
+        let core = V::scale3(radial, scale);
+        let offset = V::sub3(p, core);
+        let length = V::dot(offset, offset).sqrt();
+        let normal = [offset[0] / length, offset[1] / length, offset[2] / length];
+        let point = V::add_scaled3(core, V::splat(self.minor), normal);
+        LaneHits {
+            hit,
+            t,
+            point,
+            normal,
+        }
     }
 }
 
