@@ -130,19 +130,39 @@ fn main() {
     request["width"] = 512.into();
     request["height"] = 512.into();
     let scene = swatch::scene::parse(&serde_json::to_vec(&request).expect("json")).expect("valid");
+    // Every standard scene at 512² on each instruction set (an ISA this CPU
+    // lacks falls back to the best below it, which the header names).
     println!(
-        "\nglossy_sphere_floor_4_lights 512² render by instruction set (best available: {:?})",
+        "\n512² render ms by instruction set (best available: {:?})",
         Isa::detect()
     );
-    for isa in [Isa::Avx512, Isa::Avx2, Isa::Baseline] {
-        let options = RenderOptions {
-            isa: Some(isa),
-            ..RenderOptions::default()
-        };
-        let t = median(|| {
-            black_box(swatch::render::render_with(black_box(&scene), &options).ok());
-        });
-        println!("  {:<10} {:>7.2} ms", format!("{isa:?}"), ms(t));
+    println!(
+        "{:<30} {:>9} {:>9} {:>9}",
+        "scene", "Avx512", "Avx2", "Baseline"
+    );
+    for name in &names {
+        let mut each: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(name).expect("read")).expect("json");
+        each["width"] = 512.into();
+        each["height"] = 512.into();
+        let each = swatch::scene::parse(&serde_json::to_vec(&each).expect("json")).expect("valid");
+        let times: Vec<f64> = [Isa::Avx512, Isa::Avx2, Isa::Baseline]
+            .into_iter()
+            .map(|isa| {
+                let options = RenderOptions {
+                    isa: Some(isa),
+                    ..RenderOptions::default()
+                };
+                ms(median(|| {
+                    black_box(swatch::render::render_with(black_box(&each), &options).ok());
+                }))
+            })
+            .collect();
+        let stem = name.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
+        println!(
+            "{:<30} {:>9.2} {:>9.2} {:>9.2}",
+            stem, times[0], times[1], times[2]
+        );
     }
     // What shadows cost (contract 6.1): the same scene with "shadows": true.
     let mut shadowed = request.clone();
