@@ -49,12 +49,11 @@ impl Sphere {
         })
     }
 
-    /// [`Sphere::intersect`] for `N` rays from one `origin`: the same operations
-    /// in the same order on each lane, so each lane equals the scalar hit bit for bit.
+    /// [`Sphere::crossings`] for `N` rays from one `origin`, bit for bit:
+    /// which rays cross, and both parameters ascending.
     #[inline(always)]
-    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
+    pub fn crossings_lanes<V: Vector>(&self, origin: DVec3, d: [V; 3]) -> (V::Mask, V, V) {
         let o = V::splat3(origin.to_array());
-        let d = direction;
         let b_half = V::dot(o, d);
         let perp = V::sub_scaled3(o, b_half, d);
         let r2 = self.radius * self.radius;
@@ -69,6 +68,17 @@ impl Sphere {
         let ordered = t0.le(t1);
         let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
         let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
+        (real, lo, hi)
+    }
+
+    /// [`Sphere::intersect`] for `N` rays from one `origin`: the same operations
+    /// in the same order on each lane, so each lane equals the scalar hit bit for bit.
+    #[inline(always)]
+    pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
+        let o = V::splat3(origin.to_array());
+        let d = direction;
+        let zero = V::splat(0.0);
+        let (real, lo, hi) = self.crossings_lanes(origin, d);
         let near = lo.gt(zero);
         let t = V::select(near, lo, hi);
         let hit = real & (near | hi.gt(zero));

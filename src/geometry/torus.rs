@@ -141,21 +141,10 @@ impl Torus {
         }
         let (zero, one) = (V::splat(0.0), V::splat(1.0));
         let splat_o = V::splat3(origin.to_array());
-        // `Sphere::crossings` of the bounding sphere (as `Sphere::intersect_lanes`).
-        let outer = self.major + self.minor;
-        let b_half = V::dot(splat_o, d);
-        let perp = V::sub_scaled3(splat_o, b_half, d);
-        let r2 = outer * outer;
-        let disc = V::splat(r2) - V::dot(perp, perp);
-        let c = V::splat(origin.length_squared() - r2);
-        let real = !disc.lt(zero);
-        let q = -(b_half + disc.sqrt().copysign(b_half));
-        let double_zero = q.equals(zero);
-        // `q / a` with a = 1 is q exactly.
-        let (t0, t1) = (q, c / q);
-        let ordered = t0.le(t1);
-        let t_in = V::select(double_zero, zero, V::select(ordered, t0, t1));
-        let t_out = V::select(double_zero, zero, V::select(ordered, t1, t0));
+        let bound = Sphere {
+            radius: self.major + self.minor,
+        };
+        let (real, t_in, t_out) = bound.crossings_lanes(origin, d);
         // `if t_out <= 0.0 { return None }` (NaN goes on, as there).
         let live = candidates & real & !t_out.le(zero);
         if !live.any() {

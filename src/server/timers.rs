@@ -147,12 +147,7 @@ impl<S: AsyncWrite + Unpin> AsyncWrite for Timed<S> {
     ) -> Poll<io::Result<usize>> {
         let this = &mut *self;
         let written = Pin::new(&mut this.inner).poll_write(cx, data);
-        match written {
-            Poll::Ready(Ok(n)) => this.wrote(n, cx),
-            Poll::Pending if this.stalled(cx) => return Poll::Ready(Err(stalled())),
-            _ => {}
-        }
-        written
+        this.after_write(written, cx)
     }
 
     fn poll_write_vectored(
@@ -162,12 +157,7 @@ impl<S: AsyncWrite + Unpin> AsyncWrite for Timed<S> {
     ) -> Poll<io::Result<usize>> {
         let this = &mut *self;
         let written = Pin::new(&mut this.inner).poll_write_vectored(cx, data);
-        match written {
-            Poll::Ready(Ok(n)) => this.wrote(n, cx),
-            Poll::Pending if this.stalled(cx) => return Poll::Ready(Err(stalled())),
-            _ => {}
-        }
-        written
+        this.after_write(written, cx)
     }
 
     fn is_write_vectored(&self) -> bool {
@@ -189,6 +179,21 @@ fn stalled() -> io::Error {
 }
 
 impl<S> Timed<S> {
+    /// A write's outcome, seen by the timers: progress restarts the idle
+    /// timer, a wait past it ends the answer.
+    fn after_write(
+        &mut self,
+        written: Poll<io::Result<usize>>,
+        cx: &mut Context<'_>,
+    ) -> Poll<io::Result<usize>> {
+        match written {
+            Poll::Ready(Ok(n)) => self.wrote(n, cx),
+            Poll::Pending if self.stalled(cx) => return Poll::Ready(Err(stalled())),
+            _ => {}
+        }
+        written
+    }
+
     /// Whether a write that cannot proceed has waited out the idle timer
     /// (which the last write started); registers the wake-up otherwise.
     fn stalled(&mut self, cx: &mut Context<'_>) -> bool {

@@ -117,10 +117,11 @@ pub fn fixtures() -> PathBuf {
 /// do not measure each other (tests in one binary run in parallel).
 pub static HEAVY: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
-/// A request that takes about a second of both cores (the torus: root
-/// isolation per ray keeps it slow however fast the sphere path gets).
+/// A request that takes about a second of both cores here (the torus, 15
+/// rays per pixel: 63 M rays, under the default budget of 67 M; it was 2
+/// rays per pixel until the torus went onto lanes, 3.4 x faster).
 pub const SLOW_RENDER: &str =
-    r#"{"geometry": "torus", "width": 2048, "height": 2048, "samples": 2, "floor": true}"#;
+    r#"{"geometry": "torus", "width": 2048, "height": 2048, "samples": 15, "floor": true}"#;
 
 /// A server with one render slot and one queue place, both taken by
 /// [`SLOW_RENDER`]s still running when this returns (the next render request
