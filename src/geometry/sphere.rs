@@ -49,16 +49,16 @@ impl Sphere {
         })
     }
 
-    /// [`Sphere::crossings`] for `N` rays from one `origin`, bit for bit:
+    /// [`Sphere::crossings`] for `N` rays from origins `o`, bit for bit:
     /// which rays cross, and both parameters ascending.
     #[inline(always)]
-    pub fn crossings_lanes<V: Vector>(&self, origin: DVec3, d: [V; 3]) -> (V::Mask, V, V) {
-        let o = V::splat3(origin.to_array());
+    pub fn crossings_lanes<V: Vector>(&self, o: [V; 3], d: [V; 3]) -> (V::Mask, V, V) {
         let b_half = V::dot(o, d);
         let perp = V::sub_scaled3(o, b_half, d);
         let r2 = self.radius * self.radius;
         let disc = V::splat(r2) - V::dot(perp, perp);
-        let c = V::splat(origin.length_squared() - r2);
+        // `o.length_squared() - r2`, as glam sums it.
+        let c = V::dot(o, o) - V::splat(r2);
         // `quadratic(1, b_half, c, disc)`; dividing by a = 1 is exact and omitted.
         let zero = V::splat(0.0);
         let real = !disc.lt(zero);
@@ -78,7 +78,7 @@ impl Sphere {
         let o = V::splat3(origin.to_array());
         let d = direction;
         let zero = V::splat(0.0);
-        let (real, lo, hi) = self.crossings_lanes(origin, d);
+        let (real, lo, hi) = self.crossings_lanes(o, d);
         let near = lo.gt(zero);
         let t = V::select(near, lo, hi);
         let hit = real & (near | hi.gt(zero));

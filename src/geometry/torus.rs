@@ -98,9 +98,8 @@ impl Torus {
     /// the quartic's own hits (within ~1e-14 of the surface), so no ray the
     /// quartic would hit is rejected; a few the quartic would miss are kept.
     #[inline(always)]
-    pub fn may_hit_lanes<V: Vector>(&self, origin: DVec3, d: [V; 3]) -> V::Mask {
+    pub fn may_hit_lanes<V: Vector>(&self, o: [V; 3], d: [V; 3]) -> V::Mask {
         let (zero, one) = (V::splat(0.0), V::splat(1.0));
-        let o = V::splat3(origin.to_array());
         // The bounding sphere's chord.
         let outer = (self.major + self.minor) * (1.0 + WIDEN);
         let b = V::dot(o, d);
@@ -111,8 +110,8 @@ impl Torus {
         // The slab's, in either order (d.y may be negative or ±0).
         let tube = self.minor * (1.0 + WIDEN);
         let (a, c) = (
-            V::splat(-tube - origin.y) / d[1],
-            V::splat(tube - origin.y) / d[1],
+            (V::splat(-tube) - o[1]) / d[1],
+            (V::splat(tube) - o[1]) / d[1],
         );
         let (s_in, s_out) = (V::select(a.lt(c), a, c), V::select(a.lt(c), c, a));
         let lo = max(max(t_in - widen(t_in, one), s_in - widen(s_in, one)), zero);
@@ -135,16 +134,21 @@ impl Torus {
     /// on each lane, so each lane equals the scalar hit bit for bit.
     #[inline(always)]
     pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, d: [V; 3]) -> LaneHits<V> {
-        let candidates = self.may_hit_lanes(origin, d);
+        self.intersect_lanes_from(V::splat3(origin.to_array()), d)
+    }
+
+    /// [`Torus::intersect_lanes`] with an origin per lane (shadow rays).
+    #[inline(always)]
+    pub fn intersect_lanes_from<V: Vector>(&self, splat_o: [V; 3], d: [V; 3]) -> LaneHits<V> {
+        let candidates = self.may_hit_lanes(splat_o, d);
         if !candidates.any() {
             return LaneHits::none();
         }
         let (zero, one) = (V::splat(0.0), V::splat(1.0));
-        let splat_o = V::splat3(origin.to_array());
         let bound = Sphere {
             radius: self.major + self.minor,
         };
-        let (real, t_in, t_out) = bound.crossings_lanes(origin, d);
+        let (real, t_in, t_out) = bound.crossings_lanes(splat_o, d);
         // `if t_out <= 0.0 { return None }` (NaN goes on, as there).
         let live = candidates & real & !t_out.le(zero);
         if !live.any() {

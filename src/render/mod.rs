@@ -313,7 +313,14 @@ impl<T: Real> Tracer<T> {
             scene
                 .shadows
                 .then(|| {
-                    ShadowTest::new(on, shape, floor, &scene.lights, options.exhaustive_shadows)
+                    ShadowTest::new(
+                        on,
+                        shape,
+                        floor,
+                        &scene.lights,
+                        options.exhaustive_shadows,
+                        options.isa.unwrap_or_else(Isa::detect),
+                    )
                 })
                 .flatten()
         };

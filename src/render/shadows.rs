@@ -24,8 +24,8 @@
 use glam::DVec3;
 
 use super::shading::{Occluder, Real};
-use crate::geometry::{offset_origin, Floor, Ray, Shape};
-use crate::lanes::{Simd, VectorMask, MAX_LANES};
+use crate::geometry::{offset_origin, Floor, Ray, Shape, Torus};
+use crate::lanes::{Isa, LaneKernel, Simd, Vector, VectorMask, MAX_LANES};
 use crate::scene::Light;
 
 /// Which surface the shaded points lie on.
@@ -51,6 +51,8 @@ pub(super) struct ShadowTest {
     shape: Shape,
     floor: Option<Floor>,
     lights: Vec<Against>,
+    /// The vector instructions of the torus's shadow rays (the render's).
+    isa: Isa,
 }
 
 impl ShadowTest {
@@ -62,6 +64,7 @@ impl ShadowTest {
         floor: Option<Floor>,
         lights: &[Light],
         exhaustive: bool,
+        isa: Isa,
     ) -> Option<ShadowTest> {
         let against: Vec<Against> = lights
             .iter()
@@ -92,6 +95,7 @@ impl ShadowTest {
                 shape,
                 floor,
                 lights: against,
+                isa,
             })
     }
 
@@ -112,10 +116,7 @@ impl ShadowTest {
         let Some(against) = self.lights.get(light) else {
             return false;
         };
-        let mut error = match self.on {
-            On::Object => self.shape.point_error(point),
-            On::Floor => self.floor.map_or(DVec3::ZERO, |f| f.point_error(point)),
-        };
+        let mut error = self.point_error(point);
         if narrowing > 0.0 {
             // The f32 point and normal carry their own rounding (a few ulps
             // of f32 at the shape's scale): cover it too.
@@ -127,17 +128,112 @@ impl ShadowTest {
         };
         // The offset moved the origin by a few ulps towards the light, so the
         // segment is a few ulps shorter than `distance`: nothing can fit there.
-        let before_light = |t: f64| t < distance;
-        (against.object
+        (against.object && self.shape.intersect(&ray).is_some_and(|h| h.t < distance))
+            || self.floor_blocks(*against, &ray, distance)
+    }
+
+    /// The error bound of a shaded point of this test's surface.
+    fn point_error(&self, point: DVec3) -> DVec3 {
+        match self.on {
+            On::Object => self.shape.point_error(point),
+            On::Floor => self.floor.map_or(DVec3::ZERO, |f| f.point_error(point)),
+        }
+    }
+
+    /// Whether the floor, where this light is tested against it, meets `ray`
+    /// before `distance`.
+    fn floor_blocks(&self, against: Against, ray: &Ray, distance: f64) -> bool {
+        against.floor
             && self
-                .shape
-                .intersect(&ray)
-                .is_some_and(|h| before_light(h.t)))
-            || (against.floor
-                && self
-                    .floor
-                    .and_then(|f| f.intersect(&ray))
-                    .is_some_and(|h| before_light(h.t)))
+                .floor
+                .and_then(|f| f.intersect(ray))
+                .is_some_and(|h| h.t < distance)
+    }
+
+    /// [`ShadowTest::blocks`] for the torus at f64 shading, its rays
+    /// against the torus traced on lanes (the quartic is what a torus's
+    /// shadows cost): the same origins, and each lane's hit is the scalar
+    /// `Torus::intersect`'s bit for bit, so the same answers.
+    #[allow(clippy::too_many_arguments)]
+    fn torus_blocks(
+        &self,
+        torus: &Torus,
+        against: Against,
+        candidates: &[bool; MAX_LANES],
+        points: [[f64; MAX_LANES]; 3],
+        normals: [[f64; MAX_LANES]; 3],
+        to_light: [[f64; MAX_LANES]; 3],
+        distance: &[f64; MAX_LANES],
+    ) -> [bool; MAX_LANES] {
+        let mut blocked = [false; MAX_LANES];
+        let mut rays = TorusRays {
+            torus,
+            origins: [[0.0; MAX_LANES]; 3],
+            directions: [[0.0; MAX_LANES]; 3],
+            distance: [0.0; MAX_LANES],
+            lane: [0; MAX_LANES],
+            count: 0,
+        };
+        for i in (0..MAX_LANES).filter(|&i| candidates[i]) {
+            let at = |v: &[[f64; MAX_LANES]; 3]| DVec3::new(v[0][i], v[1][i], v[2][i]);
+            let point = at(&points);
+            let ray = Ray {
+                origin: offset_origin(point, self.point_error(point), at(&normals), at(&to_light)),
+                direction: at(&to_light),
+            };
+            if self.floor_blocks(against, &ray, distance[i]) {
+                blocked[i] = true;
+            } else if against.object {
+                let k = rays.count;
+                for c in 0..3 {
+                    rays.origins[c][k] = ray.origin.to_array()[c];
+                    rays.directions[c][k] = ray.direction.to_array()[c];
+                }
+                rays.distance[k] = distance[i];
+                rays.lane[k] = i;
+                rays.count += 1;
+            }
+        }
+        if rays.count > 0 {
+            let hits = crate::lanes::dispatch(self.isa, rays.clone());
+            for k in 0..rays.count {
+                blocked[rays.lane[k]] |= hits[k];
+            }
+        }
+        blocked
+    }
+}
+
+/// Shadow rays against the torus, up to [`MAX_LANES`] of them, for
+/// [`ShadowTest::torus_blocks`]: whether each meets it before its light.
+#[derive(Clone)]
+struct TorusRays<'a> {
+    torus: &'a Torus,
+    origins: [[f64; MAX_LANES]; 3],
+    directions: [[f64; MAX_LANES]; 3],
+    distance: [f64; MAX_LANES],
+    /// The shading lane each ray is for.
+    lane: [usize; MAX_LANES],
+    count: usize,
+}
+
+impl LaneKernel for TorusRays<'_> {
+    type Output = [bool; MAX_LANES];
+
+    #[inline(always)]
+    fn run<V: Vector>(self) -> [bool; MAX_LANES] {
+        let mut blocked = [false; MAX_LANES];
+        for first in (0..self.count).step_by(V::N) {
+            // Lanes past the last ray repeat it (their answers are dropped).
+            let pick = |i: usize| (first + i).min(self.count - 1);
+            let o = self.origins.map(|c| V::from_fn(|i| c[pick(i)]));
+            let d = self.directions.map(|c| V::from_fn(|i| c[pick(i)]));
+            let hits = self.torus.intersect_lanes_from(o, d);
+            for i in 0..V::N.min(self.count - first) {
+                blocked[first + i] = hits.hit.lane(i) && hits.t.lane(i) < self.distance[first + i];
+            }
+        }
+        blocked
     }
 }
 
@@ -173,6 +269,27 @@ where
             distance.to_array(),
         );
         let mut blocked = [false; MAX_LANES];
+        if let (Shape::Torus(torus), Some(&against)) = (&self.shape, self.lights.get(light)) {
+            if V::Scalar::ROUNDOFF <= f64::EPSILON {
+                let f64s = |v: [[V::Scalar; MAX_LANES]; 3]| v.map(|c| c.map(|x| x.to_f64_exact()));
+                let mut wanted = [false; MAX_LANES];
+                for (i, w) in wanted.iter_mut().enumerate().take(V::N) {
+                    *w = candidates.lane(i);
+                }
+                let blocked = self.torus_blocks(
+                    torus,
+                    against,
+                    &wanted,
+                    f64s(p),
+                    f64s(n),
+                    f64s(l),
+                    &d.map(|x| x.to_f64_exact()),
+                );
+                let one = <V::Scalar as num_traits::One>::one();
+                let zero = <V::Scalar as num_traits::Zero>::zero();
+                return V::from_fn(|i| if blocked[i] { one } else { zero }).gt(V::splat(zero));
+            }
+        }
         for (i, b) in blocked.iter_mut().enumerate().take(V::N) {
             if candidates.lane(i) {
                 let at = |v: &[[V::Scalar; MAX_LANES]; 3]| {
@@ -323,5 +440,99 @@ mod tests {
         );
         let ran = for_each_isa(|isa| assert_eq!(dispatch(isa, Compare(&cases)), cases.len()));
         assert!(ran >= 1);
+    }
+
+    /// The torus's shadow rays on lanes give the scalar answers: points on
+    /// the torus (from camera rays, as the renderer finds them) and on the
+    /// floor, towards a high, a grazing and a directional light, with the
+    /// floor tested too (exhaustive), compared ray by ray on every ISA.
+    #[test]
+    fn the_torus_shadow_rays_on_lanes_answer_as_the_scalar_ones() {
+        let scene = crate::scene::parse(
+            br#"{"geometry":"torus","floor":true,"shadows":true,"lights":[
+                {"kind":"point","position":[0.4,2.5,0.3]},
+                {"kind":"point","position":[3,0.05,-0.5]},
+                {"kind":"directional","direction":[-0.3,-1,0.2]}]}"#,
+        )
+        .expect("valid");
+        let shape = scene.geometry.shape();
+        let floor = Floor {
+            height: scene.geometry.floor_height(),
+        };
+        let mut points = Vec::new();
+        for k in 0..600 {
+            let (u, v) = (f64::from(k % 30) / 29.0, f64::from(k / 30) / 19.0);
+            let origin = DVec3::new(0.3, 2.2, 2.6);
+            let target = DVec3::new(2.4 * u - 1.2, -0.3, 2.4 * v - 1.2);
+            let ray = Ray {
+                origin,
+                direction: (target - origin).normalize(),
+            };
+            if let Some(hit) = shape.intersect(&ray) {
+                points.push((On::Object, hit.point, hit.normal));
+            }
+            points.push((
+                On::Floor,
+                DVec3::new(3.0 * u - 1.5, floor.height, 3.0 * v - 1.5),
+                DVec3::Y,
+            ));
+        }
+        let (mut blocked, mut total) = (0, 0);
+        for isa in Isa::ALL.into_iter().filter(|isa| isa.effective() == *isa) {
+            for on in [On::Object, On::Floor] {
+                let test = ShadowTest::new(on, shape, Some(floor), &scene.lights, true, isa)
+                    .expect("rays");
+                let Shape::Torus(torus) = &test.shape else {
+                    unreachable!("a torus")
+                };
+                let on_surface: Vec<_> = points.iter().filter(|p| p.0 == on).collect();
+                for light in 0..scene.lights.len() {
+                    let rays: Vec<(DVec3, DVec3, DVec3, f64)> = on_surface
+                        .iter()
+                        .map(|&&(_, p, n)| {
+                            let (l, d) = match scene.lights[light] {
+                                Light::Point { position, .. } | Light::Spot { position, .. } => {
+                                    ((position - p).normalize(), (position - p).length())
+                                }
+                                Light::Directional { direction, .. } => {
+                                    (-direction.normalize(), f64::INFINITY)
+                                }
+                            };
+                            (p, n, l, d)
+                        })
+                        .collect();
+                    for chunk in rays.chunks(MAX_LANES) {
+                        let mut candidates = [false; MAX_LANES];
+                        let (mut p, mut n, mut l) = (
+                            [[0.0; MAX_LANES]; 3],
+                            [[0.0; MAX_LANES]; 3],
+                            [[0.0; MAX_LANES]; 3],
+                        );
+                        let mut d = [0.0; MAX_LANES];
+                        for (i, ray) in chunk.iter().enumerate() {
+                            candidates[i] = true;
+                            for c in 0..3 {
+                                p[c][i] = ray.0.to_array()[c];
+                                n[c][i] = ray.1.to_array()[c];
+                                l[c][i] = ray.2.to_array()[c];
+                            }
+                            d[i] = ray.3;
+                        }
+                        let against = test.lights[light];
+                        let lanes = test.torus_blocks(torus, against, &candidates, p, n, l, &d);
+                        for (i, &(p, n, l, d)) in chunk.iter().enumerate() {
+                            let scalar = test.blocks(light, p, n, l, d, 0.0);
+                            assert_eq!(lanes[i], scalar, "{on:?} {p} towards {l} ({isa:?})");
+                            blocked += usize::from(scalar);
+                            total += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert!(
+            blocked > total / 20 && blocked < total - total / 20,
+            "{blocked} of {total}"
+        );
     }
 }
