@@ -23,8 +23,9 @@
 //!   the file's memory reservation) for as long as it liked.
 //!
 //! A timer that runs out fails the read or write with `TimedOut` and hyper
-//! closes the connection. HTTP/2 (its preface opens the connection) is passed through
-//! untimed: its streams are not a request's headers.
+//! closes the connection. HTTP/2 (its preface opens the connection) has only
+//! the idle timer: its streams are not a request's headers, and a connection
+//! with no byte either way for the idle timeout is closed.
 
 use std::future::Future;
 use std::io;
@@ -45,8 +46,9 @@ enum Phase {
     Headers { newlines: u8 },
     /// Headers complete: the body and the handler (no timer here).
     Request,
-    /// HTTP/2: untimed.
-    PassThrough,
+    /// HTTP/2: its streams are not a request's headers, so only the idle
+    /// timer runs, restarted by every byte either way.
+    Http2,
 }
 
 impl Phase {
@@ -112,7 +114,11 @@ impl<S: AsyncRead + Unpin> AsyncRead for Timed<S> {
                     return Poll::Ready(Ok(())); // end of stream
                 }
                 if std::mem::take(&mut this.fresh) && read.starts_with(H2_PREFACE) {
-                    this.phase = Phase::PassThrough;
+                    this.phase = Phase::Http2;
+                }
+                if this.phase == Phase::Http2 {
+                    let at = Instant::now() + this.idle;
+                    this.deadline.as_mut().reset(at);
                 }
                 if this.phase == Phase::Idle {
                     // A request's first byte: its headers are timed from here.
@@ -125,11 +131,11 @@ impl<S: AsyncRead + Unpin> AsyncRead for Timed<S> {
             }
             Poll::Ready(Err(e)) => Poll::Ready(Err(e)),
             Poll::Pending => {
-                let timed = matches!(this.phase, Phase::Idle | Phase::Headers { .. });
+                let timed = !matches!(this.phase, Phase::Request);
                 if timed && this.deadline.as_mut().poll(cx).is_ready() {
                     let what = match this.phase {
-                        Phase::Idle => "idle keep-alive timeout",
-                        _ => "request header timeout",
+                        Phase::Headers { .. } => "request header timeout",
+                        _ => "idle timeout",
                     };
                     return Poll::Ready(Err(io::Error::new(io::ErrorKind::TimedOut, what)));
                 }
@@ -197,7 +203,8 @@ impl<S> Timed<S> {
     /// Whether a write that cannot proceed has waited out the idle timer
     /// (which the last write started); registers the wake-up otherwise.
     fn stalled(&mut self, cx: &mut Context<'_>) -> bool {
-        self.phase == Phase::Idle && self.deadline.as_mut().poll(cx).is_ready()
+        matches!(self.phase, Phase::Idle | Phase::Http2)
+            && self.deadline.as_mut().poll(cx).is_ready()
     }
 
     /// The server wrote `n` bytes: an answer (or its part) went out, so the
@@ -208,8 +215,10 @@ impl<S> Timed<S> {
     /// waiting on the socket, does not read again after an answer until the
     /// socket or a timer wakes it, and a timer never polled wakes nobody.
     fn wrote(&mut self, n: usize, cx: &mut Context<'_>) {
-        if n > 0 && self.phase != Phase::PassThrough {
-            self.phase = Phase::Idle;
+        if n > 0 {
+            if self.phase != Phase::Http2 {
+                self.phase = Phase::Idle;
+            }
             let at = Instant::now() + self.idle;
             self.deadline.as_mut().reset(at);
             let _ = self.deadline.as_mut().poll(cx);

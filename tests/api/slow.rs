@@ -181,6 +181,30 @@ async fn an_idle_kept_alive_connection_is_closed_at_the_idle_timeout() {
     assert!(headers < Duration::from_millis(1000), "{headers:?}");
 }
 
+/// An HTTP/2 connection (prior knowledge) that goes silent is closed at the
+/// idle timeout too: it has no request headers to time, but it may not hold
+/// its place for ever.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_silent_http2_connection_is_closed_at_the_idle_timeout() {
+    let mut config = config();
+    config.idle_timeout_ms = 500;
+    let app = spawn_app(config).await;
+    let addr = app.addr;
+    let (closed, took) = tokio::task::spawn_blocking(move || {
+        let mut s = TcpStream::connect(addr).expect("connect");
+        // The client preface and an empty SETTINGS frame, then nothing.
+        s.write_all(b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n\0\0\0\x04\0\0\0\0\0")
+            .expect("write");
+        let start = Instant::now();
+        let closed = closed_within(&mut s, Duration::from_millis(500 + 2000));
+        (closed, start.elapsed())
+    })
+    .await
+    .expect("join");
+    assert!(closed, "a silent HTTP/2 connection stayed open");
+    assert!(took >= Duration::from_millis(400), "closed early: {took:?}");
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_trickled_body_ends_at_the_time_limit_with_408() {
     let mut config = config();
