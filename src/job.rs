@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
 use crate::encode::png::{bytes_per_pixel, quantise_rows, write_png};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
-use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
+use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions, BAND_PIXELS};
 use crate::scene::Scene;
 
 /// An encoded image and what it cost.
@@ -56,8 +56,8 @@ pub fn run(
 /// A PNG is made row by row, each rendered row quantised straight into the
 /// file's samples ([`render_rows_into`]): the same bytes as encoding the whole
 /// film, without the film's memory (8 MiB at 512²) and its page faults (with
-/// adaptive sampling the renderer still makes a film, see there). Its
-/// `render_time` then includes quantising, and `encode_time` is the deflate.
+/// adaptive sampling, a band's film at a time). Its `render_time` then
+/// includes quantising, and `encode_time` is the deflate.
 fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
     let mut samples =
@@ -101,12 +101,6 @@ fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<R
     })
 }
 
-/// Pixels in one band of an EXR job: 2^18, 8 MiB of f64 film (36 MiB with
-/// the layer film), the whole image up to 512². Large enough that each band
-/// keeps both cores busy in its render and in its blocks (64 rows at 4096
-/// wide), small beside the file, which is what a job must hold anyway.
-const BAND_PIXELS: usize = 1 << 18;
-
 /// Rows per band of an EXR job: about [`BAND_PIXELS`], a whole number of
 /// the compression's blocks (at least one).
 fn band_rows(width: u32, exr: &ExrOptions) -> usize {
@@ -145,7 +139,8 @@ const ADAPTIVE_BYTES: u64 = 16;
 ///
 /// - PNG: the file's samples (`w·h·4`, or `·8` at 16 bits) twice (the samples
 ///   and the deflated file, which is at most about as large), plus with
-///   `samples: "auto"` the film and pass 1's per-pixel state (32 + 16 B/px).
+///   `samples: "auto"` one band of [`BAND_PIXELS`]: its film and pass 1's
+///   per-pixel state (32 + 16 B/px).
 /// - EXR: the file at its uncompressed size (`w·h·channels·4`, or `·2` in
 ///   half; a compressed file is smaller, but a block that does not shrink is
 ///   stored raw), plus one band ([`band_rows`] rows): its film (32 B/px), its
@@ -161,8 +156,13 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
     match encoding {
         Encoding::Png(png) => {
             let samples = bytes_per_pixel(png) as u64;
-            let film = if adaptive { FILM_BYTES } else { 0 };
-            pixels * (2 * samples + film + pass_one)
+            let band = if adaptive {
+                let rows = (BAND_PIXELS / (scene.width as usize).max(1)).max(1);
+                pixels.min(u64::from(scene.width) * rows as u64) * (FILM_BYTES + pass_one)
+            } else {
+                0
+            };
+            pixels * 2 * samples + band
         }
         Encoding::Exr(exr) => {
             let sample = match exr.precision {
@@ -190,6 +190,8 @@ mod tests {
                 [..],
             br#"{"width":20,"height":9,"output":{"bits":16,"exposure":1.5}}"#,
             br#"{"geometry":"torus","width":24,"height":17,"samples":"auto"}"#,
+            // Two bands of 128 and 12 rows.
+            br#"{"geometry":"cube","width":2048,"height":140,"samples":"auto","floor":true}"#,
         ] {
             let scene = crate::scene::parse(body).expect("valid");
             let encoding = scene

@@ -90,6 +90,12 @@ pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cance
     film.ok_or(Cancelled)
 }
 
+/// Pixels in one band where a job renders by bands: 2^18, 8 MiB of f64 film
+/// (36 MiB with the layer film), the whole image up to 512². Large enough
+/// that each band keeps both cores busy (64 rows at 4096 wide), small beside
+/// any file a job must hold anyway.
+pub const BAND_PIXELS: usize = 1 << 18;
+
 /// Rows `first..first + film.height` of a render (see [`render_bands`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Band {
@@ -176,8 +182,9 @@ type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 ///
 /// For fixed sampling nothing but one row per worker is held, so a caller that
 /// turns rows straight into bytes (the PNG encoder) saves the film's memory and
-/// its page faults. Adaptive sampling needs its neighbours, so it renders the
-/// film first and then hands its rows over.
+/// its page faults. Adaptive sampling needs its neighbours' first pass, so it
+/// renders bands of about [`BAND_PIXELS`] ([`render_bands`]) and hands each
+/// band's rows over: one band's film is held, not the image's.
 pub fn render_rows_into<O: Send>(
     scene: &Scene,
     options: &RenderOptions,
@@ -185,12 +192,19 @@ pub fn render_rows_into<O: Send>(
     consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
 ) -> Result<(), Cancelled> {
     let Samples::Fixed(n) = scene.samples else {
-        let film = render_with(scene, options)?;
-        let per_row = out.len() / scene.height.max(1) as usize;
-        out.par_chunks_mut(per_row.max(1))
-            .zip(film.pixels.par_chunks(scene.width as usize))
-            .for_each(|(o, row)| consume(row, o));
-        return Ok(());
+        let width = scene.width as usize;
+        let per_row = (out.len() / scene.height.max(1) as usize).max(1);
+        let rows = (BAND_PIXELS / width.max(1)).max(1);
+        let mut rest = &mut out[..];
+        return render_bands(scene, options, false, rows, |band| {
+            let (here, after) =
+                std::mem::take(&mut rest).split_at_mut(per_row * band.film.height as usize);
+            rest = after;
+            here.par_chunks_mut(per_row)
+                .zip(band.film.pixels.par_chunks(width.max(1)))
+                .for_each(|(o, row)| consume(row, o));
+            Ok(())
+        });
     };
     let offsets = sample_pattern(n);
     match options.precision {
