@@ -6,7 +6,7 @@ use std::time::{Duration, Instant};
 use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
 use crate::encode::png::{bytes_per_pixel, quantise_rows, write_png};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
-use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions, BAND_PIXELS};
+use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
 use crate::scene::Scene;
 
 /// An encoded image and what it cost.
@@ -101,12 +101,11 @@ fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<R
     })
 }
 
-/// Rows per band of an EXR job: about [`BAND_PIXELS`], a whole number of
+/// Rows per band of an EXR job: about [`crate::render::BAND_PIXELS`], a whole number of
 /// the compression's blocks (at least one).
 fn band_rows(width: u32, exr: &ExrOptions) -> usize {
     let lines = lines_per_block(exr.compression);
-    let blocks = (BAND_PIXELS / (width as usize * lines).max(1)).max(1);
-    blocks * lines
+    (crate::render::band_rows(width) / lines).max(1) * lines
 }
 
 /// The request's content hash: SHA-256 over the renderer's version and the
@@ -139,11 +138,11 @@ const ADAPTIVE_BYTES: u64 = 16;
 ///
 /// - PNG: the file's samples (`w·h·4`, or `·8` at 16 bits) twice (the samples
 ///   and the deflated file, which is at most about as large), plus with
-///   `samples: "auto"` one band of [`BAND_PIXELS`]: its film and pass 1's
+///   `samples: "auto"` one band of [`crate::render::BAND_PIXELS`]: its film and pass 1's
 ///   per-pixel state (32 + 16 B/px).
 /// - EXR: the file at its uncompressed size (`w·h·channels·4`, or `·2` in
 ///   half; a compressed file is smaller, but a block that does not shrink is
-///   stored raw), plus one band ([`band_rows`] rows): its film (32 B/px), its
+///   stored raw), plus one band (`band_rows` rows): its film (32 B/px), its
 ///   layer film with layers (104 B/px), its encoded blocks before they are
 ///   appended (the file's bytes per pixel again), and with `"auto"` the
 ///   16 B/px of pass 1.
@@ -157,7 +156,7 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
         Encoding::Png(png) => {
             let samples = bytes_per_pixel(png) as u64;
             let band = if adaptive {
-                let rows = (BAND_PIXELS / (scene.width as usize).max(1)).max(1);
+                let rows = crate::render::band_rows(scene.width);
                 pixels.min(u64::from(scene.width) * rows as u64) * (FILM_BYTES + pass_one)
             } else {
                 0

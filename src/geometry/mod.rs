@@ -80,17 +80,8 @@ impl<V: Vector> LaneHits<V> {
     /// The scalar intersection of each lane's ray, gathered into lanes.
     #[inline(always)]
     pub fn gather(origin: DVec3, direction: [V; 3], shape: &Shape) -> Self {
-        Self::gather_where(origin, direction, shape, V::Mask::splat(true))
-    }
-
-    /// [`LaneHits::gather`] of the lanes of `wanted`; the others miss.
-    #[inline(always)]
-    pub fn gather_where(origin: DVec3, direction: [V; 3], shape: &Shape, wanted: V::Mask) -> Self {
         let mut hits = [None; MAX_LANES];
         for (i, slot) in hits.iter_mut().enumerate().take(V::N) {
-            if !wanted.lane(i) {
-                continue;
-            }
             let ray = Ray {
                 origin,
                 direction: DVec3::new(
@@ -200,9 +191,9 @@ impl Shape {
     }
 
     /// [`Shape::intersect`] of several rays from one origin, a vector at once,
-    /// bit for bit. Each shape owns its lane path: the sphere, the cube and
-    /// the cylinder solve on lanes; the torus and the square intersect lane by
-    /// lane ([`LaneHits::gather`]).
+    /// bit for bit. Each shape owns its lane path: the sphere, the cube, the
+    /// cylinder and the torus solve on lanes; the square (one flat face, cheap
+    /// already) intersects lane by lane ([`LaneHits::gather`]).
     #[inline(always)]
     pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
         match self {

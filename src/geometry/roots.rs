@@ -224,13 +224,13 @@ pub fn first_quartic_root_lanes<V: Vector>(
     // Level 1: the linear root, if within [lo, hi].
     let x1 = -d1[0] / d1[1];
     let m1 = ok & !d1[1].equals(V::splat(0.0)) & x1.ge(lo) & x1.le(hi);
-    let mut l2 = Level::new(&d2, lo, ok);
+    let mut l2 = Level::new(&d2, lo);
     let q0 = l2.start(lo, ok);
     let q1 = l2.piece(&d2, x1, m1);
     let q2 = l2.piece(&d2, hi, ok);
     let quadratic = [q0, q1, q2];
 
-    let mut l3 = Level::new(&d3, lo, ok);
+    let mut l3 = Level::new(&d3, lo);
     let mut cubic = [(none, lo); 5];
     cubic[0] = l3.start(lo, ok);
     for (slot, &(m, b)) in cubic[1..4].iter_mut().zip(&quadratic) {
@@ -238,7 +238,7 @@ pub fn first_quartic_root_lanes<V: Vector>(
     }
     cubic[4] = l3.piece(&d3, hi, ok);
 
-    let mut l4 = Level::new(c, lo, ok);
+    let mut l4 = Level::new(c, lo);
     let (mut found, mut root) = l4.start(lo, ok);
     for &(m, b) in &cubic {
         let (m, x) = l4.piece(c, b, m & !found);
@@ -262,7 +262,7 @@ struct Level<V: Vector> {
 
 impl<V: Vector> Level<V> {
     #[inline(always)]
-    fn new(c: &[V], lo: V, _ok: V::Mask) -> Level<V> {
+    fn new(c: &[V], lo: V) -> Level<V> {
         Level {
             a: lo,
             fa: eval_lanes(c, lo),
@@ -322,7 +322,8 @@ fn eval_lanes<V: Vector>(c: &[V], x: V) -> V {
 /// scalar loop would (the others' values are unspecified).
 #[inline(always)]
 fn refine_lanes<V: Vector>(c: &[V], mut lo: V, mut hi: V, f_lo: V, mut active: V::Mask) -> V {
-    let (zero, half) = (V::splat(0.0), V::splat(0.5));
+    let (zero, half, one) = (V::splat(0.0), V::splat(0.5), V::splat(1.0));
+    let (ulps, floor) = (V::splat(4.0 * f64::EPSILON), V::splat(f64::MIN_POSITIVE));
     if !active.any() {
         return lo;
     }
@@ -349,13 +350,11 @@ fn refine_lanes<V: Vector>(c: &[V], mut lo: V, mut hi: V, f_lo: V, mut active: V
         let newton = x - f / df;
         let inside = newton.gt(lo) & newton.lt(hi);
         let next = V::select(inside, newton, half * (lo + hi));
-        let one = V::splat(1.0);
+        // `(next - x).abs() <= 4 ε · max(|x|, MIN_POSITIVE)`.
         let scale = x.copysign(one);
-        let floor = V::splat(f64::MIN_POSITIVE);
         let scale = V::select(scale.gt(floor), scale, floor);
         let step = (next - x).copysign(one);
-        let close = step.le(V::splat(4.0 * f64::EPSILON) * scale)
-            | (hi - lo).le(V::splat(f64::EPSILON) * hi.copysign(one));
+        let close = step.le(ulps * scale) | (hi - lo).le(V::splat(f64::EPSILON) * hi.copysign(one));
         let done = active & close;
         result = V::select(done, next, result);
         active = active & !done;

@@ -96,6 +96,11 @@ pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cance
 /// any file a job must hold anyway.
 pub const BAND_PIXELS: usize = 1 << 18;
 
+/// Rows of about [`BAND_PIXELS`] at `width` (at least one).
+pub fn band_rows(width: u32) -> usize {
+    (BAND_PIXELS / (width as usize).max(1)).max(1)
+}
+
 /// Rows `first..first + film.height` of a render (see [`render_bands`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Band {
@@ -194,7 +199,7 @@ pub fn render_rows_into<O: Send>(
     let Samples::Fixed(n) = scene.samples else {
         let width = scene.width as usize;
         let per_row = (out.len() / scene.height.max(1) as usize).max(1);
-        let rows = (BAND_PIXELS / width.max(1)).max(1);
+        let rows = band_rows(scene.width);
         let mut rest = &mut out[..];
         return render_bands(scene, options, false, rows, |band| {
             let (here, after) =

@@ -18,8 +18,11 @@
 //!   floor point anyway, `N.L <= 0`, and gets no ray).
 //!
 //! The rays themselves are traced lane by lane with the scalar intersections
-//! (only the lanes a light would reach ask); the lighting model around them
-//! stays on the vector lanes.
+//! (only the lanes a light would reach ask), except the two that cost most,
+//! which run on vector lanes with the scalar operations in the scalar order:
+//! floor points against the sphere, and any point against the torus (whose
+//! quartic was most of a torus render's shadows). The lighting model around
+//! them stays on the vector lanes.
 
 use glam::DVec3;
 
@@ -194,10 +197,11 @@ impl ShadowTest {
                 rays.count += 1;
             }
         }
-        if rays.count > 0 {
-            let hits = crate::lanes::dispatch(self.isa, rays.clone());
-            for k in 0..rays.count {
-                blocked[rays.lane[k]] |= hits[k];
+        let (count, lane) = (rays.count, rays.lane);
+        if count > 0 {
+            let hits = crate::lanes::dispatch(self.isa, rays);
+            for k in 0..count {
+                blocked[lane[k]] |= hits[k];
             }
         }
         blocked
@@ -206,7 +210,6 @@ impl ShadowTest {
 
 /// Shadow rays against the torus, up to [`MAX_LANES`] of them, for
 /// [`ShadowTest::torus_blocks`]: whether each meets it before its light.
-#[derive(Clone)]
 struct TorusRays<'a> {
     torus: &'a Torus,
     origins: [[f64; MAX_LANES]; 3],

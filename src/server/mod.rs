@@ -131,7 +131,7 @@ pub fn app(state: AppState) -> Router {
 ///
 /// Served with hyper's own connection builder rather than `axum::serve`,
 /// which hides the knobs a slow client needs: each socket keeps the header
-/// and idle timers apart ([`timers::Timed`]: headers complete within
+/// and idle timers apart (`timers::Timed`: headers complete within
 /// `--header-timeout-ms` of a request's first byte, the next request started
 /// within `--idle-timeout-ms` of an answer), and at most `--max-connections`
 /// are served at once (past it the accept loop waits, and new connections
