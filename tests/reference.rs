@@ -9,7 +9,7 @@ use swatch::encode::{Encoding, ExrSpace, Format, PngSpace, Precision};
 use swatch::film::Film;
 use swatch::render::shading::Shader;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
-use swatch::scene::{self, Scene};
+use swatch::scene::{self, Refinement, Samples, Scene};
 
 use support::{fixtures, json, read, read_exr, valid_fixtures as valid_scenes};
 
@@ -733,12 +733,30 @@ fn layers_with_adaptive_sampling_add_up_to_the_beauty() {
     // The layers sample each pixel as the adaptive beauty did (4 rays, or the
     // full pattern where it refined), so the identity holds there too. (A
     // transparent background: its term is 0, R = ambient + diffuse + specular.)
+    // Graded refinement (a library variant) too: some pixels take the 4 x 4 grid.
     let body = br#"{"geometry": "torus", "floor": true, "shadows": true, "samples": "auto",
         "width": 48, "height": 36,
         "output": {"format": "exr", "layers": ["ambient", "diffuse", "specular"]}}"#;
     let scene = scene::parse(body).expect("valid");
+    adaptive_layers_add_up(&scene);
+    adaptive_layers_add_up(&graded(scene));
+}
+
+/// `scene` (adaptive) with graded refinement.
+fn graded(mut scene: scene::Scene) -> scene::Scene {
+    if let Samples::Auto { tolerance, max, .. } = scene.samples {
+        scene.samples = Samples::Auto {
+            tolerance,
+            max,
+            refinement: Refinement::Graded,
+        };
+    }
+    scene
+}
+
+fn adaptive_layers_add_up(scene: &scene::Scene) {
     let encoding = scene.output.encoding(Format::Exr).expect("exr");
-    let bytes = swatch::job::run(&scene, &encoding, &RenderOptions::default())
+    let bytes = swatch::job::run(scene, &encoding, &RenderOptions::default())
         .expect("renders")
         .bytes;
     let image = read_exr(bytes);
@@ -777,10 +795,13 @@ fn the_beauty_of_a_layered_render_is_the_plain_renders_bit_for_bit() {
         br#"{"geometry": "cube", "floor": true, "width": 29, "height": 19,
              "lights": [{"kind": "spot", "position": [0, 4, 1], "cutoff_deg": 40}]}"#,
     ] {
-        let scene = scene::parse(body).expect("valid");
-        let options = RenderOptions::default();
-        let (beauty, _) = swatch::render::render_with_layers(&scene, &options).expect("renders");
-        let plain = render_with(&scene, &options).expect("renders");
-        assert_eq!(beauty.pixels, plain.pixels, "{}", String::from_utf8_lossy(body));
+        let parsed = scene::parse(body).expect("valid");
+        for scene in [parsed.clone(), graded(parsed)] {
+            let options = RenderOptions::default();
+            let (beauty, _) =
+                swatch::render::render_with_layers(&scene, &options).expect("renders");
+            let plain = render_with(&scene, &options).expect("renders");
+            assert_eq!(beauty.pixels, plain.pixels, "{}", String::from_utf8_lossy(body));
+        }
     }
 }

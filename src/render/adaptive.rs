@@ -14,6 +14,18 @@
 //!
 //! Refined pixels are re-rendered in pass 2 with the full `max`-ray pattern, so
 //! they equal a fixed-`max` render of that pixel bit for bit.
+//!
+//! With `refinement: "graded"` a refined pixel whose own four rays met one
+//! surface takes the 4 x 4 grid first and keeps its value (a fixed-16 render's,
+//! bit for bit) unless that step is still uncertain: its 16 rays met more than
+//! one surface, or a surface none of the 3 x 3 pixels' pass-1 rays share with
+//! them (an edge between sample rows), or its display value moved by more than
+//! the tolerance from the four-ray mean. For a smooth pixel the 2 x 2 and 4 x 4
+//! grids are midpoint rules of spacing h and h / 2, whose errors fall as h², so
+//! the 16-ray error is about a third of that move: a third of the tolerance.
+//! Pixels whose own four rays met two surfaces go straight to the full pattern
+//! (coverage needs it). The cell-centre grids 2 x 2, 4 x 4 and 8 x 8 share no
+//! point, so no ray is reused: a pixel that goes on to 64 costs 84 rays.
 
 use std::ops::Range;
 use std::sync::atomic::AtomicBool;
@@ -22,10 +34,26 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 
 use super::shading::Real;
-use super::{cancelled, sample_pattern, Cancelled, Tracer};
+use super::{
+    cancelled, sample_pattern, Cancelled, Tracer, SEEN_BACKGROUND, SEEN_FLOOR, SEEN_OBJECT,
+};
 use crate::colour::srgb_encode;
-use crate::lanes::{self, LaneKernel, Vector, MAX_LANES};
-use crate::scene::Scene;
+use crate::lanes::{self, LaneKernel, Vector, VectorMask, MAX_LANES};
+use crate::scene::{Refinement, Scene};
+
+/// The pattern a pixel's value is the mean of.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Taken {
+    /// Pass 1's 2 x 2 grid.
+    Coarse,
+    /// The 4 x 4 grid (graded refinement only).
+    Middle,
+    /// The full `max`-ray pattern.
+    Full,
+}
+
+/// Rays of the graded refinement's middle step (the 4 x 4 grid).
+const MIDDLE_RAYS: u32 = 16;
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
 /// OETF (a decision aid only; it never reaches an output file).
@@ -35,14 +63,20 @@ use crate::scene::Scene;
 /// in `l`: off the exact f64 OETF by under 3e-6 (a test holds it to that),
 /// under a thousandth of the default tolerance, for a table lookup instead of
 /// a `powf` per channel (which took a quarter of an adaptive render).
+///
+/// Branch-free, so that a loop of it over a vector's lanes vectorises: a
+/// clamped `l` is in [-0, 1], its index at most that of 1.0 (the table's last
+/// but one entry), and -0.0 reads as 0.0 (whose display value differs only in
+/// the sign of zero, which no jump or twist can see).
+#[inline(always)]
 fn display(table: &[f32], linear: f64, scale: f64) -> f32 {
     let l = (linear * scale).clamp(0.0, 1.0) as f32;
-    let bits = l.to_bits();
-    let i = (bits >> 16) as usize;
+    let bits = l.abs().to_bits();
+    let i = ((bits >> 16) as usize).min(table.len().saturating_sub(2));
     let frac = (bits & 0xFFFF) as f32 * (1.0 / 65536.0);
     match (table.get(i), table.get(i + 1)) {
         (Some(&lo), Some(&hi)) => lo + (hi - lo) * frac,
-        // l <= 1, so i + 1 is within the table; keep the exact value otherwise.
+        // Only an empty table: the exact value.
         _ => srgb_encode(f64::from(l)) as f32,
     }
 }
@@ -70,80 +104,61 @@ enum Refine {
     Neighbourhood,
 }
 
-/// What pass 1 decides for one pixel from its four coarse rays.
-#[derive(Clone, Copy, Debug)]
-struct Coarse {
-    /// The mean of the four rays.
-    mean: [f64; 4],
-    /// Whether and how far to refine.
-    refine: Refine,
-    /// Which surfaces the rays saw (`SEEN_*` bits).
-    seen: u8,
-}
-
-/// The pass-1 rule for one pixel's four rays, in pattern order. Inlined into
-/// the lane kernel, so the rays' values pass in registers.
+/// The pass-1 rule for pixels whose four rays met one surface and are not
+/// all equal: their display-space jump and twist, for every lane of four ray
+/// vectors (in pattern order). Loops over lanes with no branch, inlined into
+/// the lane kernel, so they vectorise.
 #[inline(always)]
-fn classify(samples: [([f64; 4], u8); 4], tolerance: f64, scale: f64, table: &[f32]) -> Coarse {
-    let mut acc = [0.0; 4];
-    let mut seen = 0u8;
-    for (rgba, surface) in &samples {
-        seen |= surface;
-        for c in 0..4 {
-            acc[c] += rgba[c];
+fn display_verdicts<V: Vector>(
+    rays: &[[V; 4]; 4],
+    tolerance: f64,
+    scale: f64,
+    table: &[f32],
+) -> [Refine; MAX_LANES] {
+    // values[channel][ray][lane]
+    let mut values = [[[0.0f32; MAX_LANES]; 4]; 4];
+    for (k, ray) in rays.iter().enumerate() {
+        for c in 0..3 {
+            let linear = ray[c].to_array();
+            for i in 0..V::N {
+                values[c][k][i] = display(table, linear[i], scale);
+            }
+        }
+        let alpha = ray[3].to_array();
+        for i in 0..V::N {
+            values[3][k][i] = alpha[i] as f32;
         }
     }
-    let mean = acc.map(|v| v * 0.25);
-    let first = samples[0];
-    let mixed = samples[1..].iter().fold(false, |m, s| m | (s.1 != first.1));
-    if mixed {
-        return Coarse {
-            mean,
-            refine: Refine::Neighbourhood,
-            seen,
+    let (mut jump, mut twist) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
+    for [v0, v1, v2, v3] in &values {
+        for i in 0..V::N {
+            let (lo, hi) = (
+                v0[i].min(v1[i]).min(v2[i].min(v3[i])),
+                v0[i].max(v1[i]).max(v2[i].max(v3[i])),
+            );
+            jump[i] = jump[i].max(hi - lo);
+            // Pattern order: (¼,¼), (¾,¼), (¼,¾), (¾,¾).
+            twist[i] = twist[i].max((v0[i] + v3[i] - v1[i] - v2[i]).abs());
+        }
+    }
+    let mut verdicts = [Refine::Settled; MAX_LANES];
+    for i in 0..V::N {
+        verdicts[i] = if f64::from(jump[i]) > 16.0 * tolerance {
+            Refine::Neighbourhood
+        } else if f64::from(twist[i]) > tolerance {
+            Refine::Pixel
+        } else {
+            Refine::Settled
         };
     }
-    // Four identical rays (background, flat colour): no jump and no twist.
-    if samples[1..].iter().all(|s| s.0 == first.0) {
-        return Coarse {
-            mean,
-            refine: Refine::Settled,
-            seen,
-        };
-    }
-    let mut values = [[0.0f32; 4]; 4];
-    for (v, (rgba, _)) in values.iter_mut().zip(&samples) {
-        *v = [
-            display(table, rgba[0], scale),
-            display(table, rgba[1], scale),
-            display(table, rgba[2], scale),
-            rgba[3] as f32,
-        ];
-    }
-    let (mut jump, mut twist) = (0.0f32, 0.0f32);
-    for c in 0..4 {
-        let [v0, v1, v2, v3] = values;
-        let v = [v0[c], v1[c], v2[c], v3[c]];
-        let (lo, hi) = (
-            v[0].min(v[1]).min(v[2].min(v[3])),
-            v[0].max(v[1]).max(v[2].max(v[3])),
-        );
-        jump = jump.max(hi - lo);
-        // Pattern order: (¼,¼), (¾,¼), (¼,¾), (¾,¾).
-        twist = twist.max((v[0] + v[3] - v[1] - v[2]).abs());
-    }
-    let refine = if f64::from(jump) > 16.0 * tolerance {
-        Refine::Neighbourhood
-    } else if f64::from(twist) > tolerance {
-        Refine::Pixel
-    } else {
-        Refine::Settled
-    };
-    Coarse { mean, refine, seen }
+    verdicts
 }
 
 /// Pass 1 over one row: the four coarse rays of a vector of neighbouring
-/// pixels at once, then the decision for each pixel.
+/// pixels at once, then the decision for each pixel. Which surfaces the rays
+/// met, whether they met two and whether all four are equal are mask
+/// operations on the lanes; only the pixels left after those (one surface,
+/// values that differ) go through the display-space rule, lane by lane.
 struct CoarseRow<'a, T> {
     tracer: &'a Tracer<T>,
     y: u32,
@@ -152,7 +167,8 @@ struct CoarseRow<'a, T> {
     scale: f64,
     /// [`display_table`], fetched once per row.
     table: &'a [f32],
-    /// The row's means, verdicts and surface sets (see [`Coarse`]).
+    /// The row's means (of the four rays, in pattern order), verdicts and the
+    /// surfaces its rays met (`SEEN_*` bits).
     row: &'a mut [[f64; 4]],
     refine: &'a mut [Refine],
     seen: &'a mut [u8],
@@ -165,31 +181,81 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
     fn run<V: Vector>(self) {
         let py = f64::from(self.y);
         let width = self.row.len();
+        let [c0, c1, c2, c3] = [0, 1, 2, 3].map(|k| self.coarse[k]);
         for x0 in (0..width).step_by(V::N) {
             let x = V::from_fn(|i| (x0 + i) as f64);
-            let mut rays = [([[0.0; MAX_LANES]; 4], [0u8; MAX_LANES]); 4];
-            for (ray, &[ox, oy]) in rays.iter_mut().zip(self.coarse) {
-                let s = self.tracer.trace_lanes(x + V::splat(ox), V::splat(py + oy));
-                let [r, g, b, a] = s.rgba;
-                ray.0 = [r.to_array(), g.to_array(), b.to_array(), a.to_array()];
-                for (i, seen) in ray.1.iter_mut().enumerate().take(V::N) {
-                    *seen = s.seen(i);
+            // (No closures here: a closure does not inherit the kernel's
+            // target features; see `crate::lanes`.)
+            let rays = [
+                self.tracer
+                    .trace_lanes(x + V::splat(c0[0]), V::splat(py + c0[1])),
+                self.tracer
+                    .trace_lanes(x + V::splat(c1[0]), V::splat(py + c1[1])),
+                self.tracer
+                    .trace_lanes(x + V::splat(c2[0]), V::splat(py + c2[1])),
+                self.tracer
+                    .trace_lanes(x + V::splat(c3[0]), V::splat(py + c3[1])),
+            ];
+            // The mean as the scalar sum in pattern order from 0 gives it.
+            let quarter = V::splat(0.25);
+            let mut mean = [V::splat(0.0); 4];
+            for ray in &rays {
+                mean = [
+                    mean[0] + ray.rgba[0],
+                    mean[1] + ray.rgba[1],
+                    mean[2] + ray.rgba[2],
+                    mean[3] + ray.rgba[3],
+                ];
+            }
+            let mean = [
+                (mean[0] * quarter).to_array(),
+                (mean[1] * quarter).to_array(),
+                (mean[2] * quarter).to_array(),
+                (mean[3] * quarter).to_array(),
+            ];
+            let first = &rays[0];
+            let none = <V::Mask as VectorMask>::splat(false);
+            let (mut floor, mut object, mut background) = (none, none, none);
+            let (mut mixed, mut equal) = (none, !none);
+            for ray in &rays {
+                floor = floor | ray.on_floor;
+                object = object | ray.on_object;
+                background = background | !(ray.on_floor | ray.on_object);
+                let (f, o) = (ray.on_floor, ray.on_object);
+                mixed = mixed
+                    | (f & !first.on_floor)
+                    | (first.on_floor & !f)
+                    | (o & !first.on_object)
+                    | (first.on_object & !o);
+                for c in 0..4 {
+                    equal = equal & ray.rgba[c].equals(first.rgba[c]);
                 }
             }
-            for i in 0..V::N.min(width - x0) {
-                let sample = |k: usize| {
-                    let (rgba, seen) = &rays[k];
-                    ([rgba[0][i], rgba[1][i], rgba[2][i], rgba[3][i]], seen[i])
+            let lanes = V::N.min(width - x0);
+            let verdicts = if (!(mixed | equal)).any() {
+                let rgba = [rays[0].rgba, rays[1].rgba, rays[2].rgba, rays[3].rgba];
+                display_verdicts(&rgba, self.tolerance, self.scale, self.table)
+            } else {
+                [Refine::Settled; MAX_LANES]
+            };
+            for i in 0..lanes {
+                let refine = if mixed.lane(i) {
+                    Refine::Neighbourhood
+                } else if equal.lane(i) {
+                    // Four identical rays (background, flat colour).
+                    Refine::Settled
+                } else {
+                    verdicts[i]
                 };
-                let pixel = classify(
-                    [sample(0), sample(1), sample(2), sample(3)],
-                    self.tolerance,
-                    self.scale,
-                    self.table,
-                );
-                self.row[x0 + i] = pixel.mean;
-                self.refine[x0 + i] = pixel.refine;
-                self.seen[x0 + i] = pixel.seen;
+                self.row[x0 + i] = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
+                self.refine[x0 + i] = refine;
+                self.seen[x0 + i] = (if floor.lane(i) { SEEN_FLOOR } else { 0 })
+                    | (if object.lane(i) { SEEN_OBJECT } else { 0 })
+                    | (if background.lane(i) {
+                        SEEN_BACKGROUND
+                    } else {
+                        0
+                    });
             }
         }
     }
@@ -218,7 +284,77 @@ impl<T: Real> LaneKernel for RefineRow<'_, T> {
     }
 }
 
-/// Rows `rows` of the film, and which of their pixels took the full pattern.
+/// The largest display-space change between two linear premultiplied pixels
+/// (alpha as it is).
+fn display_change(table: &[f32], a: &[f64; 4], b: &[f64; 4], scale: f64) -> f64 {
+    let colour = (0..3).fold(0.0f32, |m, c| {
+        m.max((display(table, a[c], scale) - display(table, b[c], scale)).abs())
+    });
+    f64::from(colour).max((a[3] - b[3]).abs())
+}
+
+/// Pass 2 of graded refinement over one row: the 4 x 4 grid for each pixel to
+/// refine whose four rays met one surface, the full pattern where that is
+/// still uncertain or the four rays met two (see the module's documentation).
+struct GradedRow<'a, T> {
+    tracer: &'a Tracer<T>,
+    y: u32,
+    middle: &'a [[f64; 2]],
+    fine: &'a [[f64; 2]],
+    tolerance: f64,
+    scale: f64,
+    table: &'a [f32],
+    rerender: &'a [bool],
+    /// Which pixels of the row go straight to the full pattern.
+    direct: &'a [bool],
+    /// Pass 1's surface sets of the rows above, of this row and below (the
+    /// row itself where there is none).
+    seen: [&'a [u8]; 3],
+    /// Pass 1's means on entry, the pixels on return.
+    row: &'a mut [[f64; 4]],
+    taken: &'a mut [Taken],
+}
+
+impl<T: Real> LaneKernel for GradedRow<'_, T> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        let width = self.row.len();
+        for x in 0..width {
+            if !self.rerender[x] {
+                self.taken[x] = Taken::Coarse;
+                continue;
+            }
+            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+            let settled = !self.direct[x] && {
+                let (mean, surfaces) =
+                    self.tracer
+                        .pixel_and_surfaces_lanes::<V>(x as u32, self.y, self.middle);
+                let shared = self
+                    .seen
+                    .iter()
+                    .all(|row| row[x0..=x1].iter().all(|&s| s & surfaces != 0));
+                let still = surfaces.count_ones() == 1
+                    && shared
+                    && display_change(self.table, &mean, &self.row[x], self.scale)
+                        <= self.tolerance;
+                if still {
+                    self.row[x] = mean;
+                }
+                still
+            };
+            if settled {
+                self.taken[x] = Taken::Middle;
+            } else {
+                self.row[x] = self.tracer.pixel_lanes::<V>(x as u32, self.y, self.fine);
+                self.taken[x] = Taken::Full;
+            }
+        }
+    }
+}
+
+/// Rows `rows` of the film, and the pattern each of their pixels took.
 ///
 /// A pixel's verdict reads its 8 neighbours' pass-1 results, so pass 1 runs
 /// over `rows` and one row beyond each end (within the image); those extra
@@ -229,8 +365,9 @@ pub(super) fn run<T: Real>(
     rows: Range<usize>,
     tolerance: f64,
     max: u32,
+    refinement: Refinement,
     cancel: Option<&AtomicBool>,
-) -> Result<(Vec<[f64; 4]>, Vec<bool>), Cancelled> {
+) -> Result<(Vec<[f64; 4]>, Vec<Taken>), Cancelled> {
     let (width, height) = (scene.width as usize, scene.height as usize);
     let coarse = sample_pattern(4);
     let fine = sample_pattern(max.max(4));
@@ -299,26 +436,106 @@ pub(super) fn run<T: Real>(
             }
         });
 
+    // With `max` at most 16 there is no step between 4 rays and `max`.
+    if refinement == Refinement::Full || max <= MIDDLE_RAYS {
+        pixels
+            .par_chunks_mut(width)
+            .zip(rerender.par_chunks(width))
+            .enumerate()
+            .for_each(|(band_y, (row, rerender))| {
+                if cancelled(cancel).is_err() {
+                    return;
+                }
+                let kernel = RefineRow {
+                    tracer,
+                    y: (rows.start + band_y) as u32,
+                    fine: &fine,
+                    rerender,
+                    row,
+                };
+                lanes::dispatch(tracer.isa, kernel);
+            });
+        cancelled(cancel)?;
+        // The pattern of each pixel: what the AOV layers must sample too.
+        let taken = rerender
+            .iter()
+            .map(|&again| if again { Taken::Full } else { Taken::Coarse })
+            .collect();
+        return Ok((pixels, taken));
+    }
+
+    // Which of them hold an edge and go straight to the full pattern: their
+    // own rays met two surfaces or jumped, or a neighbour's pass-1 value lies
+    // a jump away (an edge between their rays; the 4 x 4 grid's outer rays
+    // are 1/8 pixel from the border, the 8 x 8 grid's 1/16: a sliver of an
+    // edge between the two is missed by 16 rays and seen by 64).
+    let table = display_table();
+    let mean_row = |yy: usize| -> &[[f64; 4]] {
+        let image_y = seen_rows.start + yy;
+        if image_y < rows.start {
+            &above
+        } else if image_y >= rows.end {
+            &below
+        } else {
+            &pixels[(image_y - rows.start) * width..][..width]
+        }
+    };
+    let direct: Vec<bool> = (0..width * rows.len())
+        .into_par_iter()
+        .map(|k| {
+            let (x, y) = (k % width, rows.start + k / width - seen_rows.start);
+            if !rerender[k] {
+                return false;
+            }
+            if refine[y * width + x] == Refine::Neighbourhood {
+                return true;
+            }
+            let own = &mean_row(y)[x];
+            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+            (y.saturating_sub(1)..=(y + 1).min(last)).any(|yy| {
+                mean_row(yy)[x0..=x1]
+                    .iter()
+                    .any(|m| display_change(table, own, m, scale) > 16.0 * tolerance)
+            })
+        })
+        .collect();
+
+    let middle = sample_pattern(MIDDLE_RAYS);
+    let mut taken = vec![Taken::Coarse; width * rows.len()];
     pixels
         .par_chunks_mut(width)
         .zip(rerender.par_chunks(width))
+        .zip(direct.par_chunks(width))
+        .zip(taken.par_chunks_mut(width))
         .enumerate()
-        .for_each(|(band_y, (row, rerender))| {
+        .for_each(|(band_y, (((row, rerender), direct), taken))| {
             if cancelled(cancel).is_err() {
                 return;
             }
-            let kernel = RefineRow {
+            let y = rows.start + band_y - seen_rows.start;
+            let seen_row = |yy: usize| &seen[yy * width..(yy + 1) * width];
+            let kernel = GradedRow {
                 tracer,
                 y: (rows.start + band_y) as u32,
+                middle: &middle,
                 fine: &fine,
+                tolerance,
+                scale,
+                table,
                 rerender,
+                direct,
+                seen: [
+                    seen_row(y.saturating_sub(1)),
+                    seen_row(y),
+                    seen_row((y + 1).min(last)),
+                ],
                 row,
+                taken,
             };
             lanes::dispatch(tracer.isa, kernel);
         });
     cancelled(cancel)?;
-    // Which pixels took the full pattern: what the AOV layers must sample too.
-    Ok((pixels, rerender))
+    Ok((pixels, taken))
 }
 
 #[cfg(test)]

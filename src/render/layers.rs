@@ -12,6 +12,7 @@ use std::sync::atomic::AtomicBool;
 
 use glam::DVec3;
 
+use super::adaptive::Taken;
 use super::shading::{to_film, NoShadows, Terms};
 use super::{cancelled, sample_pattern, Cancelled, RenderOptions, Seen, Tracer};
 use crate::film::{par_rows, par_rows_beside, Film, LayerFilm, LayerPixel, RowWriter};
@@ -42,27 +43,27 @@ pub(super) fn band(
         return fixed(tracer, scene, rows, &sample_pattern(n), cancel);
     }
     let first = rows.start;
-    let (beauty, fine) = tracer.run_rows(scene, rows.clone(), cancel)?;
-    let (coarse, full) = match scene.samples {
-        Samples::Fixed(n) => (sample_pattern(n), None),
-        Samples::Auto { max, .. } => (sample_pattern(4), Some(sample_pattern(max.max(4)))),
+    let (beauty, taken) = tracer.run_rows(scene, rows.clone(), cancel)?;
+    let max = scene.samples.max_per_pixel();
+    let patterns = Patterns {
+        coarse: sample_pattern(4),
+        middle: sample_pattern(16),
+        full: sample_pattern(max.max(4)),
     };
     let width = scene.width as usize;
+    // Adaptive sampling always says which pattern each pixel took.
+    let taken = taken.unwrap_or_else(|| vec![Taken::Coarse; width * rows.len()]);
     let forward = scene.camera.forward;
     let pixels = par_rows(width, rows.len(), |band_y, row| {
         if cancelled(cancel).is_err() {
             return;
         }
-        let fine_row = fine
-            .as_ref()
-            .map(|f| &f[band_y * width..(band_y + 1) * width]);
         let kernel = LayerRow {
             tracer,
             forward,
             y: (first + band_y) as u32,
-            coarse: &coarse,
-            full: full.as_deref(),
-            fine: fine_row,
+            patterns: &patterns,
+            taken: &taken[band_y * width..(band_y + 1) * width],
             row,
             width,
         };
@@ -190,15 +191,21 @@ struct LayerLanes<V: Vector> {
     depth: V,
 }
 
+/// Adaptive sampling's patterns, as [`Taken`] names them.
+struct Patterns {
+    coarse: Vec<[f64; 2]>,
+    middle: Vec<[f64; 2]>,
+    full: Vec<[f64; 2]>,
+}
+
 /// One row of layer pixels.
 struct LayerRow<'a, 'b> {
     tracer: &'a Tracer<f64>,
     forward: DVec3,
     y: u32,
-    coarse: &'a [[f64; 2]],
-    full: Option<&'a [[f64; 2]]>,
-    /// Adaptive sampling: which pixels of the row took `full`.
-    fine: Option<&'a [bool]>,
+    patterns: &'a Patterns,
+    /// The pattern each pixel of the row took.
+    taken: &'a [Taken],
     row: &'a mut RowWriter<'b, LayerPixel>,
     width: usize,
 }
@@ -208,9 +215,10 @@ impl LaneKernel for LayerRow<'_, '_> {
     #[inline(always)]
     fn run<V: Vector>(self) {
         for x in 0..self.width {
-            let pattern = match (self.fine.map(|f| f[x]), self.full) {
-                (Some(true), Some(full)) => full,
-                _ => self.coarse,
+            let pattern = match self.taken[x] {
+                Taken::Coarse => &self.patterns.coarse,
+                Taken::Middle => &self.patterns.middle,
+                Taken::Full => &self.patterns.full,
             };
             let pixel = layer_pixel::<V>(self.tracer, self.forward, x as u32, self.y, pattern);
             self.row.push(pixel);

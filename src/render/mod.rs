@@ -175,8 +175,8 @@ pub fn render_bands<E: From<Cancelled>>(
     }
 }
 
-/// Rows of beauty pixels and, for adaptive sampling, which took the full pattern.
-type RowsAndPatterns = (Vec<[f64; 4]>, Option<Vec<bool>>);
+/// Rows of beauty pixels and, for adaptive sampling, the pattern each took.
+type RowsAndPatterns = (Vec<[f64; 4]>, Option<Vec<adaptive::Taken>>);
 
 /// A band's beauty pixels and, when asked for, its layer pixels.
 type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
@@ -270,16 +270,20 @@ struct LaneSamples<V: Vector> {
 }
 
 impl<V: Vector> LaneSamples<V> {
-    /// The surface bit of ray `i`: [`SEEN_BACKGROUND`], [`SEEN_OBJECT`] or [`SEEN_FLOOR`].
+    /// The surface bits of all the rays (every lane).
     #[inline(always)]
-    fn seen(&self, i: usize) -> u8 {
-        if self.on_floor.lane(i) {
-            SEEN_FLOOR
-        } else if self.on_object.lane(i) {
-            SEEN_OBJECT
-        } else {
-            SEEN_BACKGROUND
+    fn surfaces(&self) -> u8 {
+        let mut seen = 0;
+        if self.on_floor.any() {
+            seen |= SEEN_FLOOR;
         }
+        if self.on_object.any() {
+            seen |= SEEN_OBJECT;
+        }
+        if !(self.on_floor | self.on_object).all() {
+            seen |= SEEN_BACKGROUND;
+        }
+        seen
     }
 }
 
@@ -458,12 +462,28 @@ impl<T: Real> Tracer<T> {
     /// [`Tracer::pixel`] does.
     #[inline(always)]
     fn pixel_lanes<V: Vector>(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
+        self.pixel_and_surfaces_lanes::<V>(x, y, offsets).0
+    }
+
+    /// [`Tracer::pixel_lanes`], and which surfaces its rays met (`SEEN_*`
+    /// bits; inlined, the bits cost nothing where they are dropped).
+    #[inline(always)]
+    fn pixel_and_surfaces_lanes<V: Vector>(
+        &self,
+        x: u32,
+        y: u32,
+        offsets: &[[f64; 2]],
+    ) -> ([f64; 4], u8) {
         let mut acc = [0.0; 4];
+        let mut seen = 0u8;
         for chunk in offsets.chunks(V::N) {
+            // Spare lanes repeat the chunk's last ray: they add no surface.
             let offset = |i: usize| chunk[i.min(chunk.len() - 1)];
             let px = V::from_fn(|i| f64::from(x) + offset(i)[0]);
             let py = V::from_fn(|i| f64::from(y) + offset(i)[1]);
-            let [r, g, b, a] = self.trace_lanes(px, py).rgba;
+            let samples = self.trace_lanes(px, py);
+            seen |= samples.surfaces();
+            let [r, g, b, a] = samples.rgba;
             let rgba = [r.to_array(), g.to_array(), b.to_array(), a.to_array()];
             for i in 0..chunk.len() {
                 for (sum, channel) in acc.iter_mut().zip(&rgba) {
@@ -472,7 +492,7 @@ impl<T: Real> Tracer<T> {
             }
         }
         let inv = 1.0 / offsets.len() as f64;
-        acc.map(|v| v * inv)
+        (acc.map(|v| v * inv), seen)
     }
 
     /// Rows `rows` of the film, and for adaptive sampling which of their
@@ -488,10 +508,12 @@ impl<T: Real> Tracer<T> {
                 self.run_fixed(scene, rows, &sample_pattern(n), cancel)?,
                 None,
             )),
-            Samples::Auto { tolerance, max } => {
-                adaptive::run(self, scene, rows, tolerance, max, cancel)
-                    .map(|(pixels, fine)| (pixels, Some(fine)))
-            }
+            Samples::Auto {
+                tolerance,
+                max,
+                refinement,
+            } => adaptive::run(self, scene, rows, tolerance, max, refinement, cancel)
+                .map(|(pixels, taken)| (pixels, Some(taken))),
         }
     }
 
@@ -725,8 +747,19 @@ mod tests {
             &br#"{"width":23,"height":19,"samples":4,"floor":true,"shadows":true}"#[..],
             br#"{"width":23,"height":19,"samples":"auto","floor":true,"geometry":"torus"}"#,
             br#"{"width":23,"height":19,"samples":"auto","geometry":"cube"}"#,
+            br#"{"width":23,"height":19,"samples":"auto","floor":true,"geometry":"cylinder"}"#,
         ] {
-            let scene = crate::scene::parse(body).expect("valid");
+            let mut scene = crate::scene::parse(body).expect("valid");
+            // The cylinder's with graded refinement (a library variant).
+            if let (Samples::Auto { tolerance, max, .. }, true) =
+                (scene.samples, body.ends_with(br#""cylinder"}"#))
+            {
+                scene.samples = Samples::Auto {
+                    tolerance,
+                    max,
+                    refinement: crate::scene::Refinement::Graded,
+                };
+            }
             for precision in [ShadingPrecision::Double, ShadingPrecision::Single] {
                 let options = RenderOptions {
                     precision,

@@ -18,7 +18,7 @@ use crate::encode::{Bits, Compression, Layers, Precision, Space};
 
 use super::{
     Attenuation, Camera, Encoding, Error, ErrorKind, ExrOptions, Format, Light, Material, Output,
-    PngOptions, Preset, Rgb, Samples, Scene,
+    PngOptions, Preset, Refinement, Rgb, Samples, Scene,
 };
 
 /// Size bounds a request must keep; the service sets them from its configuration.
@@ -956,6 +956,8 @@ impl WireRequest {
                 Samples::Auto {
                     tolerance,
                     max: limits.max_samples.min(AUTO_MAX_SAMPLES),
+                    // Graded refinement is a library variant, for the chart.
+                    refinement: Refinement::Full,
                 }
             }
         };
@@ -1113,8 +1115,20 @@ pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
     } = *camera;
     let samples = match *samples {
         Samples::Fixed(n) => json!(n),
-        Samples::Auto { tolerance, max } => {
+        // What the parser gives leaves the refinement out, as before.
+        Samples::Auto {
+            tolerance,
+            max,
+            refinement: Refinement::Full,
+        } => {
             json!({ "auto": { "tolerance": tolerance, "max": max } })
+        }
+        Samples::Auto {
+            tolerance,
+            max,
+            refinement: Refinement::Graded,
+        } => {
+            json!({ "auto": { "tolerance": tolerance, "max": max, "refinement": "graded" } })
         }
     };
     let encoding = match *encoding {

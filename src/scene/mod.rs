@@ -132,7 +132,22 @@ pub enum Samples {
         tolerance: f64,
         /// Upper bound on rays per pixel.
         max: u32,
+        /// How a pixel its first four rays leave uncertain is refined.
+        refinement: Refinement,
     },
+}
+
+/// How `samples: "auto"` refines a pixel whose 2 x 2 first pass is uncertain.
+/// Either way a refined pixel's value is a fixed pattern's value.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Refinement {
+    /// Straight to the full `max`-ray pattern (the v1.0 rule, the default:
+    /// its bytes are those of every earlier `"auto"` answer).
+    #[default]
+    Full,
+    /// Through the 4 x 4 grid first: a pixel that 16 rays settle keeps the
+    /// 16-ray value; the rest take the full pattern.
+    Graded,
 }
 
 impl Samples {

@@ -18,7 +18,7 @@ use plotters::prelude::*;
 use swatch::encode::png::{quantise, PngOptions};
 use swatch::film::Film;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
-use swatch::scene::{Samples, Scene};
+use swatch::scene::{Refinement, Samples, Scene};
 
 const SIZE: u32 = 256;
 
@@ -61,16 +61,30 @@ fn variants() -> Vec<Variant> {
     };
     use Encoder::*;
     use ShadingPrecision::*;
-    let auto = Samples::Auto {
+    let auto = |refinement| Samples::Auto {
         tolerance: 0.5 / 255.0,
         max: 64,
+        refinement,
     };
     vec![
         v("1 spp (default)", Samples::Fixed(1), Double, false, Exact),
         v("4 spp", Samples::Fixed(4), Double, false, Exact),
         v("16 spp", Samples::Fixed(16), Double, false, Exact),
         v("64 spp", Samples::Fixed(64), Double, false, Exact),
-        v("auto (tol 0.5/255)", auto, Double, false, Exact),
+        v(
+            "auto (tol 0.5/255)",
+            auto(Refinement::Full),
+            Double,
+            false,
+            Exact,
+        ),
+        v(
+            "auto graded 4-16-64",
+            auto(Refinement::Graded),
+            Double,
+            false,
+            Exact,
+        ),
         v("1 spp f32", Samples::Fixed(1), Single, false, Exact),
         v("16 spp f32", Samples::Fixed(16), Single, false, Exact),
         v("1 spp exact powf", Samples::Fixed(1), Double, true, Exact),
@@ -150,6 +164,8 @@ struct Row {
     mean_abs: f64,
     code_fraction: f64,
     encoder_code_fraction: f64,
+    /// Pixels whose four 8-bit codes are all within one of the 64-ray render's.
+    within_one_of_64: f64,
 }
 
 fn errors(film: &Film, reference: &Film) -> (f64, f64) {
@@ -162,6 +178,15 @@ fn errors(film: &Film, reference: &Film) -> (f64, f64) {
         }
     }
     (max, sum / (film.pixels.len() * 4) as f64)
+}
+
+fn share_within_one(a: &[u16], b: &[u16]) -> f64 {
+    let close = a
+        .chunks_exact(4)
+        .zip(b.chunks_exact(4))
+        .filter(|(p, q)| p.iter().zip(q.iter()).all(|(x, y)| x.abs_diff(*y) <= 1))
+        .count();
+    close as f64 / (a.len() / 4) as f64
 }
 
 fn fraction_differing(a: &[u16], b: &[u16]) -> f64 {
@@ -199,6 +224,14 @@ fn main() -> anyhow::Result<()> {
             )
         };
         let references = [reference_of(false)?, reference_of(true)?];
+        // The yardstick for adaptive sampling: 64 rays, as rendered.
+        let sixty_four = |shadows: bool| {
+            let mut s = base.clone();
+            s.samples = Samples::Fixed(64);
+            s.shadows = shadows;
+            render_with(&s, &RenderOptions::default()).map(|f| encode_codes(&f, Encoder::Exact))
+        };
+        let sixty_four = [sixty_four(false)?, sixty_four(true)?];
         let reference_codes = references
             .each_ref()
             .map(|r| encode_codes(r, Encoder::Exact));
@@ -242,6 +275,7 @@ fn main() -> anyhow::Result<()> {
                     &codes,
                     &encode_codes(&film, Encoder::Exact),
                 ),
+                within_one_of_64: share_within_one(&codes, &sixty_four[usize::from(v.shadows)]),
             });
             eprintln!(
                 "{name:30} {:22} {:8.2} ms  max {max_abs:.2e}  mean {mean_abs:.2e}",
@@ -251,18 +285,19 @@ fn main() -> anyhow::Result<()> {
         }
     }
 
-    let mut csv = String::from("scene,variant,time_ms,max_abs_error,mean_abs_error,code_diff_fraction_vs_reference,code_diff_fraction_vs_exact_encode\n");
+    let mut csv = String::from("scene,variant,time_ms,max_abs_error,mean_abs_error,code_diff_fraction_vs_reference,code_diff_fraction_vs_exact_encode,pixels_within_one_code_of_64_rays\n");
     for r in &rows {
         writeln!(
             csv,
-            "{},{},{:.4},{:.4e},{:.4e},{:.6},{:.6}",
+            "{},{},{:.4},{:.4e},{:.4e},{:.6},{:.6},{:.6}",
             r.scene,
             r.variant,
             r.time_ms,
             r.max_abs,
             r.mean_abs,
             r.code_fraction,
-            r.encoder_code_fraction
+            r.encoder_code_fraction,
+            r.within_one_of_64
         )?;
     }
     std::fs::create_dir_all(root.join("docs"))?;
