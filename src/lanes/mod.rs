@@ -152,9 +152,32 @@ pub trait Simd:
 }
 
 /// f64 lanes: what the geometry, the camera and the pixel loops run on.
-pub trait Vector: Simd<Scalar = f64> {}
+pub trait Vector: Simd<Scalar = f64> {
+    /// As many f32 lanes, in the same instruction set: the f32 shading variant.
+    type Narrow: Simd<Scalar = f32>;
+    /// Each lane rounded to f32 (to nearest, ties to even: `as f32`).
+    fn narrow(self) -> Self::Narrow;
+    /// Each lane widened to f64 (exact).
+    fn widen(narrow: Self::Narrow) -> Self;
+    /// The same lane conditions for [`Vector::Narrow`].
+    fn narrow_mask(mask: Self::Mask) -> <Self::Narrow as Simd>::Mask;
+}
 
-impl<V: Simd<Scalar = f64>> Vector for V {}
+impl<const N: usize> Vector for Lanes<f64, N> {
+    type Narrow = Lanes<f32, N>;
+    #[inline(always)]
+    fn narrow(self) -> Lanes<f32, N> {
+        Lanes(self.0.map(|x| x as f32))
+    }
+    #[inline(always)]
+    fn widen(narrow: Lanes<f32, N>) -> Self {
+        Lanes(narrow.0.map(f64::from))
+    }
+    #[inline(always)]
+    fn narrow_mask(mask: Mask<N>) -> Mask<N> {
+        mask
+    }
+}
 
 /// Lane conditions of a [`Simd`].
 pub trait VectorMask:
@@ -499,6 +522,83 @@ mod tests {
             assert!(V::Mask::splat(true).all() && !V::Mask::splat(false).any());
             checked
         }
+    }
+
+    /// Every operation of the f32 lanes on awkward values, compared lane by
+    /// lane with f32, and the conversions with `as f32` and `f64::from`.
+    struct EveryNarrowOperation;
+
+    impl LaneKernel for EveryNarrowOperation {
+        type Output = usize;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> usize {
+            let wide = [
+                0.0,
+                -0.0,
+                1.0,
+                -2.5,
+                0.1,
+                1e300,
+                -1e-310,
+                f64::INFINITY,
+                f64::NAN,
+                f64::MAX,
+                // Ties of f32 rounding: to even, down and up.
+                1.0 + f64::from(f32::EPSILON) / 2.0,
+                1.0 + 1.5 * f64::from(f32::EPSILON),
+                3.4e38,
+            ];
+            let same = |a: f32, b: f32| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+            let mut checked = 0;
+            for (k, &a) in wide.iter().enumerate() {
+                let x64 = V::from_fn(|i| wide[(k + i) % wide.len()]);
+                let x = x64.narrow();
+                let y = <V::Narrow as Simd>::splat(a as f32);
+                let mask = V::narrow_mask(x64.lt(V::splat(a)));
+                for i in 0..V::N {
+                    let (p, q) = (wide[(k + i) % wide.len()] as f32, a as f32);
+                    assert!(same(x.lane(i), p));
+                    assert_eq!(V::widen(x).lane(i).to_bits(), f64::from(p).to_bits());
+                    assert_eq!(mask.lane(i), wide[(k + i) % wide.len()] < a);
+                    assert!(same((x + y).lane(i), p + q));
+                    assert!(same((x - y).lane(i), p - q));
+                    assert!(same((x * y).lane(i), p * q));
+                    assert!(same((x / y).lane(i), p / q));
+                    assert!(same((-x).lane(i), -p));
+                    assert!(same(x.sqrt().lane(i), p.sqrt()));
+                    assert!(same(x.copysign(y).lane(i), p.copysign(q)));
+                    assert_eq!(x.lt(y).lane(i), p < q);
+                    assert_eq!(x.le(y).lane(i), p <= q);
+                    assert_eq!(x.gt(y).lane(i), p > q);
+                    assert_eq!(x.ge(y).lane(i), p >= q);
+                    assert_eq!(x.equals(y).lane(i), p == q);
+                    let m = x.lt(y);
+                    let chosen = <V::Narrow as Simd>::select(m, x, y).lane(i);
+                    assert!(same(chosen, if p < q { p } else { q }));
+                    assert_eq!(
+                        (!m).lane(i),
+                        p.partial_cmp(&q) != Some(std::cmp::Ordering::Less)
+                    );
+                    assert_eq!((m | x.ge(y)).lane(i), p < q || p >= q);
+                    assert!(!(m & x.ge(y)).lane(i));
+                    checked += 1;
+                }
+            }
+            let all = <V::Narrow as Simd>::splat(1.0).gt(<V::Narrow as Simd>::splat(0.0));
+            assert!(all.all() && all.any() && !(!all).any());
+            assert!(V::narrow_mask(V::Mask::splat(true)).all());
+            assert!(!V::narrow_mask(V::Mask::splat(false)).any());
+            assert_eq!(<V::Narrow as Simd>::N, V::N);
+            checked
+        }
+    }
+
+    #[test]
+    fn every_isa_rounds_each_f32_lane_as_f32_does() {
+        let ran = for_each_isa(|isa| {
+            assert!(dispatch(isa, EveryNarrowOperation) >= 52, "{isa:?}");
+        });
+        assert!(ran >= 1);
     }
 
     #[test]

@@ -1,4 +1,5 @@
-//! The x86-64 intrinsic vectors (AVX2: 4 f64 lanes, AVX-512F: 8) and the
+//! The x86-64 intrinsic vectors (AVX2: 4 f64 lanes, AVX-512F: 8; and as many
+//! f32 lanes for the f32 shading variant: SSE's 4 and AVX's 8) and the
 //! capability tokens that prove their instructions exist.
 //!
 //! Soundness rests on one invariant, held by types: a vector value exists only
@@ -10,7 +11,7 @@
 use std::arch::x86_64::*;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
-use super::{LaneKernel, Simd, VectorMask, MAX_LANES};
+use super::{LaneKernel, Simd, Vector, VectorMask, MAX_LANES};
 
 /// 4 f64 lanes in an AVX register.
 #[derive(Clone, Copy, Debug)]
@@ -311,6 +312,258 @@ impl Simd for F64x8 {
     fn select(mask: M64x8, yes: Self, no: Self) -> Self {
         // SAFETY: see the module comment.
         F64x8(unsafe { _mm512_mask_blend_pd(mask.0, no.0, yes.0) })
+    }
+}
+
+/// 4 f32 lanes in an SSE register (the AVX2 kernel's f32 shading).
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct F32x4(__m128);
+
+/// [`F32x4`] lane conditions: all-ones or all-zero lanes.
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct M32x4(__m128);
+
+/// 8 f32 lanes in an AVX register (the AVX-512 kernel's f32 shading).
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct F32x8(__m256);
+
+/// [`F32x8`] lane conditions: all-ones or all-zero lanes.
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct M32x8(__m256);
+
+binary!(F32x4, Add, add, _mm_add_ps);
+binary!(F32x4, Sub, sub, _mm_sub_ps);
+binary!(F32x4, Mul, mul, _mm_mul_ps);
+binary!(F32x4, Div, div, _mm_div_ps);
+binary!(M32x4, BitAnd, bitand, _mm_and_ps);
+binary!(M32x4, BitOr, bitor, _mm_or_ps);
+binary!(F32x8, Add, add, _mm256_add_ps);
+binary!(F32x8, Sub, sub, _mm256_sub_ps);
+binary!(F32x8, Mul, mul, _mm256_mul_ps);
+binary!(F32x8, Div, div, _mm256_div_ps);
+binary!(M32x8, BitAnd, bitand, _mm256_and_ps);
+binary!(M32x8, BitOr, bitor, _mm256_or_ps);
+
+/// The f32 vector and mask types over one register width: `$set1` etc. name
+/// that width's intrinsics.
+macro_rules! f32_vector {
+    ($ty:ident, $mask:ident, $n:literal, $reg:ty, $set1:ident, $xor:ident, $and:ident,
+     $andnot:ident, $or:ident, $loadu:ident, $storeu:ident, $sqrt:ident, $cmp:ident,
+     $blendv:ident, $movemask:ident, $all_ones:expr) => {
+        impl Neg for $ty {
+            type Output = Self;
+            #[inline(always)]
+            fn neg(self) -> Self {
+                // Flip the sign bit, as `-x` does (also for zeros and NaN).
+                // SAFETY: see the module comment.
+                $ty(unsafe { $xor(self.0, $set1(-0.0)) })
+            }
+        }
+
+        impl Not for $mask {
+            type Output = Self;
+            #[inline(always)]
+            fn not(self) -> Self {
+                // SAFETY: see the module comment.
+                $mask(unsafe { $xor(self.0, $all_ones) })
+            }
+        }
+
+        impl VectorMask for $mask {
+            #[inline(always)]
+            fn splat(b: bool) -> Self {
+                // SAFETY: see the module comment.
+                $mask(unsafe {
+                    if b {
+                        $all_ones
+                    } else {
+                        $set1(0.0)
+                    }
+                })
+            }
+            #[inline(always)]
+            fn lane(self, i: usize) -> bool {
+                // SAFETY: see the module comment.
+                (unsafe { $movemask(self.0) } >> i) & 1 != 0
+            }
+            #[inline(always)]
+            fn any(self) -> bool {
+                // SAFETY: see the module comment.
+                unsafe { $movemask(self.0) != 0 }
+            }
+            #[inline(always)]
+            fn all(self) -> bool {
+                // SAFETY: see the module comment.
+                unsafe { $movemask(self.0) == (1 << $n) - 1 }
+            }
+        }
+
+        impl $ty {
+            #[inline(always)]
+            fn compare<const PREDICATE: i32>(self, other: Self) -> $mask {
+                // SAFETY: see the module comment.
+                $mask(unsafe { $cmp::<PREDICATE>(self.0, other.0) })
+            }
+        }
+
+        impl Simd for $ty {
+            type Scalar = f32;
+            type Mask = $mask;
+            const N: usize = $n;
+
+            #[inline(always)]
+            fn splat(x: f32) -> Self {
+                // SAFETY: see the module comment.
+                $ty(unsafe { $set1(x) })
+            }
+            #[inline(always)]
+            fn from_fn(f: impl FnMut(usize) -> f32) -> Self {
+                let lanes: [f32; $n] = std::array::from_fn(f);
+                // SAFETY: see the module comment; the load reads the f32 of `lanes`.
+                $ty(unsafe { $loadu(lanes.as_ptr()) })
+            }
+            #[inline(always)]
+            fn lane(self, i: usize) -> f32 {
+                self.to_array()[i]
+            }
+            #[inline(always)]
+            fn to_array(self) -> [f32; MAX_LANES] {
+                let mut lanes = [0.0; MAX_LANES];
+                // SAFETY: see the module comment; the store writes the first
+                // `$n` (at most MAX_LANES) f32.
+                unsafe { $storeu(lanes.as_mut_ptr(), self.0) };
+                lanes
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                // SAFETY: see the module comment.
+                $ty(unsafe { $sqrt(self.0) })
+            }
+            #[inline(always)]
+            fn copysign(self, sign: Self) -> Self {
+                // SAFETY: see the module comment.
+                $ty(unsafe {
+                    let bit = $set1(-0.0);
+                    $or($andnot(bit, self.0), $and(bit, sign.0))
+                })
+            }
+            #[inline(always)]
+            fn lt(self, other: Self) -> $mask {
+                self.compare::<_CMP_LT_OQ>(other)
+            }
+            #[inline(always)]
+            fn le(self, other: Self) -> $mask {
+                self.compare::<_CMP_LE_OQ>(other)
+            }
+            #[inline(always)]
+            fn gt(self, other: Self) -> $mask {
+                self.compare::<_CMP_GT_OQ>(other)
+            }
+            #[inline(always)]
+            fn ge(self, other: Self) -> $mask {
+                self.compare::<_CMP_GE_OQ>(other)
+            }
+            #[inline(always)]
+            fn equals(self, other: Self) -> $mask {
+                self.compare::<_CMP_EQ_OQ>(other)
+            }
+            #[inline(always)]
+            fn select(mask: $mask, yes: Self, no: Self) -> Self {
+                // SAFETY: see the module comment.
+                $ty(unsafe { $blendv(no.0, yes.0, mask.0) })
+            }
+        }
+    };
+}
+
+f32_vector!(
+    F32x4,
+    M32x4,
+    4,
+    __m128,
+    _mm_set1_ps,
+    _mm_xor_ps,
+    _mm_and_ps,
+    _mm_andnot_ps,
+    _mm_or_ps,
+    _mm_loadu_ps,
+    _mm_storeu_ps,
+    _mm_sqrt_ps,
+    _mm_cmp_ps,
+    _mm_blendv_ps,
+    _mm_movemask_ps,
+    _mm_castsi128_ps(_mm_set1_epi32(-1))
+);
+f32_vector!(
+    F32x8,
+    M32x8,
+    8,
+    __m256,
+    _mm256_set1_ps,
+    _mm256_xor_ps,
+    _mm256_and_ps,
+    _mm256_andnot_ps,
+    _mm256_or_ps,
+    _mm256_loadu_ps,
+    _mm256_storeu_ps,
+    _mm256_sqrt_ps,
+    _mm256_cmp_ps,
+    _mm256_blendv_ps,
+    _mm256_movemask_ps,
+    _mm256_castsi256_ps(_mm256_set1_epi32(-1))
+);
+
+impl Vector for F64x4 {
+    type Narrow = F32x4;
+    #[inline(always)]
+    fn narrow(self) -> F32x4 {
+        // Rounds to nearest, ties to even (the default MXCSR), as `as f32`.
+        // SAFETY: see the module comment.
+        F32x4(unsafe { _mm256_cvtpd_ps(self.0) })
+    }
+    #[inline(always)]
+    fn widen(narrow: F32x4) -> Self {
+        // SAFETY: see the module comment.
+        F64x4(unsafe { _mm256_cvtps_pd(narrow.0) })
+    }
+    #[inline(always)]
+    fn narrow_mask(mask: M64x4) -> M32x4 {
+        // All-ones lanes stay all-ones (a NaN), zero lanes zero: narrowed as
+        // bits, not as values, through the lane bits.
+        // SAFETY: see the module comment.
+        M32x4(unsafe {
+            let bits = _mm_set1_epi32(_mm256_movemask_pd(mask.0));
+            let lane = _mm_setr_epi32(1, 2, 4, 8);
+            _mm_castsi128_ps(_mm_cmpeq_epi32(_mm_and_si128(bits, lane), lane))
+        })
+    }
+}
+
+impl Vector for F64x8 {
+    type Narrow = F32x8;
+    #[inline(always)]
+    fn narrow(self) -> F32x8 {
+        // Rounds to nearest, ties to even (the default MXCSR), as `as f32`.
+        // SAFETY: see the module comment.
+        F32x8(unsafe { _mm512_cvtpd_ps(self.0) })
+    }
+    #[inline(always)]
+    fn widen(narrow: F32x8) -> Self {
+        // SAFETY: see the module comment.
+        F64x8(unsafe { _mm512_cvtps_pd(narrow.0) })
+    }
+    #[inline(always)]
+    fn narrow_mask(mask: M64x8) -> M32x8 {
+        // SAFETY: see the module comment.
+        M32x8(unsafe {
+            let bits = _mm256_set1_epi32(i32::from(mask.0));
+            let lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+            _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(bits, lane), lane))
+        })
     }
 }
 

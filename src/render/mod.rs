@@ -695,9 +695,20 @@ mod tests {
             let Samples::Fixed(n) = scene.samples else {
                 panic!("fixed")
             };
+            // f64 shading, and f32 shading on as many f32 lanes.
+            assert!(lanes_equal_scalar::<f64>(&scene, n) >= 1);
+            assert!(lanes_equal_scalar::<f32>(&scene, n) >= 1);
+        }
+    }
+
+    /// Every pixel of `scene` at `n` rays: the rows and the pixel kernel on
+    /// each instruction set against the scalar [`Tracer::pixel`].
+    fn lanes_equal_scalar<T: Real>(scene: &Scene, n: u32) -> usize {
+        let scene = scene.clone();
+        {
             let offsets = sample_pattern(n);
-            let mut tracer = Tracer::<f64>::new(&scene, &RenderOptions::default());
-            let ran = lanes::for_each_isa(|isa| {
+            let mut tracer = Tracer::<T>::new(&scene, &RenderOptions::default());
+            lanes::for_each_isa(|isa| {
                 tracer.isa = isa;
                 let (pixels, _) = tracer
                     .run_rows(&scene, 0..scene.height as usize, None)
@@ -715,15 +726,14 @@ mod tests {
                         assert_eq!(lanes, scalar, "({x}, {y}) {isa:?}");
                     }
                 }
-            });
-            assert!(ran >= 1);
+            })
         }
     }
 
     /// [`Tracer::pixel_lanes`] as a kernel.
-    struct PixelLanes<'a>(&'a Tracer<f64>, u32, u32, &'a [[f64; 2]]);
+    struct PixelLanes<'a, T>(&'a Tracer<T>, u32, u32, &'a [[f64; 2]]);
 
-    impl LaneKernel for PixelLanes<'_> {
+    impl<T: Real> LaneKernel for PixelLanes<'_, T> {
         type Output = [f64; 4];
         #[inline(always)]
         fn run<V: Vector>(self) -> [f64; 4] {

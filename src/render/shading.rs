@@ -25,7 +25,7 @@
 
 use glam::DVec3;
 
-use crate::lanes::{Lanes, Mask, Scalar, Simd, Vector, VectorMask, MAX_LANES};
+use crate::lanes::{Lanes, Mask, Scalar, Simd, Vector, VectorMask};
 use crate::scene::{Light, Material, Rgb};
 
 /// The float types the shading runs in.
@@ -38,7 +38,7 @@ pub trait Real: Scalar {
     fn to_f64_exact(self) -> f64;
     /// [`Shader::shade_lanes`] of the f64 lanes of `active`, widened exactly to
     /// f64 lanes (other lanes unspecified).
-    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<Lanes<f32, MAX_LANES>>>(
+    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<V::Narrow>>(
         shader: &Shader<Self>,
         active: V::Mask,
         point: [V; 3],
@@ -56,10 +56,10 @@ impl Real for f32 {
     fn to_f64_exact(self) -> f64 {
         f64::from(self)
     }
-    /// Narrowed to f32 lanes of the portable vector (the chart variant has no
-    /// f32 intrinsics), shaded, and widened back.
+    /// Narrowed to as many f32 lanes of the same instruction set (rounded
+    /// as `as f32` rounds), shaded, and widened back (exactly).
     #[inline(always)]
-    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<Lanes<f32, MAX_LANES>>>(
+    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<V::Narrow>>(
         shader: &Shader<f32>,
         active: V::Mask,
         point: [V; 3],
@@ -67,18 +67,18 @@ impl Real for f32 {
         to_eye: [V; 3],
         occluder: &O,
     ) -> [V; 3] {
-        type F32s = Lanes<f32, MAX_LANES>;
-        let narrow = |v: [V; 3]| -> [F32s; 3] {
-            let [x, y, z] = v.map(|c| c.to_array());
-            [
-                F32s::from_fn(|i| x[i] as f32),
-                F32s::from_fn(|i| y[i] as f32),
-                F32s::from_fn(|i| z[i] as f32),
-            ]
-        };
-        let on = Mask(std::array::from_fn(|i| i < V::N && active.lane(i)));
-        let out = shader.shade_lanes(on, narrow(point), narrow(normal), narrow(to_eye), occluder);
-        out.map(|c| V::from_fn(|i| f64::from(c.0[i])))
+        // (No closures: see `crate::lanes`.)
+        let [px, py, pz] = point;
+        let [nx, ny, nz] = normal;
+        let [ex, ey, ez] = to_eye;
+        let [r, g, b] = shader.shade_lanes(
+            V::narrow_mask(active),
+            [px.narrow(), py.narrow(), pz.narrow()],
+            [nx.narrow(), ny.narrow(), nz.narrow()],
+            [ex.narrow(), ey.narrow(), ez.narrow()],
+            occluder,
+        );
+        [V::widen(r), V::widen(g), V::widen(b)]
     }
 }
 
@@ -91,7 +91,7 @@ impl Real for f64 {
         self
     }
     #[inline(always)]
-    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<Lanes<f32, MAX_LANES>>>(
+    fn shade_lanes<V: Vector, O: Occluder<V> + Occluder<V::Narrow>>(
         shader: &Shader<f64>,
         active: V::Mask,
         point: [V; 3],
