@@ -145,7 +145,7 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
 
 fn median_time(mut f: impl FnMut()) -> Duration {
     f();
-    let mut times: Vec<Duration> = (0..5)
+    let mut times: Vec<Duration> = (0..9)
         .map(|_| {
             let t = Instant::now();
             f();
