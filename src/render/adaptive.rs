@@ -15,17 +15,20 @@
 //! Refined pixels are re-rendered in pass 2 with the full `max`-ray pattern, so
 //! they equal a fixed-`max` render of that pixel bit for bit.
 //!
-//! With `refinement: "graded"` a refined pixel whose own four rays met one
-//! surface takes the 4 x 4 grid first and keeps its value (a fixed-16 render's,
-//! bit for bit) unless that step is still uncertain: its 16 rays met more than
-//! one surface, or a surface none of the 3 x 3 pixels' pass-1 rays share with
-//! them (an edge between sample rows), or its display value moved by more than
-//! the tolerance from the four-ray mean. For a smooth pixel the 2 x 2 and 4 x 4
-//! grids are midpoint rules of spacing h and h / 2, whose errors fall as h², so
-//! the 16-ray error is about a third of that move: a third of the tolerance.
-//! Pixels whose own four rays met two surfaces go straight to the full pattern
-//! (coverage needs it). The cell-centre grids 2 x 2, 4 x 4 and 8 x 8 share no
-//! point, so no ray is reused: a pixel that goes on to 64 costs 84 rays.
+//! With [`Refinement::Graded`] (a library variant, for the chart) a refined
+//! pixel takes the 4 x 4 grid first, unless it holds an edge: its own four
+//! rays met two surfaces or jumped, or a neighbour's pass-1 value lies a jump
+//! away (the 4 x 4 grid's outer rays are 1/8 pixel from the border, the 8 x 8
+//! grid's 1/16: a sliver of an edge between the two is missed by 16 rays and
+//! seen by 64). It keeps the 16-ray value (a fixed-16 render's, bit for bit)
+//! unless that step is still uncertain: its 16 rays met more than one surface,
+//! or one that none of the 3 x 3 pixels' pass-1 rays share, or its display
+//! value moved by more than the tolerance from the four-ray mean. For a
+//! smooth pixel the 2 x 2 and 4 x 4 grids are midpoint rules of spacing h and
+//! h / 2, whose errors fall as h², so the 16-ray error is about a third of
+//! that move. Edges and the uncertain take the full pattern. The cell-centre
+//! grids 2 x 2, 4 x 4 and 8 x 8 share no point, so no ray is reused: a pixel
+//! that goes on to 64 costs 84 rays.
 
 use std::ops::Range;
 use std::sync::atomic::AtomicBool;
@@ -261,29 +264,6 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
     }
 }
 
-/// Pass 2 over one row: every pixel to re-render with the full pattern, `N`
-/// rays at once.
-struct RefineRow<'a, T> {
-    tracer: &'a Tracer<T>,
-    y: u32,
-    fine: &'a [[f64; 2]],
-    rerender: &'a [bool],
-    row: &'a mut [[f64; 4]],
-}
-
-impl<T: Real> LaneKernel for RefineRow<'_, T> {
-    type Output = ();
-
-    #[inline(always)]
-    fn run<V: Vector>(self) {
-        for (x, (out, &again)) in self.row.iter_mut().zip(self.rerender).enumerate() {
-            if again {
-                *out = self.tracer.pixel_lanes::<V>(x as u32, self.y, self.fine);
-            }
-        }
-    }
-}
-
 /// The largest display-space change between two linear premultiplied pixels
 /// (alpha as it is).
 fn display_change(table: &[f32], a: &[f64; 4], b: &[f64; 4], scale: f64) -> f64 {
@@ -293,10 +273,11 @@ fn display_change(table: &[f32], a: &[f64; 4], b: &[f64; 4], scale: f64) -> f64 
     f64::from(colour).max((a[3] - b[3]).abs())
 }
 
-/// Pass 2 of graded refinement over one row: the 4 x 4 grid for each pixel to
-/// refine whose four rays met one surface, the full pattern where that is
-/// still uncertain or the four rays met two (see the module's documentation).
-struct GradedRow<'a, T> {
+/// Pass 2 over one row: each pixel's planned pattern ([`Taken::Full`] is
+/// traced; [`Taken::Middle`] is traced and kept, or followed by the full
+/// pattern where it is still uncertain: see the module's documentation),
+/// `N` rays at once. `taken` holds the plan on entry, the outcome on return.
+struct RefineRow<'a, T> {
     tracer: &'a Tracer<T>,
     y: u32,
     middle: &'a [[f64; 2]],
@@ -304,9 +285,6 @@ struct GradedRow<'a, T> {
     tolerance: f64,
     scale: f64,
     table: &'a [f32],
-    rerender: &'a [bool],
-    /// Which pixels of the row go straight to the full pattern.
-    direct: &'a [bool],
     /// Pass 1's surface sets of the rows above, of this row and below (the
     /// row itself where there is none).
     seen: [&'a [u8]; 3],
@@ -315,40 +293,34 @@ struct GradedRow<'a, T> {
     taken: &'a mut [Taken],
 }
 
-impl<T: Real> LaneKernel for GradedRow<'_, T> {
+impl<T: Real> LaneKernel for RefineRow<'_, T> {
     type Output = ();
 
     #[inline(always)]
     fn run<V: Vector>(self) {
         let width = self.row.len();
         for x in 0..width {
-            if !self.rerender[x] {
-                self.taken[x] = Taken::Coarse;
-                continue;
-            }
-            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
-            let settled = !self.direct[x] && {
+            if self.taken[x] == Taken::Middle {
                 let (mean, surfaces) =
                     self.tracer
                         .pixel_and_surfaces_lanes::<V>(x as u32, self.y, self.middle);
+                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
                 let shared = self
                     .seen
                     .iter()
                     .all(|row| row[x0..=x1].iter().all(|&s| s & surfaces != 0));
-                let still = surfaces.count_ones() == 1
+                let settled = surfaces.count_ones() == 1
                     && shared
                     && display_change(self.table, &mean, &self.row[x], self.scale)
                         <= self.tolerance;
-                if still {
+                if settled {
                     self.row[x] = mean;
+                } else {
+                    self.taken[x] = Taken::Full;
                 }
-                still
-            };
-            if settled {
-                self.taken[x] = Taken::Middle;
-            } else {
+            }
+            if self.taken[x] == Taken::Full {
                 self.row[x] = self.tracer.pixel_lanes::<V>(x as u32, self.y, self.fine);
-                self.taken[x] = Taken::Full;
             }
         }
     }
@@ -436,40 +408,10 @@ pub(super) fn run<T: Real>(
             }
         });
 
-    // With `max` at most 16 there is no step between 4 rays and `max`.
-    if refinement == Refinement::Full || max <= MIDDLE_RAYS {
-        pixels
-            .par_chunks_mut(width)
-            .zip(rerender.par_chunks(width))
-            .enumerate()
-            .for_each(|(band_y, (row, rerender))| {
-                if cancelled(cancel).is_err() {
-                    return;
-                }
-                let kernel = RefineRow {
-                    tracer,
-                    y: (rows.start + band_y) as u32,
-                    fine: &fine,
-                    rerender,
-                    row,
-                };
-                lanes::dispatch(tracer.isa, kernel);
-            });
-        cancelled(cancel)?;
-        // The pattern of each pixel: what the AOV layers must sample too.
-        let taken = rerender
-            .iter()
-            .map(|&again| if again { Taken::Full } else { Taken::Coarse })
-            .collect();
-        return Ok((pixels, taken));
-    }
-
-    // Which of them hold an edge and go straight to the full pattern: their
-    // own rays met two surfaces or jumped, or a neighbour's pass-1 value lies
-    // a jump away (an edge between their rays; the 4 x 4 grid's outer rays
-    // are 1/8 pixel from the border, the 8 x 8 grid's 1/16: a sliver of an
-    // edge between the two is missed by 16 rays and seen by 64).
+    // The plan: which pattern each pixel takes (see the module's
+    // documentation); with `max` at most 16 there is no step between.
     let table = display_table();
+    let graded = refinement == Refinement::Graded && max > MIDDLE_RAYS;
     let mean_row = |yy: usize| -> &[[f64; 4]] {
         let image_y = seen_rows.start + yy;
         if image_y < rows.start {
@@ -480,41 +422,45 @@ pub(super) fn run<T: Real>(
             &pixels[(image_y - rows.start) * width..][..width]
         }
     };
-    let direct: Vec<bool> = (0..width * rows.len())
+    // A graded pixel holds an edge when its own rays met two surfaces or
+    // jumped, or a neighbour's pass-1 value lies a jump away.
+    let holds_edge = |x: usize, y: usize| {
+        if refine[y * width + x] == Refine::Neighbourhood {
+            return true;
+        }
+        let own = &mean_row(y)[x];
+        let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+        (y.saturating_sub(1)..=(y + 1).min(last)).any(|yy| {
+            mean_row(yy)[x0..=x1]
+                .iter()
+                .any(|m| display_change(table, own, m, scale) > 16.0 * tolerance)
+        })
+    };
+    let mut taken: Vec<Taken> = (0..width * rows.len())
         .into_par_iter()
         .map(|k| {
             let (x, y) = (k % width, rows.start + k / width - seen_rows.start);
-            if !rerender[k] {
-                return false;
+            match (rerender[k], graded) {
+                (false, _) => Taken::Coarse,
+                (true, false) => Taken::Full,
+                (true, true) if holds_edge(x, y) => Taken::Full,
+                (true, true) => Taken::Middle,
             }
-            if refine[y * width + x] == Refine::Neighbourhood {
-                return true;
-            }
-            let own = &mean_row(y)[x];
-            let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
-            (y.saturating_sub(1)..=(y + 1).min(last)).any(|yy| {
-                mean_row(yy)[x0..=x1]
-                    .iter()
-                    .any(|m| display_change(table, own, m, scale) > 16.0 * tolerance)
-            })
         })
         .collect();
 
     let middle = sample_pattern(MIDDLE_RAYS);
-    let mut taken = vec![Taken::Coarse; width * rows.len()];
     pixels
         .par_chunks_mut(width)
-        .zip(rerender.par_chunks(width))
-        .zip(direct.par_chunks(width))
         .zip(taken.par_chunks_mut(width))
         .enumerate()
-        .for_each(|(band_y, (((row, rerender), direct), taken))| {
+        .for_each(|(band_y, (row, taken))| {
             if cancelled(cancel).is_err() {
                 return;
             }
             let y = rows.start + band_y - seen_rows.start;
             let seen_row = |yy: usize| &seen[yy * width..(yy + 1) * width];
-            let kernel = GradedRow {
+            let kernel = RefineRow {
                 tracer,
                 y: (rows.start + band_y) as u32,
                 middle: &middle,
@@ -522,8 +468,6 @@ pub(super) fn run<T: Real>(
                 tolerance,
                 scale,
                 table,
-                rerender,
-                direct,
                 seen: [
                     seen_row(y.saturating_sub(1)),
                     seen_row(y),
@@ -535,6 +479,7 @@ pub(super) fn run<T: Real>(
             lanes::dispatch(tracer.isa, kernel);
         });
     cancelled(cancel)?;
+    // The pattern of each pixel: what the AOV layers must sample too.
     Ok((pixels, taken))
 }
 
