@@ -56,7 +56,7 @@ pub(super) enum Taken {
 }
 
 /// Rays of the graded refinement's middle step (the 4 x 4 grid).
-const MIDDLE_RAYS: u32 = 16;
+pub(super) const MIDDLE_RAYS: u32 = 16;
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
 /// OETF (a decision aid only; it never reaches an output file).

@@ -12,7 +12,7 @@ use std::sync::atomic::AtomicBool;
 
 use glam::DVec3;
 
-use super::adaptive::Taken;
+use super::adaptive::{Taken, MIDDLE_RAYS};
 use super::shading::{to_film, NoShadows, Terms};
 use super::{cancelled, sample_pattern, Cancelled, RenderOptions, Seen, Tracer};
 use crate::film::{par_rows, par_rows_beside, Film, LayerFilm, LayerPixel, RowWriter};
@@ -47,7 +47,7 @@ pub(super) fn band(
     let max = scene.samples.max_per_pixel();
     let patterns = Patterns {
         coarse: sample_pattern(4),
-        middle: sample_pattern(16),
+        middle: sample_pattern(MIDDLE_RAYS),
         full: sample_pattern(max.max(4)),
     };
     let width = scene.width as usize;

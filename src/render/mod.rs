@@ -704,30 +704,27 @@ mod tests {
     /// Every pixel of `scene` at `n` rays: the rows and the pixel kernel on
     /// each instruction set against the scalar [`Tracer::pixel`].
     fn lanes_equal_scalar<T: Real>(scene: &Scene, n: u32) -> usize {
-        let scene = scene.clone();
-        {
-            let offsets = sample_pattern(n);
-            let mut tracer = Tracer::<T>::new(&scene, &RenderOptions::default());
-            lanes::for_each_isa(|isa| {
-                tracer.isa = isa;
-                let (pixels, _) = tracer
-                    .run_rows(&scene, 0..scene.height as usize, None)
-                    .expect("not cancelled");
-                let film = Film {
-                    width: scene.width,
-                    height: scene.height,
-                    pixels,
-                };
-                for y in 0..scene.height {
-                    for x in 0..scene.width {
-                        let scalar = tracer.pixel(x, y, &offsets);
-                        assert_eq!(film.pixel(x, y), scalar, "({x}, {y}) {isa:?}");
-                        let lanes = lanes::dispatch(isa, PixelLanes(&tracer, x, y, &offsets));
-                        assert_eq!(lanes, scalar, "({x}, {y}) {isa:?}");
-                    }
+        let offsets = sample_pattern(n);
+        let mut tracer = Tracer::<T>::new(scene, &RenderOptions::default());
+        lanes::for_each_isa(|isa| {
+            tracer.isa = isa;
+            let (pixels, _) = tracer
+                .run_rows(scene, 0..scene.height as usize, None)
+                .expect("not cancelled");
+            let film = Film {
+                width: scene.width,
+                height: scene.height,
+                pixels,
+            };
+            for y in 0..scene.height {
+                for x in 0..scene.width {
+                    let scalar = tracer.pixel(x, y, &offsets);
+                    assert_eq!(film.pixel(x, y), scalar, "({x}, {y}) {isa:?}");
+                    let lanes = lanes::dispatch(isa, PixelLanes(&tracer, x, y, &offsets));
+                    assert_eq!(lanes, scalar, "({x}, {y}) {isa:?}");
                 }
-            })
-        }
+            }
+        })
     }
 
     /// [`Tracer::pixel_lanes`] as a kernel.
@@ -753,21 +750,32 @@ mod tests {
         // Fixed and adaptive (whose verdicts read the rows beyond a band),
         // with and without layers, in f64 and f32, bands of 1, 5 and 7 rows
         // (19 is not a multiple of either: a short last band).
-        for body in [
-            &br#"{"width":23,"height":19,"samples":4,"floor":true,"shadows":true}"#[..],
-            br#"{"width":23,"height":19,"samples":"auto","floor":true,"geometry":"torus"}"#,
-            br#"{"width":23,"height":19,"samples":"auto","geometry":"cube"}"#,
-            br#"{"width":23,"height":19,"samples":"auto","floor":true,"geometry":"cylinder"}"#,
+        // Graded refinement (a library variant) on the cylinder.
+        use crate::scene::Refinement::{Full, Graded};
+        for (body, refinement) in [
+            (
+                &br#"{"width":23,"height":19,"samples":4,"floor":true,"shadows":true}"#[..],
+                Full,
+            ),
+            (
+                br#"{"width":23,"height":19,"samples":"auto","floor":true,"geometry":"torus"}"#,
+                Full,
+            ),
+            (
+                br#"{"width":23,"height":19,"samples":"auto","geometry":"cube"}"#,
+                Full,
+            ),
+            (
+                br#"{"width":23,"height":19,"samples":"auto","floor":true,"geometry":"cylinder"}"#,
+                Graded,
+            ),
         ] {
             let mut scene = crate::scene::parse(body).expect("valid");
-            // The cylinder's with graded refinement (a library variant).
-            if let (Samples::Auto { tolerance, max, .. }, true) =
-                (scene.samples, body.ends_with(br#""cylinder"}"#))
-            {
+            if let Samples::Auto { tolerance, max, .. } = scene.samples {
                 scene.samples = Samples::Auto {
                     tolerance,
                     max,
-                    refinement: crate::scene::Refinement::Graded,
+                    refinement,
                 };
             }
             for precision in [ShadingPrecision::Double, ShadingPrecision::Single] {
