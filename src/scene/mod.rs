@@ -145,8 +145,10 @@ pub enum Refinement {
     /// its bytes are those of every earlier `"auto"` answer).
     #[default]
     Full,
-    /// Through the 4 x 4 grid first: a pixel that 16 rays settle keeps the
-    /// 16-ray value; the rest take the full pattern.
+    /// Through the 4 x 4 grid first, except pixels that hold an edge: a
+    /// pixel that 16 rays settle keeps the 16-ray value; the rest take the
+    /// full pattern. A library variant for the speed-accuracy chart (no
+    /// request field: measured, it saves almost nothing at the same accuracy).
     Graded,
 }
 
