@@ -35,8 +35,6 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
-    /// Exit 0 if the service at `--addr` answers GET /healthz with 200 (for
-    /// container health checks: the runtime image has no curl).
     /// Render a library of requests into a directory: several at once on
     /// every core, a progress bar, resumable (what is already there with the
     /// same request is skipped), shardable across machines.
@@ -58,6 +56,8 @@ enum Command {
     /// Print the OpenAPI 3.1 document the service serves with its default
     /// limits (`docs/openapi.json` is this output).
     Openapi,
+    /// Exit 0 if the service at `--addr` answers GET /healthz with 200 (for
+    /// container health checks: the runtime image has no curl).
     Healthcheck {
         /// The service's address; an unspecified IP (0.0.0.0) means this host.
         #[arg(long, env = "SWATCH_ADDR", default_value = "127.0.0.1:8080")]

@@ -137,3 +137,34 @@ fn an_unknown_extension_without_a_format_is_an_invalid_request() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains(".png or .exr"));
 }
+
+#[test]
+fn each_command_in_the_help_says_what_it_does() {
+    let output = swatch().arg("--help").output().expect("run");
+    assert!(output.status.success());
+    let help = String::from_utf8_lossy(&output.stdout);
+    // One line per command: its name, then its own summary (a doc comment
+    // once drifted onto the command above it).
+    let summary = |command: &str| -> String {
+        help.lines()
+            .map(str::trim_start)
+            .find_map(|line| line.strip_prefix(command))
+            .filter(|rest| rest.starts_with(' '))
+            .map(|rest| rest.trim().to_owned())
+            .unwrap_or_else(|| panic!("no line for {command}:\n{help}"))
+    };
+    assert!(
+        summary("render-many").starts_with("Render a library"),
+        "{help}"
+    );
+    assert!(
+        summary("healthcheck").starts_with("Exit 0 if the service"),
+        "{help}"
+    );
+    for command in ["serve", "render", "openapi"] {
+        assert!(
+            !summary(command).is_empty(),
+            "{command} has no summary:\n{help}"
+        );
+    }
+}
