@@ -26,12 +26,13 @@
 //! scene    -> geometry, encode, colour
 //!                                 (serde only in scene/json.rs; lowers the wire's
 //!                                  output fields into encode's option types)
-//! encode   -> film, colour        (Format, Encoding, PNG/EXR codecs: nothing of
+//! encode   -> film, colour, lanes (Format, Encoding, PNG/EXR codecs: nothing of
 //!                                  requests, shapes or lights)
 //! geometry -> lanes               (presets and their facts, shapes, intersections)
 //! film     -> nothing             (premultiplied linear RGBA, f64)
 //! colour   -> nothing             (transfer functions: the sRGB OETF and EOTF)
-//! lanes    -> nothing             (N floats at once; run-time SIMD dispatch)
+//! lanes    -> nothing             (N floats at once; run-time SIMD dispatch;
+//!                                  step-table lookups for the quantiser)
 //! ```
 //!
 //! # Architecture invariants

@@ -203,15 +203,18 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
             }
         }
     } else if scale == 1.0 {
-        // The encoder's common case, on the fixed-size 8-bit table.
-        let t = EightBit::get();
-        for (o, &[r, g, b, a]) in out.chunks_exact_mut(4).zip(pixels) {
-            let rgba = if a == 1.0 {
-                [t.code(r), t.code(g), t.code(b), 255]
-            } else {
-                codes(q, scale, [r, g, b, a]).map(|c| c as u8)
-            };
-            o.copy_from_slice(&rgba);
+        // The encoder's common case: every sample of the row through the
+        // 8-bit table on vector lanes, alpha too, which is exact where alpha
+        // is 1 (its OETF code, 255, is its linear code); other pixels are
+        // then coded again one by one.
+        EightBit::get().codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
+        // A branch-free scan first (it vectorises): most rows are opaque.
+        if !pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0)) {
+            for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+                if pixel[3] != 1.0 {
+                    o.copy_from_slice(&codes(q, scale, pixel).map(|c| c as u8));
+                }
+            }
         }
     } else {
         for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
@@ -292,4 +295,68 @@ pub fn write_png(
         writer.finish()?;
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::encode::quantise::reference_code;
+
+    /// The contract's rule for one premultiplied pixel, written out in f64
+    /// with the OETF itself (no tables): straight colour, exposure, clamp.
+    fn contract_codes([r, g, b, a]: [f64; 4], scale: f64) -> [u8; 4] {
+        if a.is_nan() || a <= 0.0 {
+            return [0; 4];
+        }
+        let code = |c: f64| {
+            let v = c / a * scale;
+            let v = if v > 0.0 { v.min(1.0) } else { 0.0 };
+            reference_code(v, 255) as u8
+        };
+        let alpha = (a.min(1.0) * 255.0 + 0.5).floor() as u8;
+        [code(r), code(g), code(b), alpha]
+    }
+
+    #[test]
+    fn eight_bit_rows_have_the_contract_codes_for_every_alpha_and_awkward_value() {
+        // Values at and beside every code's rounding tie (found through the
+        // EOTF, not the quantiser's tables), a sweep, and the awkward ones.
+        let mut values = vec![0.0, -0.0, -1.0, f64::NAN, f64::INFINITY, 1.0, 1.5, 5e-324];
+        for k in 1..=255u32 {
+            let tie = crate::colour::srgb_decode((f64::from(k) - 0.5) / 255.0);
+            for d in -2i64..=2 {
+                values.push(f64::from_bits((tie.to_bits() as i64 + d) as u64));
+            }
+        }
+        values.extend((0..2000).map(|i| f64::from(i) / 1999.0));
+        let alphas = [1.0, 1.0, 1.0, 0.5, 0.0, f64::NAN, 0.25, 1.0, 0.999];
+        let mut pixels = Vec::new();
+        for (i, w) in values.windows(3).enumerate() {
+            let a = alphas[i % alphas.len()];
+            // Premultiplied: colour times alpha where alpha is a number.
+            let p = if a.is_nan() { 0.0 } else { a };
+            pixels.push([w[0] * p, w[1] * p, w[2] * p, a]);
+        }
+        for scale_stops in [0.0, 1.0, -2.5] {
+            let options = PngOptions {
+                exposure: scale_stops,
+                ..PngOptions::default()
+            };
+            let scale = f64::exp2(scale_stops);
+            // Odd widths: every vector kernel ends on a tail.
+            for width in [1, 7, 13, pixels.len()] {
+                for row in pixels.chunks(width) {
+                    let mut out = vec![0xAA; row.len() * 4];
+                    quantise_rows(row, &options, &mut out);
+                    for (o, &pixel) in out.chunks_exact(4).zip(row) {
+                        assert_eq!(
+                            o,
+                            contract_codes(pixel, scale),
+                            "{pixel:?} at 2^{scale_stops}"
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

@@ -18,6 +18,7 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 
 use crate::colour::{pq_decode, pq_encode, srgb_decode, srgb_encode};
+use crate::lanes::StepTable;
 
 /// The transfer function a quantiser encodes with.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -220,17 +221,11 @@ impl Quantiser {
     }
 }
 
-/// The 8-bit lookup with fixed-size tables: the same codes as
-/// [`Quantiser::eight`], without bounds checks in the loop (a `u8` code indexes
-/// 256 thresholds and a masked bucket index 4096 buckets, which the compiler
-/// can prove in range). This is the PNG encoder's inner loop.
+/// The 8-bit sRGB lookup as a [`StepTable`]: the same codes as
+/// [`Quantiser::eight`], with fixed-size tables (no bounds checks) and a
+/// vector kernel for whole rows. This is the PNG encoder's inner loop.
 pub struct EightBit {
-    /// Code at each bucket's lowest value (beyond the last bucket: 255).
-    buckets: Box<[u8; 4096]>,
-    /// `thresholds[k]`: smallest L with code > k; `thresholds[255] = +inf`.
-    thresholds: Box<[f64; 256]>,
-    first: u64,
-    shift: u32,
+    table: StepTable,
 }
 
 impl EightBit {
@@ -239,17 +234,9 @@ impl EightBit {
         static T: OnceLock<EightBit> = OnceLock::new();
         T.get_or_init(|| {
             let q = Quantiser::eight();
-            let mut buckets = Box::new([255u8; 4096]);
-            for (slot, &code) in buckets.iter_mut().zip(&q.buckets) {
-                *slot = code as u8;
-            }
-            let mut thresholds = Box::new([f64::INFINITY; 256]);
-            thresholds.copy_from_slice(&q.thresholds[..256]);
+            let buckets: Vec<u8> = q.buckets.iter().map(|&code| code as u8).collect();
             EightBit {
-                buckets,
-                thresholds,
-                first: LOWEST_BITS >> q.shift,
-                shift: q.shift,
+                table: StepTable::new(LOWEST_BITS >> q.shift, q.shift, &buckets, &q.thresholds),
             }
         })
     }
@@ -257,10 +244,12 @@ impl EightBit {
     /// [`Quantiser::code`] at 8 bits.
     #[inline]
     pub fn code(&self, l: f64) -> u8 {
-        let l = if l > 0.0 { l.min(1.0) } else { 0.0 };
-        let bucket = (l.to_bits() >> self.shift).saturating_sub(self.first) as usize;
-        let start = self.buckets[bucket & 4095];
-        start + u8::from(l >= self.thresholds[usize::from(start)])
+        self.table.code(l)
+    }
+
+    /// `out[i] = self.code(ls[i])`, several values at once.
+    pub fn codes(&self, ls: &[f64], out: &mut [u8]) {
+        self.table.codes(ls, out);
     }
 }
 
@@ -308,26 +297,31 @@ mod tests {
     }
 
     #[test]
-    fn the_fixed_eight_bit_table_gives_the_quantiser_codes() {
+    fn the_eight_bit_step_table_gives_the_quantiser_codes_on_every_isa() {
         let (q, t) = (Quantiser::eight(), EightBit::get());
+        let mut values = vec![-1.0, f64::NAN, f64::INFINITY, 0.0, -0.0, 2.0, 5e-324];
         let mut bits = 0u64;
         while bits <= 1f64.to_bits() + (1 << 40) {
-            let l = f64::from_bits(bits);
-            assert_eq!(u16::from(t.code(l)), q.code(l), "L = {l:e}");
+            values.push(f64::from_bits(bits));
             bits += (1 << 36) + 12345;
         }
         for &th in &q.thresholds[..255] {
-            for l in [
-                th,
-                f64::from_bits(th.to_bits() - 1),
-                f64::from_bits(th.to_bits() + 1),
-            ] {
-                assert_eq!(u16::from(t.code(l)), q.code(l), "L = {l:e}");
+            for d in [-1i64, 0, 1] {
+                values.push(f64::from_bits((th.to_bits() as i64 + d) as u64));
             }
         }
-        for l in [-1.0, f64::NAN, f64::INFINITY, 0.0, -0.0, 2.0] {
-            assert_eq!(u16::from(t.code(l)), q.code(l), "L = {l:e}");
+        let expected: Vec<u16> = values.iter().map(|&l| q.code(l)).collect();
+        for (&l, &code) in values.iter().zip(&expected) {
+            assert_eq!(u16::from(t.code(l)), code, "L = {l:e}");
         }
+        let ran = crate::lanes::for_each_isa(|isa| {
+            let mut out = vec![0; values.len()];
+            t.table.codes_with(isa, &values, &mut out);
+            for ((&l, &code), &got) in values.iter().zip(&expected).zip(&out) {
+                assert_eq!(u16::from(got), code, "{isa:?}: L = {l:e}");
+            }
+        });
+        assert!(ran >= 1);
     }
 
     #[test]

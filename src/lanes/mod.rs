@@ -343,6 +343,9 @@ impl<const N: usize> VectorMask for Mask<N> {
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
+mod step;
+pub use step::StepTable;
+
 /// Work that runs on vector lanes, for [`dispatch`] to pick the vector type
 /// and instruction set at run time.
 pub trait LaneKernel {

@@ -11,7 +11,8 @@
 use std::arch::x86_64::*;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
-use super::{LaneKernel, Simd, Vector, VectorMask, MAX_LANES};
+use super::step::{BUCKETS, CODE_SHIFT, OFFSET};
+use super::{LaneKernel, Simd, StepTable, Vector, VectorMask, MAX_LANES};
 
 /// 4 f64 lanes in an AVX register.
 #[derive(Clone, Copy, Debug)]
@@ -611,4 +612,116 @@ unsafe fn run_avx512<K: LaneKernel>(kernel: K) -> K::Output {
 #[target_feature(enable = "avx2")]
 unsafe fn run_avx2<K: LaneKernel>(kernel: K) -> K::Output {
     kernel.run::<F64x4>()
+}
+
+impl Avx2 {
+    /// [`StepTable::codes_with`] on 4 lanes.
+    pub fn step_codes(self, table: &StepTable, xs: &[f64], out: &mut [u8]) {
+        // SAFETY: the token exists, so the CPU has AVX2.
+        unsafe { step_codes_avx2(table, xs, out) }
+    }
+}
+
+impl Avx512 {
+    /// [`StepTable::codes_with`] on 8 lanes.
+    pub fn step_codes(self, table: &StepTable, xs: &[f64], out: &mut [u8]) {
+        // SAFETY: the token exists, so the CPU has AVX-512F.
+        unsafe { step_codes_avx512(table, xs, out) }
+    }
+}
+
+/// [`StepTable::code`] of 8 values at a time. Indices are in range by
+/// construction, as in the scalar lookup: a bucket index is masked to
+/// `BUCKETS - 1`.
+#[target_feature(enable = "avx512f")]
+unsafe fn step_codes_avx512(table: &StepTable, xs: &[f64], out: &mut [u8]) {
+    let (entries, first, shift) = table.parts();
+    let whole = xs.len() / 8 * 8;
+    let (zero, one) = (_mm512_setzero_pd(), _mm512_set1_pd(1.0));
+    let count = _mm_cvtsi64_si128(i64::from(shift));
+    let first = _mm512_set1_epi64(first as i64);
+    let last_bucket = _mm512_set1_epi64(BUCKETS as i64 - 1);
+    let within = _mm512_set1_epi64((1i64 << shift) - 1);
+    let offset = _mm512_set1_epi64(OFFSET as i64);
+    let step = _mm512_set1_epi64(1);
+    for (x8, o8) in xs[..whole]
+        .chunks_exact(8)
+        .zip(out[..whole].chunks_exact_mut(8))
+    {
+        // SAFETY: `x8` holds 8 f64 and `o8` 8 bytes; the gather reads inside
+        // the table (see above).
+        unsafe {
+            let x = _mm512_loadu_pd(x8.as_ptr());
+            // maxpd returns its second operand for NaN and for -0.0 against
+            // 0.0: `if x > 0 { x } else { 0 }`, as the scalar clamp.
+            let bits = _mm512_castpd_si512(_mm512_min_pd(_mm512_max_pd(x, zero), one));
+            // Both operands are below 2^63: a signed max with 0 is the
+            // scalar saturating subtraction.
+            let bucket = _mm512_sub_epi64(_mm512_srl_epi64(bits, count), first);
+            let bucket = _mm512_and_si512(
+                _mm512_max_epi64(bucket, _mm512_setzero_si512()),
+                last_bucket,
+            );
+            let entry = _mm512_i64gather_epi64::<8>(bucket, entries.as_ptr().cast());
+            let past = _mm512_cmpge_epu64_mask(
+                _mm512_and_si512(bits, within),
+                _mm512_and_si512(entry, offset),
+            );
+            let code = _mm512_srli_epi64::<{ CODE_SHIFT }>(entry);
+            let code = _mm512_mask_add_epi64(code, past, code, step);
+            _mm_storel_epi64(o8.as_mut_ptr().cast(), _mm512_cvtepi64_epi8(code));
+        }
+    }
+    table.codes_scalar(&xs[whole..], &mut out[whole..]);
+}
+
+/// [`StepTable::code`] of 4 values at a time (indices in range as above).
+#[target_feature(enable = "avx2")]
+unsafe fn step_codes_avx2(table: &StepTable, xs: &[f64], out: &mut [u8]) {
+    let (entries, first, shift) = table.parts();
+    let whole = xs.len() / 4 * 4;
+    let (zero, one) = (_mm256_setzero_pd(), _mm256_set1_pd(1.0));
+    let count = _mm_cvtsi64_si128(i64::from(shift));
+    let first = _mm256_set1_epi64x(first as i64);
+    let last_bucket = _mm256_set1_epi64x(BUCKETS as i64 - 1);
+    let within = _mm256_set1_epi64x((1i64 << shift) - 1);
+    let offset = _mm256_set1_epi64x(OFFSET as i64);
+    let step = _mm256_set1_epi64x(1);
+    // Byte 0 of each 64-bit lane to bytes 0-1 (low half) and 2-3 (high half).
+    let pick = _mm256_setr_epi8(
+        0, 8, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, //
+        -1, -1, 0, 8, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1,
+    );
+    for (x4, o4) in xs[..whole]
+        .chunks_exact(4)
+        .zip(out[..whole].chunks_exact_mut(4))
+    {
+        // SAFETY: `x4` holds 4 f64 and `o4` 4 bytes; the gather reads inside
+        // the table (see above).
+        unsafe {
+            let x = _mm256_loadu_pd(x4.as_ptr());
+            let bits = _mm256_castpd_si256(_mm256_min_pd(_mm256_max_pd(x, zero), one));
+            let bucket = _mm256_sub_epi64(_mm256_srl_epi64(bits, count), first);
+            // AVX2 has no 64-bit max: keep the lanes above zero.
+            let positive = _mm256_cmpgt_epi64(bucket, _mm256_setzero_si256());
+            let bucket = _mm256_and_si256(_mm256_and_si256(bucket, positive), last_bucket);
+            let entry = _mm256_i64gather_epi64::<8>(entries.as_ptr().cast(), bucket);
+            // Offsets are below 2^56, so the signed comparison is the
+            // unsigned one; -1 where the value is short of the step.
+            let short = _mm256_cmpgt_epi64(
+                _mm256_and_si256(entry, offset),
+                _mm256_and_si256(bits, within),
+            );
+            let code = _mm256_srli_epi64::<{ CODE_SHIFT as i32 }>(entry);
+            let code = _mm256_add_epi64(_mm256_add_epi64(code, step), short);
+            let bytes = _mm256_shuffle_epi8(code, pick);
+            let bytes = _mm_or_si128(
+                _mm256_castsi256_si128(bytes),
+                _mm256_extracti128_si256::<1>(bytes),
+            );
+            let word = _mm_cvtsi128_si32(bytes) as u32;
+            o4.copy_from_slice(&word.to_le_bytes()[..4]);
+        }
+    }
+    table.codes_scalar(&xs[whole..], &mut out[whole..]);
 }

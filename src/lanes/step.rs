@@ -1,0 +1,231 @@
+//! A non-decreasing step function from f64 in [0, 1] to 8-bit codes, looked up
+//! exactly, several values at once: the PNG encoder's quantiser.
+//!
+//! Non-negative floats order as their bits, so a value's bucket (its exponent
+//! and top mantissa bits) is a shift and a subtraction. Each bucket holds at
+//! most one step, and its one table entry packs the code at the bucket's start
+//! (top byte) with where in the bucket the step is (the step's bits past the
+//! bucket's start, or the bucket's width if it has none): a lookup is one
+//! load and one integer comparison of the value's own low bits. The vector
+//! kernels gather one entry per lane (a threshold table beside the codes took
+//! a second, dependent gather, and measured 1.5 × slower); every lane gives
+//! the scalar [`StepTable::code`], which is the definition.
+
+use super::Isa;
+
+/// Buckets in a table (masking a bucket index with `BUCKETS - 1` proves it in
+/// range, so the scalar lookup has no bounds check).
+pub const BUCKETS: usize = 4096;
+
+/// An entry's code is its top byte; the rest is the step's offset.
+pub(super) const CODE_SHIFT: u32 = 56;
+
+/// The offset bits of an entry.
+pub(super) const OFFSET: u64 = (1 << CODE_SHIFT) - 1;
+
+/// The table of one step function with at most one step per bucket.
+#[derive(Clone, Debug)]
+pub struct StepTable {
+    /// Per bucket: `code << CODE_SHIFT | offset`, where a value in the bucket
+    /// has `code + 1` if its bits past the bucket's start are `>= offset`
+    /// (the bucket's width, never reached, where no step is inside); buckets
+    /// past the last one given hold 255 with no step.
+    entries: Box<[u64; BUCKETS]>,
+    /// The first bucket: `bits >> shift` of the lowest value it holds.
+    first: u64,
+    /// log2 of a bucket's width in f64 bit patterns (at most 52).
+    shift: u32,
+}
+
+impl StepTable {
+    /// The table whose bucket `b` holds the values with `bits >> shift ==
+    /// first + b` and has code `bucket_codes[b]` at its lowest value (values
+    /// below the first bucket take bucket 0), and whose `thresholds[k]` is the
+    /// smallest value with code > k, for k < 255.
+    ///
+    /// Panics unless the buckets reach 1.0, the thresholds are non-decreasing,
+    /// the first bucket has code 0 and no step (so values under it, which
+    /// share its entry, have code 0), and every bucket's code is right at its
+    /// start and the bucket holds at most one step.
+    pub fn new(first: u64, shift: u32, bucket_codes: &[u8], thresholds: &[f64]) -> StepTable {
+        assert!(shift <= 52, "buckets within one exponent");
+        assert!(
+            bucket_codes.len() <= BUCKETS,
+            "{} buckets",
+            bucket_codes.len()
+        );
+        assert!(
+            ((1f64.to_bits() >> shift) - first) < bucket_codes.len() as u64,
+            "the buckets stop short of 1.0"
+        );
+        assert!(thresholds.len() >= 255, "{} thresholds", thresholds.len());
+        let mut steps = [f64::INFINITY; 256];
+        steps[..255].copy_from_slice(&thresholds[..255]);
+        assert!(
+            steps.windows(2).all(|w| w[0] <= w[1]),
+            "thresholds out of order"
+        );
+        let width = 1u64 << shift;
+        let mut entries = Box::new([255 << CODE_SHIFT | width; BUCKETS]);
+        for (b, (entry, &code)) in entries.iter_mut().zip(bucket_codes).enumerate() {
+            let lowest = (first + b as u64) << shift;
+            let next = f64::from_bits(lowest + width);
+            let k = usize::from(code);
+            let start = f64::from_bits(lowest);
+            assert!(
+                (k == 0 || steps[k - 1] <= start) && start < steps[k],
+                "bucket {b}'s code {code} is not the code at its start"
+            );
+            assert!(
+                k == 255 || steps[k + 1] >= next,
+                "bucket {b} holds more than one step"
+            );
+            let offset = if steps[k] < next {
+                steps[k].to_bits() - lowest
+            } else {
+                width
+            };
+            assert!(
+                b > 0 || (k == 0 && offset == width),
+                "the first bucket has a step"
+            );
+            *entry = u64::from(code) << CODE_SHIFT | offset;
+        }
+        StepTable {
+            entries,
+            first,
+            shift,
+        }
+    }
+
+    /// The code of `x`, clamped to [0, 1] first (NaN gives the code of 0).
+    #[inline]
+    pub fn code(&self, x: f64) -> u8 {
+        let x = if x > 0.0 { x.min(1.0) } else { 0.0 };
+        let bits = x.to_bits();
+        let bucket = (bits >> self.shift).saturating_sub(self.first) as usize;
+        let entry = self.entries[bucket & (BUCKETS - 1)];
+        // A value below the first bucket shares its entry, which has no step.
+        let past = bits & ((1 << self.shift) - 1) >= entry & OFFSET;
+        (entry >> CODE_SHIFT) as u8 + u8::from(past)
+    }
+
+    /// `out[i] = self.code(xs[i])`, on the vectors of `isa` (or the best one
+    /// below it that this CPU has).
+    pub fn codes_with(&self, isa: Isa, xs: &[f64], out: &mut [u8]) {
+        assert_eq!(xs.len(), out.len(), "one code per value");
+        #[cfg(target_arch = "x86_64")]
+        {
+            if isa == Isa::Avx512 {
+                if let Some(avx512) = super::x86::Avx512::detect() {
+                    return avx512.step_codes(self, xs, out);
+                }
+            }
+            if isa != Isa::Baseline {
+                if let Some(avx2) = super::x86::Avx2::detect() {
+                    return avx2.step_codes(self, xs, out);
+                }
+            }
+        }
+        let _ = isa;
+        self.codes_scalar(xs, out);
+    }
+
+    /// [`StepTable::codes_with`] on the best vectors this CPU has.
+    pub fn codes(&self, xs: &[f64], out: &mut [u8]) {
+        self.codes_with(Isa::detect(), xs, out);
+    }
+
+    /// The scalar loop: the portable path and the vector kernels' tails.
+    pub(super) fn codes_scalar(&self, xs: &[f64], out: &mut [u8]) {
+        for (o, &x) in out.iter_mut().zip(xs) {
+            *o = self.code(x);
+        }
+    }
+
+    /// The table, for the vector kernels: entries, first bucket, shift.
+    pub(super) fn parts(&self) -> (&[u64; BUCKETS], u64, u32) {
+        (&self.entries, self.first, self.shift)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small step function: code k from k/255 (buckets 2^45 bit patterns wide).
+    fn linear_steps() -> StepTable {
+        let shift = 45;
+        let first = (1f64 / 1024.0).to_bits() >> shift;
+        let thresholds: Vec<f64> = (1..=255).map(|k| f64::from(k) / 255.0).collect();
+        let code_of = |x: f64| thresholds.iter().filter(|&&t| x >= t).count() as u8;
+        let last = 1f64.to_bits() >> shift;
+        let buckets: Vec<u8> = (first..=last)
+            .map(|b| code_of(f64::from_bits(b << shift)))
+            .collect();
+        // Below 1/1024 every value has code 0, as bucket 0's start does.
+        StepTable::new(first, shift, &buckets, &thresholds)
+    }
+
+    #[test]
+    fn the_scalar_lookup_is_the_step_function() {
+        let t = linear_steps();
+        for i in 0..=100_000 {
+            let x = f64::from(i) / 100_000.0;
+            let expected = (1..=255).filter(|&k| x >= f64::from(k) / 255.0).count();
+            assert_eq!(usize::from(t.code(x)), expected, "x = {x}");
+        }
+        for (x, code) in [
+            (-1.0, 0),
+            (f64::NAN, 0),
+            (-0.0, 0),
+            (2.0, 255),
+            (f64::INFINITY, 255),
+        ] {
+            assert_eq!(t.code(x), code, "x = {x}");
+        }
+    }
+
+    #[test]
+    fn every_isa_gives_the_scalar_codes() {
+        let t = linear_steps();
+        // Thresholds and their neighbours, awkward values, a sweep; an odd
+        // count so every kernel has a tail.
+        let mut xs = vec![
+            f64::NAN,
+            -0.0,
+            0.0,
+            -1.0,
+            1.0,
+            1.5,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        xs.extend([f64::MIN_POSITIVE, 5e-324, 1e-300, f64::MAX]);
+        for k in 1..=255 {
+            let th = f64::from(k) / 255.0;
+            for d in [-1i64, 0, 1] {
+                xs.push(f64::from_bits((th.to_bits() as i64 + d) as u64));
+            }
+        }
+        xs.extend((0..10_001).map(|i| f64::from(i) / 9_999.0 - 0.0001));
+        let expected: Vec<u8> = xs.iter().map(|&x| t.code(x)).collect();
+        let ran = crate::lanes::for_each_isa(|isa| {
+            for start in 0..9 {
+                let mut out = vec![0xAA; xs.len() - start];
+                t.codes_with(isa, &xs[start..], &mut out);
+                assert_eq!(out, expected[start..], "{isa:?} from {start}");
+            }
+        });
+        assert!(ran >= 1);
+    }
+
+    #[test]
+    #[should_panic(expected = "more than one step")]
+    fn a_bucket_with_two_steps_is_refused() {
+        let shift = 52; // one bucket per exponent: [0.5, 1) holds many steps
+        let first = 0.25f64.to_bits() >> shift;
+        let thresholds: Vec<f64> = (1..=255).map(|k| 0.25 + f64::from(k) / 340.0).collect();
+        StepTable::new(first, shift, &[0, 0, 255], &thresholds);
+    }
+}
