@@ -207,9 +207,15 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
         // 8-bit table on vector lanes, alpha too, which is exact where alpha
         // is 1 (its OETF code, 255, is its linear code); other pixels are
         // then coded again one by one.
+        // A branch-free scan first (it vectorises): most rows are opaque,
+        // and a row of background with alpha 0 has nothing to look up.
+        let opaque = pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0));
+        if !opaque && pixels.iter().fold(true, |clear, p| clear & !(p[3] > 0.0)) {
+            out[..pixels.len() * 4].fill(0);
+            return;
+        }
         EightBit::get().codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
-        // A branch-free scan first (it vectorises): most rows are opaque.
-        if !pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0)) {
+        if !opaque {
             for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
                 if pixel[3] != 1.0 {
                     o.copy_from_slice(&codes(q, scale, pixel).map(|c| c as u8));
