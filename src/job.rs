@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
-use crate::encode::png::{bytes_per_pixel, quantise_rows, write_png};
+use crate::encode::png::{bytes_per_pixel, quantise_rows, PngRows};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
 use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
 use crate::scene::Scene;
@@ -56,17 +56,31 @@ pub fn run(
 /// A PNG is made row by row, each rendered row quantised straight into the
 /// file's samples ([`render_rows_into`]): the same bytes as encoding the whole
 /// film, without the film's memory (8 MiB at 512²) and its page faults (with
-/// adaptive sampling, a band's film at a time). Its `render_time` then
-/// includes quantising, and `encode_time` is the deflate.
+/// adaptive sampling, a band's film at a time). Each finished band is
+/// deflated while the next renders, so `render_time` includes quantising and
+/// all but the last band's deflate, and `encode_time` is the rest.
 fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
     let mut samples =
         vec![0u8; scene.width as usize * scene.height as usize * bytes_per_pixel(png)];
-    render_rows_into(scene, options, &mut samples, |row, out| {
-        quantise_rows(row, png, out)
-    })?;
+    let mut rows = PngRows::new(scene.width, scene.height, png)?;
+    let mut failed = None;
+    render_rows_into(
+        scene,
+        options,
+        &mut samples,
+        |row, out| quantise_rows(row, png, out),
+        |band| {
+            if failed.is_none() {
+                failed = rows.write_rows(band).err();
+            }
+        },
+    )?;
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
     let rendered = Instant::now();
-    let bytes = write_png(scene.width, scene.height, &samples, png)?;
+    let bytes = rows.finish(&samples)?;
     Ok(Rendered {
         bytes,
         content_type: Format::Png.media_type(),

@@ -21,8 +21,9 @@ pub enum EncodeError {
     /// The exr crate refused the image.
     #[error("EXR encoding failed: {0}")]
     Exr(#[from] ::exr::error::Error),
-    /// Rows were handed to the streaming EXR writer out of shape or order (a bug).
-    #[error("EXR rows out of order: {0}")]
+    /// Rows were handed to a streaming EXR or PNG writer out of shape or
+    /// order (a bug).
+    #[error("rows out of order: {0}")]
     Rows(&'static str),
 }
 

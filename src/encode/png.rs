@@ -210,7 +210,11 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
         // A branch-free scan first (it vectorises): most rows are opaque,
         // and a row of background with alpha 0 has nothing to look up.
         let opaque = pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0));
-        if !opaque && pixels.iter().fold(true, |clear, p| clear & !(p[3] > 0.0)) {
+        if !opaque
+            && pixels
+                .iter()
+                .fold(true, |clear, p| clear & ((p[3] <= 0.0) | p[3].is_nan()))
+        {
             out[..pixels.len() * 4].fill(0);
             return;
         }
@@ -263,17 +267,123 @@ pub fn encode_png(film: &Film, options: &PngOptions) -> Result<Vec<u8>, EncodeEr
 }
 
 /// A PNG file of already quantised samples (`sample_bytes`' layout).
-///
-/// Filtering and deflating are one sequential stream. (Overlapping them with
-/// quantising, bands quantised on the pool while this thread deflated,
-/// measured slower on two cores: 2.5-2.9 ms against 2.1 ms at 512².)
 pub fn write_png(
     width: u32,
     height: u32,
     samples: &[u8],
     options: &PngOptions,
 ) -> Result<Vec<u8>, EncodeError> {
-    let mut out = Vec::with_capacity(samples.len() / 4 + 1024);
+    let mut rows = PngRows::new(width, height, options)?;
+    rows.write_rows(samples)?;
+    rows.finish(samples)
+}
+
+/// A PNG's image data, compressed as whole rows of samples arrive top to
+/// bottom, so that a renderer can deflate one band while it renders the next
+/// ([`crate::render`]'s `render_rows_into`). The bytes are the png crate's for
+/// the same samples (`write_image_data` with fdeflate's fast mode and the Sub
+/// filter, whose loop this is: one `write_data` per filtered row, which the
+/// output depends on); the png crate still writes every chunk.
+///
+/// fdeflate's fast mode with the Sub filter: smooth shading compresses well
+/// under Sub, and it is several times faster than adaptive filtering.
+pub struct PngRows {
+    width: u32,
+    height: u32,
+    options: PngOptions,
+    compressor: fdeflate::Compressor<Vec<u8>>,
+    /// The filter type byte, then the row filtered.
+    line: Vec<u8>,
+    /// Rows compressed so far.
+    rows: usize,
+}
+
+/// PNG's Sub filter type.
+const SUB: u8 = 1;
+
+impl PngRows {
+    /// A stream for a `width` × `height` image with `options`.
+    pub fn new(width: u32, height: u32, options: &PngOptions) -> Result<PngRows, EncodeError> {
+        let row_bytes = width as usize * bytes_per_pixel(options);
+        Ok(PngRows {
+            width,
+            height,
+            options: *options,
+            compressor: fdeflate::Compressor::new(Vec::new())
+                .map_err(::png::EncodingError::from)?,
+            line: vec![SUB; row_bytes + 1],
+            rows: 0,
+        })
+    }
+
+    /// Compresses whole rows of samples, the next ones of the image.
+    pub fn write_rows(&mut self, samples: &[u8]) -> Result<(), EncodeError> {
+        let row_bytes = self.line.len() - 1;
+        if row_bytes == 0 || !samples.len().is_multiple_of(row_bytes) {
+            return Err(EncodeError::Rows("not whole PNG rows"));
+        }
+        if self.rows + samples.len() / row_bytes > self.height as usize {
+            return Err(EncodeError::Rows("more PNG rows than the image has"));
+        }
+        let bpp = bytes_per_pixel(&self.options);
+        for row in samples.chunks_exact(row_bytes) {
+            // Sub: each byte less the byte one pixel to its left (wrapping).
+            let filtered = &mut self.line[1..];
+            filtered[..bpp].copy_from_slice(&row[..bpp]);
+            for ((f, &x), &left) in filtered[bpp..].iter_mut().zip(&row[bpp..]).zip(row) {
+                *f = x.wrapping_sub(left);
+            }
+            self.compressor
+                .write_data(&self.line)
+                .map_err(::png::EncodingError::from)?;
+        }
+        self.rows += samples.len() / row_bytes;
+        Ok(())
+    }
+
+    /// The file, once every row is written; `samples` are all the rows
+    /// again, for the png crate's fallback (stored blocks of unfiltered rows
+    /// when the compressed data would be larger: noise).
+    pub fn finish(self, samples: &[u8]) -> Result<Vec<u8>, EncodeError> {
+        if self.rows != self.height as usize {
+            return Err(EncodeError::Rows("fewer PNG rows than the image has"));
+        }
+        let compressed = self
+            .compressor
+            .finish()
+            .map_err(::png::EncodingError::from)?;
+        let row_bytes = self.line.len() - 1;
+        let raw = (row_bytes + 1) * self.height as usize;
+        let zlib = if compressed.len() > fdeflate::StoredOnlyCompressor::<()>::compressed_size(raw)
+        {
+            let mut stored = fdeflate::StoredOnlyCompressor::new(std::io::Cursor::new(Vec::new()))
+                .map_err(::png::EncodingError::from)?;
+            for row in samples.chunks_exact(row_bytes) {
+                stored
+                    .write_data(&[0])
+                    .map_err(::png::EncodingError::from)?;
+                stored.write_data(row).map_err(::png::EncodingError::from)?;
+            }
+            stored
+                .finish()
+                .map_err(::png::EncodingError::from)?
+                .into_inner()
+        } else {
+            compressed
+        };
+        frame_png(self.width, self.height, &self.options, &zlib)
+    }
+}
+
+/// The PNG file around zlib-compressed image data: signature, IHDR, the
+/// colour chunk, IDAT, IEND.
+fn frame_png(
+    width: u32,
+    height: u32,
+    options: &PngOptions,
+    zlib: &[u8],
+) -> Result<Vec<u8>, EncodeError> {
+    let mut out = Vec::with_capacity(zlib.len() + 1024);
     {
         let mut encoder = ::png::Encoder::new(&mut out, width, height);
         encoder.set_color(::png::ColorType::Rgba);
@@ -286,10 +396,6 @@ pub fn write_png(
             // Writes only the sRGB chunk: the png crate adds gAMA/cHRM only when asked.
             encoder.set_source_srgb(::png::SrgbRenderingIntent::Perceptual);
         }
-        // fdeflate's fast mode with the Sub filter: smooth shading compresses well
-        // under Sub, and it is several times faster than adaptive filtering.
-        encoder.set_compression(::png::Compression::Fast);
-        encoder.set_filter(::png::Filter::Sub);
         let mut writer = encoder.write_header()?;
         if let Some(cicp) = options.space.cicp() {
             // The png crate reads cICP but does not write it from `Info`: it
@@ -297,7 +403,10 @@ pub fn write_png(
             // edition, 11.3.2.6), and with no sRGB chunk beside it.
             writer.write_chunk(::png::chunk::cICP, &cicp)?;
         }
-        writer.write_image_data(samples)?;
+        // One IDAT up to the largest chunk PNG allows, as the png crate splits.
+        for chunk in zlib.chunks(i32::MAX as usize) {
+            writer.write_chunk(::png::chunk::IDAT, chunk)?;
+        }
         writer.finish()?;
     }
     Ok(out)
@@ -321,6 +430,108 @@ mod tests {
         };
         let alpha = (a.min(1.0) * 255.0 + 0.5).floor() as u8;
         [code(r), code(g), code(b), alpha]
+    }
+
+    /// The png crate's own writer (`write_image_data`) for the same samples
+    /// and settings: what [`PngRows`] must reproduce byte for byte.
+    fn png_crate_file(width: u32, height: u32, samples: &[u8], options: &PngOptions) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut encoder = ::png::Encoder::new(&mut out, width, height);
+        encoder.set_color(::png::ColorType::Rgba);
+        encoder.set_depth(if options.depth() == Bits::Sixteen {
+            ::png::BitDepth::Sixteen
+        } else {
+            ::png::BitDepth::Eight
+        });
+        if options.space == PngSpace::Srgb {
+            encoder.set_source_srgb(::png::SrgbRenderingIntent::Perceptual);
+        }
+        encoder.set_compression(::png::Compression::Fast);
+        encoder.set_filter(::png::Filter::Sub);
+        let mut writer = encoder.write_header().expect("header");
+        if let Some(cicp) = options.space.cicp() {
+            writer.write_chunk(::png::chunk::cICP, &cicp).expect("cICP");
+        }
+        writer.write_image_data(samples).expect("data");
+        writer.finish().expect("finish");
+        out
+    }
+
+    #[test]
+    fn png_rows_give_the_png_crates_bytes_however_the_rows_arrive() {
+        let mut seed = 0x2545_f491_4f6c_dd1du64;
+        let mut noise = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed as u8
+        };
+        let sixteen = PngOptions {
+            bits: Bits::Sixteen,
+            ..PngOptions::default()
+        };
+        let p3 = PngOptions {
+            space: PngSpace::DisplayP3,
+            ..PngOptions::default()
+        };
+        let pq = PngOptions {
+            space: PngSpace::Rec2100Pq,
+            ..PngOptions::default()
+        };
+        for (width, height, options, kind) in [
+            (37u32, 21u32, PngOptions::default(), "gradient"),
+            (1, 5, PngOptions::default(), "gradient"),
+            (64, 33, PngOptions::default(), "noise"),
+            (40, 9, PngOptions::default(), "zeros"),
+            (29, 13, sixteen, "gradient"),
+            (29, 13, sixteen, "noise"),
+            (16, 7, p3, "gradient"),
+            (16, 7, pq, "gradient"),
+        ] {
+            let bytes = width as usize * height as usize * bytes_per_pixel(&options);
+            let samples: Vec<u8> = match kind {
+                "noise" => (0..bytes).map(|_| noise()).collect(),
+                "zeros" => vec![0; bytes],
+                _ => (0..bytes)
+                    .map(|i| (i / 4 % 251 + i % 4 * 7) as u8)
+                    .collect(),
+            };
+            let expected = png_crate_file(width, height, &samples, &options);
+            if kind == "noise" {
+                // The stored fallback: larger than the samples.
+                assert!(expected.len() > bytes, "{} <= {bytes}", expected.len());
+            }
+            assert!(write_png(width, height, &samples, &options).expect("png") == expected);
+            let row = bytes / height as usize;
+            for rows_at_once in [1, 3, height as usize] {
+                let mut stream = PngRows::new(width, height, &options).expect("stream");
+                for band in samples.chunks(row * rows_at_once) {
+                    stream.write_rows(band).expect("rows");
+                }
+                let file = stream.finish(&samples).expect("file");
+                assert!(
+                    file == expected,
+                    "{width}x{height} {kind}, {rows_at_once} rows at once"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn png_rows_refuse_rows_out_of_shape() {
+        let options = PngOptions::default();
+        let mut stream = PngRows::new(4, 2, &options).expect("stream");
+        assert!(matches!(
+            stream.write_rows(&[0; 15]),
+            Err(EncodeError::Rows(_))
+        ));
+        stream.write_rows(&[0; 16]).expect("one row");
+        assert!(matches!(stream.finish(&[0; 32]), Err(EncodeError::Rows(_))));
+        let mut stream = PngRows::new(4, 2, &options).expect("stream");
+        assert!(matches!(
+            stream.write_rows(&[0; 48]),
+            Err(EncodeError::Rows(_))
+        ));
     }
 
     #[test]

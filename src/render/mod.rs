@@ -14,6 +14,7 @@ pub use layers::render_with_layers;
 
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 use rayon::prelude::*;
 
@@ -183,22 +184,27 @@ type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 
 /// Renders `scene` row by row without keeping a film: each row, as
 /// [`render_with`] would have it, is handed to `consume` with the matching
-/// `out.len() / height` elements of `out` (rows in parallel, in no fixed order).
+/// `out.len() / height` elements of `out` (rows in parallel, in no fixed
+/// order), and `out` goes to `emit` in bands of whole rows, top to bottom,
+/// each once all its rows are consumed.
 ///
 /// For fixed sampling nothing but one row per worker is held, so a caller that
 /// turns rows straight into bytes (the PNG encoder) saves the film's memory and
-/// its page faults. Adaptive sampling needs its neighbours' first pass, so it
+/// its page faults; and a band is emitted while the next one renders, so a
+/// sequential consumer of the bands (the PNG deflate) adds only its last band
+/// to the wall time. Adaptive sampling needs its neighbours' first pass, so it
 /// renders bands of about [`BAND_PIXELS`] ([`render_bands`]) and hands each
-/// band's rows over: one band's film is held, not the image's.
-pub fn render_rows_into<O: Send>(
+/// band's rows over, then emits it: one band's film is held, not the image's.
+pub fn render_rows_into<O: Send + Sync>(
     scene: &Scene,
     options: &RenderOptions,
     out: &mut [O],
     consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
+    mut emit: impl FnMut(&[O]) + Send,
 ) -> Result<(), Cancelled> {
+    let width = scene.width as usize;
+    let per_row = (out.len() / scene.height.max(1) as usize).max(1);
     let Samples::Fixed(n) = scene.samples else {
-        let width = scene.width as usize;
-        let per_row = (out.len() / scene.height.max(1) as usize).max(1);
         let rows = band_rows(scene.width);
         let mut rest = &mut out[..];
         return render_bands(scene, options, false, rows, |band| {
@@ -208,25 +214,115 @@ pub fn render_rows_into<O: Send>(
             here.par_chunks_mut(per_row)
                 .zip(band.film.pixels.par_chunks(width.max(1)))
                 .for_each(|(o, row)| consume(row, o));
+            emit(here);
             Ok(())
         });
     };
     let offsets = sample_pattern(n);
+    let bands = Bands {
+        width,
+        per_row,
+        offsets: &offsets,
+        cancel: options.cancel,
+    };
     match options.precision {
-        ShadingPrecision::Double => Tracer::<f64>::new(scene, options).rows_into(
-            scene,
-            &offsets,
-            options.cancel,
+        ShadingPrecision::Double => bands.render(
+            &Tracer::<f64>::new(scene, options),
             out,
-            consume,
+            &consume,
+            &mut emit,
         ),
-        ShadingPrecision::Single => Tracer::<f32>::new(scene, options).rows_into(
-            scene,
-            &offsets,
-            options.cancel,
+        ShadingPrecision::Single => bands.render(
+            &Tracer::<f32>::new(scene, options),
             out,
-            consume,
+            &consume,
+            &mut emit,
         ),
+    }
+}
+
+/// How [`render_rows_into`] renders at fixed sampling and emits in order.
+struct Bands<'a> {
+    width: usize,
+    /// Elements of `out` per row.
+    per_row: usize,
+    offsets: &'a [[f64; 2]],
+    cancel: Option<&'a AtomicBool>,
+}
+
+impl Bands<'_> {
+    /// Each worker takes the next row from one queue, so rows finish close
+    /// to top-to-bottom order (rayon's halving would finish the lower half
+    /// before the upper, and hold it back), and a worker that finishes the
+    /// row that was next to emit emits every row ready in order, unless
+    /// another worker is emitting: the other keeps rendering, with no wait
+    /// at band edges (bands rendered one after another, each emitted
+    /// beside the next one's render, measured slower than no overlap).
+    fn render<T: Real, O: Send + Sync>(
+        &self,
+        tracer: &Tracer<T>,
+        out: &mut [O],
+        consume: &(impl Fn(&[[f64; 4]], &mut [O]) + Sync),
+        emit: &mut (impl FnMut(&[O]) + Send),
+    ) -> Result<(), Cancelled> {
+        let height = out.len() / self.per_row;
+        let queue = Mutex::new(out.chunks_mut(self.per_row).enumerate());
+        let ready = Mutex::new(Ready {
+            next: 0,
+            rows: (0..height).map(|_| None).collect(),
+        });
+        let emitter = Mutex::new(emit);
+        let drain = |emit: &mut dyn FnMut(&[O])| {
+            while let Some(row) = ready
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .take_next()
+            {
+                emit(row);
+            }
+        };
+        let workers = rayon::current_num_threads().min(height).max(1);
+        (0..workers).into_par_iter().for_each(|_| {
+            let mut pixels = vec![[0.0; 4]; self.width];
+            loop {
+                let Some((y, o)) = queue.lock().unwrap_or_else(PoisonError::into_inner).next()
+                else {
+                    break;
+                };
+                tracer.fixed_row(y, self.offsets, self.cancel, &mut pixels);
+                consume(&pixels, o);
+                // The next row to emit may be this one, or one whose worker
+                // found the emitter busy: either way it is ready now.
+                let next_ready = {
+                    let mut ready = ready.lock().unwrap_or_else(PoisonError::into_inner);
+                    ready.rows[y] = Some(o);
+                    ready.rows.get(ready.next).is_some_and(Option::is_some)
+                };
+                if next_ready {
+                    if let Ok(mut emit) = emitter.try_lock() {
+                        drain(&mut **emit);
+                    }
+                }
+            }
+        });
+        // Rows left when the last emitting worker saw no next row ready.
+        drain(&mut **emitter.lock().unwrap_or_else(PoisonError::into_inner));
+        cancelled(self.cancel)
+    }
+}
+
+/// Rendered rows waiting to be emitted in order.
+struct Ready<'a, O> {
+    /// The next row to emit.
+    next: usize,
+    rows: Vec<Option<&'a mut [O]>>,
+}
+
+impl<'a, O> Ready<'a, O> {
+    fn take_next(&mut self) -> Option<&'a mut [O]> {
+        let row = self.rows.get_mut(self.next)?.take()?;
+        self.next += 1;
+        Some(row)
     }
 }
 
@@ -535,27 +631,6 @@ impl<T: Real> Tracer<T> {
         Ok(pixels)
     }
 
-    /// [`render_rows_into`] at fixed sampling.
-    fn rows_into<O: Send>(
-        &self,
-        scene: &Scene,
-        offsets: &[[f64; 2]],
-        cancel: Option<&AtomicBool>,
-        out: &mut [O],
-        consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
-    ) -> Result<(), Cancelled> {
-        let width = scene.width as usize;
-        let per_row = (out.len() / scene.height.max(1) as usize).max(1);
-        out.par_chunks_mut(per_row).enumerate().for_each_init(
-            || vec![[0.0; 4]; width],
-            |row, (y, o)| {
-                self.fixed_row(y, offsets, cancel, row);
-                consume(row, o);
-            },
-        );
-        cancelled(cancel)
-    }
-
     /// Row `y` at fixed sampling into `row`, unless the render was cancelled.
     fn fixed_row(
         &self,
@@ -743,6 +818,39 @@ mod tests {
         let scene = crate::scene::parse(br#"{"width":48,"height":32,"samples":5,"floor":true}"#)
             .expect("valid");
         assert_eq!(render(&scene), render(&scene));
+    }
+
+    #[test]
+    fn rows_are_consumed_and_emitted_once_each_top_to_bottom() {
+        // Fixed (the row queue) and adaptive (bands), a height the pool's
+        // workers share unevenly, and a single row.
+        for body in [
+            &br#"{"width":13,"height":67,"samples":2,"floor":true}"#[..],
+            br#"{"width":13,"height":1}"#,
+            br#"{"width":9,"height":140,"samples":"auto","geometry":"torus"}"#,
+        ] {
+            let scene = crate::scene::parse(body).expect("valid");
+            let options = RenderOptions::default();
+            let whole = render_with(&scene, &options).expect("renders");
+            // Each row's elements: its pixels, and a count of its consumes.
+            let mut out = vec![([0.0; 4], 0u32); whole.pixels.len()];
+            let mut emitted = Vec::new();
+            render_rows_into(
+                &scene,
+                &options,
+                &mut out,
+                |row, o| {
+                    for (slot, &pixel) in o.iter_mut().zip(row) {
+                        *slot = (pixel, slot.1 + 1);
+                    }
+                },
+                |band| emitted.extend_from_slice(band),
+            )
+            .expect("renders");
+            let expected: Vec<_> = whole.pixels.iter().map(|&p| (p, 1)).collect();
+            assert!(out == expected, "{}", String::from_utf8_lossy(body));
+            assert!(emitted == expected, "{}", String::from_utf8_lossy(body));
+        }
     }
 
     #[test]
