@@ -56,9 +56,9 @@ pub fn run(
 /// A PNG is made row by row, each rendered row quantised straight into the
 /// file's samples ([`render_rows_into`]): the same bytes as encoding the whole
 /// film, without the film's memory (8 MiB at 512²) and its page faults (with
-/// adaptive sampling, a band's film at a time). Each finished band is
-/// deflated while the next renders, so `render_time` includes quantising and
-/// all but the last band's deflate, and `encode_time` is the rest.
+/// adaptive sampling, a band's film at a time). Rows are deflated in order
+/// while later rows render, so `render_time` includes quantising and most of
+/// the deflate, and `encode_time` is the rest (the stored fallback, framing).
 fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
     let mut samples =

@@ -185,14 +185,15 @@ type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 /// Renders `scene` row by row without keeping a film: each row, as
 /// [`render_with`] would have it, is handed to `consume` with the matching
 /// `out.len() / height` elements of `out` (rows in parallel, in no fixed
-/// order), and `out` goes to `emit` in bands of whole rows, top to bottom,
-/// each once all its rows are consumed.
+/// order), and `out` goes to `emit` in runs of whole rows, top to bottom,
+/// each once all its rows are consumed (single rows at fixed sampling, bands
+/// with adaptive sampling).
 ///
 /// For fixed sampling nothing but one row per worker is held, so a caller that
 /// turns rows straight into bytes (the PNG encoder) saves the film's memory and
-/// its page faults; and a band is emitted while the next one renders, so a
-/// sequential consumer of the bands (the PNG deflate) adds only its last band
-/// to the wall time. Adaptive sampling needs its neighbours' first pass, so it
+/// its page faults; and rows are emitted while later rows render, so a
+/// sequential consumer of the rows (the PNG deflate) adds only the last rows'
+/// share to the wall time. Adaptive sampling needs its neighbours' first pass, so it
 /// renders bands of about [`BAND_PIXELS`] ([`render_bands`]) and hands each
 /// band's rows over, then emits it: one band's film is held, not the image's.
 pub fn render_rows_into<O: Send + Sync>(
@@ -219,20 +220,20 @@ pub fn render_rows_into<O: Send + Sync>(
         });
     };
     let offsets = sample_pattern(n);
-    let bands = Bands {
+    let queue = RowQueue {
         width,
         per_row,
         offsets: &offsets,
         cancel: options.cancel,
     };
     match options.precision {
-        ShadingPrecision::Double => bands.render(
+        ShadingPrecision::Double => queue.render(
             &Tracer::<f64>::new(scene, options),
             out,
             &consume,
             &mut emit,
         ),
-        ShadingPrecision::Single => bands.render(
+        ShadingPrecision::Single => queue.render(
             &Tracer::<f32>::new(scene, options),
             out,
             &consume,
@@ -241,8 +242,9 @@ pub fn render_rows_into<O: Send + Sync>(
     }
 }
 
-/// How [`render_rows_into`] renders at fixed sampling and emits in order.
-struct Bands<'a> {
+/// How [`render_rows_into`] renders at fixed sampling and emits in order:
+/// one queue of rows for every worker.
+struct RowQueue<'a> {
     width: usize,
     /// Elements of `out` per row.
     per_row: usize,
@@ -250,7 +252,7 @@ struct Bands<'a> {
     cancel: Option<&'a AtomicBool>,
 }
 
-impl Bands<'_> {
+impl RowQueue<'_> {
     /// Each worker takes the next row from one queue, so rows finish close
     /// to top-to-bottom order (rayon's halving would finish the lower half
     /// before the upper, and hold it back), and a worker that finishes the
