@@ -72,25 +72,32 @@ pub(super) const MIDDLE_RAYS: u32 = 16;
 /// but one entry), and -0.0 reads as 0.0 (whose display value differs only in
 /// the sign of zero, which no jump or twist can see).
 #[inline(always)]
-fn display(table: &[f32], linear: f64, scale: f64) -> f32 {
+fn display(table: &DisplayTable, linear: f64, scale: f64) -> f32 {
     let l = (linear * scale).clamp(0.0, 1.0) as f32;
     let bits = l.abs().to_bits();
-    let i = ((bits >> 16) as usize).min(table.len().saturating_sub(2));
+    // A fixed-size table and a clamped index: no bounds check, no branch.
+    let i = ((bits >> 16) as usize).min(DISPLAY_ENTRIES - 2);
     let frac = (bits & 0xFFFF) as f32 * (1.0 / 65536.0);
-    match (table.get(i), table.get(i + 1)) {
-        (Some(&lo), Some(&hi)) => lo + (hi - lo) * frac,
-        // Only an empty table: the exact value.
-        _ => srgb_encode(f64::from(l)) as f32,
-    }
+    let (lo, hi) = (table[i], table[i + 1]);
+    lo + (hi - lo) * frac
 }
 
+/// Entries of [`display_table`]: every f32 whose low 16 bits are zero, from
+/// 0 to the one after 1.0.
+const DISPLAY_ENTRIES: usize = (0x3F80_0000 >> 16) + 2;
+
+/// The OETF at every f32 whose low 16 bits are zero.
+type DisplayTable = [f32; DISPLAY_ENTRIES];
+
 /// The OETF at every f32 whose low 16 bits are zero, from 0 to just past 1.
-fn display_table() -> &'static [f32] {
-    static TABLE: OnceLock<Vec<f32>> = OnceLock::new();
+fn display_table() -> &'static DisplayTable {
+    static TABLE: OnceLock<Box<DisplayTable>> = OnceLock::new();
     TABLE.get_or_init(|| {
-        (0..=(1f32.to_bits() >> 16) + 1)
-            .map(|i| srgb_encode(f64::from(f32::from_bits(i << 16))) as f32)
-            .collect()
+        let mut table = Box::new([0.0; DISPLAY_ENTRIES]);
+        for (i, entry) in (0u32..).zip(table.iter_mut()) {
+            *entry = srgb_encode(f64::from(f32::from_bits(i << 16))) as f32;
+        }
+        table
     })
 }
 
@@ -116,7 +123,7 @@ fn display_verdicts<V: Vector>(
     rays: &[[V; 4]; 4],
     tolerance: f64,
     scale: f64,
-    table: &[f32],
+    table: &DisplayTable,
 ) -> [Refine; MAX_LANES] {
     // values[channel][ray][lane]
     let mut values = [[[0.0f32; MAX_LANES]; 4]; 4];
@@ -169,7 +176,7 @@ struct CoarseRow<'a, T> {
     tolerance: f64,
     scale: f64,
     /// [`display_table`], fetched once per row.
-    table: &'a [f32],
+    table: &'a DisplayTable,
     /// The row's means (of the four rays, in pattern order), verdicts and the
     /// surfaces its rays met (`SEEN_*` bits).
     row: &'a mut [[f64; 4]],
@@ -266,7 +273,7 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
 
 /// The largest display-space change between two linear premultiplied pixels
 /// (alpha as it is).
-fn display_change(table: &[f32], a: &[f64; 4], b: &[f64; 4], scale: f64) -> f64 {
+fn display_change(table: &DisplayTable, a: &[f64; 4], b: &[f64; 4], scale: f64) -> f64 {
     let colour = (0..3).fold(0.0f32, |m, c| {
         m.max((display(table, a[c], scale) - display(table, b[c], scale)).abs())
     });
@@ -284,7 +291,7 @@ struct RefineRow<'a, T> {
     fine: &'a [[f64; 2]],
     tolerance: f64,
     scale: f64,
-    table: &'a [f32],
+    table: &'a DisplayTable,
     /// Pass 1's surface sets of the rows above, of this row and below (the
     /// row itself where there is none).
     seen: [&'a [u8]; 3],
@@ -322,6 +329,101 @@ impl<T: Real> LaneKernel for RefineRow<'_, T> {
             if self.taken[x] == Taken::Full {
                 self.row[x] = self.tracer.pixel_lanes::<V>(x as u32, self.y, self.fine);
             }
+        }
+    }
+}
+
+/// `out[x] = f(v[x - 1], v[x], v[x + 1])` of `key`s, the ends taking
+/// themselves for the missing neighbour (`f` is idempotent: min, max, or).
+/// Three shifted slices, so that the loop vectorises.
+#[inline(always)]
+fn across<T: Copy>(v: &[T], out: &mut [u8], key: impl Fn(T) -> u8, f: impl Fn(u8, u8) -> u8) {
+    let n = v.len().min(out.len());
+    match n {
+        0 => {}
+        1 => out[0] = key(v[0]),
+        _ => {
+            out[0] = f(key(v[0]), key(v[1]));
+            out[n - 1] = f(key(v[n - 2]), key(v[n - 1]));
+            for (((o, &l), &c), &r) in out[1..n - 1]
+                .iter_mut()
+                .zip(&v[..n - 2])
+                .zip(&v[1..n - 1])
+                .zip(&v[2..n])
+            {
+                *o = f(f(key(l), key(c)), key(r));
+            }
+        }
+    }
+}
+
+/// Pass 1's verdicts and surface sets over each pixel's 3 x 3 window.
+///
+/// A pixel is re-rendered when it is not settled, or any pixel of its window
+/// asks for its neighbourhood or saw another set of surfaces. The pixel is in
+/// its own window, so "a neighbour saw another set" is "the window's least
+/// and greatest sets differ"; each is a pass along each row (here), then one
+/// down three rows ([`Windows::rerender_row`]): a few byte operations per
+/// pixel instead of nine comparisons (which took a sixth of an adaptive
+/// render). At the image's edges the window is what lies inside.
+struct Windows {
+    width: usize,
+    /// Per pixel, over it and its left and right neighbours: the least and
+    /// greatest `SEEN_*` sets, and 1 where one asks for its neighbourhood.
+    least: Vec<u8>,
+    most: Vec<u8>,
+    asks: Vec<u8>,
+}
+
+impl Windows {
+    /// The row windows of pass 1's `refine` and `seen` (rows of `width`).
+    fn new(refine: &[Refine], seen: &[u8], width: usize) -> Self {
+        let width = width.max(1);
+        let mut windows = Windows {
+            width,
+            least: vec![0; seen.len()],
+            most: vec![0; seen.len()],
+            asks: vec![0; seen.len()],
+        };
+        windows
+            .least
+            .par_chunks_mut(width)
+            .zip(windows.most.par_chunks_mut(width))
+            .zip(windows.asks.par_chunks_mut(width))
+            .zip(refine.par_chunks(width).zip(seen.par_chunks(width)))
+            .for_each(|(((least, most), asks), (refine, seen))| {
+                across(seen, least, |s| s, u8::min);
+                across(seen, most, |s| s, u8::max);
+                across(
+                    refine,
+                    asks,
+                    |r| u8::from(r == Refine::Neighbourhood),
+                    |a, b| a | b,
+                );
+            });
+        windows
+    }
+
+    /// Rows `y - 1`, `y` and `y + 1` of `v`, an edge row standing in for a
+    /// missing one.
+    fn three<'v>(&self, v: &'v [u8], y: usize) -> [&'v [u8]; 3] {
+        let (width, last) = (self.width, v.len() / self.width - 1);
+        [y.saturating_sub(1), y, (y + 1).min(last)].map(|r| &v[r * width..][..width])
+    }
+
+    /// Row `y`'s plan before grading: [`Taken::Full`] where the pixel is
+    /// re-rendered, else [`Taken::Coarse`] (`refine` is row `y` of pass 1's
+    /// verdicts; `out` as long).
+    fn rerender_row(&self, refine: &[Refine], y: usize, out: &mut [Taken]) {
+        let [l0, l1, l2] = self.three(&self.least, y);
+        let [m0, m1, m2] = self.three(&self.most, y);
+        let [a0, a1, a2] = self.three(&self.asks, y);
+        let n = out.len().min(refine.len()).min(self.width);
+        for x in 0..n {
+            let needed = (refine[x] != Refine::Settled)
+                | ((a0[x] | a1[x] | a2[x]) != 0)
+                | (l0[x].min(l1[x]).min(l2[x]) != m0[x].max(m1[x]).max(m2[x]));
+            out[x] = if needed { Taken::Full } else { Taken::Coarse };
         }
     }
 }
@@ -384,29 +486,8 @@ pub(super) fn run<T: Real>(
         });
     cancelled(cancel)?;
 
-    // Re-render every pixel not settled, and every neighbour of a pixel that
-    // asks for its neighbourhood or saw another set of surfaces (rows are
-    // indexed within `seen_rows`).
-    let mut rerender = vec![false; width * rows.len()];
+    let windows = Windows::new(&refine, &seen, width);
     let last = seen_rows.len() - 1;
-    rerender
-        .par_chunks_mut(width)
-        .enumerate()
-        .for_each(|(band_y, row)| {
-            let y = rows.start + band_y - seen_rows.start;
-            let (y0, y1) = (y.saturating_sub(1), (y + 1).min(last));
-            for (x, again) in row.iter_mut().enumerate() {
-                let i = y * width + x;
-                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
-                let mut needed = refine[i] != Refine::Settled;
-                for yy in y0..=y1 {
-                    for j in yy * width + x0..=yy * width + x1 {
-                        needed |= (refine[j] == Refine::Neighbourhood) | (seen[j] != seen[i]);
-                    }
-                }
-                *again = needed;
-            }
-        });
 
     // The plan: which pattern each pixel takes (see the module's
     // documentation); with `max` at most 16 there is no step between.
@@ -436,18 +517,21 @@ pub(super) fn run<T: Real>(
                 .any(|m| display_change(table, own, m, scale) > 16.0 * tolerance)
         })
     };
-    let mut taken: Vec<Taken> = (0..width * rows.len())
-        .into_par_iter()
-        .map(|k| {
-            let (x, y) = (k % width, rows.start + k / width - seen_rows.start);
-            match (rerender[k], graded) {
-                (false, _) => Taken::Coarse,
-                (true, false) => Taken::Full,
-                (true, true) if holds_edge(x, y) => Taken::Full,
-                (true, true) => Taken::Middle,
+    let mut taken = vec![Taken::Coarse; width * rows.len()];
+    taken
+        .par_chunks_mut(width)
+        .enumerate()
+        .for_each(|(band_y, taken)| {
+            let y = rows.start + band_y - seen_rows.start;
+            windows.rerender_row(&refine[y * width..][..width], y, taken);
+            if graded {
+                for (x, taken) in taken.iter_mut().enumerate() {
+                    if *taken == Taken::Full && !holds_edge(x, y) {
+                        *taken = Taken::Middle;
+                    }
+                }
             }
-        })
-        .collect();
+        });
 
     let middle = sample_pattern(MIDDLE_RAYS);
     pixels
@@ -486,6 +570,86 @@ pub(super) fn run<T: Real>(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The nine comparisons per pixel the windows replace, as they were
+    /// written: re-render a pixel that is not settled, or whose 3 x 3 window
+    /// (clipped to the image) holds one that asks for its neighbourhood or
+    /// saw another set of surfaces.
+    fn rerender_by_comparisons(
+        refine: &[Refine],
+        seen: &[u8],
+        width: usize,
+        y: usize,
+    ) -> Vec<bool> {
+        let last = seen.len() / width - 1;
+        let (y0, y1) = (y.saturating_sub(1), (y + 1).min(last));
+        (0..width)
+            .map(|x| {
+                let i = y * width + x;
+                let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
+                let mut needed = refine[i] != Refine::Settled;
+                for yy in y0..=y1 {
+                    for j in yy * width + x0..=yy * width + x1 {
+                        needed |= (refine[j] == Refine::Neighbourhood) | (seen[j] != seen[i]);
+                    }
+                }
+                needed
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_windows_plan_what_nine_comparisons_do() {
+        // A small xorshift: sparse verdicts and runs of one surface set, as
+        // pass 1 gives, and dense noise.
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let (mut planned, mut pixels) = (0, 0);
+        for (width, height) in [(1, 1), (1, 9), (9, 1), (2, 2), (7, 5), (33, 17), (64, 3)] {
+            for density in [2u64, 8, 64] {
+                let n = width * height;
+                let refine: Vec<Refine> = (0..n)
+                    .map(|_| match next() % (density * 2) {
+                        0 => Refine::Neighbourhood,
+                        1 => Refine::Pixel,
+                        _ => Refine::Settled,
+                    })
+                    .collect();
+                let mut set = SEEN_OBJECT;
+                let seen: Vec<u8> = (0..n)
+                    .map(|_| {
+                        if next() % density == 0 {
+                            set = [
+                                SEEN_BACKGROUND,
+                                SEEN_OBJECT,
+                                SEEN_FLOOR,
+                                SEEN_OBJECT | SEEN_FLOOR,
+                            ][(next() % 4) as usize];
+                        }
+                        set
+                    })
+                    .collect();
+                let windows = Windows::new(&refine, &seen, width);
+                for y in 0..height {
+                    let mut out = vec![Taken::Middle; width];
+                    windows.rerender_row(&refine[y * width..][..width], y, &mut out);
+                    let expected = rerender_by_comparisons(&refine, &seen, width, y);
+                    let got: Vec<bool> = out.iter().map(|&t| t == Taken::Full).collect();
+                    assert_eq!(got, expected, "{width} x {height}, 1/{density}, row {y}");
+                    assert!(out.iter().all(|&t| t != Taken::Middle));
+                    planned += got.iter().filter(|&&b| b).count();
+                    pixels += width;
+                }
+            }
+        }
+        // Both outcomes were exercised.
+        assert!(0 < planned && planned < pixels, "{planned} of {pixels}");
+    }
 
     #[test]
     fn the_display_table_is_within_3e_6_of_the_oetf() {
