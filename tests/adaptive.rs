@@ -157,3 +157,37 @@ fn every_graded_pixel_is_a_fixed_patterns_pixel_bit_for_bit() {
     );
     assert!(taken.iter().all(|&n| n > 0), "{taken:?}");
 }
+
+#[test]
+fn auto_gives_the_same_film_on_every_instruction_set() {
+    // Pass 1's display lookups, the plan and pass 2 run on each ISA's
+    // vectors: the film (and so the bytes) must not depend on which.
+    use swatch::render::{render_with, Isa, RenderOptions};
+    let mut compared = 0;
+    for (name, request) in scenes() {
+        for refinement in [Refinement::Full, Refinement::Graded] {
+            let auto = auto_scene(&request, refinement);
+            let film_on = |isa| {
+                let options = RenderOptions {
+                    display_exposure: auto.output.png.exposure,
+                    isa: Some(isa),
+                    ..Default::default()
+                };
+                render_with(&auto, &options).expect("not cancelled")
+            };
+            let baseline = film_on(Isa::Baseline);
+            for isa in Isa::ALL.into_iter().filter(|&i| i.effective() == i) {
+                let film = film_on(isa);
+                let same = film
+                    .pixels
+                    .iter()
+                    .zip(&baseline.pixels)
+                    .all(|(a, b)| a.map(f64::to_bits) == b.map(f64::to_bits));
+                assert!(same, "{name} {refinement:?} on {isa:?}");
+                compared += 1;
+            }
+        }
+    }
+    println!("{compared} films compared");
+    assert!(compared >= 2 * 41);
+}

@@ -345,6 +345,8 @@ mod x86;
 
 mod step;
 pub use step::StepTable;
+mod lerp;
+pub use lerp::{lerp_bits, lerp_bits_with};
 
 /// Work that runs on vector lanes, for [`dispatch`] to pick the vector type
 /// and instruction set at run time.

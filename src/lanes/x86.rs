@@ -630,6 +630,80 @@ impl Avx512 {
     }
 }
 
+impl Avx2 {
+    /// [`super::lerp::lerp_bits_with`] on 8 lanes.
+    pub fn lerp_bits(self, table: &[f32], xs: &[f32], out: &mut [f32]) {
+        // SAFETY: the token exists, so the CPU has AVX2.
+        unsafe { lerp_bits_avx2(table, xs, out) }
+    }
+}
+
+impl Avx512 {
+    /// [`super::lerp::lerp_bits_with`] on 16 lanes.
+    pub fn lerp_bits(self, table: &[f32], xs: &[f32], out: &mut [f32]) {
+        // SAFETY: the token exists, so the CPU has AVX-512F.
+        unsafe { lerp_bits_avx512(table, xs, out) }
+    }
+}
+
+/// [`super::lerp::lerp_bits`] of 16 values at a time. The index is clamped to
+/// `table.len() - 2` as in the scalar lookup, so both gathers read inside the
+/// table (the caller holds its length within 2 ..= 2^31, so it fits an i32).
+#[target_feature(enable = "avx512f")]
+unsafe fn lerp_bits_avx512(table: &[f32], xs: &[f32], out: &mut [f32]) {
+    let whole = xs.len().min(out.len()) / 16 * 16;
+    let magnitude = _mm512_set1_epi32(0x7FFF_FFFF);
+    let last = _mm512_set1_epi32((table.len() - 2) as i32);
+    let low = _mm512_set1_epi32(0xFFFF);
+    let (scale, one) = (_mm512_set1_ps(1.0 / 65536.0), _mm512_set1_epi32(1));
+    for (x16, o16) in xs[..whole]
+        .chunks_exact(16)
+        .zip(out[..whole].chunks_exact_mut(16))
+    {
+        // SAFETY: `x16` and `o16` hold 16 f32; the gathers read inside the
+        // table (see above).
+        unsafe {
+            let x = _mm512_castps_si512(_mm512_loadu_ps(x16.as_ptr()));
+            let bits = _mm512_and_si512(x, magnitude);
+            let i = _mm512_min_epu32(_mm512_srli_epi32::<16>(bits), last);
+            let frac = _mm512_mul_ps(_mm512_cvtepi32_ps(_mm512_and_si512(bits, low)), scale);
+            let lo = _mm512_i32gather_ps::<4>(i, table.as_ptr().cast());
+            let hi = _mm512_i32gather_ps::<4>(_mm512_add_epi32(i, one), table.as_ptr().cast());
+            let value = _mm512_add_ps(lo, _mm512_mul_ps(_mm512_sub_ps(hi, lo), frac));
+            _mm512_storeu_ps(o16.as_mut_ptr(), value);
+        }
+    }
+    super::lerp::lerp_bits_scalar(table, &xs[whole..], &mut out[whole..]);
+}
+
+/// [`super::lerp::lerp_bits`] of 8 values at a time (indices in range as above).
+#[target_feature(enable = "avx2")]
+unsafe fn lerp_bits_avx2(table: &[f32], xs: &[f32], out: &mut [f32]) {
+    let whole = xs.len().min(out.len()) / 8 * 8;
+    let magnitude = _mm256_set1_epi32(0x7FFF_FFFF);
+    let last = _mm256_set1_epi32((table.len() - 2) as i32);
+    let low = _mm256_set1_epi32(0xFFFF);
+    let (scale, one) = (_mm256_set1_ps(1.0 / 65536.0), _mm256_set1_epi32(1));
+    for (x8, o8) in xs[..whole]
+        .chunks_exact(8)
+        .zip(out[..whole].chunks_exact_mut(8))
+    {
+        // SAFETY: `x8` and `o8` hold 8 f32; the gathers read inside the
+        // table (see above).
+        unsafe {
+            let x = _mm256_castps_si256(_mm256_loadu_ps(x8.as_ptr()));
+            let bits = _mm256_and_si256(x, magnitude);
+            let i = _mm256_min_epu32(_mm256_srli_epi32::<16>(bits), last);
+            let frac = _mm256_mul_ps(_mm256_cvtepi32_ps(_mm256_and_si256(bits, low)), scale);
+            let lo = _mm256_i32gather_ps::<4>(table.as_ptr(), i);
+            let hi = _mm256_i32gather_ps::<4>(table.as_ptr(), _mm256_add_epi32(i, one));
+            let value = _mm256_add_ps(lo, _mm256_mul_ps(_mm256_sub_ps(hi, lo), frac));
+            _mm256_storeu_ps(o8.as_mut_ptr(), value);
+        }
+    }
+    super::lerp::lerp_bits_scalar(table, &xs[whole..], &mut out[whole..]);
+}
+
 /// [`StepTable::code`] of 8 values at a time. Indices are in range by
 /// construction, as in the scalar lookup: a bucket index is masked to
 /// `BUCKETS - 1`.

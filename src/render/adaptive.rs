@@ -67,19 +67,18 @@ pub(super) const MIDDLE_RAYS: u32 = 16;
 /// under a thousandth of the default tolerance, for a table lookup instead of
 /// a `powf` per channel (which took a quarter of an adaptive render).
 ///
-/// Branch-free, so that a loop of it over a vector's lanes vectorises: a
-/// clamped `l` is in [-0, 1], its index at most that of 1.0 (the table's last
-/// but one entry), and -0.0 reads as 0.0 (whose display value differs only in
-/// the sign of zero, which no jump or twist can see).
+/// [`lanes::lerp_bits_with`] gives the same values many at a time.
 #[inline(always)]
 fn display(table: &DisplayTable, linear: f64, scale: f64) -> f32 {
-    let l = (linear * scale).clamp(0.0, 1.0) as f32;
-    let bits = l.abs().to_bits();
-    // A fixed-size table and a clamped index: no bounds check, no branch.
-    let i = ((bits >> 16) as usize).min(DISPLAY_ENTRIES - 2);
-    let frac = (bits & 0xFFFF) as f32 * (1.0 / 65536.0);
-    let (lo, hi) = (table[i], table[i + 1]);
-    lo + (hi - lo) * frac
+    lanes::lerp_bits(table, display_linear(linear, scale))
+}
+
+/// The table's argument: the exposed value clamped to [0, 1] (-0.0 reads as
+/// 0.0 in the table, whose display value differs only in the sign of zero,
+/// which no jump or twist can see; NaN takes 1.0's entry).
+#[inline(always)]
+fn display_linear(linear: f64, scale: f64) -> f32 {
+    (linear * scale).clamp(0.0, 1.0) as f32
 }
 
 /// Entries of [`display_table`]: every f32 whose low 16 bits are zero, from
@@ -124,18 +123,31 @@ fn display_verdicts<V: Vector>(
     tolerance: f64,
     scale: f64,
     table: &DisplayTable,
+    isa: lanes::Isa,
 ) -> [Refine; MAX_LANES] {
+    // The 12 colour values of each lane through the table at once (a
+    // gather per vector, where a loop of scalar lookups did not vectorise):
+    // linear[(ray * 3 + channel) * N + lane].
+    let n = V::N;
+    let mut linear = [0.0f32; 12 * MAX_LANES];
+    for (k, ray) in rays.iter().enumerate() {
+        for c in 0..3 {
+            let channel = ray[c].to_array();
+            for i in 0..n {
+                linear[(k * 3 + c) * n + i] = display_linear(channel[i], scale);
+            }
+        }
+    }
+    let mut shown = [0.0f32; 12 * MAX_LANES];
+    lanes::lerp_bits_with(isa, table, &linear[..12 * n], &mut shown[..12 * n]);
     // values[channel][ray][lane]
     let mut values = [[[0.0f32; MAX_LANES]; 4]; 4];
     for (k, ray) in rays.iter().enumerate() {
         for c in 0..3 {
-            let linear = ray[c].to_array();
-            for i in 0..V::N {
-                values[c][k][i] = display(table, linear[i], scale);
-            }
+            values[c][k][..n].copy_from_slice(&shown[(k * 3 + c) * n..][..n]);
         }
         let alpha = ray[3].to_array();
-        for i in 0..V::N {
+        for i in 0..n {
             values[3][k][i] = alpha[i] as f32;
         }
     }
@@ -244,7 +256,13 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
             let lanes = V::N.min(width - x0);
             let verdicts = if (!(mixed | equal)).any() {
                 let rgba = [rays[0].rgba, rays[1].rgba, rays[2].rgba, rays[3].rgba];
-                display_verdicts(&rgba, self.tolerance, self.scale, self.table)
+                display_verdicts(
+                    &rgba,
+                    self.tolerance,
+                    self.scale,
+                    self.table,
+                    self.tracer.isa,
+                )
             } else {
                 [Refine::Settled; MAX_LANES]
             };

@@ -1,0 +1,121 @@
+//! A function of f32 in [0, 1] tabulated at every f32 whose low 16 bits are
+//! zero and interpolated linearly in those bits, several values at once:
+//! adaptive sampling's display-space OETF.
+//!
+//! Within a binade an f32's low 16 bits are linear in its value, so the
+//! interpolation is linear in the value between two table points. The
+//! vector kernels gather both points of each lane and interpolate with the
+//! scalar [`lerp_bits`]'s separate multiply and add (no fused multiply-add:
+//! Rust does not contract the scalar one either), so every lane gives the
+//! scalar value bit for bit, which is the definition.
+
+use super::Isa;
+
+/// `table[i] + (table[i + 1] - table[i]) * f`, where `i` is `|x|`'s bits
+/// shifted right by 16 (at most `table.len() - 2`) and `f` its low 16 bits
+/// over 2^16. For `x` in [0, 1] and a table reaching one entry past 1.0's,
+/// the interpolation between the points around `x`; NaN and values past
+/// the table take its last but one entry.
+///
+/// Panics if the table has fewer than 2 entries.
+#[inline(always)]
+pub fn lerp_bits(table: &[f32], x: f32) -> f32 {
+    let bits = x.abs().to_bits();
+    let i = ((bits >> 16) as usize).min(table.len() - 2);
+    let frac = (bits & 0xFFFF) as f32 * (1.0 / 65536.0);
+    let (lo, hi) = (table[i], table[i + 1]);
+    lo + (hi - lo) * frac
+}
+
+/// [`lerp_bits`] of every value of `xs` into `out`, on the vectors of `isa`.
+///
+/// Panics if the table has fewer than 2 entries, more than 2^31, or `out`
+/// is not as long as `xs`.
+pub fn lerp_bits_with(isa: Isa, table: &[f32], xs: &[f32], out: &mut [f32]) {
+    assert!(
+        (2..=1 << 31).contains(&table.len()),
+        "{} entries",
+        table.len()
+    );
+    assert_eq!(xs.len(), out.len(), "one value per value");
+    #[cfg(target_arch = "x86_64")]
+    {
+        if isa == Isa::Avx512 {
+            if let Some(avx512) = super::x86::Avx512::detect() {
+                return avx512.lerp_bits(table, xs, out);
+            }
+        }
+        if isa != Isa::Baseline {
+            if let Some(avx2) = super::x86::Avx2::detect() {
+                return avx2.lerp_bits(table, xs, out);
+            }
+        }
+    }
+    let _ = isa;
+    lerp_bits_scalar(table, xs, out);
+}
+
+/// The scalar loop: the portable path and the vector kernels' tails.
+pub(super) fn lerp_bits_scalar(table: &[f32], xs: &[f32], out: &mut [f32]) {
+    for (o, &x) in out.iter_mut().zip(xs) {
+        *o = lerp_bits(table, x);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::for_each_isa;
+
+    #[test]
+    fn every_isa_gives_the_scalar_values() {
+        // An uneven table (so a wrong entry or a wrong interpolation shows),
+        // one entry past 1.0's.
+        let entries = (1f32.to_bits() >> 16) as usize + 2;
+        let table: Vec<f32> = (0..entries)
+            .map(|i| ((i * 2_654_435_761) % 1000) as f32 / 999.0)
+            .collect();
+        let mut xs: Vec<f32> = (0..=20_000).map(|i| i as f32 / 20_000.0).collect();
+        xs.extend([
+            0.0,
+            -0.0,
+            1.0,
+            -0.5,
+            f32::MIN_POSITIVE,
+            f32::from_bits(1),
+            f32::from_bits(0x3F7F_FFFF),
+            f32::from_bits(0x3F80_0001),
+            2.0,
+            f32::INFINITY,
+            f32::NAN,
+        ]);
+        // Every low-bit pattern of one entry, and an odd count for the tails.
+        xs.extend((0..=0xFFFFu32).map(|b| f32::from_bits(0x3E80_0000 | b)));
+        xs.push(0.3);
+        assert_eq!(xs.len() % 2, 1);
+        let expected: Vec<u32> = xs.iter().map(|&x| lerp_bits(&table, x).to_bits()).collect();
+        // Spot values against the formula by hand.
+        let at = |bits: u32| lerp_bits(&table, f32::from_bits(bits));
+        assert_eq!(at(0x3E80_0000), table[0x3E80]);
+        assert_eq!(
+            at(0x3E80_8000),
+            table[0x3E80] + (table[0x3E81] - table[0x3E80]) * 0.5
+        );
+        assert_eq!(at(f32::NAN.to_bits()), table[entries - 2]);
+        assert_eq!(at(2f32.to_bits()), table[entries - 2]);
+        let isas = for_each_isa(|isa| {
+            let mut out = vec![0.0; xs.len()];
+            lerp_bits_with(isa, &table, &xs, &mut out);
+            for (k, (o, e)) in out.iter().zip(&expected).enumerate() {
+                assert_eq!(o.to_bits(), *e, "{isa:?} x = {:e}", xs[k]);
+            }
+        });
+        assert!(isas >= 1);
+    }
+
+    #[test]
+    #[should_panic(expected = "1 entries")]
+    fn a_table_of_one_entry_is_refused() {
+        lerp_bits_with(Isa::Baseline, &[0.0], &[0.5], &mut [0.0]);
+    }
+}
