@@ -106,9 +106,29 @@ impl Coder {
         let Some(m) = &self.matrix else {
             return codes(self.q, self.scale, pixel);
         };
-        let [r, g, b, a] = pixel;
-        if a.is_nan() || a <= 0.0 {
+        let Some(rgb) = self.in_space(m, pixel) else {
             return [0; 4];
+        };
+        let a = pixel[3];
+        if let Some(t) = self.eight {
+            let [r, g, b] = rgb.map(|v| u16::from(t.code(v)));
+            return [r, g, b, self.q.linear_code(a)];
+        }
+        [
+            self.q.code(rgb[0]),
+            self.q.code(rgb[1]),
+            self.q.code(rgb[2]),
+            self.q.linear_code(a),
+        ]
+    }
+
+    /// A premultiplied pixel's colour as the quantiser takes it in a space
+    /// other than sRGB (`m` into its primaries), or `None` where alpha is 0
+    /// or NaN (every code 0).
+    #[inline]
+    fn in_space(&self, m: &Matrix3, [r, g, b, a]: [f64; 4]) -> Option<[f64; 3]> {
+        if a.is_nan() || a <= 0.0 {
+            return None;
         }
         // As for sRGB: un-premultiply, then exposure, then (contract 6.4) the
         // space's primaries, clamp and transfer (inside the quantiser).
@@ -124,16 +144,7 @@ impl Coder {
             // quantiser: 0 to 10000 cd/m²), in colour-science's order.
             rgb = rgb.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
         }
-        if let Some(t) = self.eight {
-            let [r, g, b] = rgb.map(|v| u16::from(t.code(v)));
-            return [r, g, b, self.q.linear_code(a)];
-        }
-        [
-            self.q.code(rgb[0]),
-            self.q.code(rgb[1]),
-            self.q.code(rgb[2]),
-            self.q.linear_code(a),
-        ]
+        Some(rgb)
     }
 }
 
@@ -196,10 +207,28 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
                 slot.copy_from_slice(&code.to_be_bytes());
             }
         }
-    } else if coder.matrix.is_some() {
-        for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
-            for (slot, code) in o.iter_mut().zip(coder.codes(pixel)) {
-                *slot = code as u8;
+    } else if let (Some(m), Some(eight)) = (&coder.matrix, coder.eight) {
+        // 8-bit Display P3: every pixel into the space's primaries, then the
+        // row's colour values through the 8-bit table on vector lanes at
+        // once (the same codes as one by one); alpha is coded apart.
+        let mut rgb = vec![0.0; pixels.len() * 3];
+        for (o, &pixel) in rgb.chunks_exact_mut(3).zip(pixels) {
+            // Alpha 0 or NaN: its codes are zeros below, whatever these are.
+            o.copy_from_slice(&coder.in_space(m, pixel).unwrap_or([0.0; 3]));
+        }
+        let mut colour = vec![0u8; rgb.len()];
+        eight.codes(&rgb, &mut colour);
+        for ((o, c), &pixel) in out
+            .chunks_exact_mut(4)
+            .zip(colour.chunks_exact(3))
+            .zip(pixels)
+        {
+            let a = pixel[3];
+            if a.is_nan() || a <= 0.0 {
+                o.fill(0);
+            } else {
+                o[..3].copy_from_slice(c);
+                o[3] = q.linear_code(a) as u8;
             }
         }
     } else if scale == 1.0 {
@@ -534,10 +563,10 @@ mod tests {
         ));
     }
 
-    #[test]
-    fn eight_bit_rows_have_the_contract_codes_for_every_alpha_and_awkward_value() {
-        // Values at and beside every code's rounding tie (found through the
-        // EOTF, not the quantiser's tables), a sweep, and the awkward ones.
+    /// Premultiplied pixels of values at and beside every code's rounding tie
+    /// (found through the EOTF, not the quantiser's tables), a sweep, and the
+    /// awkward ones, under every kind of alpha.
+    fn awkward_pixels() -> Vec<[f64; 4]> {
         let mut values = vec![0.0, -0.0, -1.0, f64::NAN, f64::INFINITY, 1.0, 1.5, 5e-324];
         for k in 1..=255u32 {
             let tie = crate::colour::srgb_decode((f64::from(k) - 0.5) / 255.0);
@@ -554,6 +583,12 @@ mod tests {
             let p = if a.is_nan() { 0.0 } else { a };
             pixels.push([w[0] * p, w[1] * p, w[2] * p, a]);
         }
+        pixels
+    }
+
+    #[test]
+    fn eight_bit_rows_have_the_contract_codes_for_every_alpha_and_awkward_value() {
+        let pixels = awkward_pixels();
         for scale_stops in [0.0, 1.0, -2.5] {
             let options = PngOptions {
                 exposure: scale_stops,
@@ -575,5 +610,41 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn display_p3_rows_on_lanes_give_each_pixels_codes() {
+        // The row path (primaries per pixel, the table on vector lanes,
+        // alpha apart) against the per-pixel coder (one lookup at a time).
+        let mut pixels = awkward_pixels();
+        // Colours the P3 matrix takes out of range on either side.
+        pixels.extend([
+            [1.0, 0.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0, 1.0],
+            [0.0, 0.0, 1.0, 0.5],
+        ]);
+        let mut differing_from_srgb = 0;
+        for scale_stops in [0.0, 1.0, -2.5] {
+            let options = PngOptions {
+                exposure: scale_stops,
+                space: PngSpace::DisplayP3,
+                ..PngOptions::default()
+            };
+            let coder = Coder::of(&options);
+            for width in [1, 7, 13, pixels.len()] {
+                for row in pixels.chunks(width) {
+                    let mut out = vec![0xAA; row.len() * 4];
+                    quantise_rows(row, &options, &mut out);
+                    for (o, &pixel) in out.chunks_exact(4).zip(row) {
+                        let expected = coder.codes(pixel).map(|c| c as u8);
+                        assert_eq!(o, expected, "{pixel:?} at 2^{scale_stops}");
+                        let srgb = codes(coder.q, coder.scale, pixel).map(|c| c as u8);
+                        differing_from_srgb += usize::from(o != srgb);
+                    }
+                }
+            }
+        }
+        // The matrix was applied (P3 codes are not sRGB's).
+        assert!(differing_from_srgb > 1000, "{differing_from_srgb}");
     }
 }
