@@ -2,6 +2,8 @@
 //! no gAMA, cHRM or iCCP. Codes come from the exact quantiser (`quantise.rs`),
 //! which applies the sRGB OETF of `crate::colour`.
 
+use std::sync::OnceLock;
+
 use rayon::prelude::*;
 
 use super::quantise::{EightBit, Quantiser};
@@ -34,12 +36,20 @@ pub enum PngSpace {
 
 impl PngSpace {
     /// The matrix from the scene's linear Rec.709 to the space's primaries;
-    /// `None` for sRGB, whose values are quantised as they are.
+    /// `None` for sRGB, whose values are quantised as they are. Derived once
+    /// per process (two inverses and a Bradford adaptation: the PNG encoder
+    /// asks for it once per row).
     pub fn matrix(self) -> Option<Matrix3> {
+        static P3: OnceLock<Matrix3> = OnceLock::new();
+        static REC2020: OnceLock<Matrix3> = OnceLock::new();
         match self {
             PngSpace::Srgb => None,
-            PngSpace::DisplayP3 => Some(spaces::rgb_to_rgb(&spaces::REC709, &spaces::DISPLAY_P3)),
-            PngSpace::Rec2100Pq => Some(spaces::rgb_to_rgb(&spaces::REC709, &spaces::REC2020)),
+            PngSpace::DisplayP3 => {
+                Some(*P3.get_or_init(|| spaces::rgb_to_rgb(&spaces::REC709, &spaces::DISPLAY_P3)))
+            }
+            PngSpace::Rec2100Pq => {
+                Some(*REC2020.get_or_init(|| spaces::rgb_to_rgb(&spaces::REC709, &spaces::REC2020)))
+            }
         }
     }
 
