@@ -274,14 +274,18 @@ impl RowQueue<'_> {
             rows: (0..height).map(|_| None).collect(),
         });
         let emitter = Mutex::new(emit);
-        let drain = |emit: &mut dyn FnMut(&[O])| {
-            while let Some(row) = ready
+        let drain = |emit: &mut dyn FnMut(&[O])| loop {
+            // The lock is taken and released before the row is emitted: in a
+            // `while let` scrutinee the guard would live through the loop's
+            // body, and every worker that finished a row would wait on it
+            // for the whole deflate (the lock is not fair: the emitter takes
+            // it again first).
+            let next = ready
                 .lock()
                 .unwrap_or_else(PoisonError::into_inner)
-                .take_next()
-            {
-                emit(row);
-            }
+                .take_next();
+            let Some(row) = next else { break };
+            emit(row);
         };
         let workers = rayon::current_num_threads().min(height).max(1);
         (0..workers).into_par_iter().for_each(|_| {
