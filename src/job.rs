@@ -4,7 +4,7 @@
 use std::time::{Duration, Instant};
 
 use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
-use crate::encode::png::{bytes_per_pixel, quantise_rows, PngRows};
+use crate::encode::png::{bytes_per_pixel, quantise_rows, PngFinish, PngRows};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
 use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
 use crate::scene::Scene;
@@ -53,34 +53,47 @@ pub fn run(
     }
 }
 
-/// A PNG is made row by row, each rendered row quantised straight into the
-/// file's samples ([`render_rows_into`]): the same bytes as encoding the whole
-/// film, without the film's memory (8 MiB at 512²) and its page faults (with
-/// adaptive sampling, a band's film at a time). Rows are deflated in order
-/// while later rows render, so `render_time` includes quantising and most of
-/// the deflate, and `encode_time` is the rest (the stored fallback, framing).
+/// A PNG is made row by row, each rendered row quantised straight into a
+/// row of the file's samples ([`render_rows_into`]) and deflated in order
+/// while later rows render: the same bytes as encoding the whole film,
+/// without the film's memory (8 MiB at 512²) or the samples' (1 MiB), and
+/// their page faults (with adaptive sampling, a band's film at a time). So
+/// `render_time` includes quantising and most of the deflate, and
+/// `encode_time` is the rest (the last rows, framing).
+///
+/// When the deflate comes out larger than stored blocks (the png crate's
+/// fallback: noise, or a tiny image) the rows are rendered again into those:
+/// rendering is deterministic, and keeping every image's samples for this
+/// would cost more than the rare second render.
 fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
-    let mut samples =
-        vec![0u8; scene.width as usize * scene.height as usize * bytes_per_pixel(png)];
+    let per_row = scene.width as usize * bytes_per_pixel(png);
+    let quantise = |row: &[[f64; 4]], out: &mut [u8]| quantise_rows(row, png, out);
     let mut rows = PngRows::new(scene.width, scene.height, png)?;
     let mut failed = None;
-    render_rows_into(
-        scene,
-        options,
-        &mut samples,
-        |row, out| quantise_rows(row, png, out),
-        |band| {
-            if failed.is_none() {
-                failed = rows.write_rows(band).err();
-            }
-        },
-    )?;
+    render_rows_into(scene, options, per_row, quantise, |band| {
+        if failed.is_none() {
+            failed = rows.write_rows(band).err();
+        }
+    })?;
     if let Some(e) = failed {
         return Err(e.into());
     }
     let rendered = Instant::now();
-    let bytes = rows.finish(&samples)?;
+    let bytes = match rows.finish()? {
+        PngFinish::File(bytes) => bytes,
+        PngFinish::Stored(mut stored) => {
+            render_rows_into(scene, options, per_row, quantise, |band| {
+                if failed.is_none() {
+                    failed = stored.write_rows(band).err();
+                }
+            })?;
+            if let Some(e) = failed {
+                return Err(e.into());
+            }
+            stored.finish()?
+        }
+    };
     Ok(Rendered {
         bytes,
         content_type: Format::Png.media_type(),
@@ -150,8 +163,10 @@ const ADAPTIVE_BYTES: u64 = 16;
 /// An honest upper estimate of the memory a job holds at its peak, bytes,
 /// from the request alone (the service reserves it before rendering):
 ///
-/// - PNG: the file's samples (`w·h·4`, or `·8` at 16 bits) twice (the samples
-///   and the deflated file, which is at most about as large), plus with
+/// - PNG: the file's samples (`w·h·4`, or `·8` at 16 bits) twice: the zlib
+///   stream and the file framed around it at the end, each at most about
+///   the samples' size (the stored fallback; a smooth render compresses
+///   several times, and the samples themselves are never held), plus with
 ///   `samples: "auto"` one band of [`crate::render::BAND_PIXELS`]: its film and pass 1's
 ///   per-pixel state (32 + 16 B/px).
 /// - EXR: the file at its uncompressed size (`w·h·channels·4`, or `·2` in
@@ -205,6 +220,9 @@ mod tests {
             br#"{"geometry":"torus","width":24,"height":17,"samples":"auto"}"#,
             // Two bands of 128 and 12 rows.
             br#"{"geometry":"cube","width":2048,"height":140,"samples":"auto","floor":true}"#,
+            // Tiny: stored blocks (the rows rendered again), fixed and adaptive.
+            br#"{"width":1,"height":1}"#,
+            br#"{"width":2,"height":3,"samples":"auto","floor":true}"#,
         ] {
             let scene = crate::scene::parse(body).expect("valid");
             let encoding = scene
@@ -219,6 +237,16 @@ mod tests {
             let film = render_with(&scene, &options).expect("renders");
             let whole = encode(&film, &encoding).expect("encodes");
             assert_eq!(streamed.bytes, whole);
+            // The first deflate block's type (zlib's two header bytes, then
+            // BFINAL and BTYPE in the low bits): 0, stored, for the tiny ones.
+            let idat = whole.windows(4).position(|w| w == b"IDAT").expect("IDAT") + 4;
+            let stored = (whole[idat + 2] >> 1) & 3 == 0;
+            assert_eq!(
+                stored,
+                scene.width <= 2,
+                "{}",
+                String::from_utf8_lossy(body)
+            );
         }
     }
 

@@ -314,7 +314,7 @@ pub fn write_png(
 ) -> Result<Vec<u8>, EncodeError> {
     let mut rows = PngRows::new(width, height, options)?;
     rows.write_rows(samples)?;
-    rows.finish(samples)
+    rows.finish_with(samples)
 }
 
 /// A PNG's image data, compressed as whole rows of samples arrive top to
@@ -380,10 +380,11 @@ impl PngRows {
         Ok(())
     }
 
-    /// The file, once every row is written; `samples` are all the rows
-    /// again, for the png crate's fallback (stored blocks of unfiltered rows
-    /// when the compressed data would be larger: noise).
-    pub fn finish(self, samples: &[u8]) -> Result<Vec<u8>, EncodeError> {
+    /// The file, once every row is written, unless the compressed data came
+    /// out larger than stored blocks of the unfiltered rows (noise, or a
+    /// tiny image): then the png crate writes those, and so do we, from the
+    /// rows again ([`PngFinish::Stored`]), which this stream did not keep.
+    pub fn finish(self) -> Result<PngFinish, EncodeError> {
         if self.rows != self.height as usize {
             return Err(EncodeError::Rows("fewer PNG rows than the image has"));
         }
@@ -393,23 +394,91 @@ impl PngRows {
             .map_err(::png::EncodingError::from)?;
         let row_bytes = self.line.len() - 1;
         let raw = (row_bytes + 1) * self.height as usize;
-        let zlib = if compressed.len() > fdeflate::StoredOnlyCompressor::<()>::compressed_size(raw)
-        {
-            let mut stored = fdeflate::StoredOnlyCompressor::new(std::io::Cursor::new(Vec::new()))
-                .map_err(::png::EncodingError::from)?;
-            for row in samples.chunks_exact(row_bytes) {
-                stored
-                    .write_data(&[0])
-                    .map_err(::png::EncodingError::from)?;
-                stored.write_data(row).map_err(::png::EncodingError::from)?;
+        if compressed.len() > fdeflate::StoredOnlyCompressor::<()>::compressed_size(raw) {
+            return Ok(PngFinish::Stored(StoredRows {
+                width: self.width,
+                height: self.height,
+                options: self.options,
+                stored: fdeflate::StoredOnlyCompressor::new(std::io::Cursor::new(Vec::new()))
+                    .map_err(::png::EncodingError::from)?,
+                row_bytes,
+                rows: 0,
+            }));
+        }
+        Ok(PngFinish::File(frame_png(
+            self.width,
+            self.height,
+            &self.options,
+            &compressed,
+        )?))
+    }
+
+    /// The file, once every row is written; `samples` are all the rows
+    /// again, for the stored fallback.
+    pub fn finish_with(self, samples: &[u8]) -> Result<Vec<u8>, EncodeError> {
+        match self.finish()? {
+            PngFinish::File(file) => Ok(file),
+            PngFinish::Stored(mut stored) => {
+                stored.write_rows(samples)?;
+                stored.finish()
             }
-            stored
-                .finish()
-                .map_err(::png::EncodingError::from)?
-                .into_inner()
-        } else {
-            compressed
-        };
+        }
+    }
+}
+
+/// How a [`PngRows`] stream ends.
+pub enum PngFinish {
+    /// The file.
+    File(Vec<u8>),
+    /// The compressed data was larger than stored blocks: every row again,
+    /// top to bottom, into these.
+    Stored(StoredRows),
+}
+
+/// A PNG's image data as stored (uncompressed) deflate blocks of unfiltered
+/// rows: the png crate's fallback when compressing would make it larger.
+pub struct StoredRows {
+    width: u32,
+    height: u32,
+    options: PngOptions,
+    stored: fdeflate::StoredOnlyCompressor<std::io::Cursor<Vec<u8>>>,
+    row_bytes: usize,
+    /// Rows written so far.
+    rows: usize,
+}
+
+impl StoredRows {
+    /// Writes whole rows of samples, the next ones of the image.
+    pub fn write_rows(&mut self, samples: &[u8]) -> Result<(), EncodeError> {
+        if !samples.len().is_multiple_of(self.row_bytes) {
+            return Err(EncodeError::Rows("not whole PNG rows"));
+        }
+        if self.rows + samples.len() / self.row_bytes > self.height as usize {
+            return Err(EncodeError::Rows("more PNG rows than the image has"));
+        }
+        for row in samples.chunks_exact(self.row_bytes) {
+            // Filter type None, then the row as it is.
+            self.stored
+                .write_data(&[0])
+                .map_err(::png::EncodingError::from)?;
+            self.stored
+                .write_data(row)
+                .map_err(::png::EncodingError::from)?;
+        }
+        self.rows += samples.len() / self.row_bytes;
+        Ok(())
+    }
+
+    /// The file, once every row is written.
+    pub fn finish(self) -> Result<Vec<u8>, EncodeError> {
+        if self.rows != self.height as usize {
+            return Err(EncodeError::Rows("fewer PNG rows than the image has"));
+        }
+        let zlib = self
+            .stored
+            .finish()
+            .map_err(::png::EncodingError::from)?
+            .into_inner();
         frame_png(self.width, self.height, &self.options, &zlib)
     }
 }
@@ -547,7 +616,20 @@ mod tests {
                 for band in samples.chunks(row * rows_at_once) {
                     stream.write_rows(band).expect("rows");
                 }
-                let file = stream.finish(&samples).expect("file");
+                let file = match stream.finish().expect("file") {
+                    PngFinish::File(file) => {
+                        assert!(kind != "noise", "noise compressed");
+                        file
+                    }
+                    // Noise, and the 1-pixel-wide image (its compressed
+                    // data's headers outweigh its 25 bytes).
+                    PngFinish::Stored(mut stored) => {
+                        for band in samples.chunks(row * rows_at_once) {
+                            stored.write_rows(band).expect("rows");
+                        }
+                        stored.finish().expect("file")
+                    }
+                };
                 assert!(
                     file == expected,
                     "{width}x{height} {kind}, {rows_at_once} rows at once"
@@ -565,7 +647,7 @@ mod tests {
             Err(EncodeError::Rows(_))
         ));
         stream.write_rows(&[0; 16]).expect("one row");
-        assert!(matches!(stream.finish(&[0; 32]), Err(EncodeError::Rows(_))));
+        assert!(matches!(stream.finish(), Err(EncodeError::Rows(_))));
         let mut stream = PngRows::new(4, 2, &options).expect("stream");
         assert!(matches!(
             stream.write_rows(&[0; 48]),

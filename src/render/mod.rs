@@ -13,7 +13,7 @@ mod shadows;
 pub use layers::render_with_layers;
 
 use std::ops::Range;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
 
 use rayon::prelude::*;
@@ -182,36 +182,38 @@ type RowsAndPatterns = (Vec<[f64; 4]>, Option<Vec<adaptive::Taken>>);
 /// A band's beauty pixels and, when asked for, its layer pixels.
 type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 
-/// Renders `scene` row by row without keeping a film: each row, as
-/// [`render_with`] would have it, is handed to `consume` with the matching
-/// `out.len() / height` elements of `out` (rows in parallel, in no fixed
-/// order), and `out` goes to `emit` in runs of whole rows, top to bottom,
-/// each once all its rows are consumed (single rows at fixed sampling, bands
-/// with adaptive sampling).
+/// Renders `scene` row by row without keeping a film or the caller's output:
+/// each row, as [`render_with`] would have it, is handed to `consume` with a
+/// buffer of `per_row` elements to fill (rows in parallel, in no fixed
+/// order; buffers are reused, so `consume` must write every element), and
+/// the filled buffers go to `emit` in runs of whole rows, top to bottom,
+/// each row once (single rows at fixed sampling, bands with adaptive
+/// sampling).
 ///
-/// For fixed sampling nothing but one row per worker is held, so a caller that
-/// turns rows straight into bytes (the PNG encoder) saves the film's memory and
-/// its page faults; and rows are emitted while later rows render, so a
-/// sequential consumer of the rows (the PNG deflate) adds only the last rows'
-/// share to the wall time. Adaptive sampling needs its neighbours' first pass, so it
-/// renders bands of about [`BAND_PIXELS`] ([`render_bands`]) and hands each
-/// band's rows over, then emits it: one band's film is held, not the image's.
-pub fn render_rows_into<O: Send + Sync>(
+/// For fixed sampling nothing but a few rows is held, so a caller that turns
+/// rows straight into bytes and compresses them (the PNG encoder) touches a
+/// few row buffers, not the whole image's samples (1 MiB at 512², whose page
+/// faults cost a CLI run about 0.5 ms of CPU); and rows are emitted while
+/// later rows render, so a sequential consumer of the rows (the PNG deflate)
+/// adds only the last rows' share to the wall time. Adaptive sampling needs
+/// its neighbours' first pass, so it renders bands of about
+/// [`BAND_PIXELS`] ([`render_bands`]) and hands each band's rows over, then
+/// emits it: one band's film and output are held, not the image's.
+pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     scene: &Scene,
     options: &RenderOptions,
-    out: &mut [O],
+    per_row: usize,
     consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
     mut emit: impl FnMut(&[O]) + Send,
 ) -> Result<(), Cancelled> {
     let width = scene.width as usize;
-    let per_row = (out.len() / scene.height.max(1) as usize).max(1);
+    let height = scene.height as usize;
+    let per_row = per_row.max(1);
     let Samples::Fixed(n) = scene.samples else {
         let rows = band_rows(scene.width);
-        let mut rest = &mut out[..];
+        let mut out = vec![O::default(); per_row * rows.min(height)];
         return render_bands(scene, options, false, rows, |band| {
-            let (here, after) =
-                std::mem::take(&mut rest).split_at_mut(per_row * band.film.height as usize);
-            rest = after;
+            let here = &mut out[..per_row * band.film.height as usize];
             here.par_chunks_mut(per_row)
                 .zip(band.film.pixels.par_chunks(width.max(1)))
                 .for_each(|(o, row)| consume(row, o));
@@ -222,23 +224,18 @@ pub fn render_rows_into<O: Send + Sync>(
     let offsets = sample_pattern(n);
     let queue = RowQueue {
         width,
+        height,
         per_row,
         offsets: &offsets,
         cancel: options.cancel,
     };
     match options.precision {
-        ShadingPrecision::Double => queue.render(
-            &Tracer::<f64>::new(scene, options),
-            out,
-            &consume,
-            &mut emit,
-        ),
-        ShadingPrecision::Single => queue.render(
-            &Tracer::<f32>::new(scene, options),
-            out,
-            &consume,
-            &mut emit,
-        ),
+        ShadingPrecision::Double => {
+            queue.render(&Tracer::<f64>::new(scene, options), &consume, &mut emit)
+        }
+        ShadingPrecision::Single => {
+            queue.render(&Tracer::<f32>::new(scene, options), &consume, &mut emit)
+        }
     }
 }
 
@@ -246,7 +243,8 @@ pub fn render_rows_into<O: Send + Sync>(
 /// one queue of rows for every worker.
 struct RowQueue<'a> {
     width: usize,
-    /// Elements of `out` per row.
+    height: usize,
+    /// Elements of output per row.
     per_row: usize,
     offsets: &'a [[f64; 2]],
     cancel: Option<&'a AtomicBool>,
@@ -260,48 +258,60 @@ impl RowQueue<'_> {
     /// another worker is emitting: the other keeps rendering, with no wait
     /// at band edges (bands rendered one after another, each emitted
     /// beside the next one's render, measured slower than no overlap).
-    fn render<T: Real, O: Send + Sync>(
+    /// An emitted row's buffer goes back to a free list for the next row
+    /// rendered, so the rows held are those rendered but not yet emitted.
+    fn render<T: Real, O: Copy + Default + Send + Sync>(
         &self,
         tracer: &Tracer<T>,
-        out: &mut [O],
         consume: &(impl Fn(&[[f64; 4]], &mut [O]) + Sync),
         emit: &mut (impl FnMut(&[O]) + Send),
     ) -> Result<(), Cancelled> {
-        let height = out.len() / self.per_row;
-        let queue = Mutex::new(out.chunks_mut(self.per_row).enumerate());
+        let next_row = AtomicUsize::new(0);
         let ready = Mutex::new(Ready {
             next: 0,
-            rows: (0..height).map(|_| None).collect(),
+            rows: (0..self.height).map(|_| None).collect(),
+            free: Vec::new(),
         });
+        let lock = || ready.lock().unwrap_or_else(PoisonError::into_inner);
         let emitter = Mutex::new(emit);
-        let drain = |emit: &mut dyn FnMut(&[O])| loop {
-            // The lock is taken and released before the row is emitted: in a
-            // `while let` scrutinee the guard would live through the loop's
-            // body, and every worker that finished a row would wait on it
-            // for the whole deflate (the lock is not fair: the emitter takes
-            // it again first).
-            let next = ready
-                .lock()
-                .unwrap_or_else(PoisonError::into_inner)
-                .take_next();
-            let Some(row) = next else { break };
-            emit(row);
+        let drain = |emit: &mut dyn FnMut(&[O])| {
+            let mut emitted: Option<Vec<O>> = None;
+            loop {
+                // The lock is taken and released before the row is emitted:
+                // a guard in a `while let` scrutinee would live through the
+                // body, and every worker that finished a row would wait on
+                // it for the whole deflate (the lock is not fair: the
+                // emitter takes it again first).
+                let next = {
+                    let mut ready = lock();
+                    ready.free.extend(emitted.take());
+                    ready.take_next()
+                };
+                let Some(row) = next else { break };
+                emit(&row);
+                emitted = Some(row);
+            }
         };
-        let workers = rayon::current_num_threads().min(height).max(1);
+        let workers = rayon::current_num_threads().min(self.height).max(1);
         (0..workers).into_par_iter().for_each(|_| {
             let mut pixels = vec![[0.0; 4]; self.width];
+            let mut spare = None;
             loop {
-                let Some((y, o)) = queue.lock().unwrap_or_else(PoisonError::into_inner).next()
-                else {
+                let y = next_row.fetch_add(1, Ordering::Relaxed);
+                if y >= self.height {
                     break;
-                };
+                }
                 tracer.fixed_row(y, self.offsets, self.cancel, &mut pixels);
-                consume(&pixels, o);
+                let mut out = spare
+                    .take()
+                    .unwrap_or_else(|| vec![O::default(); self.per_row]);
+                consume(&pixels, &mut out);
                 // The next row to emit may be this one, or one whose worker
                 // found the emitter busy: either way it is ready now.
                 let next_ready = {
-                    let mut ready = ready.lock().unwrap_or_else(PoisonError::into_inner);
-                    ready.rows[y] = Some(o);
+                    let mut ready = lock();
+                    ready.rows[y] = Some(out);
+                    spare = ready.free.pop();
                     ready.rows.get(ready.next).is_some_and(Option::is_some)
                 };
                 if next_ready {
@@ -317,15 +327,17 @@ impl RowQueue<'_> {
     }
 }
 
-/// Rendered rows waiting to be emitted in order.
-struct Ready<'a, O> {
+/// Rendered rows waiting to be emitted in order, and emitted rows' buffers.
+struct Ready<O> {
     /// The next row to emit.
     next: usize,
-    rows: Vec<Option<&'a mut [O]>>,
+    rows: Vec<Option<Vec<O>>>,
+    /// Buffers of emitted rows, for rows still to render.
+    free: Vec<Vec<O>>,
 }
 
-impl<'a, O> Ready<'a, O> {
-    fn take_next(&mut self) -> Option<&'a mut [O]> {
+impl<O> Ready<O> {
+    fn take_next(&mut self) -> Option<Vec<O>> {
         let row = self.rows.get_mut(self.next)?.take()?;
         self.next += 1;
         Some(row)
@@ -838,24 +850,43 @@ mod tests {
             let scene = crate::scene::parse(body).expect("valid");
             let options = RenderOptions::default();
             let whole = render_with(&scene, &options).expect("renders");
-            // Each row's elements: its pixels, and a count of its consumes.
-            let mut out = vec![([0.0; 4], 0u32); whole.pixels.len()];
+            // Each row's elements: its pixels, and which consume of the
+            // render wrote them (buffers are reused: each is overwritten).
+            let consumes = std::sync::atomic::AtomicU32::new(0);
             let mut emitted = Vec::new();
             render_rows_into(
                 &scene,
                 &options,
-                &mut out,
-                |row, o| {
+                scene.width as usize,
+                |row, o: &mut [([f64; 4], u32)]| {
+                    assert_eq!(o.len(), row.len());
+                    let count = consumes.fetch_add(1, Ordering::Relaxed);
                     for (slot, &pixel) in o.iter_mut().zip(row) {
-                        *slot = (pixel, slot.1 + 1);
+                        *slot = (pixel, count);
                     }
                 },
                 |band| emitted.extend_from_slice(band),
             )
             .expect("renders");
-            let expected: Vec<_> = whole.pixels.iter().map(|&p| (p, 1)).collect();
-            assert!(out == expected, "{}", String::from_utf8_lossy(body));
-            assert!(emitted == expected, "{}", String::from_utf8_lossy(body));
+            assert_eq!(
+                consumes.into_inner(),
+                scene.height,
+                "{}",
+                String::from_utf8_lossy(body)
+            );
+            let pixels: Vec<_> = emitted.iter().map(|&(p, _)| p).collect();
+            assert!(pixels == whole.pixels, "{}", String::from_utf8_lossy(body));
+            // Every row came from one consume, and no consume wrote two rows.
+            let mut writers: Vec<u32> = emitted
+                .chunks(scene.width as usize)
+                .map(|row| {
+                    assert!(row.iter().all(|&(_, c)| c == row[0].1));
+                    row[0].1
+                })
+                .collect();
+            writers.sort_unstable();
+            writers.dedup();
+            assert_eq!(writers.len(), scene.height as usize);
         }
     }
 
