@@ -129,6 +129,21 @@ fn threshold(k: u32, max: u32, curve: Curve) -> f64 {
     f64::from_bits(lo)
 }
 
+/// `cell`'s value, built by `build` outside the cell when it is empty.
+///
+/// The tables are built by rayon jobs, and a rayon worker that waits for
+/// them runs other jobs meanwhile, one of which may be a render that wants
+/// the same table: inside `get_or_init` that is the cell initialised again
+/// from the thread initialising it, a deadlock; outside, it is the same
+/// table built twice (deterministic: the first one stored is kept).
+fn built_once<T>(cell: &'static OnceLock<T>, build: impl FnOnce() -> T) -> &'static T {
+    if let Some(value) = cell.get() {
+        return value;
+    }
+    let value = build();
+    cell.get_or_init(move || value)
+}
+
 impl Quantiser {
     /// Tables for `bits`-bit codes of `curve` with buckets of `2^shift` f64
     /// bit patterns, from the input whose bits are `lowest_bits`.
@@ -174,21 +189,25 @@ impl Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         // Buckets keep 7 mantissa bits: under one code step each (the OETF's
         // slope times a bucket's width is at most 0.88 codes), so one comparison.
-        Q.get_or_init(|| Quantiser::build(8, 52 - 7, Curve::Srgb, LOWEST_BITS))
+        built_once(&Q, || Quantiser::build(8, 52 - 7, Curve::Srgb, LOWEST_BITS))
     }
 
     /// The 16-bit quantiser (tables built on first use, ~1.1 MB).
     pub fn sixteen() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         // Buckets keep 13 mantissa bits: a few code steps each.
-        Q.get_or_init(|| Quantiser::build(16, 52 - 13, Curve::Srgb, LOWEST_BITS))
+        built_once(&Q, || {
+            Quantiser::build(16, 52 - 13, Curve::Srgb, LOWEST_BITS)
+        })
     }
 
     /// The 16-bit PQ quantiser (HDR PNG), built on first use: its input is
     /// `y = L / 10000 cd/m²`.
     pub fn pq16() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
-        Q.get_or_init(|| Quantiser::build(16, 52 - 13, Curve::Pq, PQ_LOWEST_BITS))
+        built_once(&Q, || {
+            Quantiser::build(16, 52 - 13, Curve::Pq, PQ_LOWEST_BITS)
+        })
     }
 
     /// The largest code, `2^bits - 1`.
@@ -232,7 +251,7 @@ impl EightBit {
     /// The table, built on first use from [`Quantiser::eight`].
     pub fn get() -> &'static EightBit {
         static T: OnceLock<EightBit> = OnceLock::new();
-        T.get_or_init(|| {
+        built_once(&T, || {
             let q = Quantiser::eight();
             let buckets: Vec<u8> = q.buckets.iter().map(|&code| code as u8).collect();
             EightBit {
@@ -256,6 +275,37 @@ impl EightBit {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_worker_that_wants_a_table_while_it_is_built_builds_it_too() {
+        // One worker: the build's scope waits for its spawned job, which the
+        // worker runs itself, and that job wants the table being built
+        // (what a render's row does when the build's rayon jobs let the
+        // worker run it). A watchdog turns a deadlock into a failure.
+        static CELL: OnceLock<u32> = OnceLock::new();
+        let (done, finished) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(1)
+                .build()
+                .expect("pool");
+            let value = pool.install(|| {
+                *built_once(&CELL, || {
+                    let mut inner = 0;
+                    rayon::scope(|s| s.spawn(|_| inner = *built_once(&CELL, || 2)));
+                    assert_eq!(inner, 2);
+                    1
+                })
+            });
+            let _ = done.send(value);
+        });
+        let value = finished
+            .recv_timeout(std::time::Duration::from_secs(20))
+            .expect("no deadlock");
+        // The inner build finished first and was stored; the outer one's
+        // table is dropped.
+        assert_eq!(value, 2);
+    }
 
     fn check_against_reference(q: &Quantiser, stride: u32) {
         let check = |l: f64| {
