@@ -50,7 +50,7 @@ fn main() {
     names.sort();
 
     println!(
-        "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9} {:>9}",
+        "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9} {:>9} {:>11}",
         "scene",
         "size",
         "parse µs",
@@ -60,7 +60,8 @@ fn main() {
         "quant8 ms",
         "png8 ms",
         "exr32 ms",
-        "exr16z ms"
+        "exr16z ms",
+        "job png8 ms"
     );
     for size in sizes {
         for path in &names {
@@ -106,10 +107,16 @@ fn main() {
                 };
                 black_box(encode_exr(&film, &o).ok());
             });
+            // What the CLI and the service run: render and PNG together, rows
+            // quantised and deflated as they are rendered.
+            let encoding = swatch::encode::Encoding::Png(png_options);
+            let job = median(|| {
+                black_box(swatch::job::run(&scene, &encoding, &RenderOptions::default()).ok());
+            });
             let pixels = f64::from(size) * f64::from(size);
             let lights = scene.lights.len().max(1) as f64;
             println!(
-                "{:<30} {:>5} {:>9.1} {:>9.2} {:>8.1} {:>11.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2}",
+                "{:<30} {:>5} {:>9.1} {:>9.2} {:>8.1} {:>11.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>11.2}",
                 path.file_stem().expect("stem").to_string_lossy(),
                 size,
                 parse.as_secs_f64() * 1e6,
@@ -120,6 +127,7 @@ fn main() {
                 ms(png),
                 ms(exr32),
                 ms(exr16),
+                ms(job),
             );
         }
     }
