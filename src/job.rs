@@ -67,30 +67,13 @@ pub fn run(
 /// would cost more than the rare second render.
 fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
-    let per_row = scene.width as usize * bytes_per_pixel(png);
-    let quantise = |row: &[[f64; 4]], out: &mut [u8]| quantise_rows(row, png, out);
     let mut rows = PngRows::new(scene.width, scene.height, png)?;
-    let mut failed = None;
-    render_rows_into(scene, options, per_row, quantise, |band| {
-        if failed.is_none() {
-            failed = rows.write_rows(band).err();
-        }
-    })?;
-    if let Some(e) = failed {
-        return Err(e.into());
-    }
+    stream_png_rows(scene, png, options, |band| rows.write_rows(band))?;
     let rendered = Instant::now();
     let bytes = match rows.finish()? {
         PngFinish::File(bytes) => bytes,
         PngFinish::Stored(mut stored) => {
-            render_rows_into(scene, options, per_row, quantise, |band| {
-                if failed.is_none() {
-                    failed = stored.write_rows(band).err();
-                }
-            })?;
-            if let Some(e) = failed {
-                return Err(e.into());
-            }
+            stream_png_rows(scene, png, options, |band| stored.write_rows(band))?;
             stored.finish()?
         }
     };
@@ -100,6 +83,34 @@ fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<R
         render_time: rendered - start,
         encode_time: rendered.elapsed(),
     })
+}
+
+/// Renders `scene` into `write` as PNG sample rows, top to bottom; the
+/// first error of `write` ends the job (the render runs to its end, and
+/// nothing more is written).
+fn stream_png_rows(
+    scene: &Scene,
+    png: &PngOptions,
+    options: &RenderOptions,
+    mut write: impl FnMut(&[u8]) -> Result<(), EncodeError> + Send,
+) -> Result<(), JobError> {
+    let per_row = scene.width as usize * bytes_per_pixel(png);
+    let mut failed = None;
+    render_rows_into(
+        scene,
+        options,
+        per_row,
+        |row, out| quantise_rows(row, png, out),
+        |band| {
+            if failed.is_none() {
+                failed = write(band).err();
+            }
+        },
+    )?;
+    match failed {
+        Some(e) => Err(e.into()),
+        None => Ok(()),
+    }
 }
 
 /// An EXR is rendered and written a band of [`band_rows`] rows at a time
