@@ -333,8 +333,41 @@ pub struct PngRows {
     compressor: fdeflate::Compressor<Vec<u8>>,
     /// The filter type byte, then the row filtered.
     line: Vec<u8>,
-    /// Rows compressed so far.
-    rows: usize,
+    rows: RowCount,
+}
+
+/// Whole rows of a PNG's samples counted as they arrive, so that a stream
+/// takes neither a partial row, nor more rows than the image has, nor ends
+/// short of them.
+#[derive(Clone, Copy)]
+struct RowCount {
+    row_bytes: usize,
+    height: usize,
+    /// Rows taken so far.
+    taken: usize,
+}
+
+impl RowCount {
+    /// Counts `samples` in, if they are whole rows that fit.
+    fn take(&mut self, samples: &[u8]) -> Result<(), EncodeError> {
+        if self.row_bytes == 0 || !samples.len().is_multiple_of(self.row_bytes) {
+            return Err(EncodeError::Rows("not whole PNG rows"));
+        }
+        let taken = self.taken + samples.len() / self.row_bytes;
+        if taken > self.height {
+            return Err(EncodeError::Rows("more PNG rows than the image has"));
+        }
+        self.taken = taken;
+        Ok(())
+    }
+
+    /// `Ok` once every row of the image is taken.
+    fn all(&self) -> Result<(), EncodeError> {
+        if self.taken != self.height {
+            return Err(EncodeError::Rows("fewer PNG rows than the image has"));
+        }
+        Ok(())
+    }
 }
 
 /// PNG's Sub filter type.
@@ -351,21 +384,19 @@ impl PngRows {
             compressor: fdeflate::Compressor::new(Vec::new())
                 .map_err(::png::EncodingError::from)?,
             line: vec![SUB; row_bytes + 1],
-            rows: 0,
+            rows: RowCount {
+                row_bytes,
+                height: height as usize,
+                taken: 0,
+            },
         })
     }
 
     /// Compresses whole rows of samples, the next ones of the image.
     pub fn write_rows(&mut self, samples: &[u8]) -> Result<(), EncodeError> {
-        let row_bytes = self.line.len() - 1;
-        if row_bytes == 0 || !samples.len().is_multiple_of(row_bytes) {
-            return Err(EncodeError::Rows("not whole PNG rows"));
-        }
-        if self.rows + samples.len() / row_bytes > self.height as usize {
-            return Err(EncodeError::Rows("more PNG rows than the image has"));
-        }
+        self.rows.take(samples)?;
         let bpp = bytes_per_pixel(&self.options);
-        for row in samples.chunks_exact(row_bytes) {
+        for row in samples.chunks_exact(self.rows.row_bytes) {
             // Sub: each byte less the byte one pixel to its left (wrapping).
             let filtered = &mut self.line[1..];
             filtered[..bpp].copy_from_slice(&row[..bpp]);
@@ -376,7 +407,6 @@ impl PngRows {
                 .write_data(&self.line)
                 .map_err(::png::EncodingError::from)?;
         }
-        self.rows += samples.len() / row_bytes;
         Ok(())
     }
 
@@ -385,15 +415,12 @@ impl PngRows {
     /// tiny image): then the png crate writes those, and so do we, from the
     /// rows again ([`PngFinish::Stored`]), which this stream did not keep.
     pub fn finish(self) -> Result<PngFinish, EncodeError> {
-        if self.rows != self.height as usize {
-            return Err(EncodeError::Rows("fewer PNG rows than the image has"));
-        }
+        self.rows.all()?;
         let compressed = self
             .compressor
             .finish()
             .map_err(::png::EncodingError::from)?;
-        let row_bytes = self.line.len() - 1;
-        let raw = (row_bytes + 1) * self.height as usize;
+        let raw = (self.rows.row_bytes + 1) * self.rows.height;
         if compressed.len() > fdeflate::StoredOnlyCompressor::<()>::compressed_size(raw) {
             return Ok(PngFinish::Stored(StoredRows {
                 width: self.width,
@@ -401,8 +428,10 @@ impl PngRows {
                 options: self.options,
                 stored: fdeflate::StoredOnlyCompressor::new(std::io::Cursor::new(Vec::new()))
                     .map_err(::png::EncodingError::from)?,
-                row_bytes,
-                rows: 0,
+                rows: RowCount {
+                    taken: 0,
+                    ..self.rows
+                },
             }));
         }
         Ok(PngFinish::File(frame_png(
@@ -442,21 +471,14 @@ pub struct StoredRows {
     height: u32,
     options: PngOptions,
     stored: fdeflate::StoredOnlyCompressor<std::io::Cursor<Vec<u8>>>,
-    row_bytes: usize,
-    /// Rows written so far.
-    rows: usize,
+    rows: RowCount,
 }
 
 impl StoredRows {
     /// Writes whole rows of samples, the next ones of the image.
     pub fn write_rows(&mut self, samples: &[u8]) -> Result<(), EncodeError> {
-        if !samples.len().is_multiple_of(self.row_bytes) {
-            return Err(EncodeError::Rows("not whole PNG rows"));
-        }
-        if self.rows + samples.len() / self.row_bytes > self.height as usize {
-            return Err(EncodeError::Rows("more PNG rows than the image has"));
-        }
-        for row in samples.chunks_exact(self.row_bytes) {
+        self.rows.take(samples)?;
+        for row in samples.chunks_exact(self.rows.row_bytes) {
             // Filter type None, then the row as it is.
             self.stored
                 .write_data(&[0])
@@ -465,15 +487,12 @@ impl StoredRows {
                 .write_data(row)
                 .map_err(::png::EncodingError::from)?;
         }
-        self.rows += samples.len() / self.row_bytes;
         Ok(())
     }
 
     /// The file, once every row is written.
     pub fn finish(self) -> Result<Vec<u8>, EncodeError> {
-        if self.rows != self.height as usize {
-            return Err(EncodeError::Rows("fewer PNG rows than the image has"));
-        }
+        self.rows.all()?;
         let zlib = self
             .stored
             .finish()
@@ -653,6 +672,23 @@ mod tests {
             stream.write_rows(&[0; 48]),
             Err(EncodeError::Rows(_))
         ));
+        // The stored fallback's rows (a 1 x 2 image's data is too small to
+        // compress), counted the same way.
+        let mut stream = PngRows::new(1, 2, &options).expect("stream");
+        stream.write_rows(&[7; 8]).expect("two rows");
+        let PngFinish::Stored(mut stored) = stream.finish().expect("ends") else {
+            panic!("a 1 x 2 image compressed")
+        };
+        assert!(matches!(
+            stored.write_rows(&[0; 3]),
+            Err(EncodeError::Rows(_))
+        ));
+        assert!(matches!(
+            stored.write_rows(&[0; 12]),
+            Err(EncodeError::Rows(_))
+        ));
+        stored.write_rows(&[7; 4]).expect("one row");
+        assert!(matches!(stored.finish(), Err(EncodeError::Rows(_))));
     }
 
     /// Premultiplied pixels of values at and beside every code's rounding tie
