@@ -411,7 +411,7 @@ async fn run_job(
         drop(waiting);
         let running = GaugeGuard::add(&metrics.in_flight, 1);
         let span = tracing::Span::current();
-        let task = tokio::task::spawn_blocking(move || {
+        let task = on_render_pool(move || {
             let _in_span = span.enter();
             // All are held until the render really stops, timed out or not,
             // so abandoned renders still count against the queue; the
@@ -453,6 +453,40 @@ async fn run_job(
         .map_err(|_elapsed| AppError::Timeout { ms })?
 }
 
+/// Runs `work` on rayon's pool, whose workers render the rows anyway, and
+/// gives its result to the awaiting task. Handing the job to a blocking
+/// thread that then waits on the pool for every row cost two more thread
+/// switches per request (a wake-up and a sleep on each side); here the
+/// worker that takes the job renders its rows, and an idle worker steals
+/// some. A panic comes back as an error, as a blocking task's would (in a
+/// rayon job it would otherwise abort the process). When the task is
+/// dropped, the job still runs to its end (its cancel flag stops a render
+/// early) and its result is dropped.
+async fn on_render_pool<T: Send + 'static>(
+    work: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, AppError> {
+    let (sender, result) = tokio::sync::oneshot::channel();
+    rayon::spawn(move || {
+        let _ = sender.send(std::panic::catch_unwind(std::panic::AssertUnwindSafe(work)));
+    });
+    match result.await {
+        Ok(Ok(value)) => Ok(value),
+        Ok(Err(panic)) => {
+            let message = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic".to_owned());
+            Err(AppError::Internal(anyhow::anyhow!(
+                "the render stopped: {message}"
+            )))
+        }
+        Err(_) => Err(AppError::Internal(anyhow::anyhow!(
+            "the render pool dropped the job"
+        ))),
+    }
+}
+
 /// A rendered file and its share of the memory budget: the body's bytes are
 /// this owner's, so the reservation ends exactly when the allocation is
 /// freed (the body fully written, or dropped with its connection), not when
@@ -467,5 +501,58 @@ struct HeldFile {
 impl AsRef<[u8]> for HeldFile {
     fn as_ref(&self) -> &[u8] {
         &self.bytes
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn runtime() -> tokio::runtime::Runtime {
+        tokio::runtime::Builder::new_current_thread()
+            .enable_time()
+            .build()
+            .expect("runtime")
+    }
+
+    #[test]
+    fn a_job_on_the_render_pool_gives_its_value() {
+        let value = runtime().block_on(on_render_pool(|| {
+            // Rows run on the same pool: a nested parallel loop from the job.
+            use rayon::prelude::*;
+            (0..1000u64).into_par_iter().sum::<u64>()
+        }));
+        assert_eq!(value.expect("ran"), 499_500);
+    }
+
+    #[test]
+    fn a_job_that_panics_is_an_internal_error_not_an_abort() {
+        let result = runtime().block_on(on_render_pool(|| -> u32 { panic!("row 7 went wrong") }));
+        match result {
+            Err(AppError::Internal(e)) => {
+                assert!(e.to_string().contains("row 7 went wrong"), "{e}")
+            }
+            other => panic!("expected an internal error, got {:?}", other.map(|_| ())),
+        }
+        // And the pool still runs jobs.
+        let again = runtime().block_on(on_render_pool(|| 5));
+        assert_eq!(again.expect("ran"), 5);
+    }
+
+    #[test]
+    fn a_dropped_waiter_leaves_the_job_to_finish() {
+        let (done, finished) = std::sync::mpsc::channel();
+        let rt = runtime();
+        rt.block_on(async {
+            let job = on_render_pool(move || {
+                std::thread::sleep(std::time::Duration::from_millis(50));
+                let _ = done.send(());
+            });
+            // The waiter gives up first (as a timed-out request's does).
+            let _ = tokio::time::timeout(std::time::Duration::from_millis(1), job).await;
+        });
+        finished
+            .recv_timeout(std::time::Duration::from_secs(20))
+            .expect("the job ran to its end");
     }
 }
