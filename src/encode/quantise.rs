@@ -66,6 +66,15 @@ pub struct Quantiser {
 
 const ONE_F64_BITS: u64 = 0x3FF0_0000_0000_0000;
 
+/// The 8-bit sRGB thresholds as f64 bits: `threshold(k, 255, Curve::Srgb)`
+/// for k = 1 ..= 255, tabulated because computing them was most of a
+/// process's first PNG row (0.13 ms: some 1,500 `powf`s, a rayon fan-out,
+/// and the CPU-feature probe of the first `fma`, 3.7 µs per CPUID in a VM).
+/// `the_tabulated_eight_bit_thresholds_are_the_computed_ones` computes them
+/// again; its `--ignored` twin prints this table.
+#[rustfmt::skip]
+const SRGB8_THRESHOLD_BITS: [u64; 255] = include!("srgb8_thresholds.in");
+
 /// 2^-30: every input below it has sRGB code 0 at both depths (the first
 /// 16-bit threshold is about 5.9e-7, near 2^-20.7), so the sRGB tables start here.
 const LOWEST_BITS: u64 = (1023 - 30) << 52;
@@ -129,6 +138,16 @@ fn threshold(k: u32, max: u32, curve: Curve) -> f64 {
     f64::from_bits(lo)
 }
 
+/// `threshold(k)` of every code `k` above 0 at `bits` bits, in order.
+fn thresholds(bits: u32, curve: Curve) -> Vec<f64> {
+    let max = (1u32 << bits) - 1;
+    // Independent per code: in parallel (65 535 of them at 16 bits).
+    (1..=max)
+        .into_par_iter()
+        .map(|k| threshold(k, max, curve))
+        .collect()
+}
+
 /// `cell`'s value, built by `build` outside the cell when it is empty.
 ///
 /// The tables are built by rayon jobs, and a rayon worker that waits for
@@ -148,12 +167,12 @@ impl Quantiser {
     /// Tables for `bits`-bit codes of `curve` with buckets of `2^shift` f64
     /// bit patterns, from the input whose bits are `lowest_bits`.
     fn build(bits: u32, shift: u32, curve: Curve, lowest_bits: u64) -> Quantiser {
-        let max = (1u32 << bits) - 1;
-        // Independent per code: in parallel (65 535 of them at 16 bits).
-        let thresholds: Vec<f64> = (1..=max)
-            .into_par_iter()
-            .map(|k| threshold(k, max, curve))
-            .collect();
+        Quantiser::with_thresholds(shift, lowest_bits, thresholds(bits, curve))
+    }
+
+    /// The tables around `thresholds` (of every code above 0, in order).
+    fn with_thresholds(shift: u32, lowest_bits: u64, thresholds: Vec<f64>) -> Quantiser {
+        let max = thresholds.len() as u32;
         let (first, last) = (lowest_bits >> shift, ONE_F64_BITS >> shift);
         let mut buckets = Vec::with_capacity((last - first + 1) as usize);
         let mut code = 0usize;
@@ -189,7 +208,10 @@ impl Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         // Buckets keep 7 mantissa bits: under one code step each (the OETF's
         // slope times a bucket's width is at most 0.88 codes), so one comparison.
-        built_once(&Q, || Quantiser::build(8, 52 - 7, Curve::Srgb, LOWEST_BITS))
+        built_once(&Q, || {
+            let thresholds = SRGB8_THRESHOLD_BITS.map(f64::from_bits).to_vec();
+            Quantiser::with_thresholds(52 - 7, LOWEST_BITS, thresholds)
+        })
     }
 
     /// The 16-bit quantiser (tables built on first use, ~1.1 MB).
@@ -335,6 +357,50 @@ mod tests {
             check(v * (1.0 + 1e-9));
             bits += stride * 7;
         }
+    }
+
+    #[test]
+    fn the_tabulated_eight_bit_thresholds_are_the_computed_ones() {
+        let computed = thresholds(8, Curve::Srgb);
+        for (k, (&tabulated, &computed)) in SRGB8_THRESHOLD_BITS.iter().zip(&computed).enumerate() {
+            assert_eq!(
+                tabulated,
+                computed.to_bits(),
+                "code {}: tabulated {:e}, computed {computed:e} (regenerate with \
+                 `cargo test --lib print_the_eight_bit_thresholds -- --ignored --nocapture`)",
+                k + 1,
+                f64::from_bits(tabulated)
+            );
+        }
+        assert_eq!(computed.len(), SRGB8_THRESHOLD_BITS.len());
+        // And the tables built from either are the same.
+        let built = Quantiser::build(8, 52 - 7, Curve::Srgb, LOWEST_BITS);
+        let q = Quantiser::eight();
+        assert_eq!(
+            (built.max, built.steps, built.shift),
+            (q.max, q.steps, q.shift)
+        );
+        assert_eq!(built.buckets, q.buckets);
+        assert!(built
+            .thresholds
+            .iter()
+            .zip(&q.thresholds)
+            .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
+    #[test]
+    #[ignore = "prints src/encode/srgb8_thresholds.in"]
+    fn print_the_eight_bit_thresholds() {
+        println!("// threshold(k, 255, Curve::Srgb).to_bits() for k = 1 ..= 255 (src/encode/quantise.rs)");
+        println!("[");
+        for row in thresholds(8, Curve::Srgb).chunks(4) {
+            let row: Vec<String> = row
+                .iter()
+                .map(|t| format!("0x{:016X},", t.to_bits()))
+                .collect();
+            println!("    {}", row.join(" "));
+        }
+        println!("]");
     }
 
     #[test]
