@@ -203,7 +203,8 @@ impl Quantiser {
         }
     }
 
-    /// The 8-bit quantiser (tables built on first use, ~10 KB).
+    /// The 8-bit quantiser (~10 KB; its buckets built on first use from
+    /// the tabulated thresholds).
     pub fn eight() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         // Buckets keep 7 mantissa bits: under one code step each (the OETF's

@@ -1,7 +1,7 @@
 //! The HTTP service: a thin axum layer over [`crate::job`].
 //!
 //! This is the only module that names axum, tokio, tower or http. Rendering runs
-//! on blocking threads behind a semaphore (one slot per core by default), never on
+//! on rayon's pool behind a semaphore (one slot per core by default), never on
 //! the async workers, so `/healthz` answers while renders run. Admission is
 //! bounded: past `concurrency + queue_depth` requests in flight, a render request
 //! is answered 503 at once rather than queued without bound.
