@@ -330,7 +330,10 @@ pub struct PngRows {
     width: u32,
     height: u32,
     options: PngOptions,
+    /// Writes the zlib stream after the file's chunks before IDAT and
+    /// IDAT's length (a placeholder) and type, which end at `idat_data_start`.
     compressor: fdeflate::Compressor<Vec<u8>>,
+    idat_data_start: usize,
     /// The filter type byte, then the row filtered.
     line: Vec<u8>,
     rows: RowCount,
@@ -377,12 +380,26 @@ impl PngRows {
     /// A stream for a `width` × `height` image with `options`.
     pub fn new(width: u32, height: u32, options: &PngOptions) -> Result<PngRows, EncodeError> {
         let row_bytes = width as usize * bytes_per_pixel(options);
+        // The file is framed around the compressed data in place: the
+        // chunks before IDAT and IDAT's length and type go first, the
+        // deflate appends to them, and `finish` adds the rest, instead of
+        // copying the whole compressed stream into a new file (a copy and
+        // its page faults, 121 KB at 512²). Room for a quarter of the raw
+        // rows is reserved (untouched pages cost nothing) so the stream
+        // seldom moves as it grows.
+        // (With no image data the png crate writes no IDAT: the file so far.)
+        let mut head = frame_png(width, height, options, &[])?;
+        debug_assert!(head.ends_with(&IEND));
+        head.truncate(head.len() - IEND.len());
+        head.reserve((row_bytes + 1) * height as usize / 4 + 4096);
+        head.extend_from_slice(&[0; 4]);
+        head.extend_from_slice(b"IDAT");
         Ok(PngRows {
             width,
             height,
             options: *options,
-            compressor: fdeflate::Compressor::new(Vec::new())
-                .map_err(::png::EncodingError::from)?,
+            idat_data_start: head.len(),
+            compressor: fdeflate::Compressor::new(head).map_err(::png::EncodingError::from)?,
             line: vec![SUB; row_bytes + 1],
             rows: RowCount {
                 row_bytes,
@@ -416,12 +433,14 @@ impl PngRows {
     /// rows again ([`PngFinish::Stored`]), which this stream did not keep.
     pub fn finish(self) -> Result<PngFinish, EncodeError> {
         self.rows.all()?;
-        let compressed = self
+        let mut file = self
             .compressor
             .finish()
             .map_err(::png::EncodingError::from)?;
+        let start = self.idat_data_start;
+        let compressed = file.len() - start;
         let raw = (self.rows.row_bytes + 1) * self.rows.height;
-        if compressed.len() > fdeflate::StoredOnlyCompressor::<()>::compressed_size(raw) {
+        if compressed > fdeflate::StoredOnlyCompressor::<()>::compressed_size(raw) {
             return Ok(PngFinish::Stored(StoredRows {
                 width: self.width,
                 height: self.height,
@@ -434,12 +453,24 @@ impl PngRows {
                 },
             }));
         }
-        Ok(PngFinish::File(frame_png(
-            self.width,
-            self.height,
-            &self.options,
-            &compressed,
-        )?))
+        let length = match u32::try_from(compressed) {
+            Ok(length) if length <= i32::MAX as u32 => length,
+            _ => {
+                // Over one chunk's limit: several IDATs, as the png crate splits.
+                let zlib = file.split_off(start);
+                return Ok(PngFinish::File(frame_png(
+                    self.width,
+                    self.height,
+                    &self.options,
+                    &zlib,
+                )?));
+            }
+        };
+        file[start - 8..start - 4].copy_from_slice(&length.to_be_bytes());
+        let crc = crc32fast::hash(&file[start - 4..]);
+        file.extend_from_slice(&crc.to_be_bytes());
+        file.extend_from_slice(&IEND);
+        Ok(PngFinish::File(file))
     }
 
     /// The file, once every row is written; `samples` are all the rows
@@ -501,6 +532,9 @@ impl StoredRows {
         frame_png(self.width, self.height, &self.options, &zlib)
     }
 }
+
+/// The IEND chunk that ends every PNG file: no data, and its CRC.
+const IEND: [u8; 12] = [0, 0, 0, 0, b'I', b'E', b'N', b'D', 0xAE, 0x42, 0x60, 0x82];
 
 /// The PNG file around zlib-compressed image data: signature, IHDR, the
 /// colour chunk, IDAT, IEND.
