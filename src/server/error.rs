@@ -86,12 +86,6 @@ impl From<JobError> for AppError {
     }
 }
 
-impl From<tokio::task::JoinError> for AppError {
-    fn from(e: tokio::task::JoinError) -> Self {
-        AppError::Internal(e.into())
-    }
-}
-
 fn limit_text(ms: Option<u64>) -> String {
     match ms {
         Some(ms) => format!("{ms} ms"),

@@ -366,10 +366,10 @@ async fn render_request(
 }
 
 /// Runs the job on the render pool ([`on_render_pool`]) once the queue
-/// admits it and a render slot is free, within the request's time limit (503 past either). Gives
-/// the job's timings and its file, which keeps its part of the memory
-/// reservation until the file's last byte is sent or the client is gone
-/// (see [`HeldFile`]).
+/// admits it and a render slot is free, within the request's time limit
+/// (503 past either). Gives the job's timings and its file, which keeps its
+/// part of the memory reservation until the file's last byte is sent or the
+/// client is gone (see [`HeldFile`]).
 async fn run_job(
     state: &AppState,
     scene: Scene,
