@@ -74,7 +74,21 @@ impl Floor {
     pub fn intersect_lanes<V: Vector>(&self, origin: DVec3, direction: [V; 3]) -> LaneHits<V> {
         let zero = V::splat(0.0);
         let d = direction;
-        let t = V::splat(self.height - origin.y) / d[1];
+        let rise = self.height - origin.y;
+        // t > 0 only where d.y has the sign of `rise` (a zero or NaN rise
+        // gives t = 0 or NaN: no hit): rays away from the plane, the sky of a
+        // preview, skip the division. Exact: every hit is still computed.
+        let towards = if rise > 0.0 {
+            d[1].gt(zero)
+        } else if rise < 0.0 {
+            d[1].lt(zero)
+        } else {
+            return LaneHits::none();
+        };
+        if !crate::lanes::VectorMask::any(towards) {
+            return LaneHits::none();
+        }
+        let t = V::splat(rise) / d[1];
         // d.y = 0 gives t = ±inf or NaN, which the finiteness test refuses too.
         let hit = !d[1].equals(zero) & t.gt(zero) & t.is_finite();
         LaneHits {
@@ -123,5 +137,107 @@ mod tests {
         let hit = floor.intersect(&down).expect("hit");
         assert_eq!(hit.point.y, -1.0);
         assert!(floor.intersect(&up).is_none());
+    }
+
+    /// Each lane of [`Floor::intersect_lanes`] against the scalar hit,
+    /// from above, below and on the plane, with rays towards it, away from
+    /// it, level with it (d.y = ±0) and a packet mixing them: the early
+    /// return for packets that all point away must change no lane.
+    struct Compare<'a> {
+        floor: Floor,
+        origin: DVec3,
+        directions: &'a [DVec3],
+    }
+
+    impl crate::lanes::LaneKernel for Compare<'_> {
+        type Output = usize;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> usize {
+            use crate::lanes::VectorMask as _;
+            let mut hits = 0;
+            for chunk in self.directions.chunks(V::N) {
+                let pick = |i: usize| chunk[i.min(chunk.len() - 1)];
+                let d = [
+                    V::from_fn(|i| pick(i).x),
+                    V::from_fn(|i| pick(i).y),
+                    V::from_fn(|i| pick(i).z),
+                ];
+                let lanes = self.floor.intersect_lanes(self.origin, d);
+                for (i, &direction) in chunk.iter().enumerate() {
+                    let ray = Ray {
+                        origin: self.origin,
+                        direction,
+                    };
+                    let scalar = self.floor.intersect(&ray);
+                    assert_eq!(lanes.hit.lane(i), scalar.is_some(), "{ray:?}");
+                    if let Some(h) = scalar {
+                        hits += 1;
+                        assert_eq!(lanes.t.lane(i).to_bits(), h.t.to_bits(), "{ray:?}");
+                        let point = [lanes.point[0], lanes.point[1], lanes.point[2]]
+                            .map(|c| c.lane(i).to_bits());
+                        assert_eq!(point, h.point.to_array().map(f64::to_bits), "{ray:?}");
+                    }
+                }
+            }
+            hits
+        }
+    }
+
+    #[test]
+    fn floor_lanes_are_the_scalar_hits_bit_for_bit() {
+        let floor = Floor { height: -1.0 };
+        let tilted = |x: f64, y: f64, z: f64| DVec3::new(x, y, z).normalize();
+        let down: Vec<DVec3> = (0..16)
+            .map(|i| tilted(f64::from(i) - 8.0, -1.0, -3.0))
+            .collect();
+        let up: Vec<DVec3> = (0..16)
+            .map(|i| tilted(f64::from(i) - 8.0, 1.0, -3.0))
+            .collect();
+        let level = vec![
+            DVec3::X,
+            DVec3::new(0.0, -0.0, -1.0),
+            DVec3::NEG_Z,
+            DVec3::Z,
+        ];
+        let mixed: Vec<DVec3> = down.iter().zip(&up).flat_map(|(&a, &b)| [b, a]).collect();
+        let grazing = vec![
+            tilted(0.0, -1e-300, -1.0),
+            tilted(1.0, -f64::MIN_POSITIVE, 0.0),
+        ];
+        for origin in [
+            DVec3::new(0.0, 1.0, 4.5),
+            DVec3::new(0.3, -3.0, 2.0),
+            DVec3::new(0.0, -1.0, 1.0),
+            DVec3::new(-2.0, 1e6, 1e6),
+        ] {
+            for directions in [&down, &up, &level, &mixed, &grazing] {
+                let ran = crate::lanes::for_each_isa(|isa| {
+                    crate::lanes::dispatch(
+                        isa,
+                        Compare {
+                            floor,
+                            origin,
+                            directions,
+                        },
+                    );
+                });
+                assert!(ran >= 1);
+            }
+        }
+        // From above, the rays going down hit; from below, those going up.
+        let count = |origin: DVec3, directions: &[DVec3]| {
+            crate::lanes::dispatch(
+                crate::lanes::Isa::Baseline,
+                Compare {
+                    floor,
+                    origin,
+                    directions,
+                },
+            )
+        };
+        assert_eq!(count(DVec3::new(0.0, 1.0, 4.5), &down), 16);
+        assert_eq!(count(DVec3::new(0.0, 1.0, 4.5), &up), 0);
+        assert_eq!(count(DVec3::new(0.3, -3.0, 2.0), &up), 16);
+        assert_eq!(count(DVec3::new(0.0, -1.0, 1.0), &mixed), 0);
     }
 }

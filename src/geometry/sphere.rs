@@ -53,22 +53,28 @@ impl Sphere {
     /// which rays cross, and both parameters ascending.
     #[inline(always)]
     pub fn crossings_lanes<V: Vector>(&self, o: [V; 3], d: [V; 3]) -> (V::Mask, V, V) {
+        let line = self.line_lanes(o, d);
+        let (lo, hi) = line.roots();
+        (line.real, lo, hi)
+    }
+
+    /// The first half of [`Sphere::crossings_lanes`]: which lines cross the
+    /// sphere, before the square root and the division that place the
+    /// crossings (a caller may skip those where no line crosses).
+    #[inline(always)]
+    pub fn line_lanes<V: Vector>(&self, o: [V; 3], d: [V; 3]) -> LineLanes<V> {
         let b_half = V::dot(o, d);
         let perp = V::sub_scaled3(o, b_half, d);
         let r2 = self.radius * self.radius;
         let disc = V::splat(r2) - V::dot(perp, perp);
         // `o.length_squared() - r2`, as glam sums it.
         let c = V::dot(o, o) - V::splat(r2);
-        // `quadratic(1, b_half, c, disc)`; dividing by a = 1 is exact and omitted.
-        let zero = V::splat(0.0);
-        let real = !disc.lt(zero);
-        let q = -(b_half + disc.sqrt().copysign(b_half));
-        let double_zero = q.equals(zero);
-        let (t0, t1) = (q, c / q);
-        let ordered = t0.le(t1);
-        let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
-        let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
-        (real, lo, hi)
+        LineLanes {
+            real: !disc.lt(V::splat(0.0)),
+            b_half,
+            disc,
+            c,
+        }
     }
 
     /// [`Sphere::intersect`] for `N` rays from one `origin`: the same operations
@@ -78,7 +84,14 @@ impl Sphere {
         let o = V::splat3(origin.to_array());
         let d = direction;
         let zero = V::splat(0.0);
-        let (real, lo, hi) = self.crossings_lanes(o, d);
+        let line = self.line_lanes(o, d);
+        // Most rays of a preview miss the sphere's silhouette (the floor, the
+        // background): they skip the square root and the division.
+        if !crate::lanes::VectorMask::any(line.real) {
+            return LaneHits::none();
+        }
+        let (lo, hi) = line.roots();
+        let real = line.real;
         let near = lo.gt(zero);
         let t = V::select(near, lo, hi);
         let hit = real & (near | hi.gt(zero));
@@ -94,6 +107,33 @@ impl Sphere {
             point: V::scale3(normal, V::splat(self.radius)),
             normal,
         }
+    }
+}
+
+/// Lines against a sphere, lane by lane ([`Sphere::line_lanes`]): the
+/// quadratic `t² + 2 b_half t + c = 0` and its reduced discriminant.
+#[derive(Clone, Copy, Debug)]
+pub struct LineLanes<V: Vector> {
+    /// The lines that cross or touch the sphere (`disc >= 0`).
+    pub real: V::Mask,
+    b_half: V,
+    disc: V,
+    c: V,
+}
+
+impl<V: Vector> LineLanes<V> {
+    /// Both parameters ascending, as [`super::roots::quadratic`] with `a = 1`
+    /// (dividing by 1 is exact and omitted); meaningful where `real` holds.
+    #[inline(always)]
+    pub fn roots(self) -> (V, V) {
+        let zero = V::splat(0.0);
+        let q = -(self.b_half + self.disc.sqrt().copysign(self.b_half));
+        let double_zero = q.equals(zero);
+        let (t0, t1) = (q, self.c / q);
+        let ordered = t0.le(t1);
+        let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
+        let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
+        (lo, hi)
     }
 }
 
