@@ -23,8 +23,8 @@ pub struct ServeConfig {
     /// Largest width or height, in pixels (4096² is a 512 MiB film at f64 RGBA).
     #[arg(long, env = "SWATCH_MAX_DIMENSION", default_value_t = 4096)]
     pub max_dimension: u32,
-    /// Renders running at once (0: one per CPU core). Each render uses every core,
-    /// so more than that only adds latency.
+    /// Renders running at once (0: one per CPU core). A render alone uses every
+    /// core, and beside others its share, so more than that only adds latency.
     #[arg(long, env = "SWATCH_CONCURRENCY", default_value_t = 0)]
     pub concurrency: usize,
     /// Requests allowed to wait for a render slot; past this, 503 with Retry-After.

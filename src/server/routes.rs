@@ -395,6 +395,7 @@ async fn run_job(
     // time limit passed): the render then stops instead of finishing for nobody.
     let _stop = CancelOnDrop(cancel.clone());
     let slots = state.slots.clone();
+    let concurrency = state.concurrency;
     let work = async move {
         let waiting = GaugeGuard::add(&metrics.waiting, 1);
         // Memory first, then a slot: a slot is only taken by a render that
@@ -404,11 +405,16 @@ async fn run_job(
             .await
             .map_err(|e| AppError::Internal(e.into()))?;
         let reserved = GaugeGuard::add(&metrics.memory_reserved, reserved);
-        let permit = slots
+        let permit = Arc::clone(&slots)
             .acquire_owned()
             .await
             .map_err(|e| AppError::Internal(e.into()))?;
         drop(waiting);
+        // Renders holding a slot now, this one included.
+        let workers = super::pool_share(
+            rayon::current_num_threads(),
+            concurrency.saturating_sub(slots.available_permits()),
+        );
         let running = GaugeGuard::add(&metrics.in_flight, 1);
         let span = tracing::Span::current();
         let task = on_render_pool(move || {
@@ -419,6 +425,7 @@ async fn run_job(
             let (_permit, _admission, _running) = (permit, admission, running);
             let options = RenderOptions {
                 cancel: Some(&cancel),
+                workers: Some(workers),
                 ..RenderOptions::default()
             };
             (job::run(&scene, &encoding, &options), room, reserved)
