@@ -356,6 +356,20 @@ impl<O> Ready<O> {
     }
 }
 
+/// The workers one of `running` renders at once (this one included) takes
+/// rows with ([`RenderOptions::workers`]): an equal share of rayon's pool, at
+/// least one. Alone, a render spreads over the whole pool (its latency);
+/// beside others, each keeps to its share, since rows spread over workers
+/// that other renders keep busy only add hand-offs between them.
+pub fn pool_share(running: usize) -> std::num::NonZeroUsize {
+    share_of(rayon::current_num_threads(), running)
+}
+
+/// `threads / running`, at least one (and `running` at least one).
+fn share_of(threads: usize, running: usize) -> std::num::NonZeroUsize {
+    std::num::NonZeroUsize::new(threads / running.max(1)).unwrap_or(std::num::NonZeroUsize::MIN)
+}
+
 /// Offsets within a pixel, in [0, 1)², for `n` rays.
 ///
 /// A square `n` gets the `k x k` grid of cell centres (stratified, and `n = 1` is
@@ -774,6 +788,19 @@ mod tests {
             let mean_x: f64 = p.iter().map(|s| s[0]).sum::<f64>() / f64::from(n);
             assert!((mean_x - 0.5).abs() < 1e-12, "n = {n}: mean x {mean_x}");
         }
+    }
+
+    #[test]
+    fn a_render_alone_takes_the_pool_and_beside_others_its_share() {
+        let share = |threads, running| share_of(threads, running).get();
+        assert_eq!(share(2, 1), 2);
+        assert_eq!(share(2, 2), 1);
+        assert_eq!(share(2, 8), 1);
+        assert_eq!(share(16, 3), 5);
+        assert_eq!(share(16, 4), 4);
+        // Never none: a count of 0 (no render seen running) is one render.
+        assert_eq!(share(8, 0), 8);
+        assert_eq!(share(1, 5), 1);
     }
 
     /// `workers` bounds the workers that render rows, and the rows are the

@@ -91,14 +91,6 @@ impl AppState {
     }
 }
 
-/// The workers of a pool of `threads` that one of `running` renders takes
-/// rows with: an equal share, at least one. Alone, a render spreads over the
-/// whole pool (its latency); beside others, each keeps to its share, since
-/// rows spread over workers that other renders keep busy only add hand-offs.
-fn pool_share(threads: usize, running: usize) -> std::num::NonZeroUsize {
-    std::num::NonZeroUsize::new(threads / running.max(1)).unwrap_or(std::num::NonZeroUsize::MIN)
-}
-
 /// The largest budget the KiB permits can count (tokio's semaphore takes at
 /// most `u32::MAX` permits at once): 4 TiB.
 const MAX_BUDGET: u64 = (u32::MAX as u64) << 10;
@@ -272,22 +264,4 @@ pub fn init_tracing(format: crate::config::LogFormat) {
             .with_span_list(false)
             .try_init(),
     };
-}
-
-#[cfg(test)]
-mod tests {
-    use super::pool_share;
-
-    #[test]
-    fn a_render_alone_takes_the_pool_and_beside_others_its_share() {
-        let share = |threads, running| pool_share(threads, running).get();
-        assert_eq!(share(2, 1), 2);
-        assert_eq!(share(2, 2), 1);
-        assert_eq!(share(2, 8), 1);
-        assert_eq!(share(16, 3), 5);
-        assert_eq!(share(16, 4), 4);
-        // Never none: a count of 0 (no slot seen taken) is one render.
-        assert_eq!(share(8, 0), 8);
-        assert_eq!(share(1, 5), 1);
-    }
 }

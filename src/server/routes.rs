@@ -411,10 +411,8 @@ async fn run_job(
             .map_err(|e| AppError::Internal(e.into()))?;
         drop(waiting);
         // Renders holding a slot now, this one included.
-        let workers = super::pool_share(
-            rayon::current_num_threads(),
-            concurrency.saturating_sub(slots.available_permits()),
-        );
+        let workers =
+            crate::render::pool_share(concurrency.saturating_sub(slots.available_permits()));
         let running = GaugeGuard::add(&metrics.in_flight, 1);
         let span = tracing::Span::current();
         let task = on_render_pool(move || {
