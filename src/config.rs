@@ -27,6 +27,13 @@ pub struct ServeConfig {
     /// core, and beside others its share, so more than that only adds latency.
     #[arg(long, env = "SWATCH_CONCURRENCY", default_value_t = 0)]
     pub concurrency: usize,
+    /// Threads of the async runtime that serve the connections (0: one per four
+    /// CPU cores, at least one). Renders run on their own pool of one thread
+    /// per core; the connections' work (parsing, the answer's bytes) is a
+    /// small part of a request, and each more async thread competes with the
+    /// renders for the cores.
+    #[arg(long, env = "SWATCH_IO_THREADS", default_value_t = 0)]
+    pub io_threads: usize,
     /// Requests allowed to wait for a render slot; past this, 503 with Retry-After.
     #[arg(long, env = "SWATCH_QUEUE_DEPTH", default_value_t = 64)]
     pub queue_depth: usize,
@@ -154,6 +161,18 @@ impl ServeConfig {
             self.concurrency
         } else {
             std::thread::available_parallelism().map_or(2, |n| n.get())
+        }
+    }
+
+    /// Async runtime threads, with 0 resolved to one per four cores (at least
+    /// one): on 2 cores, one async thread beside the two render threads served
+    /// 4.3 % more 256² requests per second at c = 8 than two (18 of 20
+    /// alternated runs), 2.5 % at c = 64, and the same at c = 1.
+    pub fn io_threads(&self) -> usize {
+        if self.io_threads > 0 {
+            self.io_threads
+        } else {
+            std::thread::available_parallelism().map_or(1, |n| (n.get() / 4).max(1))
         }
     }
 

@@ -112,7 +112,11 @@ fn main() -> ExitCode {
 
 fn serve(config: ServeConfig) -> ExitCode {
     swatch::server::init_tracing(config.log_format);
-    let runtime = match tokio::runtime::Runtime::new() {
+    let runtime = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(config.io_threads())
+        .enable_all()
+        .build()
+    {
         Ok(rt) => rt,
         Err(e) => {
             eprintln!("swatch: cannot start the async runtime: {e}");
