@@ -284,9 +284,34 @@ mod tests {
     use super::*;
     use crate::lanes::{self, LaneKernel};
 
-    /// Each lane of `intersect_lanes` against the scalar `intersect` of its ray.
+    /// What [`Compare`] intersects: a shape, or the floor.
+    #[derive(Clone, Copy)]
+    enum Target<'a> {
+        Shape(&'a Shape),
+        Floor(Floor),
+    }
+
+    impl Target<'_> {
+        fn intersect(self, ray: &Ray) -> Option<Hit> {
+            match self {
+                Target::Shape(shape) => shape.intersect(ray),
+                Target::Floor(floor) => floor.intersect(ray),
+            }
+        }
+
+        #[inline(always)]
+        fn intersect_lanes<V: Vector>(self, origin: DVec3, d: [V; 3]) -> LaneHits<V> {
+            match self {
+                Target::Shape(shape) => shape.intersect_lanes(origin, d),
+                Target::Floor(floor) => floor.intersect_lanes(origin, d),
+            }
+        }
+    }
+
+    /// Each lane of `intersect_lanes` against the scalar `intersect` of its
+    /// ray; the number of rays that hit.
     struct Compare<'a> {
-        shape: &'a Shape,
+        target: Target<'a>,
         origin: DVec3,
         directions: &'a [DVec3],
     }
@@ -303,13 +328,13 @@ mod tests {
                     V::from_fn(|i| pick(i).y),
                     V::from_fn(|i| pick(i).z),
                 ];
-                let lanes = self.shape.intersect_lanes(self.origin, d);
+                let lanes = self.target.intersect_lanes(self.origin, d);
                 for (i, &direction) in chunk.iter().enumerate() {
                     let ray = Ray {
                         origin: self.origin,
                         direction,
                     };
-                    let scalar = self.shape.intersect(&ray);
+                    let scalar = self.target.intersect(&ray);
                     assert_eq!(lanes.hit.lane(i), scalar.is_some(), "{ray:?}");
                     if let Some(h) = scalar {
                         hits += 1;
@@ -372,7 +397,7 @@ mod tests {
                     let hits = lanes::dispatch(
                         isa,
                         Compare {
-                            shape,
+                            target: Target::Shape(shape),
                             origin,
                             directions: &directions,
                         },
@@ -423,7 +448,7 @@ mod tests {
                 let hits = lanes::dispatch(
                     isa,
                     Compare {
-                        shape: &shape,
+                        target: Target::Shape(&shape),
                         origin,
                         directions: &directions,
                     },
@@ -432,5 +457,67 @@ mod tests {
             });
             assert!(ran >= 1);
         }
+    }
+
+    /// [`Floor::intersect_lanes`] lane by lane against the scalar hit, from
+    /// above, below and on the plane, with rays towards it, away from it,
+    /// level with it (d.y = ±0) and packets mixing them: the early return
+    /// for packets that all point away must change no lane.
+    #[test]
+    fn floor_lanes_are_the_scalar_hits_bit_for_bit() {
+        let floor = Floor { height: -1.0 };
+        let tilted = |x: f64, y: f64, z: f64| DVec3::new(x, y, z).normalize();
+        let down: Vec<DVec3> = (0..16)
+            .map(|i| tilted(f64::from(i) - 8.0, -1.0, -3.0))
+            .collect();
+        let up: Vec<DVec3> = (0..16)
+            .map(|i| tilted(f64::from(i) - 8.0, 1.0, -3.0))
+            .collect();
+        let level = vec![
+            DVec3::X,
+            DVec3::new(0.0, -0.0, -1.0),
+            DVec3::NEG_Z,
+            DVec3::Z,
+        ];
+        let mixed: Vec<DVec3> = down.iter().zip(&up).flat_map(|(&a, &b)| [b, a]).collect();
+        let grazing = vec![
+            tilted(0.0, -1e-300, -1.0),
+            tilted(1.0, -f64::MIN_POSITIVE, 0.0),
+        ];
+        for origin in [
+            DVec3::new(0.0, 1.0, 4.5),
+            DVec3::new(0.3, -3.0, 2.0),
+            DVec3::new(0.0, -1.0, 1.0),
+            DVec3::new(-2.0, 1e6, 1e6),
+        ] {
+            for directions in [&down, &up, &level, &mixed, &grazing] {
+                let ran = crate::lanes::for_each_isa(|isa| {
+                    crate::lanes::dispatch(
+                        isa,
+                        Compare {
+                            target: Target::Floor(floor),
+                            origin,
+                            directions,
+                        },
+                    );
+                });
+                assert!(ran >= 1);
+            }
+        }
+        // From above, the rays going down hit; from below, those going up.
+        let count = |origin: DVec3, directions: &[DVec3]| {
+            crate::lanes::dispatch(
+                crate::lanes::Isa::Baseline,
+                Compare {
+                    target: Target::Floor(floor),
+                    origin,
+                    directions,
+                },
+            )
+        };
+        assert_eq!(count(DVec3::new(0.0, 1.0, 4.5), &down), 16);
+        assert_eq!(count(DVec3::new(0.0, 1.0, 4.5), &up), 0);
+        assert_eq!(count(DVec3::new(0.3, -3.0, 2.0), &up), 16);
+        assert_eq!(count(DVec3::new(0.0, -1.0, 1.0), &mixed), 0);
     }
 }
