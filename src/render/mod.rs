@@ -70,7 +70,8 @@ pub struct RenderOptions<'a> {
     /// `None`: every worker. The same bytes whatever it is. The service
     /// gives each render its share of the pool while others run: rows
     /// spread over workers that other renders keep busy only add hand-offs
-    /// between them (measured: 5 % fewer requests per second at c = 8).
+    /// between them (measured at c = 8 on 2 cores: 1 – 5 % fewer requests
+    /// per second).
     /// Banded renders (EXR, adaptive sampling) use the whole pool.
     pub workers: Option<std::num::NonZeroUsize>,
 }
@@ -843,10 +844,8 @@ mod tests {
         assert_eq!(one_thread.len(), 1, "{one_thread:?}");
         let (all, _) = rows_with(None);
         assert_eq!(one.len(), 64 * 96 * 4);
-        assert!(one
-            .iter()
-            .zip(&all)
-            .all(|(a, b)| a.to_bits() == b.to_bits()));
+        let bits = |rows: &[f64]| rows.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&one), bits(&all));
     }
 
     #[test]
