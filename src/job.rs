@@ -178,8 +178,8 @@ const ADAPTIVE_BYTES: u64 = 16;
 ///   stream and the file framed around it at the end, each at most about
 ///   the samples' size (the stored fallback; a smooth render compresses
 ///   several times, and the samples themselves are never held), plus with
-///   `samples: "auto"` one band of [`crate::render::BAND_PIXELS`]: its film and pass 1's
-///   per-pixel state (32 + 16 B/px).
+///   `samples: "auto"` one band of [`crate::render::STREAM_BAND_PIXELS`]: its film and
+///   pass 1's per-pixel state (32 + 16 B/px).
 /// - EXR: the file at its uncompressed size (`w·h·channels·4`, or `·2` in
 ///   half; a compressed file is smaller, but a block that does not shrink is
 ///   stored raw), plus one band (`band_rows` rows): its film (32 B/px), its
@@ -196,7 +196,7 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
         Encoding::Png(png) => {
             let samples = bytes_per_pixel(png) as u64;
             let band = if adaptive {
-                let rows = crate::render::band_rows(scene.width);
+                let rows = crate::render::stream_band_rows(scene.width);
                 pixels.min(u64::from(scene.width) * rows as u64) * (FILM_BYTES + pass_one)
             } else {
                 0

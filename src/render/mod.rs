@@ -111,6 +111,22 @@ pub fn band_rows(width: u32) -> usize {
     (BAND_PIXELS / (width as usize).max(1)).max(1)
 }
 
+/// Pixels in one band of a row-streamed adaptive render
+/// ([`render_rows_into`]): 2^15, a 1 MiB film, 64 rows at 512 wide. Its
+/// bands go straight into bytes, so nothing asks for large ones, and a
+/// process's first band film is memory it touches for the first time: at
+/// [`BAND_PIXELS`] a 512² `"auto"` PNG paid 2,048 page faults for it, and a
+/// whole `swatch render` took 12.7 against 11.1 ms (matte sphere) and 21.0
+/// against 19.6 ms (the glossy scene) at this size, the same bytes. The
+/// price is pass 1's extra row above and below each band (3 % more coarse
+/// rays at 64 rows).
+pub const STREAM_BAND_PIXELS: usize = 1 << 15;
+
+/// Rows of about [`STREAM_BAND_PIXELS`] at `width` (at least one).
+pub fn stream_band_rows(width: u32) -> usize {
+    (STREAM_BAND_PIXELS / (width as usize).max(1)).max(1)
+}
+
 /// Rows `first..first + film.height` of a render (see [`render_bands`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Band {
@@ -206,8 +222,8 @@ type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 /// later rows render, so a sequential consumer of the rows (the PNG deflate)
 /// adds only the last rows' share to the wall time. Adaptive sampling needs
 /// its neighbours' first pass, so it renders bands of about
-/// [`BAND_PIXELS`] ([`render_bands`]) and hands each band's rows over, then
-/// emits it: one band's film and output are held, not the image's.
+/// [`STREAM_BAND_PIXELS`] ([`render_bands`]) and hands each band's rows
+/// over, then emits it: one band's film and output are held, not the image's.
 pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     scene: &Scene,
     options: &RenderOptions,
@@ -219,7 +235,7 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     let height = scene.height as usize;
     let per_row = per_row.max(1);
     let Samples::Fixed(n) = scene.samples else {
-        let rows = band_rows(scene.width);
+        let rows = stream_band_rows(scene.width);
         let mut out = vec![O::default(); per_row * rows.min(height)];
         return render_bands(scene, options, false, rows, |band| {
             let here = &mut out[..per_row * band.film.height as usize];
