@@ -139,7 +139,7 @@ fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<R
     })
 }
 
-/// Rows per band of an EXR job: about [`crate::render::BAND_PIXELS`], a whole number of
+/// Rows per band of an EXR job: [`crate::render::band_rows`] rounded down to a whole number of
 /// the compression's blocks (at least one).
 fn band_rows(width: u32, exr: &ExrOptions) -> usize {
     let lines = lines_per_block(exr.compression);
@@ -178,7 +178,7 @@ const ADAPTIVE_BYTES: u64 = 16;
 ///   stream and the file framed around it at the end, each at most about
 ///   the samples' size (the stored fallback; a smooth render compresses
 ///   several times, and the samples themselves are never held), plus with
-///   `samples: "auto"` one band of [`crate::render::STREAM_BAND_PIXELS`]: its film and
+///   `samples: "auto"` one band ([`crate::render::band_rows`] rows): its film and
 ///   pass 1's per-pixel state (32 + 16 B/px).
 /// - EXR: the file at its uncompressed size (`w·h·channels·4`, or `·2` in
 ///   half; a compressed file is smaller, but a block that does not shrink is
@@ -196,7 +196,7 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
         Encoding::Png(png) => {
             let samples = bytes_per_pixel(png) as u64;
             let band = if adaptive {
-                let rows = crate::render::stream_band_rows(scene.width);
+                let rows = crate::render::band_rows(scene.width);
                 pixels.min(u64::from(scene.width) * rows as u64) * (FILM_BYTES + pass_one)
             } else {
                 0
@@ -263,7 +263,7 @@ mod tests {
 
     #[test]
     fn a_banded_exr_has_the_bytes_of_the_encoded_film() {
-        // 2048 x 140: bands of 128 rows (16-line ZIP blocks) and of 12; the
+        // 2048 x 140: bands of 32 rows (16-line ZIP blocks) and of 12; the
         // adaptive one's second band reads its first pass one row back.
         for body in [
             &br#"{"width":2048,"height":140,"floor":true,"output":{"compression":"zip"}}"#[..],
@@ -277,7 +277,7 @@ mod tests {
             let Encoding::Exr(exr) = encoding else {
                 unreachable!("asked for an EXR")
             };
-            assert_eq!(band_rows(scene.width, &exr), 128);
+            assert_eq!(band_rows(scene.width, &exr), 32);
             let banded = run(&scene, &encoding, &RenderOptions::default()).expect("renders");
             let options = RenderOptions::default();
             let whole = if exr.layers.any() {

@@ -100,31 +100,23 @@ pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cance
     film.ok_or(Cancelled)
 }
 
-/// Pixels in one band where a job renders by bands: 2^18, 8 MiB of f64 film
-/// (36 MiB with the layer film), the whole image up to 512². Large enough
-/// that each band keeps both cores busy (64 rows at 4096 wide), small beside
-/// any file a job must hold anyway.
-pub const BAND_PIXELS: usize = 1 << 18;
+/// Pixels in one band where a job renders by bands (EXR, and PNG with
+/// adaptive sampling): 2^15, a 1 MiB f64 film, 64 rows at 512 wide. A
+/// process's band film is memory it touches for the first time, and glibc
+/// hands the larger bands of before (2^18, 8 MiB) fresh pages: 2,048 page
+/// faults for a 512² "auto" PNG's one band, whose whole `swatch render`
+/// took 13.1 against 11.4 ms (matte sphere) at 2^15, and about 5,400 of a
+/// 1024² EXR's 10,400 (40.6 against 36.5 ms), the same bytes.
+pub const BAND_PIXELS: usize = 1 << 15;
 
-/// Rows of about [`BAND_PIXELS`] at `width` (at least one).
+/// The fewest rows in a band (unless the image has fewer): adaptive
+/// sampling's first pass takes one row above and below each band, 6 % more
+/// coarse rays at 32 rows, which bounds it for wide images.
+pub const MIN_BAND_ROWS: usize = 32;
+
+/// Rows of about [`BAND_PIXELS`] at `width`, at least [`MIN_BAND_ROWS`].
 pub fn band_rows(width: u32) -> usize {
-    (BAND_PIXELS / (width as usize).max(1)).max(1)
-}
-
-/// Pixels in one band of a row-streamed adaptive render
-/// ([`render_rows_into`]): 2^15, a 1 MiB film, 64 rows at 512 wide. Its
-/// bands go straight into bytes, so nothing asks for large ones, and a
-/// process's first band film is memory it touches for the first time: at
-/// [`BAND_PIXELS`] a 512² `"auto"` PNG paid 2,048 page faults for it, and a
-/// whole `swatch render` took 12.7 against 11.1 ms (matte sphere) and 21.0
-/// against 19.6 ms (the glossy scene) at this size, the same bytes. The
-/// price is pass 1's extra row above and below each band (3 % more coarse
-/// rays at 64 rows).
-pub const STREAM_BAND_PIXELS: usize = 1 << 15;
-
-/// Rows of about [`STREAM_BAND_PIXELS`] at `width` (at least one).
-pub fn stream_band_rows(width: u32) -> usize {
-    (STREAM_BAND_PIXELS / (width as usize).max(1)).max(1)
+    (BAND_PIXELS / (width as usize).max(1)).max(MIN_BAND_ROWS)
 }
 
 /// Rows `first..first + film.height` of a render (see [`render_bands`]).
@@ -147,7 +139,7 @@ pub struct Band {
 /// with `layers`, [`render_with_layers`]) gives, bit for bit: fixed patterns
 /// make every pixel independent of the others, and adaptive sampling, whose
 /// verdicts look one pixel beyond a row, takes its first pass over the band
-/// plus one row above and below (3 % more coarse rays for 64-row bands).
+/// plus one row above and below (6 % more coarse rays for 32-row bands).
 /// With `layers`, shading is f64 whatever `options.precision` says.
 pub fn render_bands<E: From<Cancelled>>(
     scene: &Scene,
@@ -222,8 +214,8 @@ type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 /// later rows render, so a sequential consumer of the rows (the PNG deflate)
 /// adds only the last rows' share to the wall time. Adaptive sampling needs
 /// its neighbours' first pass, so it renders bands of about
-/// [`STREAM_BAND_PIXELS`] ([`render_bands`]) and hands each band's rows
-/// over, then emits it: one band's film and output are held, not the image's.
+/// [`BAND_PIXELS`] ([`render_bands`]) and hands each band's rows over, then
+/// emits it: one band's film and output are held, not the image's.
 pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     scene: &Scene,
     options: &RenderOptions,
@@ -235,7 +227,7 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     let height = scene.height as usize;
     let per_row = per_row.max(1);
     let Samples::Fixed(n) = scene.samples else {
-        let rows = stream_band_rows(scene.width);
+        let rows = band_rows(scene.width);
         let mut out = vec![O::default(); per_row * rows.min(height)];
         return render_bands(scene, options, false, rows, |band| {
             let here = &mut out[..per_row * band.film.height as usize];
