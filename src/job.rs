@@ -114,28 +114,28 @@ fn stream_png_rows(
 }
 
 /// An EXR is rendered and written a band of [`band_rows`] rows at a time
-/// ([`render_bands`], [`write_exr`]): the job holds the file and one band,
+/// ([`render_bands`], [`write_exr`]): the job holds the file and two bands,
 /// never the whole film (512 MiB at 4096², 1.6 GiB more with layers), and
-/// the bytes are those of encoding the whole film. Render and encode
-/// alternate, so `encode_time` is the sum of the bands' encodes and
-/// `render_time` the rest.
+/// the bytes are those of encoding the whole film. Each band is written
+/// while the next one renders, as a PNG's rows are deflated while later
+/// rows render, so as for a PNG `render_time` runs until the last band is
+/// rendered and `encode_time` is the rest (its blocks, the file's end).
 fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
-    let mut encoding = Duration::ZERO;
+    let mut last_write = start;
     let rows = band_rows(scene.width, exr);
     let bytes = write_exr(scene.width, scene.height, exr, |file| {
         render_bands(scene, options, exr.layers.any(), rows, |band| {
-            let started = Instant::now();
+            last_write = Instant::now();
             file.write_band(&band.film, band.layers.as_ref().map(|l| &l.pixels[..]))?;
-            encoding += started.elapsed();
             Ok::<_, JobError>(())
         })
     })?;
     Ok(Rendered {
         bytes,
         content_type: Format::Exr.media_type(),
-        render_time: start.elapsed().saturating_sub(encoding),
-        encode_time: encoding,
+        render_time: last_write - start,
+        encode_time: last_write.elapsed(),
     })
 }
 
@@ -178,14 +178,17 @@ const ADAPTIVE_BYTES: u64 = 16;
 ///   stream and the file framed around it at the end, each at most about
 ///   the samples' size (the stored fallback; a smooth render compresses
 ///   several times, and the samples themselves are never held), plus with
-///   `samples: "auto"` one band ([`crate::render::band_rows`] rows): its film and
-///   pass 1's per-pixel state (32 + 16 B/px).
+///   `samples: "auto"` two bands ([`crate::render::band_rows`] rows; one
+///   when the image is one band): the film of the band being encoded and of
+///   the one rendering beside it, and pass 1's per-pixel state (2 × 32 + 16
+///   B/px).
 /// - EXR: the file at its uncompressed size (`w·h·channels·4`, or `·2` in
 ///   half; a compressed file is smaller, but a block that does not shrink is
-///   stored raw), plus one band (`band_rows` rows): its film (32 B/px), its
-///   layer film with layers (104 B/px), its encoded blocks before they are
-///   appended (the file's bytes per pixel again), and with `"auto"` the
-///   16 B/px of pass 1.
+///   stored raw), plus two bands (`band_rows` rows; one when the image is
+///   one band): the films (32 B/px) and, with layers, layer films (104
+///   B/px) of the band being written and of the one rendering beside it,
+///   the written band's encoded blocks before they are appended (the file's
+///   bytes per pixel again), and with `"auto"` the 16 B/px of pass 1.
 ///
 /// `tests/memory.rs` holds it to measured peaks.
 pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
@@ -197,7 +200,8 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
             let samples = bytes_per_pixel(png) as u64;
             let band = if adaptive {
                 let rows = crate::render::band_rows(scene.width);
-                pixels.min(u64::from(scene.width) * rows as u64) * (FILM_BYTES + pass_one)
+                let films = films_at_once(scene.height, rows);
+                pixels.min(u64::from(scene.width) * rows as u64) * (films * FILM_BYTES + pass_one)
             } else {
                 0
             };
@@ -210,9 +214,22 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
             };
             let file = exr.layers.channel_count() as u64 * sample;
             let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
-            let band = pixels.min(u64::from(scene.width) * band_rows(scene.width, exr) as u64);
-            pixels * file + band * (FILM_BYTES + layers + file + pass_one)
+            let rows = band_rows(scene.width, exr);
+            let films = films_at_once(scene.height, rows);
+            let band = pixels.min(u64::from(scene.width) * rows as u64);
+            pixels * file + band * (films * (FILM_BYTES + layers) + file + pass_one)
         }
+    }
+}
+
+/// Band films a banded render of `height` rows holds at once: the band
+/// being consumed and the next one rendering beside it
+/// ([`crate::render::render_bands`]), or the one band of a short image.
+fn films_at_once(height: u32, rows: usize) -> u64 {
+    if height as usize > rows {
+        2
+    } else {
+        1
     }
 }
 

@@ -131,9 +131,10 @@ pub struct Band {
 }
 
 /// Renders `scene` a band of `rows` rows at a time, top to bottom, handing
-/// each band to `consume` before the next is rendered (the last band may be
-/// shorter): the EXR encoder writes a band's blocks and drops it, so a job
-/// holds one band's film instead of the whole image's (512 MiB at 4096²).
+/// each band to `consume`, in order, while the next one renders (the last
+/// band may be shorter): the EXR encoder writes a band's blocks and drops
+/// it, so a job holds two bands' films instead of the whole image's (512
+/// MiB at 4096²).
 ///
 /// Each band's pixels are the rows of the whole film [`render_with`] (or,
 /// with `layers`, [`render_with_layers`]) gives, bit for bit: fixed patterns
@@ -141,21 +142,19 @@ pub struct Band {
 /// verdicts look one pixel beyond a row, takes its first pass over the band
 /// plus one row above and below (6 % more coarse rays for 32-row bands).
 /// With `layers`, shading is f64 whatever `options.precision` says.
-pub fn render_bands<E: From<Cancelled>>(
+pub fn render_bands<E: From<Cancelled> + Send>(
     scene: &Scene,
     options: &RenderOptions,
     layers: bool,
     rows: usize,
-    mut consume: impl FnMut(Band) -> Result<(), E>,
+    mut consume: impl FnMut(Band) -> Result<(), E> + Send,
 ) -> Result<(), E> {
     let (width, height) = (scene.width, scene.height as usize);
-    let mut each = |render: &dyn Fn(Range<usize>) -> Result<BandPixels, Cancelled>| {
-        for first in (0..height).step_by(rows.max(1)) {
-            let range = first..(first + rows.max(1)).min(height);
+    let mut each = |render: &(dyn Fn(Range<usize>) -> Result<BandPixels, Cancelled> + Sync)| {
+        let band = |range: Range<usize>, (pixels, layer_pixels): BandPixels| {
             let band_height = range.len() as u32;
-            let (pixels, layer_pixels) = render(range)?;
-            consume(Band {
-                first: first as u32,
+            Band {
+                first: range.start as u32,
                 film: Film {
                     width,
                     height: band_height,
@@ -166,9 +165,29 @@ pub fn render_bands<E: From<Cancelled>>(
                     height: band_height,
                     pixels,
                 }),
-            })?;
+            }
+        };
+        // Each band is consumed beside the next one's render: an EXR band's
+        // blocks are appended to the file one by one, which left a core
+        // idle (1024² f32 EXR, whole CLI: 42.8 -> 35.7 ms).
+        let mut pending: Option<Band> = None;
+        for first in (0..height).step_by(rows.max(1)) {
+            let range = first..(first + rows.max(1)).min(height);
+            let rendered = match pending.take() {
+                None => render(range.clone())?,
+                Some(previous) => {
+                    let (consumed, rendered) =
+                        rayon::join(|| consume(previous), || render(range.clone()));
+                    consumed?;
+                    rendered?
+                }
+            };
+            pending = Some(band(range, rendered));
         }
-        Ok(())
+        match pending {
+            Some(last) => consume(last),
+            None => Ok(()),
+        }
     };
     if layers {
         let options = RenderOptions {
@@ -215,7 +234,8 @@ type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 /// adds only the last rows' share to the wall time. Adaptive sampling needs
 /// its neighbours' first pass, so it renders bands of about
 /// [`BAND_PIXELS`] ([`render_bands`]) and hands each band's rows over, then
-/// emits it: one band's film and output are held, not the image's.
+/// emits it, beside the next band's render: two bands' films and one's
+/// output are held, not the image's.
 pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     scene: &Scene,
     options: &RenderOptions,

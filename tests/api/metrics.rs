@@ -238,8 +238,8 @@ async fn the_request_id_is_echoed_or_made() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_memory_budget_refuses_what_cannot_fit_and_queues_what_can() {
     let _serial = HEAVY.lock().await;
-    // Room for one 512² f32 EXR at a time (two need 11 MiB): its file
-    // (512² x 16 B = 4 MiB) and its band (64 rows, 48 B/px: 1.5 MiB).
+    // Room for one 512² f32 EXR at a time (two need 13 MiB): its file
+    // (512² x 16 B = 4 MiB) and two 64-row bands (80 B/px: 2.5 MiB).
     let mut config = config();
     config.max_memory = Some(8 << 20);
     let app = spawn_app(config).await;
@@ -253,15 +253,15 @@ async fn the_memory_budget_refuses_what_cannot_fit_and_queues_what_can() {
         swatch::job::estimated_peak_bytes(&scene, &encoding)
     };
     let fits = r#"{"width": 512, "height": 512, "geometry": "torus", "floor": true}"#;
-    assert_eq!(estimate(fits), 512 * 512 * 16 + 512 * 64 * 48);
-    // 1024²: a 16 MiB file and a 32-row band (1.5 MiB): 17.5 MiB.
+    assert_eq!(estimate(fits), 512 * 512 * 16 + 512 * 64 * 80);
+    // 1024²: a 16 MiB file and two 32-row bands (2.5 MiB): 18.5 MiB.
     let too_big = r#"{"width": 1024, "height": 1024}"#;
-    assert_eq!(estimate(too_big), (16 << 20) + 1024 * 32 * 48);
+    assert_eq!(estimate(too_big), (16 << 20) + 1024 * 32 * 80);
     let big = render(addr, too_big, &[("accept", "image/x-exr")]).await;
     assert_eq!(big.status, 413, "{:?}", big.body);
     let message = big.json()["error"].as_str().unwrap_or("").to_owned();
     assert!(
-        message.contains("about 18 MiB") && message.contains("budget of 8 MiB"),
+        message.contains("about 19 MiB") && message.contains("budget of 8 MiB"),
         "{message}"
     );
     // Two that fit one at a time both finish: the second waits for room.
