@@ -199,9 +199,8 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
         Encoding::Png(png) => {
             let samples = bytes_per_pixel(png) as u64;
             let band = if adaptive {
-                let rows = crate::render::band_rows(scene.width);
-                let films = films_at_once(scene.height, rows);
-                pixels.min(u64::from(scene.width) * rows as u64) * (films * FILM_BYTES + pass_one)
+                let (band, films) = banded(scene, crate::render::band_rows(scene.width));
+                band * (films * FILM_BYTES + pass_one)
             } else {
                 0
             };
@@ -214,23 +213,21 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
             };
             let file = exr.layers.channel_count() as u64 * sample;
             let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
-            let rows = band_rows(scene.width, exr);
-            let films = films_at_once(scene.height, rows);
-            let band = pixels.min(u64::from(scene.width) * rows as u64);
+            let (band, films) = banded(scene, band_rows(scene.width, exr));
             pixels * file + band * (films * (FILM_BYTES + layers) + file + pass_one)
         }
     }
 }
 
-/// Band films a banded render of `height` rows holds at once: the band
-/// being consumed and the next one rendering beside it
+/// The pixels of one band of `rows` rows of `scene` (the whole image when
+/// it is shorter), and how many band films a banded render holds at once:
+/// the band being consumed and the next one rendering beside it
 /// ([`crate::render::render_bands`]), or the one band of a short image.
-fn films_at_once(height: u32, rows: usize) -> u64 {
-    if height as usize > rows {
-        2
-    } else {
-        1
-    }
+fn banded(scene: &Scene, rows: usize) -> (u64, u64) {
+    let pixels = u64::from(scene.width) * u64::from(scene.height);
+    let band = pixels.min(u64::from(scene.width) * rows as u64);
+    let films = if scene.height as usize > rows { 2 } else { 1 };
+    (band, films)
 }
 
 #[cfg(test)]

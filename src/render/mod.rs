@@ -169,7 +169,7 @@ pub fn render_bands<E: From<Cancelled> + Send>(
         };
         // Each band is consumed beside the next one's render: an EXR band's
         // blocks are appended to the file one by one, which left a core
-        // idle (1024² f32 EXR, whole CLI: 42.8 -> 35.7 ms).
+        // idle (1024² f32 EXR, whole CLI, 30 alternated runs: 36.2 -> 30.7 ms).
         let mut pending: Option<Band> = None;
         for first in (0..height).step_by(rows.max(1)) {
             let range = first..(first + rows.max(1)).min(height);
