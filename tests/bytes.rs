@@ -5,9 +5,13 @@
 //! This is a regression snapshot, not evidence of accuracy (that is
 //! `tests/reference.rs`, against colour-science and a float64 reference): it
 //! proves that a change which should not alter output does not. The hashes were
-//! recorded from the release before the structure rework (issue 8) and a request
+//! recorded from the release before the structure rework and a request
 //! without the v1.1 fields must keep them to the byte. `SWATCH_BLESS=1` rewrites
 //! the file, for a change that alters output on purpose (say so in the commit).
+//!
+//! The same variants' request keys (the ETag, and what `render-many` skips
+//! on) are held to `fixtures/keys.txt`, recorded before the cache key's names
+//! were written out by hand: a renamed enum variant must not change them.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -112,4 +116,45 @@ fn every_fixture_renders_to_the_recorded_bytes() {
         recorded.keys().collect::<Vec<_>>(),
         "the variant set changed: bless on purpose"
     );
+}
+
+/// The request key of every variant: `scene::parse`, the variant's named
+/// format, `job::request_hash`.
+fn request_keys() -> BTreeMap<String, String> {
+    variants()
+        .iter()
+        .map(|(name, request)| {
+            let body = serde_json::to_vec(request).expect("json");
+            let scene = swatch::scene::parse(&body).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let format = match request["output"]["format"].as_str() {
+                Some("exr") => swatch::encode::Format::Exr,
+                _ => swatch::encode::Format::Png,
+            };
+            let encoding = scene.output.encoding(format).expect("the variant's format");
+            (name.clone(), swatch::job::request_hash(&scene, &encoding))
+        })
+        .collect()
+}
+
+#[test]
+fn every_fixture_keeps_its_recorded_request_key() {
+    let actual = request_keys();
+    let file = root().join("fixtures/keys.txt");
+    if std::env::var_os("SWATCH_BLESS").is_some() {
+        let text: String = actual.iter().map(|(n, h)| format!("{h}  {n}\n")).collect();
+        std::fs::write(&file, text).expect("bless");
+        return;
+    }
+    let recorded: BTreeMap<String, String> = std::fs::read_to_string(&file)
+        .expect("fixtures/keys.txt")
+        .lines()
+        .map(|line| {
+            let (hash, name) = line.split_once("  ").expect("hash  name");
+            (name.to_owned(), hash.to_owned())
+        })
+        .collect();
+    assert!(recorded.len() >= 96, "{} recorded keys", recorded.len());
+    let distinct: std::collections::BTreeSet<&String> = recorded.values().collect();
+    assert_eq!(distinct.len(), recorded.len(), "two variants share a key");
+    assert_eq!(actual, recorded, "request keys changed");
 }
