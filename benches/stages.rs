@@ -12,7 +12,8 @@ use swatch::encode::exr::ExrOptions;
 use swatch::encode::png::PngOptions;
 use swatch::encode::{encode_exr, encode_png};
 use swatch::encode::{Compression, Precision};
-use swatch::render::{Isa, RenderOptions};
+use swatch::lanes::Isa;
+use swatch::render::RenderOptions;
 
 /// Median of repeated runs: at least 7, more while under ~0.4 s in total.
 fn median(mut f: impl FnMut()) -> Duration {

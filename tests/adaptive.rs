@@ -162,7 +162,8 @@ fn every_graded_pixel_is_a_fixed_patterns_pixel_bit_for_bit() {
 fn auto_gives_the_same_film_on_every_instruction_set() {
     // Pass 1's display lookups, the plan and pass 2 run on each ISA's
     // vectors: the film (and so the bytes) must not depend on which.
-    use swatch::render::{render_with, Isa, RenderOptions};
+    use swatch::lanes::Isa;
+    use swatch::render::{render_with, RenderOptions};
     let mut compared = 0;
     for (name, request) in scenes() {
         for refinement in [Refinement::Full, Refinement::Graded] {

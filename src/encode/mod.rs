@@ -139,6 +139,16 @@ impl Space {
             Format::Exr => self.exr().is_some(),
         }
     }
+
+    /// The first of [`Format::ALL`] the space exists in: the answer's format
+    /// when nothing else decides (no `output.format`, no `Accept`, no file
+    /// extension), and the one an error names as the space's.
+    pub fn first_format(self) -> Format {
+        Format::ALL
+            .into_iter()
+            .find(|&f| self.has(f))
+            .unwrap_or(Format::Png)
+    }
 }
 
 /// The resolved output: one format and exactly its settings. Decided once,

@@ -24,8 +24,7 @@ use crate::geometry::Ray;
 #[cfg(test)]
 use crate::geometry::{nearest, Surface};
 use crate::geometry::{Floor, LaneHits, Shape};
-pub use crate::lanes::Isa;
-use crate::lanes::{self, LaneKernel, Vector, VectorMask};
+use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask};
 use crate::scene::{Samples, Scene};
 use camera::RayGenerator;
 #[cfg(test)]

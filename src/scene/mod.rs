@@ -1,22 +1,23 @@
 //! Validated scene description: the domain types every renderer function takes.
 //!
 //! Values here hold their invariants by construction (they are only built by
-//! [`parse`] from the wire form in `json.rs`), so the renderer never re-checks a
+//! [`parse`] from the wire form in `wire/`), so the renderer never re-checks a
 //! range. Angles are radians, colours are linear Rec.709 RGB.
 
+mod canonical;
 mod error;
 mod hex;
-mod json;
+mod wire;
 
 use glam::DVec3;
 
-pub use crate::encode::{Encoding, ExrOptions, Format, PngOptions, Space};
-pub use crate::geometry::Preset;
+use crate::encode::{Encoding, ExrOptions, Format, PngOptions, Space};
+use crate::geometry::Preset;
+
 
 pub use error::{Error, ErrorKind};
-pub use json::{
-    canonical_json, parse, parse_with_limits, request_schema, Limits, RULES_BEYOND_THE_SCHEMA,
-};
+pub use canonical::canonical_json;
+pub use wire::{parse, parse_with_limits, request_schema, Limits, RULES_BEYOND_THE_SCHEMA};
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
 pub type Rgb = [f64; 3];
@@ -226,3 +227,20 @@ pub struct Scene {
     /// Encoding choices.
     pub output: Output,
 }
+
+/// The presets a request's `geometry` may name, each with its definition and
+/// floor height, as `GET /v1/geometry` lists them.
+pub fn presets_json() -> serde_json::Value {
+    let presets: Vec<_> = Preset::ALL
+        .iter()
+        .map(|&p| {
+            serde_json::json!({
+                "name": p.name(), "definition": p.description(), "floor_y": p.floor_height()
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "presets": presets, "units": "world units, right-handed, y up, centred at the origin"
+    })
+}
+

@@ -18,7 +18,7 @@ use super::AppState;
 use crate::encode::Encoding;
 use crate::job;
 use crate::render::RenderOptions;
-use crate::scene::{self, Preset, Scene};
+use crate::scene::{self, Scene};
 
 /// Sets the render's cancel flag when dropped (harmless once it has finished).
 struct CancelOnDrop(Arc<AtomicBool>);
@@ -165,13 +165,7 @@ pub(super) async fn healthz() -> Json<serde_json::Value> {
 
 /// The presets of the contract's section 2, with the floor height of each.
 pub(super) async fn geometry() -> Json<serde_json::Value> {
-    let presets: Vec<_> = Preset::ALL
-        .iter()
-        .map(|&p| serde_json::json!({ "name": p.name(), "definition": p.description(), "floor_y": p.floor_height() }))
-        .collect();
-    Json(
-        serde_json::json!({ "presets": presets, "units": "world units, right-handed, y up, centred at the origin" }),
-    )
+    Json(scene::presets_json())
 }
 
 pub(super) async fn not_found(uri: Uri) -> AppError {

@@ -1,0 +1,612 @@
+//! Lowering: the wire form into validated domain types, every range of the
+//! contract checked with the path of its field (degrees become radians here).
+
+use glam::DVec3;
+
+use super::defaults::*;
+use super::{
+    LightKind, WireBackground, WireCamera, WireColour, WireCompression, WireFloor, WireFormat,
+    WireKelvin, WireLayer, WireLight, WireMaterial, WireOutput, WirePrecision, WirePreset,
+    WireRequest, WireSamples, WireSpace, WireWhole,
+};
+use crate::colour::{kelvin_rgb, KELVIN_RANGE};
+use super::Limits;
+use crate::encode::{Bits, Compression, ExrOptions, Format, Layers, PngOptions, Precision, Space};
+use crate::geometry::Preset;
+use crate::scene::{
+    Attenuation, Camera, Error, ErrorKind, Light, Material, Output, Refinement, Rgb, Samples,
+    Scene,
+};
+
+fn join(parent: &str, field: &str) -> String {
+    if parent.is_empty() {
+        field.to_owned()
+    } else {
+        format!("{parent}.{field}")
+    }
+}
+
+/// A finite f64 that also fits f32, so the f32 shading variant and the f32 EXR
+/// can hold every input.
+fn finite_f32(path: &str, v: f64) -> Result<f64, Error> {
+    if !v.is_finite() || v.abs() > f64::from(f32::MAX) {
+        return Err(Error::invalid(
+            path,
+            format!("must be a finite number, got {v}"),
+        ));
+    }
+    Ok(v)
+}
+
+fn colour_in(path: &str, c: &WireColour, lo: f64, hi: Option<f64>) -> Result<Rgb, Error> {
+    let rgb = match c {
+        WireColour::Rgb(rgb) => rgb,
+        WireColour::Kelvin(k) => return kelvin_colour(path, k, hi.is_some()),
+    };
+    let mut out = [0.0f64; 3];
+    for (i, (&v, o)) in rgb.iter().zip(&mut out).enumerate() {
+        let p = format!("{path}[{i}]");
+        let value = finite_f32(&p, v)?;
+        let ok = v >= lo && hi.is_none_or(|hi| v <= hi);
+        if !ok {
+            let range = match hi {
+                Some(hi) => format!("in [{lo}, {hi}]"),
+                None => format!(">= {lo}"),
+            };
+            return Err(Error::invalid(p, format!("must be {range}, got {v}")));
+        }
+        *o = value;
+    }
+    Ok(out)
+}
+
+/// A colour temperature (section 6.2) where a colour may exceed 1; a
+/// reflectance (`bounded`) refuses it.
+fn kelvin_colour(path: &str, k: &WireKelvin, bounded: bool) -> Result<Rgb, Error> {
+    if bounded {
+        return Err(Error::invalid(
+            path,
+            "a reflectance is [r, g, b], a number or a hex colour: a colour temperature \
+             ({\"kelvin\": T}) is for light intensities and ambient only",
+        ));
+    }
+    let (lo, hi) = KELVIN_RANGE;
+    if !(k.kelvin >= lo && k.kelvin <= hi) {
+        return Err(Error::invalid(
+            join(path, "kelvin"),
+            format!("must be in [{lo}, {hi}] kelvin, got {}", k.kelvin),
+        ));
+    }
+    let scale = k.scale.unwrap_or(DEFAULT_KELVIN_SCALE);
+    let rgb = kelvin_rgb(k.kelvin, scale);
+    // A huge scale must not make a channel past f32's range (the EXR's type).
+    let limit = f64::from(f32::MAX);
+    if !(scale >= 0.0 && rgb.iter().all(|v| v.is_finite() && *v <= limit)) {
+        return Err(Error::invalid(
+            join(path, "scale"),
+            format!("must be finite, >= 0 and keep the colour within f32's range, got {scale:e}"),
+        ));
+    }
+    Ok(rgb)
+}
+
+fn vector(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
+    for (i, &x) in v.iter().enumerate() {
+        if !x.is_finite() || x.abs() > 1e12 {
+            return Err(Error::invalid(
+                format!("{path}[{i}]"),
+                format!("must be a finite number of magnitude at most 1e12, got {x}"),
+            ));
+        }
+    }
+    Ok(DVec3::from(v))
+}
+
+fn direction(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
+    let d = vector(path, v)?;
+    // Below this length normalisation loses all precision; such a vector has no direction.
+    if d.length() < 1e-12 {
+        return Err(Error::invalid(
+            path,
+            format!("must be a non-zero vector, got {v:?}"),
+        ));
+    }
+    Ok(d.normalize())
+}
+
+fn non_negative(path: &str, v: f64) -> Result<f64, Error> {
+    if !v.is_finite() || v < 0.0 || v > f64::from(f32::MAX) {
+        return Err(Error::invalid(
+            path,
+            format!("must be finite and >= 0, got {v}"),
+        ));
+    }
+    Ok(v)
+}
+
+impl WireMaterial {
+    fn lower(&self, path: &str, default: Material) -> Result<Material, Error> {
+        let coefficient = |field: &str, c: &Option<WireColour>, d: Rgb| -> Result<Rgb, Error> {
+            c.as_ref()
+                .map_or(Ok(d), |c| colour_in(&join(path, field), c, 0.0, Some(1.0)))
+        };
+        Ok(Material {
+            ka: coefficient("ka", &self.ka, default.ka)?,
+            kd: coefficient("kd", &self.kd, default.kd)?,
+            ks: coefficient("ks", &self.ks, default.ks)?,
+            ns: match self.ns {
+                Some(ns) => non_negative(&join(path, "ns"), ns)?,
+                None => default.ns,
+            },
+        })
+    }
+}
+
+impl WireCamera {
+    fn lower(&self) -> Result<Camera, Error> {
+        let position = vector(
+            "camera.position",
+            self.position.unwrap_or(DEFAULT_CAMERA_POSITION),
+        )?;
+        let target = vector(
+            "camera.target",
+            self.target.unwrap_or(DEFAULT_CAMERA_TARGET),
+        )?;
+        let up = direction("camera.up", self.up.unwrap_or(DEFAULT_CAMERA_UP))?;
+        let fov_deg = self.fov_deg.unwrap_or(DEFAULT_FOV_DEG);
+        if !(fov_deg > 0.0 && fov_deg < 180.0) {
+            return Err(Error::invalid(
+                "camera.fov_deg",
+                format!("must be in (0, 180), got {fov_deg}"),
+            ));
+        }
+        let to_target = target - position;
+        if to_target.length() < 1e-9 * position.length().max(1.0) {
+            return Err(Error::invalid(
+                "camera.target",
+                "must differ from camera.position (the camera has no view direction)",
+            ));
+        }
+        let forward = to_target.normalize();
+        let side = forward.cross(up);
+        // |f x up| is the sine of the angle between them; near 0 the right vector is noise.
+        if side.length() < 1e-6 {
+            return Err(Error::invalid(
+                "camera.up",
+                "must not be parallel to the view direction (target - position)",
+            ));
+        }
+        let right = side.normalize();
+        Ok(Camera {
+            position,
+            forward,
+            right,
+            up: right.cross(forward),
+            tan_half_fov: (fov_deg.to_radians() / 2.0).tan(),
+        })
+    }
+}
+
+impl WirePreset {
+    fn lower(self) -> Preset {
+        match self {
+            WirePreset::Sphere => Preset::Sphere,
+            WirePreset::Cube => Preset::Cube,
+            WirePreset::Cylinder => Preset::Cylinder,
+            WirePreset::Torus => Preset::Torus,
+            WirePreset::Plane => Preset::Plane,
+        }
+    }
+}
+
+impl LightKind {
+    /// The request's name for the kind (`lights[i].kind`).
+    fn name(self) -> &'static str {
+        match self {
+            LightKind::Point => "point",
+            LightKind::Spot => "spot",
+            LightKind::Directional => "directional",
+        }
+    }
+}
+
+impl WireLight {
+    fn lower(&self, path: &str) -> Result<Light, Error> {
+        let kind = self.kind.unwrap_or(DEFAULT_LIGHT_KIND);
+        let intensity = match &self.intensity {
+            Some(c) => colour_in(&join(path, "intensity"), c, 0.0, None)?,
+            None => DEFAULT_INTENSITY,
+        };
+        match kind {
+            LightKind::Point => {
+                self.refuse_fields(path, kind, &["direction", "cutoff_deg", "exponent"])?;
+                Ok(Light::Point {
+                    position: self.position(path)?,
+                    intensity,
+                    attenuation: self.attenuation(path)?,
+                })
+            }
+            LightKind::Spot => self.lower_spot(path, intensity),
+            LightKind::Directional => {
+                let fields = ["position", "attenuation", "cutoff_deg", "exponent"];
+                self.refuse_fields(path, kind, &fields)?;
+                let direction = direction(
+                    &join(path, "direction"),
+                    self.direction.unwrap_or(DEFAULT_DIRECTIONAL_DIRECTION),
+                )?;
+                Ok(Light::Directional {
+                    direction,
+                    intensity,
+                })
+            }
+        }
+    }
+
+    fn lower_spot(&self, path: &str, intensity: Rgb) -> Result<Light, Error> {
+        let position = self.position(path)?;
+        // By default a spot aims at the object at the origin.
+        let aim = self.direction.unwrap_or((-position).to_array());
+        let direction = direction(&join(path, "direction"), aim)?;
+        let cutoff_deg = self.cutoff_deg.unwrap_or(DEFAULT_SPOT_CUTOFF_DEG);
+        if !(cutoff_deg > 0.0 && cutoff_deg <= 90.0) {
+            return Err(Error::invalid(
+                join(path, "cutoff_deg"),
+                format!("must be in (0, 90], got {cutoff_deg}"),
+            ));
+        }
+        let exponent = non_negative(
+            &join(path, "exponent"),
+            self.exponent.unwrap_or(DEFAULT_SPOT_EXPONENT),
+        )?;
+        Ok(Light::Spot {
+            position,
+            direction,
+            intensity,
+            attenuation: self.attenuation(path)?,
+            // Exactly 0 at 90 degrees, so the cone is the closed half-space.
+            cos_cutoff: if cutoff_deg == 90.0 {
+                0.0
+            } else {
+                cutoff_deg.to_radians().cos()
+            },
+            exponent,
+        })
+    }
+
+    /// Whether the field is present in the request.
+    fn has(&self, field: &str) -> bool {
+        match field {
+            "position" => self.position.is_some(),
+            "direction" => self.direction.is_some(),
+            "attenuation" => self.attenuation.is_some(),
+            "cutoff_deg" => self.cutoff_deg.is_some(),
+            "exponent" => self.exponent.is_some(),
+            _ => false,
+        }
+    }
+
+    /// The first of `fields` present, refused: it does not apply to `kind`.
+    fn refuse_fields(&self, path: &str, kind: LightKind, fields: &[&str]) -> Result<(), Error> {
+        match fields.iter().find(|f| self.has(f)) {
+            Some(field) => Err(Error::invalid(
+                join(path, field),
+                format!("does not apply to a {} light", kind.name()),
+            )),
+            None => Ok(()),
+        }
+    }
+
+    fn position(&self, path: &str) -> Result<DVec3, Error> {
+        vector(
+            &join(path, "position"),
+            self.position.unwrap_or(DEFAULT_LIGHT_POSITION),
+        )
+    }
+
+    fn attenuation(&self, path: &str) -> Result<Attenuation, Error> {
+        let Some(a) = self.attenuation else {
+            return Ok(Attenuation::NONE);
+        };
+        let p = join(path, "attenuation");
+        for (i, &x) in a.iter().enumerate() {
+            non_negative(&format!("{p}[{i}]"), x)?;
+        }
+        if a == [0.0; 3] {
+            return Err(Error::invalid(
+                p,
+                "must not be all zero (the light would be infinite)",
+            ));
+        }
+        Ok(Attenuation {
+            a0: a[0],
+            a1: a[1],
+            a2: a[2],
+        })
+    }
+}
+
+impl WireSpace {
+    fn lower(self) -> Space {
+        match self {
+            WireSpace::Srgb => Space::Srgb,
+            WireSpace::DisplayP3 => Space::DisplayP3,
+            WireSpace::Rec2020 => Space::Rec2020,
+            WireSpace::Acescg => Space::Acescg,
+            WireSpace::Rec2100Pq => Space::Rec2100Pq,
+        }
+    }
+}
+
+impl WireFormat {
+    fn lower(self) -> Format {
+        match self {
+            WireFormat::Png => Format::Png,
+            WireFormat::Exr => Format::Exr,
+        }
+    }
+}
+
+impl WirePrecision {
+    fn lower(self) -> Precision {
+        match self {
+            WirePrecision::Float => Precision::Float,
+            WirePrecision::Half => Precision::Half,
+        }
+    }
+}
+
+impl WireCompression {
+    fn lower(self) -> Compression {
+        match self {
+            WireCompression::None => Compression::None,
+            WireCompression::Rle => Compression::Rle,
+            WireCompression::Zips => Compression::Zips,
+            WireCompression::Zip => Compression::Zip,
+            WireCompression::Piz => Compression::Piz,
+            WireCompression::Pxr24 => Compression::Pxr24,
+        }
+    }
+}
+
+impl WireOutput {
+    fn lower(&self) -> Result<Output, Error> {
+        let exposure = self.exposure.unwrap_or(DEFAULT_EXPOSURE);
+        // 2^±126 keeps the scale factor a normal f32.
+        if !(exposure.is_finite() && exposure.abs() <= 126.0) {
+            return Err(Error::invalid(
+                "output.exposure",
+                format!("must be in [-126, 126] stops, got {exposure}"),
+            ));
+        }
+        let space = self.space.map_or_else(Space::default, WireSpace::lower);
+        let format = self.format.map(WireFormat::lower);
+        if let Some(format) = format.filter(|&f| !space.has(f)) {
+            return Err(Error::invalid(
+                "output.space",
+                format!(
+                    "{} exists only as {}, but output.format is {}",
+                    space.name(),
+                    space.first_format().name(),
+                    format.name()
+                ),
+            ));
+        }
+        Ok(Output {
+            format,
+            png: PngOptions {
+                exposure,
+                bits: self.bits(space)?,
+                space: space.png().unwrap_or_default(),
+            },
+            exr: ExrOptions {
+                precision: self.precision.map_or_else(Precision::default, WirePrecision::lower),
+                compression: self
+                    .compression
+                    .map_or_else(Compression::default, WireCompression::lower),
+                space: space.exr().unwrap_or_default(),
+                layers: self.layers()?,
+            },
+            space,
+        })
+    }
+
+    fn bits(&self, space: Space) -> Result<Bits, Error> {
+        // PQ is 16 bits only, and 16 is its default.
+        let default_bits = if space == Space::Rec2100Pq {
+            16
+        } else {
+            DEFAULT_BITS
+        };
+        match self.bits.map_or(i128::from(default_bits), |w| w.0) {
+            16 => Ok(Bits::Sixteen),
+            8 if space == Space::Rec2100Pq => Err(Error::invalid(
+                "output.bits",
+                "rec2100-pq is 16 bits only (8 bits would band an HDR range)",
+            )),
+            8 => Ok(Bits::Eight),
+            other => Err(Error::invalid(
+                "output.bits",
+                format!("must be 8 or 16, got {other}"),
+            )),
+        }
+    }
+
+    fn layers(&self) -> Result<Layers, Error> {
+        let mut layers = Layers::default();
+        for (i, &layer) in self.layers.iter().flatten().enumerate() {
+            let slot = match layer {
+                WireLayer::Ambient => &mut layers.ambient,
+                WireLayer::Diffuse => &mut layers.diffuse,
+                WireLayer::Specular => &mut layers.specular,
+                WireLayer::Normal => &mut layers.normal,
+                WireLayer::Depth => &mut layers.depth,
+            };
+            if *slot {
+                return Err(Error::invalid(
+                    format!("output.layers[{i}]"),
+                    "names a layer already in the list",
+                ));
+            }
+            *slot = true;
+        }
+        Ok(layers)
+    }
+}
+
+impl WireRequest {
+    /// The validated scene; `limits` bound its size.
+    pub(super) fn lower(&self, limits: &Limits) -> Result<Scene, Error> {
+        let width = dimension("width", self.width, limits)?;
+        let height = dimension("height", self.height, limits)?;
+        let samples = self.samples(limits)?;
+        let floor = self.floor()?;
+        let camera = self.camera.as_ref().map_or_else(|| WireCamera::default().lower(), WireCamera::lower)?;
+        let ambient = match &self.ambient {
+            Some(c) => colour_in("ambient", c, 0.0, None)?,
+            None => DEFAULT_AMBIENT,
+        };
+        let material = match &self.material {
+            Some(m) => m.lower("material", DEFAULT_MATERIAL)?,
+            None => DEFAULT_MATERIAL,
+        };
+        let lights = self.lights(limits)?;
+        let background = self.background()?;
+        let output = self.output.as_ref().map_or_else(|| WireOutput::default().lower(), WireOutput::lower)?;
+        within_ray_budget(width, height, &samples, limits)?;
+        Ok(Scene {
+            geometry: self.geometry.map_or(DEFAULT_GEOMETRY, WirePreset::lower),
+            floor,
+            width,
+            height,
+            samples,
+            camera,
+            ambient,
+            material,
+            lights,
+            background,
+            shadows: self.shadows.unwrap_or(DEFAULT_SHADOWS),
+            output,
+        })
+    }
+
+    fn samples(&self, limits: &Limits) -> Result<Samples, Error> {
+        let default_samples = WireSamples::Count(WireWhole(i128::from(DEFAULT_SAMPLES)));
+        match self.samples.as_ref().unwrap_or(&default_samples) {
+            &WireSamples::Count(WireWhole(n)) => {
+                let Some(n) = u32::try_from(n)
+                    .ok()
+                    .filter(|n| (1..=limits.max_samples).contains(n))
+                else {
+                    return Err(Error::invalid(
+                        "samples",
+                        format!(
+                            "must be in [1, {}] or \"auto\", got {n}",
+                            limits.max_samples
+                        ),
+                    ));
+                };
+                if self.tolerance.is_some() {
+                    return Err(Error::invalid(
+                        "tolerance",
+                        "only applies to samples: \"auto\"",
+                    ));
+                }
+                Ok(Samples::Fixed(n))
+            }
+            WireSamples::Auto => {
+                let tolerance = self.tolerance.unwrap_or(DEFAULT_AUTO_TOLERANCE);
+                if !(tolerance.is_finite() && tolerance > 0.0 && tolerance <= 1.0) {
+                    return Err(Error::invalid(
+                        "tolerance",
+                        format!("must be in (0, 1] (display-space units), got {tolerance}"),
+                    ));
+                }
+                Ok(Samples::Auto {
+                    tolerance,
+                    max: limits.max_samples.min(AUTO_MAX_SAMPLES),
+                    // Graded refinement is a library variant, for the chart.
+                    refinement: Refinement::Full,
+                })
+            }
+        }
+    }
+
+    fn floor(&self) -> Result<Option<Material>, Error> {
+        Ok(match &self.floor {
+            None | Some(WireFloor::Flag(false)) => None,
+            Some(WireFloor::Flag(true)) => Some(DEFAULT_FLOOR_MATERIAL),
+            Some(WireFloor::Object(f)) => Some(match &f.material {
+                Some(m) => m.lower("floor.material", DEFAULT_FLOOR_MATERIAL)?,
+                None => DEFAULT_FLOOR_MATERIAL,
+            }),
+        })
+    }
+
+    fn lights(&self, limits: &Limits) -> Result<Vec<Light>, Error> {
+        let Some(list) = &self.lights else {
+            return Ok(default_lights());
+        };
+        if list.len() > limits.max_lights {
+            return Err(Error::invalid(
+                "lights",
+                format!("at most {} lights, got {}", limits.max_lights, list.len()),
+            ));
+        }
+        list.iter()
+            .enumerate()
+            .map(|(i, l)| l.lower(&format!("lights[{i}]")))
+            .collect()
+    }
+
+    fn background(&self) -> Result<[f64; 4], Error> {
+        let Some(WireBackground(v)) = self.background else {
+            return Ok(DEFAULT_BACKGROUND);
+        };
+        let mut out = [0.0f64; 4];
+        for (i, (&x, o)) in v.iter().zip(&mut out).enumerate() {
+            let p = format!("background[{i}]");
+            *o = non_negative(&p, x)?;
+            if i == 3 && x > 1.0 {
+                return Err(Error::invalid(
+                    p,
+                    format!("alpha must be in [0, 1], got {x}"),
+                ));
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// `width` or `height`: in [1, `limits.max_dimension`].
+fn dimension(name: &str, v: Option<WireWhole>, limits: &Limits) -> Result<u32, Error> {
+    let v = v.map_or(i128::from(DEFAULT_DIMENSION), |w| w.0);
+    match u32::try_from(v) {
+        Ok(v) if (1..=limits.max_dimension).contains(&v) => Ok(v),
+        _ => Err(Error::invalid(
+            name,
+            format!("must be in [1, {}], got {v}", limits.max_dimension),
+        )),
+    }
+}
+
+/// The request's rays (`width x height x` the most samples a pixel takes)
+/// within the budget: over it is [`ErrorKind::OverLimit`], not invalid.
+fn within_ray_budget(
+    width: u32,
+    height: u32,
+    samples: &Samples,
+    limits: &Limits,
+) -> Result<(), Error> {
+    let rays = u64::from(width) * u64::from(height) * u64::from(samples.max_per_pixel());
+    if rays <= limits.max_rays {
+        return Ok(());
+    }
+    Err(Error {
+        kind: ErrorKind::OverLimit,
+        path: None,
+        message: format!(
+            "width x height x samples = {rays} is over the budget of {} rays",
+            limits.max_rays
+        ),
+    })
+}
