@@ -75,9 +75,9 @@ fn main() {
             let parse = median(|| {
                 black_box(swatch::scene::parse(black_box(&body)).ok());
             });
-            let film = swatch::render::render(&scene);
+            let film = swatch::render::render(&scene).expect("film");
             let render = median(|| {
-                black_box(swatch::render::render(black_box(&scene)));
+                black_box(swatch::render::render(black_box(&scene)).expect("film"));
             });
             let png_options = PngOptions {
                 exposure: 0.0,
@@ -179,10 +179,10 @@ fn main() {
     let shadowed =
         swatch::scene::parse(&serde_json::to_vec(&shadowed).expect("json")).expect("valid");
     let plain = median(|| {
-        black_box(swatch::render::render(black_box(&scene)));
+        black_box(swatch::render::render(black_box(&scene)).expect("film"));
     });
     let with = median(|| {
-        black_box(swatch::render::render(black_box(&shadowed)));
+        black_box(swatch::render::render(black_box(&shadowed)).expect("film"));
     });
     println!(
         "\nglossy_sphere_floor_4_lights 512² shadows: off {:.2} ms, on {:.2} ms ({:.2}x)",
@@ -229,7 +229,7 @@ fn main() {
     );
 
     // What an output space costs to encode (contract 6.4): one 3x3 per pixel.
-    let film = swatch::render::render(&scene);
+    let film = swatch::render::render(&scene).expect("film");
     println!("\nglossy_sphere_floor_4_lights 512² encode by output space (film already rendered)");
     let png = |space, bits| PngOptions {
         exposure: 0.0,

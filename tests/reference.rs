@@ -280,7 +280,7 @@ fn png_codes_equal_colour_science_on_999_per_mille_and_never_differ_by_more_than
         let Encoding::Png(options) = encoding else {
             panic!("{name}: a PNG encoding");
         };
-        let film = swatch::render::render(&scene);
+        let film = swatch::render::render(&scene).expect("film");
         let bytes = swatch::encode::encode(&film, &encoding).expect("encode");
         let (info, codes) = decode_png(&bytes);
         assert_eq!(info.color_type, png::ColorType::Rgba, "{name}");
@@ -364,7 +364,7 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
         let swatch::encode::Encoding::Exr(options) = encoding else {
             panic!("{name}: an EXR encoding");
         };
-        let film = swatch::render::render(&scene);
+        let film = swatch::render::render(&scene).expect("film");
         let bytes = swatch::encode::encode(&film, &encoding).expect("encode");
         let image = read_exr(bytes);
         let c = image

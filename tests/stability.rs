@@ -240,7 +240,7 @@ fn the_floor_near_the_horizon_shades_finitely_and_exactly() {
         "camera": {"position": [0, 0, 30], "target": [0, 0, 60], "fov_deg": 0.01},
         "lights": [{"kind": "point", "position": [0, 3, 0]}, {"kind": "directional", "direction": [0, -1, 0.2]}]}"#,
     );
-    let film = render(&s);
+    let film = render(&s).expect("film");
     assert!(all_finite(&film));
     // Direct evaluation of the bottom-centre pixel from the formulas.
     let (x, y) = (32u32, 32u32);
@@ -309,7 +309,7 @@ fn a_light_on_the_surface_with_a0_zero_stays_finite_and_a_far_light_is_exact() {
         r#"{"width": 33, "height": 33, "camera": {"position": [0, 0, 4], "fov_deg": 40},
         "lights": [{"position": [0, 0, 1], "attenuation": [0, 0, 1], "intensity": 1}]}"#,
     );
-    let film = render(&s);
+    let film = render(&s).expect("film");
     assert!(all_finite(&film), "no inf or NaN with d -> 0");
     let exr = swatch::encode::encode(
         &film,
@@ -375,7 +375,7 @@ fn hdr_values_past_the_half_maximum_are_written_as_65504_not_inf() {
         r#"{"width": 8, "height": 8, "lights": [{"intensity": 1e9}],
         "output": {"format": "exr", "precision": "half"}}"#,
     );
-    let film = render(&s);
+    let film = render(&s).expect("film");
     assert!(
         film.pixels.iter().any(|p| p[0] > 65504.0),
         "the scene is past the half maximum"

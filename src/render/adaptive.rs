@@ -37,9 +37,8 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 
 use super::shading::Real;
-use super::{
-    cancelled, sample_pattern, Cancelled, Tracer, SEEN_BACKGROUND, SEEN_FLOOR, SEEN_OBJECT,
-};
+use super::tracer::{Tracer, SEEN_BACKGROUND, SEEN_FLOOR, SEEN_OBJECT};
+use super::{cancelled, sample_pattern, Cancelled};
 use crate::colour::srgb_encode;
 use crate::lanes::{self, LaneKernel, Vector, VectorMask, MAX_LANES};
 use crate::scene::{Refinement, Scene};

@@ -134,7 +134,7 @@ impl LaneKernel for FixedLayerRow<'_, '_> {
                     V::splat(py + oy),
                 );
                 // The beauty exactly as `trace_lanes` gives it.
-                let rgba = super::sample_lanes(l.hit, l.terms.total, bg);
+                let rgba = super::tracer::sample_lanes(l.hit, l.terms.total, bg);
                 acc = [
                     acc[0] + rgba[0],
                     acc[1] + rgba[1],

@@ -1,40 +1,29 @@
-//! The loop over pixels: rays from the camera, nearest hit, shading, box filter.
+//! The renderer: rays from the camera, nearest hit, shading, box filter.
 //!
 //! Rows are rendered in parallel with rayon; nothing is allocated per pixel. The
 //! same scene always gives the same film, bit for bit: sample patterns are fixed
 //! and every pixel is computed independently of the thread that computes it.
+//! This file holds the entry points and their options; `schedule.rs` decides
+//! which rows render when, `tracer.rs` traces them.
 
 mod adaptive;
 pub mod camera;
 mod layers;
+mod schedule;
 pub mod shading;
 mod shadows;
+mod tracer;
 
 pub use layers::render_with_layers;
+pub use schedule::{band_rows, render_bands, render_rows_into, Band, BAND_PIXELS, MIN_BAND_ROWS};
 
-use std::ops::Range;
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
-use std::sync::{Mutex, PoisonError};
+use std::sync::atomic::{AtomicBool, Ordering};
 
-use rayon::prelude::*;
+use crate::film::Film;
+use crate::lanes::Isa;
+use crate::scene::Scene;
+use tracer::{Seen, Tracer};
 
-use crate::film::{Film, LayerFilm, LayerPixel};
-#[cfg(test)]
-use crate::geometry::Ray;
-#[cfg(test)]
-use crate::geometry::{nearest, Surface};
-use crate::geometry::{Floor, LaneHits, Shape};
-use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask};
-use crate::scene::{Samples, Scene};
-use camera::RayGenerator;
-#[cfg(test)]
-use shading::inputs;
-#[cfg(test)]
-use shading::to_film;
-use shading::{NoShadows, Real, Shader};
-use shadows::{On, ShadowTest};
-
-/// The float type of the shading arithmetic (geometry is always f64).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum ShadingPrecision {
     /// f32 shading: the contract's minimum.
@@ -80,13 +69,10 @@ pub struct RenderOptions<'a> {
 #[error("the render was cancelled")]
 pub struct Cancelled;
 
-/// Renders `scene` with the default options.
-pub fn render(scene: &Scene) -> Film {
-    match render_with(scene, &RenderOptions::default()) {
-        Ok(film) => film,
-        // Without a cancel flag nothing can cancel the render.
-        Err(Cancelled) => Film::filled(scene.width, scene.height, [0.0; 4]),
-    }
+/// Renders `scene` with the default options. Nothing can cancel it (no
+/// cancel flag is set), but the error is returned, not hidden in a film.
+pub fn render(scene: &Scene) -> Result<Film, Cancelled> {
+    render_with(scene, &RenderOptions::default())
 }
 
 /// Renders `scene`, honouring `options`.
@@ -97,291 +83,6 @@ pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cance
         Ok::<_, Cancelled>(())
     })?;
     film.ok_or(Cancelled)
-}
-
-/// Pixels in one band where a job renders by bands (EXR, and PNG with
-/// adaptive sampling): 2^15, a 1 MiB f64 film, 64 rows at 512 wide. A
-/// process's band film is memory it touches for the first time, and glibc
-/// hands the larger bands of before (2^18, 8 MiB) fresh pages: 2,048 page
-/// faults for a 512² "auto" PNG's one band, whose whole `swatch render`
-/// took 13.1 against 11.4 ms (matte sphere) at 2^15, and about 5,400 of a
-/// 1024² EXR's 10,400 (40.6 against 36.5 ms), the same bytes.
-pub const BAND_PIXELS: usize = 1 << 15;
-
-/// The fewest rows in a band (unless the image has fewer): adaptive
-/// sampling's first pass takes one row above and below each band, 6 % more
-/// coarse rays at 32 rows, which bounds it for wide images.
-pub const MIN_BAND_ROWS: usize = 32;
-
-/// Rows of about [`BAND_PIXELS`] at `width`, at least [`MIN_BAND_ROWS`].
-pub fn band_rows(width: u32) -> usize {
-    (BAND_PIXELS / (width as usize).max(1)).max(MIN_BAND_ROWS)
-}
-
-/// Rows `first..first + film.height` of a render (see [`render_bands`]).
-#[derive(Clone, Debug, PartialEq)]
-pub struct Band {
-    /// The image row of the band's top row.
-    pub first: u32,
-    /// The band's pixels: the image's width, the band's rows.
-    pub film: Film,
-    /// Their AOV layers, when asked for.
-    pub layers: Option<LayerFilm>,
-}
-
-/// Renders `scene` a band of `rows` rows at a time, top to bottom, handing
-/// each band to `consume`, in order, while the next one renders (the last
-/// band may be shorter): the EXR encoder writes a band's blocks and drops
-/// it, so a job holds two bands' films instead of the whole image's (512
-/// MiB at 4096²).
-///
-/// Each band's pixels are the rows of the whole film [`render_with`] (or,
-/// with `layers`, [`render_with_layers`]) gives, bit for bit: fixed patterns
-/// make every pixel independent of the others, and adaptive sampling, whose
-/// verdicts look one pixel beyond a row, takes its first pass over the band
-/// plus one row above and below (6 % more coarse rays for 32-row bands).
-/// With `layers`, shading is f64 whatever `options.precision` says.
-pub fn render_bands<E: From<Cancelled> + Send>(
-    scene: &Scene,
-    options: &RenderOptions,
-    layers: bool,
-    rows: usize,
-    mut consume: impl FnMut(Band) -> Result<(), E> + Send,
-) -> Result<(), E> {
-    let (width, height) = (scene.width, scene.height as usize);
-    let mut each = |render: &(dyn Fn(Range<usize>) -> Result<BandPixels, Cancelled> + Sync)| {
-        let band = |range: Range<usize>, (pixels, layer_pixels): BandPixels| {
-            let band_height = range.len() as u32;
-            Band {
-                first: range.start as u32,
-                film: Film {
-                    width,
-                    height: band_height,
-                    pixels,
-                },
-                layers: layer_pixels.map(|pixels| LayerFilm {
-                    width,
-                    height: band_height,
-                    pixels,
-                }),
-            }
-        };
-        // Each band is consumed beside the next one's render: an EXR band's
-        // blocks are appended to the file one by one, which left a core
-        // idle (1024² f32 EXR, whole CLI, 30 alternated runs: 36.2 -> 30.7 ms).
-        let mut pending: Option<Band> = None;
-        for first in (0..height).step_by(rows.max(1)) {
-            let range = first..(first + rows.max(1)).min(height);
-            let rendered = match pending.take() {
-                None => render(range.clone())?,
-                Some(previous) => {
-                    let (consumed, rendered) =
-                        rayon::join(|| consume(previous), || render(range.clone()));
-                    consumed?;
-                    rendered?
-                }
-            };
-            pending = Some(band(range, rendered));
-        }
-        match pending {
-            Some(last) => consume(last),
-            None => Ok(()),
-        }
-    };
-    if layers {
-        let options = RenderOptions {
-            precision: ShadingPrecision::Double,
-            ..*options
-        };
-        let tracer = Tracer::<f64>::new(scene, &options);
-        return each(&|range| {
-            let (pixels, layers) = layers::band(&tracer, scene, range, options.cancel)?;
-            Ok((pixels, Some(layers)))
-        });
-    }
-    match options.precision {
-        ShadingPrecision::Double => {
-            let tracer = Tracer::<f64>::new(scene, options);
-            each(&|range| Ok((tracer.run_rows(scene, range, options.cancel)?.0, None)))
-        }
-        ShadingPrecision::Single => {
-            let tracer = Tracer::<f32>::new(scene, options);
-            each(&|range| Ok((tracer.run_rows(scene, range, options.cancel)?.0, None)))
-        }
-    }
-}
-
-/// Rows of beauty pixels and, for adaptive sampling, the pattern each took.
-type RowsAndPatterns = (Vec<[f64; 4]>, Option<Vec<adaptive::Taken>>);
-
-/// A band's beauty pixels and, when asked for, its layer pixels.
-type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
-
-/// Renders `scene` row by row without keeping a film or the caller's output:
-/// each row, as [`render_with`] would have it, is handed to `consume` with a
-/// buffer of `per_row` elements to fill (rows in parallel, in no fixed
-/// order; buffers are reused, so `consume` must write every element), and
-/// the filled buffers go to `emit` in runs of whole rows, top to bottom,
-/// each row once (single rows at fixed sampling, bands with adaptive
-/// sampling).
-///
-/// For fixed sampling nothing but a few rows is held, so a caller that turns
-/// rows straight into bytes and compresses them (the PNG encoder) touches a
-/// few row buffers, not the whole image's samples (1 MiB at 512², whose page
-/// faults cost a CLI run about 0.5 ms of CPU); and rows are emitted while
-/// later rows render, so a sequential consumer of the rows (the PNG deflate)
-/// adds only the last rows' share to the wall time. Adaptive sampling needs
-/// its neighbours' first pass, so it renders bands of about
-/// [`BAND_PIXELS`] ([`render_bands`]) and hands each band's rows over, then
-/// emits it, beside the next band's render: two bands' films and one's
-/// output are held, not the image's.
-pub fn render_rows_into<O: Copy + Default + Send + Sync>(
-    scene: &Scene,
-    options: &RenderOptions,
-    per_row: usize,
-    consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
-    mut emit: impl FnMut(&[O]) + Send,
-) -> Result<(), Cancelled> {
-    let width = scene.width as usize;
-    let height = scene.height as usize;
-    let per_row = per_row.max(1);
-    let Samples::Fixed(n) = scene.samples else {
-        let rows = band_rows(scene.width);
-        let mut out = vec![O::default(); per_row * rows.min(height)];
-        return render_bands(scene, options, false, rows, |band| {
-            let here = &mut out[..per_row * band.film.height as usize];
-            here.par_chunks_mut(per_row)
-                .zip(band.film.pixels.par_chunks(width.max(1)))
-                .for_each(|(o, row)| consume(row, o));
-            emit(here);
-            Ok(())
-        });
-    };
-    let offsets = sample_pattern(n);
-    let pool = rayon::current_num_threads();
-    let queue = RowQueue {
-        width,
-        height,
-        per_row,
-        offsets: &offsets,
-        cancel: options.cancel,
-        workers: options.workers.map_or(pool, |w| w.get().min(pool)),
-    };
-    match options.precision {
-        ShadingPrecision::Double => {
-            queue.render(&Tracer::<f64>::new(scene, options), &consume, &mut emit)
-        }
-        ShadingPrecision::Single => {
-            queue.render(&Tracer::<f32>::new(scene, options), &consume, &mut emit)
-        }
-    }
-}
-
-/// How [`render_rows_into`] renders at fixed sampling and emits in order:
-/// one queue of rows for every worker.
-struct RowQueue<'a> {
-    width: usize,
-    height: usize,
-    /// Elements of output per row.
-    per_row: usize,
-    offsets: &'a [[f64; 2]],
-    cancel: Option<&'a AtomicBool>,
-    /// Workers that take rows (at most the pool's).
-    workers: usize,
-}
-
-impl RowQueue<'_> {
-    /// Each worker takes the next row from one queue, so rows finish close
-    /// to top-to-bottom order (rayon's halving would finish the lower half
-    /// before the upper, and hold it back), and a worker that finishes the
-    /// row that was next to emit emits every row ready in order, unless
-    /// another worker is emitting: the other keeps rendering, with no wait
-    /// at band edges (bands rendered one after another, each emitted
-    /// beside the next one's render, measured slower than no overlap).
-    /// An emitted row's buffer goes back to a free list for the next row
-    /// rendered, so the rows held are those rendered but not yet emitted.
-    fn render<T: Real, O: Copy + Default + Send + Sync>(
-        &self,
-        tracer: &Tracer<T>,
-        consume: &(impl Fn(&[[f64; 4]], &mut [O]) + Sync),
-        emit: &mut (impl FnMut(&[O]) + Send),
-    ) -> Result<(), Cancelled> {
-        let next_row = AtomicUsize::new(0);
-        let ready = Mutex::new(Ready {
-            next: 0,
-            rows: (0..self.height).map(|_| None).collect(),
-            free: Vec::new(),
-        });
-        let lock = || ready.lock().unwrap_or_else(PoisonError::into_inner);
-        let emitter = Mutex::new(emit);
-        let drain = |emit: &mut dyn FnMut(&[O])| {
-            let mut emitted: Option<Vec<O>> = None;
-            loop {
-                // The lock is taken and released before the row is emitted:
-                // a guard in a `while let` scrutinee would live through the
-                // body, and every worker that finished a row would wait on
-                // it for the whole deflate (the lock is not fair: the
-                // emitter takes it again first).
-                let next = {
-                    let mut ready = lock();
-                    ready.free.extend(emitted.take());
-                    ready.take_next()
-                };
-                let Some(row) = next else { break };
-                emit(&row);
-                emitted = Some(row);
-            }
-        };
-        let workers = self.workers.min(self.height).max(1);
-        (0..workers).into_par_iter().for_each(|_| {
-            let mut pixels = vec![[0.0; 4]; self.width];
-            let mut spare = None;
-            loop {
-                let y = next_row.fetch_add(1, Ordering::Relaxed);
-                if y >= self.height {
-                    break;
-                }
-                tracer.fixed_row(y, self.offsets, self.cancel, &mut pixels);
-                let mut out = spare
-                    .take()
-                    .unwrap_or_else(|| vec![O::default(); self.per_row]);
-                consume(&pixels, &mut out);
-                // The next row to emit may be this one, or one whose worker
-                // found the emitter busy: either way it is ready now.
-                let next_ready = {
-                    let mut ready = lock();
-                    ready.rows[y] = Some(out);
-                    spare = ready.free.pop();
-                    ready.rows.get(ready.next).is_some_and(Option::is_some)
-                };
-                if next_ready {
-                    if let Ok(mut emit) = emitter.try_lock() {
-                        drain(&mut **emit);
-                    }
-                }
-            }
-        });
-        // Rows left when the last emitting worker saw no next row ready.
-        drain(&mut **emitter.lock().unwrap_or_else(PoisonError::into_inner));
-        cancelled(self.cancel)
-    }
-}
-
-/// Rendered rows waiting to be emitted in order, and emitted rows' buffers.
-struct Ready<O> {
-    /// The next row to emit.
-    next: usize,
-    rows: Vec<Option<Vec<O>>>,
-    /// Buffers of emitted rows, for rows still to render.
-    free: Vec<Vec<O>>,
-}
-
-impl<O> Ready<O> {
-    fn take_next(&mut self) -> Option<Vec<O>> {
-        let row = self.rows.get_mut(self.next)?.take()?;
-        self.next += 1;
-        Some(row)
-    }
 }
 
 /// The workers one of `running` renders at once (this one included) takes
@@ -429,302 +130,6 @@ pub fn sample_pattern(n: u32) -> Vec<[f64; 2]> {
 }
 
 /// What a vector of rays saw: premultiplied RGBA per channel, and which
-/// surface each ray met first.
-#[derive(Clone, Copy, Debug)]
-struct LaneSamples<V: Vector> {
-    rgba: [V; 4],
-    on_object: V::Mask,
-    on_floor: V::Mask,
-}
-
-impl<V: Vector> LaneSamples<V> {
-    /// The surface bits of all the rays (every lane).
-    #[inline(always)]
-    fn surfaces(&self) -> u8 {
-        let mut seen = 0;
-        if self.on_floor.any() {
-            seen |= SEEN_FLOOR;
-        }
-        if self.on_object.any() {
-            seen |= SEEN_OBJECT;
-        }
-        if !(self.on_floor | self.on_object).all() {
-            seen |= SEEN_BACKGROUND;
-        }
-        seen
-    }
-}
-
-/// Where a vector of camera rays met the object and the floor.
-#[derive(Clone, Copy, Debug)]
-struct Seen<V: Vector> {
-    /// The rays' unit directions.
-    d: [V; 3],
-    object: LaneHits<V>,
-    floor: LaneHits<V>,
-    /// Rays whose first surface is the object; likewise the floor.
-    on_object: V::Mask,
-    on_floor: V::Mask,
-}
-
-/// A ray that met nothing.
-const SEEN_BACKGROUND: u8 = 1;
-/// A ray that met the preset shape first.
-const SEEN_OBJECT: u8 = 2;
-/// A ray that met the floor first.
-const SEEN_FLOOR: u8 = 4;
-
-/// Everything a worker needs to trace rays of one scene.
-struct Tracer<T> {
-    rays: RayGenerator,
-    shape: Shape,
-    floor: Option<Floor>,
-    object: Shader<T>,
-    floor_shader: Option<Shader<T>>,
-    background: [f64; 4],
-    /// The vector instructions the pixel loops are compiled for.
-    isa: Isa,
-    /// `2^display_exposure` of [`RenderOptions`], for adaptive sampling.
-    display_scale: f64,
-    /// Shadow rays for object points, where any light needs them.
-    object_shadows: Option<ShadowTest>,
-    /// Shadow rays for floor points, where any light needs them.
-    floor_shadows: Option<ShadowTest>,
-}
-
-impl<T: Real> Tracer<T> {
-    fn new(scene: &Scene, options: &RenderOptions) -> Self {
-        let exact_powers = options.exact_powers;
-        let [r, g, b, a] = scene.background;
-        let shape = scene.geometry.shape();
-        let floor = scene.floor.map(|_| Floor {
-            height: scene.geometry.floor_height(),
-        });
-        let shadows = |on| {
-            scene
-                .shadows
-                .then(|| {
-                    ShadowTest::new(
-                        on,
-                        shape,
-                        floor,
-                        &scene.lights,
-                        options.exhaustive_shadows,
-                        options.isa.unwrap_or_else(Isa::detect),
-                    )
-                })
-                .flatten()
-        };
-        Tracer {
-            rays: RayGenerator::new(&scene.camera, scene.width, scene.height),
-            shape,
-            floor,
-            object_shadows: shadows(On::Object),
-            floor_shadows: floor.and_then(|_| shadows(On::Floor)),
-            object: Shader::with_powers(
-                &scene.material,
-                scene.ambient,
-                &scene.lights,
-                exact_powers,
-            ),
-            floor_shader: scene
-                .floor
-                .map(|m| Shader::with_powers(&m, scene.ambient, &scene.lights, exact_powers)),
-            background: [r * a, g * a, b * a, a],
-            isa: options.isa.unwrap_or_else(Isa::detect),
-            display_scale: options.display_exposure.exp2(),
-        }
-    }
-
-    /// One ray, scalar: the definition the lanes are held to (tests only).
-    #[cfg(test)]
-    fn sample(&self, ray: &Ray) -> [f64; 4] {
-        let Some((surface, hit)) = nearest(&self.shape, self.floor.as_ref(), ray) else {
-            return self.background;
-        };
-        let shader = match (surface, &self.floor_shader) {
-            (Surface::Floor, Some(floor)) => floor,
-            _ => &self.object,
-        };
-        let (p, n, v) = inputs::<T>(hit.point, hit.normal, ray.direction);
-        let [r, g, b] = shader.shade(p, n, v);
-        [to_film(r), to_film(g), to_film(b), 1.0]
-    }
-
-    /// The box-filtered mean of the rays at `offsets` in pixel (x, y), one ray
-    /// at a time (tests only: the renderer's lanes must equal it bit for bit).
-    #[cfg(test)]
-    fn pixel(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
-        let mut acc = [0.0; 4];
-        for [ox, oy] in offsets {
-            let ray = self.rays.ray(f64::from(x) + ox, f64::from(y) + oy);
-            let s = self.sample(&ray);
-            for c in 0..4 {
-                acc[c] += s[c];
-            }
-        }
-        let inv = 1.0 / offsets.len() as f64;
-        acc.map(|v| v * inv)
-    }
-
-    /// What the rays through image-plane positions `(px, py)` meet first.
-    #[inline(always)]
-    fn hits_lanes<V: Vector>(&self, px: V, py: V) -> Seen<V> {
-        let origin = self.rays.origin();
-        let d = self.rays.directions(px, py);
-        let object = self.shape.intersect_lanes(origin, d);
-        let floor = match &self.floor {
-            Some(floor) => floor.intersect_lanes(origin, d),
-            None => LaneHits::none(),
-        };
-        // As `nearest`: the floor where it is strictly nearer or the object missed.
-        let on_floor = floor.hit & (!object.hit | floor.t.lt(object.t));
-        let on_object = object.hit & !on_floor;
-        Seen {
-            d,
-            object,
-            floor,
-            on_object,
-            on_floor,
-        }
-    }
-
-    /// The rays through image-plane positions `(px, py)`, a vector at once:
-    /// what [`Tracer::sample`] gives for each, bit for bit.
-    #[inline(always)]
-    fn trace_lanes<V: Vector>(&self, px: V, py: V) -> LaneSamples<V> {
-        let Seen {
-            d,
-            object,
-            floor,
-            on_object,
-            on_floor,
-        } = self.hits_lanes(px, py);
-        // V = -ray direction (see `inputs`).
-        let to_eye = V::neg3(d);
-        let mut rgb = [V::splat(0.0); 3];
-        if on_object.any() {
-            let (p, n) = (object.point, object.normal);
-            rgb = match &self.object_shadows {
-                None => T::shade_lanes(&self.object, on_object, p, n, to_eye, &NoShadows),
-                Some(test) => T::shade_lanes(&self.object, on_object, p, n, to_eye, test),
-            };
-        }
-        if let Some(shader) = self.floor_shader.as_ref().filter(|_| on_floor.any()) {
-            let (p, n) = (floor.point, floor.normal);
-            let lit = match &self.floor_shadows {
-                None => T::shade_lanes(shader, on_floor, p, n, to_eye, &NoShadows),
-                Some(test) => T::shade_lanes(shader, on_floor, p, n, to_eye, test),
-            };
-            rgb = V::select3(on_floor, lit, rgb);
-        }
-        LaneSamples {
-            rgba: sample_lanes(on_object | on_floor, rgb, self.background),
-            on_object,
-            on_floor,
-        }
-    }
-
-    /// The box-filtered mean of the rays at `offsets` in pixel (x, y), tracing
-    /// a vector of its rays at once and summing them in pattern order, as
-    /// [`Tracer::pixel`] does.
-    #[inline(always)]
-    fn pixel_lanes<V: Vector>(&self, x: u32, y: u32, offsets: &[[f64; 2]]) -> [f64; 4] {
-        self.pixel_and_surfaces_lanes::<V>(x, y, offsets).0
-    }
-
-    /// [`Tracer::pixel_lanes`], and which surfaces its rays met (`SEEN_*`
-    /// bits; inlined, the bits cost nothing where they are dropped).
-    #[inline(always)]
-    fn pixel_and_surfaces_lanes<V: Vector>(
-        &self,
-        x: u32,
-        y: u32,
-        offsets: &[[f64; 2]],
-    ) -> ([f64; 4], u8) {
-        let mut acc = [0.0; 4];
-        let mut seen = 0u8;
-        for chunk in offsets.chunks(V::N) {
-            // Spare lanes repeat the chunk's last ray: they add no surface.
-            let offset = |i: usize| chunk[i.min(chunk.len() - 1)];
-            let px = V::from_fn(|i| f64::from(x) + offset(i)[0]);
-            let py = V::from_fn(|i| f64::from(y) + offset(i)[1]);
-            let samples = self.trace_lanes(px, py);
-            seen |= samples.surfaces();
-            let [r, g, b, a] = samples.rgba;
-            let rgba = [r.to_array(), g.to_array(), b.to_array(), a.to_array()];
-            for i in 0..chunk.len() {
-                for (sum, channel) in acc.iter_mut().zip(&rgba) {
-                    *sum += channel[i];
-                }
-            }
-        }
-        let inv = 1.0 / offsets.len() as f64;
-        (acc.map(|v| v * inv), seen)
-    }
-
-    /// Rows `rows` of the film, and for adaptive sampling which of their
-    /// pixels took the full pattern.
-    fn run_rows(
-        &self,
-        scene: &Scene,
-        rows: Range<usize>,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RowsAndPatterns, Cancelled> {
-        match scene.samples {
-            Samples::Fixed(n) => Ok((
-                self.run_fixed(scene, rows, &sample_pattern(n), cancel)?,
-                None,
-            )),
-            Samples::Auto {
-                tolerance,
-                max,
-                refinement,
-            } => adaptive::run(self, scene, rows, tolerance, max, refinement, cancel)
-                .map(|(pixels, taken)| (pixels, Some(taken))),
-        }
-    }
-
-    /// Rows `rows` of the film at fixed sampling.
-    fn run_fixed(
-        &self,
-        scene: &Scene,
-        rows: Range<usize>,
-        offsets: &[[f64; 2]],
-        cancel: Option<&AtomicBool>,
-    ) -> Result<Vec<[f64; 4]>, Cancelled> {
-        let width = scene.width as usize;
-        let mut pixels = vec![[0.0; 4]; width * rows.len()];
-        pixels
-            .par_chunks_mut(width)
-            .enumerate()
-            .for_each(|(i, row)| self.fixed_row(rows.start + i, offsets, cancel, row));
-        cancelled(cancel)?;
-        Ok(pixels)
-    }
-
-    /// Row `y` at fixed sampling into `row`, unless the render was cancelled.
-    fn fixed_row(
-        &self,
-        y: usize,
-        offsets: &[[f64; 2]],
-        cancel: Option<&AtomicBool>,
-        row: &mut [[f64; 4]],
-    ) {
-        if cancelled(cancel).is_err() {
-            return;
-        }
-        let kernel = FixedRow {
-            tracer: self,
-            y: y as u32,
-            offsets,
-            row,
-        };
-        lanes::dispatch(self.isa, kernel);
-    }
-}
-
-/// `Err(Cancelled)` once the cancel flag is set.
 fn cancelled(cancel: Option<&AtomicBool>) -> Result<(), Cancelled> {
     match cancel {
         Some(flag) if flag.load(Ordering::Relaxed) => Err(Cancelled),
@@ -733,72 +138,13 @@ fn cancelled(cancel: Option<&AtomicBool>) -> Result<(), Cancelled> {
 }
 
 /// One row of a fixed-sampling render, `N` neighbouring pixels at a time.
-struct FixedRow<'a, T> {
-    tracer: &'a Tracer<T>,
-    y: u32,
-    offsets: &'a [[f64; 2]],
-    row: &'a mut [[f64; 4]],
-}
-
-impl<T: Real> LaneKernel for FixedRow<'_, T> {
-    type Output = ();
-
-    #[inline(always)]
-    fn run<V: Vector>(self) {
-        let inv = 1.0 / self.offsets.len() as f64;
-        let py = f64::from(self.y);
-        for (x0, out) in (0u32..).step_by(V::N).zip(self.row.chunks_mut(V::N)) {
-            let x = V::from_fn(|i| f64::from(x0 + i as u32));
-            let mut acc = [V::splat(0.0); 4];
-            for &[ox, oy] in self.offsets {
-                let s = self.tracer.trace_lanes(x + V::splat(ox), V::splat(py + oy));
-                acc = [
-                    acc[0] + s.rgba[0],
-                    acc[1] + s.rgba[1],
-                    acc[2] + s.rgba[2],
-                    acc[3] + s.rgba[3],
-                ];
-            }
-            let inv = V::splat(inv);
-            let mean = [
-                (acc[0] * inv).to_array(),
-                (acc[1] * inv).to_array(),
-                (acc[2] * inv).to_array(),
-                (acc[3] * inv).to_array(),
-            ];
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
-            }
-        }
-    }
-}
-
-/// A sample's premultiplied RGBA: the shaded value brought to the film's
-/// range where the ray hit, the (premultiplied) background elsewhere.
-#[inline(always)]
-fn sample_lanes<V: Vector>(hit: V::Mask, rgb: [V; 3], background: [f64; 4]) -> [V; 4] {
-    let bg = background;
-    [
-        V::select(hit, film_lanes(rgb[0]), V::splat(bg[0])),
-        V::select(hit, film_lanes(rgb[1]), V::splat(bg[1])),
-        V::select(hit, film_lanes(rgb[2]), V::splat(bg[2])),
-        V::select(hit, V::splat(1.0), V::splat(bg[3])),
-    ]
-}
-
-/// [`to_film`] on lanes, bit for bit: NaN to 0, then clamped to [0, f32::MAX]
-/// (a negative zero stays, as `f64::clamp` leaves it).
-#[inline(always)]
-fn film_lanes<V: Vector>(x: V) -> V {
-    let zero = V::splat(0.0);
-    let max = V::splat(f64::from(f32::MAX));
-    let x = V::select(x.lt(zero) | !x.equals(x), zero, x);
-    V::select(x.gt(max), max, x)
-}
-
 #[cfg(test)]
 mod tests {
+    use super::shading::Real;
     use super::*;
+    use crate::lanes::{self, LaneKernel, Vector};
+    use crate::scene::Samples;
+    use std::sync::Mutex;
 
     #[test]
     fn one_sample_is_the_pixel_centre() {
@@ -946,7 +292,7 @@ mod tests {
     fn the_same_scene_gives_the_same_film() {
         let scene = crate::scene::parse(br#"{"width":48,"height":32,"samples":5,"floor":true}"#)
             .expect("valid");
-        assert_eq!(render(&scene), render(&scene));
+        assert_eq!(render(&scene).expect("film"), render(&scene).expect("film"));
     }
 
     #[test]

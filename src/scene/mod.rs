@@ -14,9 +14,8 @@ use glam::DVec3;
 use crate::encode::{Encoding, ExrOptions, Format, PngOptions, Space};
 use crate::geometry::Preset;
 
-
-pub use error::{Error, ErrorKind};
 pub use canonical::canonical_json;
+pub use error::{Error, ErrorKind};
 pub use wire::{parse, parse_with_limits, request_schema, Limits, RULES_BEYOND_THE_SCHEMA};
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
@@ -243,4 +242,3 @@ pub fn presets_json() -> serde_json::Value {
         "presets": presets, "units": "world units, right-handed, y up, centred at the origin"
     })
 }
-

@@ -3,126 +3,19 @@
 
 use glam::DVec3;
 
+use super::checks::{colour_in, direction, join, non_negative, vector};
 use super::defaults::*;
+use super::Limits;
 use super::{
     LightKind, WireBackground, WireCamera, WireColour, WireCompression, WireFloor, WireFormat,
-    WireKelvin, WireLayer, WireLight, WireMaterial, WireOutput, WirePrecision, WirePreset,
-    WireRequest, WireSamples, WireSpace, WireWhole,
+    WireLayer, WireLight, WireMaterial, WireOutput, WirePrecision, WirePreset, WireRequest,
+    WireSamples, WireSpace, WireWhole,
 };
-use crate::colour::{kelvin_rgb, KELVIN_RANGE};
-use super::Limits;
 use crate::encode::{Bits, Compression, ExrOptions, Format, Layers, PngOptions, Precision, Space};
 use crate::geometry::Preset;
 use crate::scene::{
-    Attenuation, Camera, Error, ErrorKind, Light, Material, Output, Refinement, Rgb, Samples,
-    Scene,
+    Attenuation, Camera, Error, ErrorKind, Light, Material, Output, Refinement, Rgb, Samples, Scene,
 };
-
-fn join(parent: &str, field: &str) -> String {
-    if parent.is_empty() {
-        field.to_owned()
-    } else {
-        format!("{parent}.{field}")
-    }
-}
-
-/// A finite f64 that also fits f32, so the f32 shading variant and the f32 EXR
-/// can hold every input.
-fn finite_f32(path: &str, v: f64) -> Result<f64, Error> {
-    if !v.is_finite() || v.abs() > f64::from(f32::MAX) {
-        return Err(Error::invalid(
-            path,
-            format!("must be a finite number, got {v}"),
-        ));
-    }
-    Ok(v)
-}
-
-fn colour_in(path: &str, c: &WireColour, lo: f64, hi: Option<f64>) -> Result<Rgb, Error> {
-    let rgb = match c {
-        WireColour::Rgb(rgb) => rgb,
-        WireColour::Kelvin(k) => return kelvin_colour(path, k, hi.is_some()),
-    };
-    let mut out = [0.0f64; 3];
-    for (i, (&v, o)) in rgb.iter().zip(&mut out).enumerate() {
-        let p = format!("{path}[{i}]");
-        let value = finite_f32(&p, v)?;
-        let ok = v >= lo && hi.is_none_or(|hi| v <= hi);
-        if !ok {
-            let range = match hi {
-                Some(hi) => format!("in [{lo}, {hi}]"),
-                None => format!(">= {lo}"),
-            };
-            return Err(Error::invalid(p, format!("must be {range}, got {v}")));
-        }
-        *o = value;
-    }
-    Ok(out)
-}
-
-/// A colour temperature (section 6.2) where a colour may exceed 1; a
-/// reflectance (`bounded`) refuses it.
-fn kelvin_colour(path: &str, k: &WireKelvin, bounded: bool) -> Result<Rgb, Error> {
-    if bounded {
-        return Err(Error::invalid(
-            path,
-            "a reflectance is [r, g, b], a number or a hex colour: a colour temperature \
-             ({\"kelvin\": T}) is for light intensities and ambient only",
-        ));
-    }
-    let (lo, hi) = KELVIN_RANGE;
-    if !(k.kelvin >= lo && k.kelvin <= hi) {
-        return Err(Error::invalid(
-            join(path, "kelvin"),
-            format!("must be in [{lo}, {hi}] kelvin, got {}", k.kelvin),
-        ));
-    }
-    let scale = k.scale.unwrap_or(DEFAULT_KELVIN_SCALE);
-    let rgb = kelvin_rgb(k.kelvin, scale);
-    // A huge scale must not make a channel past f32's range (the EXR's type).
-    let limit = f64::from(f32::MAX);
-    if !(scale >= 0.0 && rgb.iter().all(|v| v.is_finite() && *v <= limit)) {
-        return Err(Error::invalid(
-            join(path, "scale"),
-            format!("must be finite, >= 0 and keep the colour within f32's range, got {scale:e}"),
-        ));
-    }
-    Ok(rgb)
-}
-
-fn vector(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
-    for (i, &x) in v.iter().enumerate() {
-        if !x.is_finite() || x.abs() > 1e12 {
-            return Err(Error::invalid(
-                format!("{path}[{i}]"),
-                format!("must be a finite number of magnitude at most 1e12, got {x}"),
-            ));
-        }
-    }
-    Ok(DVec3::from(v))
-}
-
-fn direction(path: &str, v: [f64; 3]) -> Result<DVec3, Error> {
-    let d = vector(path, v)?;
-    // Below this length normalisation loses all precision; such a vector has no direction.
-    if d.length() < 1e-12 {
-        return Err(Error::invalid(
-            path,
-            format!("must be a non-zero vector, got {v:?}"),
-        ));
-    }
-    Ok(d.normalize())
-}
-
-fn non_negative(path: &str, v: f64) -> Result<f64, Error> {
-    if !v.is_finite() || v < 0.0 || v > f64::from(f32::MAX) {
-        return Err(Error::invalid(
-            path,
-            format!("must be finite and >= 0, got {v}"),
-        ));
-    }
-    Ok(v)
-}
 
 impl WireMaterial {
     fn lower(&self, path: &str, default: Material) -> Result<Material, Error> {
@@ -399,7 +292,9 @@ impl WireOutput {
                 space: space.png().unwrap_or_default(),
             },
             exr: ExrOptions {
-                precision: self.precision.map_or_else(Precision::default, WirePrecision::lower),
+                precision: self
+                    .precision
+                    .map_or_else(Precision::default, WirePrecision::lower),
                 compression: self
                     .compression
                     .map_or_else(Compression::default, WireCompression::lower),
@@ -460,7 +355,10 @@ impl WireRequest {
         let height = dimension("height", self.height, limits)?;
         let samples = self.samples(limits)?;
         let floor = self.floor()?;
-        let camera = self.camera.as_ref().map_or_else(|| WireCamera::default().lower(), WireCamera::lower)?;
+        let camera = self
+            .camera
+            .as_ref()
+            .map_or_else(|| WireCamera::default().lower(), WireCamera::lower)?;
         let ambient = match &self.ambient {
             Some(c) => colour_in("ambient", c, 0.0, None)?,
             None => DEFAULT_AMBIENT,
@@ -471,7 +369,10 @@ impl WireRequest {
         };
         let lights = self.lights(limits)?;
         let background = self.background()?;
-        let output = self.output.as_ref().map_or_else(|| WireOutput::default().lower(), WireOutput::lower)?;
+        let output = self
+            .output
+            .as_ref()
+            .map_or_else(|| WireOutput::default().lower(), WireOutput::lower)?;
         within_ray_budget(width, height, &samples, limits)?;
         Ok(Scene {
             geometry: self.geometry.map_or(DEFAULT_GEOMETRY, WirePreset::lower),

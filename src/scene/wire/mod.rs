@@ -10,6 +10,7 @@
 //!    numbers outside f64 (`1e999`) are [`ErrorKind::Invalid`] with their path;
 //! 3. lowering: every range of the contract, with the path of the field.
 
+mod checks;
 mod defaults;
 mod lower;
 mod schema;
@@ -512,4 +513,3 @@ mod tests {
         assert_eq!(e.kind, ErrorKind::OverLimit);
     }
 }
-
