@@ -207,10 +207,7 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
             pixels * 2 * samples + band
         }
         Encoding::Exr(exr) => {
-            let sample = match exr.precision {
-                crate::encode::Precision::Float => 4,
-                crate::encode::Precision::Half => 2,
-            };
+            let sample = exr.precision.bytes_per_sample() as u64;
             let file = exr.layers.channel_count() as u64 * sample;
             let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
             let (band, films) = banded(scene, band_rows(scene.width, exr));

@@ -1,0 +1,199 @@
+//! Code computation: a pixel's premultiplied linear RGBA to the file's
+//! straight-alpha codes, by the exact quantiser of the space's transfer
+//! function (`quantise.rs`), after exposure and the space's matrix.
+
+use rayon::prelude::*;
+
+use super::{Bits, PngOptions, PngSpace};
+use crate::colour::spaces::{self, Matrix3};
+use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
+use crate::encode::quantise::{EightBit, Quantiser};
+use crate::film::Film;
+
+/// Everything per pixel that a PNG's options decide, resolved once.
+pub(super) struct Coder {
+    pub(super) q: &'static Quantiser,
+    /// `2^exposure`.
+    pub(super) scale: f64,
+    /// Into the space's primaries, for a space other than sRGB.
+    pub(super) matrix: Option<Matrix3>,
+    /// PQ: scene 1.0 is 203 cd/m², and the quantiser takes `L / 10000`.
+    pub(super) pq: bool,
+    /// The fixed-size 8-bit sRGB table (the same codes as `q` at 8 bits).
+    pub(super) eight: Option<&'static EightBit>,
+}
+
+impl Coder {
+    pub(super) fn of(options: &PngOptions) -> Coder {
+        Coder {
+            q: quantiser(options),
+            scale: options.exposure.exp2(),
+            matrix: options.space.matrix(),
+            pq: options.space == PngSpace::Rec2100Pq,
+            eight: (options.depth() == Bits::Eight).then(EightBit::get),
+        }
+    }
+
+    /// The four codes of one premultiplied pixel.
+    #[inline]
+    pub(super) fn codes(&self, pixel: [f64; 4]) -> [u16; 4] {
+        let Some(m) = &self.matrix else {
+            return codes(self.q, self.scale, pixel);
+        };
+        let Some(rgb) = self.in_space(m, pixel) else {
+            return [0; 4];
+        };
+        let a = pixel[3];
+        if let Some(t) = self.eight {
+            let [r, g, b] = rgb.map(|v| u16::from(t.code(v)));
+            return [r, g, b, self.q.linear_code(a)];
+        }
+        [
+            self.q.code(rgb[0]),
+            self.q.code(rgb[1]),
+            self.q.code(rgb[2]),
+            self.q.linear_code(a),
+        ]
+    }
+
+    /// A premultiplied pixel's colour as the quantiser takes it in a space
+    /// other than sRGB (`m` into its primaries), or `None` where alpha is 0
+    /// or NaN (every code 0).
+    #[inline]
+    pub(super) fn in_space(&self, m: &Matrix3, [r, g, b, a]: [f64; 4]) -> Option<[f64; 3]> {
+        if a.is_nan() || a <= 0.0 {
+            return None;
+        }
+        // As for sRGB: un-premultiply, then exposure, then (contract 6.4) the
+        // space's primaries, clamp and transfer (inside the quantiser).
+        let straight = if a == 1.0 && self.scale == 1.0 {
+            // Exact identities, as in the sRGB path: skip the divisions.
+            [r, g, b]
+        } else {
+            [r / a * self.scale, g / a * self.scale, b / a * self.scale]
+        };
+        let mut rgb = spaces::apply(m, straight);
+        if self.pq {
+            // cd/m², then the PQ input L / 10000 (clamped to [0, 1] by the
+            // quantiser: 0 to 10000 cd/m²), in colour-science's order.
+            rgb = rgb.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
+        }
+        Some(rgb)
+    }
+}
+
+/// Quantises a premultiplied film to straight-alpha sRGB codes, row-major RGBA.
+///
+/// Per pixel (contract section 5): `rgb / alpha` (0 where alpha = 0), times
+/// `2^exposure`, clamped to [0, 1], sRGB OETF, `floor(V * max + 0.5)`; alpha
+/// quantised the same way without the OETF.
+pub fn quantise(film: &Film, options: &PngOptions) -> Vec<u16> {
+    let coder = Coder::of(options);
+    let mut out = vec![0u16; film.pixels.len() * 4];
+    out.par_chunks_mut(4 * film.width as usize)
+        .zip(film.pixels.par_chunks(film.width as usize))
+        .for_each(|(row_out, row_in)| {
+            for (o, &pixel) in row_out.chunks_exact_mut(4).zip(row_in) {
+                o.copy_from_slice(&coder.codes(pixel));
+            }
+        });
+    out
+}
+
+pub(super) fn quantiser(options: &PngOptions) -> &'static Quantiser {
+    match (options.space, options.depth()) {
+        (PngSpace::Rec2100Pq, _) => Quantiser::pq16(),
+        (_, Bits::Sixteen) => Quantiser::sixteen(),
+        (_, Bits::Eight) => Quantiser::eight(),
+    }
+}
+
+/// The four codes of one premultiplied pixel.
+#[inline]
+pub(super) fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
+    if a == 1.0 && scale == 1.0 {
+        // Every ray hit (the common case) and no exposure: un-premultiplying and
+        // scaling are exact identities, and alpha's code is the maximum.
+        return [q.code(r), q.code(g), q.code(b), q.max() as u16];
+    }
+    if a.is_nan() || a <= 0.0 {
+        return [0; 4];
+    }
+    // (rgb / alpha) * 2^exposure, in this order, as the contract writes it:
+    // folding the two into one factor would round differently.
+    let straight = |c: f64| c / a * scale;
+    [
+        q.code(straight(r)),
+        q.code(straight(g)),
+        q.code(straight(b)),
+        q.linear_code(a),
+    ]
+}
+
+/// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
+/// code, two (big-endian) per 16-bit code.
+pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
+    let coder = Coder::of(options);
+    let (q, scale) = (coder.q, coder.scale);
+    if options.depth() == Bits::Sixteen {
+        for (o, &pixel) in out.chunks_exact_mut(8).zip(pixels) {
+            for (slot, code) in o.chunks_exact_mut(2).zip(coder.codes(pixel)) {
+                slot.copy_from_slice(&code.to_be_bytes());
+            }
+        }
+    } else if let (Some(m), Some(eight)) = (&coder.matrix, coder.eight) {
+        // 8-bit Display P3: every pixel into the space's primaries, then the
+        // row's colour values through the 8-bit table on vector lanes at
+        // once (the same codes as one by one); alpha is coded apart.
+        let mut rgb = vec![0.0; pixels.len() * 3];
+        for (o, &pixel) in rgb.chunks_exact_mut(3).zip(pixels) {
+            // Alpha 0 or NaN: its codes are zeros below, whatever these are.
+            o.copy_from_slice(&coder.in_space(m, pixel).unwrap_or([0.0; 3]));
+        }
+        let mut colour = vec![0u8; rgb.len()];
+        eight.codes(&rgb, &mut colour);
+        for ((o, c), &pixel) in out
+            .chunks_exact_mut(4)
+            .zip(colour.chunks_exact(3))
+            .zip(pixels)
+        {
+            let a = pixel[3];
+            if a.is_nan() || a <= 0.0 {
+                o.fill(0);
+            } else {
+                o[..3].copy_from_slice(c);
+                o[3] = q.linear_code(a) as u8;
+            }
+        }
+    } else if scale == 1.0 {
+        // The encoder's common case: every sample of the row through the
+        // 8-bit table on vector lanes, alpha too, which is exact where alpha
+        // is 1 (its OETF code, 255, is its linear code); other pixels are
+        // then coded again one by one.
+        // A branch-free scan first (it vectorises): most rows are opaque,
+        // and a row of background with alpha 0 has nothing to look up.
+        let opaque = pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0));
+        if !opaque
+            && pixels
+                .iter()
+                .fold(true, |clear, p| clear & ((p[3] <= 0.0) | p[3].is_nan()))
+        {
+            out[..pixels.len() * 4].fill(0);
+            return;
+        }
+        EightBit::get().codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
+        if !opaque {
+            for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+                if pixel[3] != 1.0 {
+                    o.copy_from_slice(&codes(q, scale, pixel).map(|c| c as u8));
+                }
+            }
+        }
+    } else {
+        for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+            for (slot, code) in o.iter_mut().zip(codes(q, scale, pixel)) {
+                *slot = code as u8;
+            }
+        }
+    }
+}
