@@ -112,7 +112,9 @@ fn main() {
             // quantised and deflated as they are rendered.
             let encoding = swatch::encode::Encoding::Png(png_options);
             let job = median(|| {
-                black_box(swatch::job::run(&scene, &encoding, &RenderOptions::default()).ok());
+                black_box(
+                    swatch::job::run(&scene, &encoding, &swatch::job::Options::default()).ok(),
+                );
             });
             let pixels = f64::from(size) * f64::from(size);
             let lights = scene.lights.len().max(1) as f64;

@@ -16,9 +16,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
-use crate::encode::Format;
 use crate::job;
-use crate::render::RenderOptions;
 use crate::scene;
 
 /// One request of the library.
@@ -262,12 +260,10 @@ pub fn render_one(item: &Item, out_dir: &Path, force: bool) -> Outcome {
     };
     // The request's format, else the one its space has (PNG first), as the
     // service's negotiation picks without an Accept.
-    let format = scene.output.format.unwrap_or_else(|| {
-        Format::ALL
-            .into_iter()
-            .find(|&f| scene.output.space.has(f))
-            .unwrap_or(Format::Png)
-    });
+    let format = scene
+        .output
+        .format
+        .unwrap_or_else(|| scene.output.space.first_format());
     let Some(encoding) = scene.output.encoding(format) else {
         return Outcome::Invalid(format!(
             "output.space: {} has no {} form",
@@ -282,7 +278,7 @@ pub fn render_one(item: &Item, out_dir: &Path, force: bool) -> Outcome {
     if !force && up_to_date(&output, &sum, &request) {
         return Outcome::Skipped;
     }
-    let rendered = match job::run(&scene, &encoding, &RenderOptions::default()) {
+    let rendered = match job::run(&scene, &encoding, &job::Options::default()) {
         Ok(rendered) => rendered,
         Err(e) => return Outcome::Failed(e.to_string()),
     };

@@ -1,6 +1,11 @@
 //! One render job from validated scene to encoded file: the pipeline the CLI and
 //! the HTTP service share, so both give the same bytes for the same request.
+//! It is their one door to the renderer: [`Options`] are the render settings
+//! a caller of a job may choose, [`pool_share`] the share of the pool a job
+//! takes beside others.
 
+use std::num::NonZeroUsize;
+use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
@@ -33,19 +38,37 @@ pub enum JobError {
     Encode(#[from] EncodeError),
 }
 
+/// What the caller of a job decides about its render; everything else of
+/// [`RenderOptions`] follows from the scene and the encoding.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Options<'a> {
+    /// Set from another thread to stop the job early (a timed-out request):
+    /// the job then fails with [`JobError::Cancelled`].
+    pub cancel: Option<&'a AtomicBool>,
+    /// At most this many of the pool's workers render the job's rows (see
+    /// [`RenderOptions::workers`]); `None`: every worker. The bytes are the
+    /// same whatever it is.
+    pub workers: Option<NonZeroUsize>,
+}
+
+/// The workers a job takes while `running` jobs (this one included) render
+/// at once: an equal share of the render pool, at least one (the renderer's
+/// rule, [`crate::render::pool_share`]).
+pub fn pool_share(running: usize) -> NonZeroUsize {
+    crate::render::pool_share(running)
+}
+
 /// Renders `scene` and encodes it as `encoding` says.
 ///
 /// Adaptive sampling measures its error through the answer's display
 /// transform ([`Encoding::display_exposure`]), so a PNG's exposure shapes
 /// where it refines and an EXR's rays do not depend on a PNG-only field.
-pub fn run(
-    scene: &Scene,
-    encoding: &Encoding,
-    options: &RenderOptions,
-) -> Result<Rendered, JobError> {
+pub fn run(scene: &Scene, encoding: &Encoding, options: &Options) -> Result<Rendered, JobError> {
     let options = &RenderOptions {
+        cancel: options.cancel,
+        workers: options.workers,
         display_exposure: encoding.display_exposure(),
-        ..*options
+        ..RenderOptions::default()
     };
     match encoding {
         Encoding::Png(png) => run_png(scene, png, options),
@@ -251,7 +274,7 @@ mod tests {
                 .output
                 .encoding(crate::encode::Format::Png)
                 .expect("srgb");
-            let streamed = run(&scene, &encoding, &RenderOptions::default()).expect("renders");
+            let streamed = run(&scene, &encoding, &Options::default()).expect("renders");
             let options = RenderOptions {
                 display_exposure: encoding.display_exposure(),
                 ..RenderOptions::default()
@@ -289,7 +312,7 @@ mod tests {
                 unreachable!("asked for an EXR")
             };
             assert_eq!(band_rows(scene.width, &exr), 32);
-            let banded = run(&scene, &encoding, &RenderOptions::default()).expect("renders");
+            let banded = run(&scene, &encoding, &Options::default()).expect("renders");
             let options = RenderOptions::default();
             let whole = if exr.layers.any() {
                 let (film, layers) =

@@ -3,36 +3,59 @@
 //!
 //! # Layout
 //!
-//! Arrows are "may import" (`use crate::…`); `tests/architecture.rs` reads
-//! this block and fails on any import it does not allow.
+//! Arrows are "may import" (`use crate::…`, or `super::` paths that leave
+//! the module); `tests/it/architecture.rs` reads this block and fails on
+//! any import it does not allow. No module re-exports another's items
+//! (`pub use crate::other::…`), so an import names the module it reaches.
 //!
 //! ```text
-//! main.rs  -> server, config, batch, job, scene, encode, render
-//!                                 (the binary; anyhow only in main.rs and server)
-//! batch    -> job, scene, encode, render
-//!                                 (render-many: a library of requests to a
+//! main.rs  -> server, config, batch, job, scene, encode
+//!                                 (the binary: flags, exit codes, the CLI's
+//!                                  extension rule for the format)
+//! batch    -> job, scene, encode  (render-many: a library of requests to a
 //!                                  directory, resumable and sharded)
-//! server   -> job, scene, encode, render, config
-//!                                 (the only module that names axum, tokio, http;
-//!                                  negotiation decides the answer's Encoding)
+//! server   -> job, scene, encode, config
+//!                                 (HTTP: routes, negotiation of the answer's
+//!                                  Encoding, limits, metrics, the async runtime)
 //! config   -> scene               (limits and addresses, flags and SWATCH_* env)
 //! job      -> scene, render, encode
-//!                                 (scene + Encoding to file bytes, for CLI and server;
-//!                                  a PNG at fixed sampling streams rows into its
-//!                                  samples, adaptive sampling makes a film first)
+//!                                 (scene + Encoding to file bytes, for CLI and
+//!                                  server: their one door to the renderer; a PNG
+//!                                  streams rows into its samples, an EXR and an
+//!                                  adaptive PNG render by bands)
 //! render   -> scene, geometry, film, colour, lanes
 //!                                 (camera, the lighting model once as a lane
-//!                                  kernel, pixel loops, adaptive sampling)
+//!                                  kernel, the row schedule, adaptive sampling)
 //! scene    -> geometry, encode, colour
-//!                                 (serde only in scene/json.rs; lowers the wire's
-//!                                  output fields into encode's option types)
+//!                                 (the request's wire form and its lowering into
+//!                                  validated domain types; the cache key)
 //! encode   -> film, colour, lanes (Format, Encoding, PNG/EXR codecs: nothing of
 //!                                  requests, shapes or lights)
 //! geometry -> lanes               (presets and their facts, shapes, intersections)
 //! film     -> nothing             (premultiplied linear RGBA, f64)
-//! colour   -> nothing             (transfer functions: the sRGB OETF and EOTF)
+//! colour   -> nothing             (transfer functions, primaries and matrices,
+//!                                  the CIE observer and black bodies)
 //! lanes    -> nothing             (N floats at once; run-time SIMD dispatch;
 //!                                  step-table lookups for the quantiser)
+//! ```
+//!
+//! # External crates
+//!
+//! Where each crate with a narrow job may be named (a module, or a path under
+//! `src/`); the architecture test holds every file to it.
+//!
+//! ```text
+//! anyhow                         -> main.rs, server
+//! indicatif                      -> main.rs
+//! axum, tokio, hyper_util, http_body_util, tracing_subscriber, prometheus_client
+//!                                -> server
+//! serde, serde_path_to_error     -> scene/wire, server/error.rs
+//! schemars                       -> scene/wire, server
+//! clap                           -> main.rs, config
+//! exr, png, fdeflate, miniz_oxide, half, crc32fast
+//!                                -> encode
+//! palette                        -> colour
+//! sha2                           -> job, batch
 //! ```
 //!
 //! # Architecture invariants
@@ -45,8 +68,8 @@
 //! - Domain types in `scene` hold validated values only; nothing downstream
 //!   re-checks a range.
 //! - The answer's format and its settings are one [`encode::Encoding`], decided
-//!   once (by `server::negotiate` or the CLI's extension rule) and consumed by
-//!   `job` and `encode`.
+//!   once (by `server::negotiate` or the CLI's extension rule, both falling
+//!   back on [`encode::Space::first_format`]) and consumed by `job` and `encode`.
 //! - Request data never causes a panic: the parser refuses, the renderer guards
 //!   every division that geometry can make zero.
 

@@ -9,7 +9,6 @@ use clap::{Parser, Subcommand};
 
 use swatch::config::ServeConfig;
 use swatch::encode::Format;
-use swatch::render::RenderOptions;
 
 #[derive(Parser)]
 #[command(
@@ -111,19 +110,7 @@ fn main() -> ExitCode {
 }
 
 fn serve(config: ServeConfig) -> ExitCode {
-    swatch::server::init_tracing(config.log_format);
-    let runtime = match tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(config.io_threads())
-        .enable_all()
-        .build()
-    {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("swatch: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    match runtime.block_on(swatch::server::serve(config)) {
+    match swatch::server::serve_blocking(config) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("swatch: {e:#}");
@@ -162,13 +149,10 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
             "output.space: {} has no {} form: name the file .{} or pick another space",
             scene.output.space.name(),
             format.name(),
-            Format::ALL
-                .into_iter()
-                .find(|&f| scene.output.space.has(f))
-                .map_or("png", Format::name)
+            scene.output.space.first_format().name()
         ))
     })?;
-    let rendered = swatch::job::run(&scene, &encoding, &RenderOptions::default())
+    let rendered = swatch::job::run(&scene, &encoding, &swatch::job::Options::default())
         .map_err(|e| Failure::Other(e.into()))?;
     swatch::batch::write_atomically(output, &rendered.bytes)
         .with_context(|| format!("writing {}", output.display()))?;

@@ -568,7 +568,7 @@ fn exr_layers_equal_the_reference_and_add_up_to_the_beauty() {
         }
         layered += 1;
         let encoding = swatch::encode::Encoding::Exr(options);
-        let bytes = swatch::job::run(&scene, &encoding, &RenderOptions::default())
+        let bytes = swatch::job::run(&scene, &encoding, &swatch::job::Options::default())
             .expect("renders")
             .bytes;
         let image = read_exr(bytes);
@@ -756,7 +756,7 @@ fn graded(mut scene: scene::Scene) -> scene::Scene {
 
 fn adaptive_layers_add_up(scene: &scene::Scene) {
     let encoding = scene.output.encoding(Format::Exr).expect("exr");
-    let bytes = swatch::job::run(scene, &encoding, &RenderOptions::default())
+    let bytes = swatch::job::run(scene, &encoding, &swatch::job::Options::default())
         .expect("renders")
         .bytes;
     let image = read_exr(bytes);

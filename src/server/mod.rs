@@ -220,6 +220,19 @@ pub async fn serve(config: ServeConfig) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The service as a process runs it: logging set up, an async runtime of
+/// `config.io_threads()` threads, [`serve`] on it until SIGINT or SIGTERM.
+pub fn serve_blocking(config: ServeConfig) -> anyhow::Result<()> {
+    use anyhow::Context;
+    init_tracing(config.log_format);
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(config.io_threads())
+        .enable_all()
+        .build()
+        .context("starting the async runtime")?;
+    runtime.block_on(serve(config))
+}
+
 /// Resolves on Ctrl-C or SIGTERM.
 pub async fn shutdown_signal() {
     let ctrl_c = async {

@@ -57,13 +57,11 @@ pub fn choose(
     space: Space,
     accept: Option<&str>,
 ) -> Result<Format, String> {
-    let candidates: Vec<Format> = Format::ALL.into_iter().filter(|&f| space.has(f)).collect();
     let accept = accept.map(str::trim).filter(|a| !a.is_empty());
     let Some(accept) = accept else {
-        return Ok(requested
-            .or(candidates.first().copied())
-            .unwrap_or(Format::Png));
+        return Ok(requested.unwrap_or_else(|| space.first_format()));
     };
+    let candidates: Vec<Format> = Format::ALL.into_iter().filter(|&f| space.has(f)).collect();
     let q = |format: Format| quality(accept, format.media_type());
     if let Some(format) = requested {
         if q(format) > 0.0 {

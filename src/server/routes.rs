@@ -17,7 +17,6 @@ use super::negotiate;
 use super::AppState;
 use crate::encode::Encoding;
 use crate::job;
-use crate::render::RenderOptions;
 use crate::scene::{self, Scene};
 
 /// Sets the render's cancel flag when dropped (harmless once it has finished).
@@ -405,8 +404,7 @@ async fn run_job(
             .map_err(|e| AppError::Internal(e.into()))?;
         drop(waiting);
         // Renders holding a slot now, this one included.
-        let workers =
-            crate::render::pool_share(concurrency.saturating_sub(slots.available_permits()));
+        let workers = job::pool_share(concurrency.saturating_sub(slots.available_permits()));
         let running = GaugeGuard::add(&metrics.in_flight, 1);
         let span = tracing::Span::current();
         let task = on_render_pool(move || {
@@ -415,10 +413,9 @@ async fn run_job(
             // so abandoned renders still count against the queue; the
             // memory comes back with the result, to be split below.
             let (_permit, _admission, _running) = (permit, admission, running);
-            let options = RenderOptions {
+            let options = job::Options {
                 cancel: Some(&cancel),
                 workers: Some(workers),
-                ..RenderOptions::default()
             };
             (job::run(&scene, &encoding, &options), room, reserved)
         });

@@ -1,7 +1,6 @@
 //! Successful renders: same bytes as the library, negotiation, caching.
 
 use swatch::encode::Format;
-use swatch::render::RenderOptions;
 
 use crate::helpers::{config, render, send, spawn_app, valid_fixtures, HEAVY};
 
@@ -32,7 +31,7 @@ async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
             let library = swatch::job::run(
                 &scene,
                 &scene.output.encoding(format).expect("the space has it"),
-                &RenderOptions::default(),
+                &swatch::job::Options::default(),
             )
             .expect("render");
             assert!(
