@@ -83,7 +83,7 @@ pub const DEFAULT_MAX_MEMORY: u64 = 2 << 30;
 
 /// The share of a cgroup's memory limit the renders may reserve: the rest is
 /// the process (~10 MiB), the responses being written, and the estimate's
-/// error (tests/memory.rs: within 1.5x above the measured peaks).
+/// error (tests/it/memory.rs: within 1.5x above the measured peaks).
 const CGROUP_SHARE: f64 = 0.75;
 
 /// Bytes from `"1073741824"`, `"512Mi"`, `"1GiB"`, `"2G"`: K/M/G are powers of

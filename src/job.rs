@@ -213,7 +213,7 @@ const ADAPTIVE_BYTES: u64 = 16;
 ///   the written band's encoded blocks before they are appended (the file's
 ///   bytes per pixel again), and with `"auto"` the 16 B/px of pass 1.
 ///
-/// `tests/memory.rs` holds it to measured peaks.
+/// `tests/it/memory.rs` holds it to measured peaks.
 pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
     let pixels = u64::from(scene.width) * u64::from(scene.height);
     let adaptive = matches!(scene.samples, crate::scene::Samples::Auto { .. });

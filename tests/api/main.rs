@@ -9,5 +9,5 @@ mod openapi;
 mod render;
 mod shutdown;
 mod slow;
-#[path = "../support/mod.rs"]
+#[path = "../it/support.rs"]
 mod support;

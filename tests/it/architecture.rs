@@ -5,7 +5,7 @@
 //! (rust-analyzer's tidy tests are the model). Both lists are read from
 //! lib.rs itself, so it is the one place they are written.
 
-mod support;
+use crate::support;
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;

@@ -1,7 +1,7 @@
 //! Every invalid fixture is refused with the kind and path its index names, and
 //! every valid fixture parses. No fixture may panic the parser.
 
-mod support;
+use crate::support;
 
 use std::path::PathBuf;
 

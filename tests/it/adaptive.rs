@@ -2,7 +2,7 @@
 //! issue): at least 99% of pixels within one 8-bit code, on the standard scenes
 //! and the fixtures. Cost is measured in the chart, not here (no timed tests).
 
-mod support;
+use crate::support;
 
 use swatch::encode::png::{quantise, PngOptions};
 use swatch::scene::{self, Refinement, Samples};

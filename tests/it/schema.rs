@@ -4,7 +4,7 @@
 //! listed with the rule that JSON Schema cannot express, which the schema's
 //! description names.
 
-mod support;
+use crate::support;
 
 use swatch::config::ServeConfig;
 use swatch::scene::ErrorKind;

@@ -3,7 +3,7 @@
 //! gives exactly the bytes recorded in `fixtures/bytes.sha256`.
 //!
 //! This is a regression snapshot, not evidence of accuracy (that is
-//! `tests/reference.rs`, against colour-science and a float64 reference): it
+//! `tests/it/reference.rs`, against colour-science and a float64 reference): it
 //! proves that a change which should not alter output does not. The hashes were
 //! recorded from the release before the structure rework and a request
 //! without the v1.1 fields must keep them to the byte. `SWATCH_BLESS=1` rewrites
@@ -19,9 +19,9 @@ use std::process::Command;
 
 use sha2::{Digest, Sha256};
 
-mod support;
+use crate::support;
 
-use support::root;
+use crate::support::root;
 
 /// The request variants: name -> request JSON.
 fn variants() -> BTreeMap<String, serde_json::Value> {

@@ -17,7 +17,7 @@
 //! | shadows, grazing light N·L 1e-1 .. 1e-3, 4 convex presets, camera 1 .. 1e4 | fixed epsilon 1e-13 on `o + t d`: 724 of 2022 lit points self-shadowed at 1e4 | error-bounded origin: 0 self-shadowed pixels |
 //! | shadows, the sphere's contact with the floor | a large epsilon starts past the sphere: light leaks | every floor point up to r = 0 shadowed |
 
-mod support;
+use crate::support;
 
 use glam::DVec3;
 

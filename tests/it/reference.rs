@@ -2,7 +2,7 @@
 //! (colour-science for colour conversions, an independent numpy float64
 //! implementation of the contract for channel math and whole renders).
 
-mod support;
+use crate::support;
 
 use swatch::encode::quantise::Quantiser;
 use swatch::encode::{Encoding, ExrSpace, Format, PngSpace, Precision};
@@ -11,7 +11,7 @@ use swatch::render::shading::Shader;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
 use swatch::scene::{self, Refinement, Samples, Scene};
 
-use support::{fixtures, json, read, read_exr, valid_fixtures as valid_scenes};
+use crate::support::{fixtures, json, read, read_exr, valid_fixtures as valid_scenes};
 
 fn f64s(bytes: &[u8]) -> Vec<f64> {
     bytes

@@ -3,7 +3,7 @@
 //! validate to the same scene as one that leaves the field out. A default
 //! changed in code but not in the docs (or the reverse) fails here.
 
-mod support;
+use crate::support;
 
 use serde_json::{json, Value};
 

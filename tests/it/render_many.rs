@@ -1,7 +1,7 @@
 //! `swatch render-many` through the binary: the same bytes as `swatch render`
 //! of each request, invalid lines reported with exit code 2, resume, shards.
 
-mod support;
+use crate::support;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

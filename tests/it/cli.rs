@@ -1,7 +1,7 @@
 //! The `swatch render` command: valid files for every fixture, exit code 2 and
 //! no file for an invalid request.
 
-mod support;
+use crate::support;
 
 use std::io::Write;
 use std::path::PathBuf;

@@ -1,8 +1,6 @@
 //! Shadows (contract 6.1): every shortcut that skips shadow rays is exact.
 //! (The numerical regimes, grazing light, a fixed epsilon's acne and the
-//! contact line, are in `tests/stability.rs`.)
-
-mod support;
+//! contact line, are in `tests/it/stability.rs`.)
 
 use swatch::geometry::Preset;
 use swatch::render::{render_with, RenderOptions};

@@ -1,0 +1,21 @@
+//! The integration tests, one binary (ripgrep's `tests/tests.rs` is the
+//! model): each file a module, `support` their shared helpers. The service's
+//! tests are a binary of their own (`tests/api`): they time slow clients,
+//! deadlines and load shedding, so they run in a process that does not share
+//! the cores with these render-heavy tests.
+
+mod support;
+
+mod adaptive;
+mod architecture;
+mod boundaries;
+mod bytes;
+mod cli;
+mod defaults;
+mod memory;
+mod reference;
+mod render_many;
+mod scenes;
+mod schema;
+mod shadows;
+mod stability;
