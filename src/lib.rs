@@ -37,6 +37,8 @@
 //!                                  the CIE observer and black bodies)
 //! lanes    -> nothing             (N floats at once; run-time SIMD dispatch;
 //!                                  step-table lookups for the quantiser)
+//! test_rng -> nothing             (test builds only: the unit tests' one random
+//!                                  generator, which every module's tests may use)
 //! ```
 //!
 //! # External crates
@@ -89,3 +91,5 @@ pub mod lanes;
 pub mod render;
 pub mod scene;
 pub mod server;
+#[cfg(test)]
+mod test_rng;

@@ -431,14 +431,17 @@ mod tests {
         for (&l, &code) in values.iter().zip(&expected) {
             assert_eq!(u16::from(t.code(l)), code, "L = {l:e}");
         }
-        let ran = crate::lanes::for_each_isa(|isa| {
+        let runs = crate::lanes::for_each_isa(|isa| {
             let mut out = vec![0; values.len()];
             t.table.codes_with(isa, &values, &mut out);
+            out
+        });
+        for (isa, out) in runs {
+            assert_eq!(out.len(), expected.len());
             for ((&l, &code), &got) in values.iter().zip(&expected).zip(&out) {
                 assert_eq!(u16::from(got), code, "{isa:?}: L = {l:e}");
             }
-        });
-        assert!(ran >= 1);
+        }
     }
 
     #[test]

@@ -356,13 +356,8 @@ mod tests {
 
     #[test]
     fn lane_intersections_are_the_scalar_ones_bit_for_bit() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut uniform = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rng = crate::test_rng::XorShift::new(0x2545_f491_4f6c_dd1d);
+        let mut uniform = move || rng.signed_unit();
         let shapes = [
             crate::geometry::Preset::Cube.shape(),
             crate::geometry::Preset::Cylinder.shape(),
@@ -393,18 +388,18 @@ mod tests {
                 for corner in [DVec3::new(0.8, 0.8, 0.8), DVec3::new(0.8, 1.0, 0.0)] {
                     directions.push((corner - origin).normalize());
                 }
-                let ran = lanes::for_each_isa(|isa| {
-                    let hits = lanes::dispatch(
+                let hits = lanes::for_each_isa(|isa| {
+                    lanes::dispatch(
                         isa,
                         Compare {
                             target: Target::Shape(shape),
                             origin,
                             directions: &directions,
                         },
-                    );
-                    assert!(hits > 0, "{shape:?} from {origin}: no ray hit");
+                    )
                 });
-                assert!(ran >= 1);
+                assert!(hits[0].1 > 0, "{shape:?} from {origin}: no ray hit");
+                assert!(hits.iter().all(|h| h.1 == hits[0].1), "{hits:?}");
             }
         }
     }
@@ -444,18 +439,18 @@ mod tests {
         for origin in origins {
             let directions: Vec<DVec3> =
                 targets.iter().map(|&t| (t - origin).normalize()).collect();
-            let ran = lanes::for_each_isa(|isa| {
-                let hits = lanes::dispatch(
+            let hits = lanes::for_each_isa(|isa| {
+                lanes::dispatch(
                     isa,
                     Compare {
                         target: Target::Shape(&shape),
                         origin,
                         directions: &directions,
                     },
-                );
-                assert!(hits > 0, "from {origin}: no ray hit");
+                )
             });
-            assert!(ran >= 1);
+            assert!(hits[0].1 > 0, "from {origin}: no ray hit");
+            assert!(hits.iter().all(|h| h.1 == hits[0].1), "{hits:?}");
         }
     }
 
@@ -491,7 +486,7 @@ mod tests {
             DVec3::new(-2.0, 1e6, 1e6),
         ] {
             for directions in [&down, &up, &level, &mixed, &grazing] {
-                let ran = crate::lanes::for_each_isa(|isa| {
+                let hits = crate::lanes::for_each_isa(|isa| {
                     crate::lanes::dispatch(
                         isa,
                         Compare {
@@ -499,9 +494,10 @@ mod tests {
                             origin,
                             directions,
                         },
-                    );
+                    )
                 });
-                assert!(ran >= 1);
+                // Up and level rays miss, down rays hit: a count, the same on each.
+                assert!(hits.iter().all(|h| h.1 == hits[0].1), "{hits:?}");
             }
         }
         // From above, the rays going down hit; from below, those going up.

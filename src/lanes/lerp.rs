@@ -103,14 +103,17 @@ mod tests {
         );
         assert_eq!(at(f32::NAN.to_bits()), table[entries - 2]);
         assert_eq!(at(2f32.to_bits()), table[entries - 2]);
-        let isas = for_each_isa(|isa| {
+        let runs = for_each_isa(|isa| {
             let mut out = vec![0.0; xs.len()];
             lerp_bits_with(isa, &table, &xs, &mut out);
+            out
+        });
+        for (isa, out) in runs {
+            assert_eq!(out.len(), expected.len());
             for (k, (o, e)) in out.iter().zip(&expected).enumerate() {
                 assert_eq!(o.to_bits(), *e, "{isa:?} x = {:e}", xs[k]);
             }
-        });
-        assert!(isas >= 1);
+        }
     }
 
     #[test]

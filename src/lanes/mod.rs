@@ -421,17 +421,17 @@ pub fn dispatch<K: LaneKernel>(isa: Isa, kernel: K) -> K::Output {
     kernel.run::<Lanes<f64, 4>>()
 }
 
-/// Runs `check` once for each instruction set this CPU has, and says on
-/// stderr which ran and which were skipped: a test "on every instruction set"
-/// must not pass silently on the fallback path. Returns how many ran.
+/// Runs `check` once for each instruction set this CPU has (the portable
+/// baseline always among them, first) and returns what each run computed,
+/// for the test to assert on; says on stderr which ran and which were
+/// skipped, so a test "on every instruction set" shows what it covered.
 #[cfg(test)]
-pub(crate) fn for_each_isa(mut check: impl FnMut(Isa)) -> usize {
-    let mut ran = 0;
+pub(crate) fn for_each_isa<R>(mut check: impl FnMut(Isa) -> R) -> Vec<(Isa, R)> {
+    let mut ran = Vec::new();
     for isa in Isa::ALL {
         if isa.effective() == isa {
             eprintln!("ran on {isa:?}");
-            check(isa);
-            ran += 1;
+            ran.push((isa, check(isa)));
         } else {
             eprintln!("skipped {isa:?}: this CPU lacks it");
         }
@@ -600,17 +600,15 @@ mod tests {
 
     #[test]
     fn every_isa_rounds_each_f32_lane_as_f32_does() {
-        let ran = for_each_isa(|isa| {
-            assert!(dispatch(isa, EveryNarrowOperation) >= 52, "{isa:?}");
-        });
-        assert!(ran >= 1);
+        for (isa, checked) in for_each_isa(|isa| dispatch(isa, EveryNarrowOperation)) {
+            assert!(checked >= 52, "{isa:?}: {checked} operations checked");
+        }
     }
 
     #[test]
     fn every_isa_rounds_each_lane_as_f64_does() {
-        let ran = for_each_isa(|isa| {
-            assert!(dispatch(isa, EveryOperation) >= 48, "{isa:?}");
-        });
-        assert!(ran >= 1);
+        for (isa, checked) in for_each_isa(|isa| dispatch(isa, EveryOperation)) {
+            assert!(checked >= 48, "{isa:?}: {checked} operations checked");
+        }
     }
 }

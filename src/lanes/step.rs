@@ -210,14 +210,20 @@ mod tests {
         }
         xs.extend((0..10_001).map(|i| f64::from(i) / 9_999.0 - 0.0001));
         let expected: Vec<u8> = xs.iter().map(|&x| t.code(x)).collect();
-        let ran = crate::lanes::for_each_isa(|isa| {
-            for start in 0..9 {
-                let mut out = vec![0xAA; xs.len() - start];
-                t.codes_with(isa, &xs[start..], &mut out);
-                assert_eq!(out, expected[start..], "{isa:?} from {start}");
-            }
+        let runs = crate::lanes::for_each_isa(|isa| {
+            (0..9)
+                .map(|start| {
+                    let mut out = vec![0xAA; xs.len() - start];
+                    t.codes_with(isa, &xs[start..], &mut out);
+                    out
+                })
+                .collect::<Vec<_>>()
         });
-        assert!(ran >= 1);
+        for (isa, outs) in runs {
+            for (start, out) in outs.iter().enumerate() {
+                assert_eq!(out[..], expected[start..], "{isa:?} from {start}");
+            }
+        }
     }
 
     #[test]

@@ -619,13 +619,8 @@ mod tests {
     fn the_windows_plan_what_nine_comparisons_do() {
         // A small xorshift: sparse verdicts and runs of one surface set, as
         // pass 1 gives, and dense noise.
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
+        let mut rng = crate::test_rng::XorShift::new(0x9E37_79B9_7F4A_7C15);
+        let mut next = move || rng.next_u64();
         let (mut planned, mut pixels) = (0, 0);
         for (width, height) in [(1, 1), (1, 9), (9, 1), (2, 2), (7, 5), (33, 17), (64, 3)] {
             for density in [2u64, 8, 64] {

@@ -246,14 +246,21 @@ mod tests {
                 panic!("fixed")
             };
             // f64 shading, and f32 shading on as many f32 lanes.
-            assert!(lanes_equal_scalar::<f64>(&scene, n) >= 1);
-            assert!(lanes_equal_scalar::<f32>(&scene, n) >= 1);
+            let pixels = (scene.width * scene.height) as usize;
+            let runs = [
+                lanes_equal_scalar::<f64>(&scene, n),
+                lanes_equal_scalar::<f32>(&scene, n),
+            ];
+            for (isa, compared) in runs.into_iter().flatten() {
+                assert_eq!(compared, pixels, "{isa:?}");
+            }
         }
     }
 
     /// Every pixel of `scene` at `n` rays: the rows and the pixel kernel on
-    /// each instruction set against the scalar [`Tracer::pixel`].
-    fn lanes_equal_scalar<T: Real>(scene: &Scene, n: u32) -> usize {
+    /// each instruction set against the scalar [`Tracer::pixel`]; how many
+    /// pixels each compared.
+    fn lanes_equal_scalar<T: Real>(scene: &Scene, n: u32) -> Vec<(lanes::Isa, usize)> {
         let offsets = sample_pattern(n);
         let mut tracer = Tracer::<T>::new(scene, &RenderOptions::default());
         lanes::for_each_isa(|isa| {
@@ -274,6 +281,7 @@ mod tests {
                     assert_eq!(lanes, scalar, "({x}, {y}) {isa:?}");
                 }
             }
+            film.pixels.len()
         })
     }
 

@@ -581,13 +581,8 @@ mod tests {
     }
 
     fn cases() -> Vec<Case> {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rng = crate::test_rng::XorShift::new(0x2545_f491_4f6c_dd1d);
+        let mut next = || rng.signed_unit();
         (0..4000)
             .map(|k| {
                 let n = glam::DVec3::new(next(), next(), next()).normalize();
@@ -622,17 +617,18 @@ mod tests {
             let mut material = scene.material;
             material.ns = ns;
             let shader = Shader::<f64>::new(&material, scene.ambient, &scene.lights);
-            let ran = crate::lanes::for_each_isa(|isa| {
-                let compared = dispatch(
+            let compared = crate::lanes::for_each_isa(|isa| {
+                dispatch(
                     isa,
                     Compare {
                         shader: &shader,
                         cases: &cases,
                     },
-                );
-                assert!(compared > 3000, "{compared}");
+                )
             });
-            assert!(ran >= 1);
+            for (isa, compared) in compared {
+                assert!(compared > 3000, "{isa:?}: {compared} cases compared");
+            }
         }
     }
 

@@ -402,13 +402,8 @@ mod tests {
 
     #[test]
     fn the_sphere_test_on_lanes_is_the_scalar_test_on_every_isa() {
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-        };
+        let mut rng = crate::test_rng::XorShift::new(0x9e37_79b9_7f4a_7c15);
+        let mut next = || rng.signed_unit();
         let mut cases = Vec::new();
         for k in 0..4096 {
             let p = DVec3::new(2.0 * next(), -1.0, 2.0 * next());
@@ -441,8 +436,9 @@ mod tests {
             blocked > 300 && blocked < 3800,
             "both answers occur: {blocked}"
         );
-        let ran = for_each_isa(|isa| assert_eq!(dispatch(isa, Compare(&cases)), cases.len()));
-        assert!(ran >= 1);
+        for (isa, agreed) in for_each_isa(|isa| dispatch(isa, Compare(&cases))) {
+            assert_eq!(agreed, cases.len(), "{isa:?}");
+        }
     }
 
     /// The torus's shadow rays on lanes give the scalar answers: points on

@@ -228,7 +228,10 @@ fn map_violations(files: &[Source], map: &BTreeMap<String, BTreeSet<String>>) ->
             continue;
         };
         for import in imports(file) {
-            if import != module && !allowed.contains(&import) {
+            // The tests' generator is compiled into test builds only, so no
+            // release code can depend on it through this exception.
+            let test_only = import == "test_rng";
+            if import != module && !allowed.contains(&import) && !test_only {
                 violations.push(format!("src/{}: {module} -> {import}", file.path));
             }
         }

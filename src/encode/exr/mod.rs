@@ -277,14 +277,10 @@ mod tests {
         // Smooth rows compress; the noisy last rows do not and are stored raw.
         // 37 rows: two full 16-line blocks and a partial one.
         let (width, height) = (29u32, 37u32);
-        let mut state = 0x9e37_79b9_7f4a_7c15u64;
-        let mut random = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            // Random bits of a finite f32 in [0, 2): incompressible.
-            f64::from(f32::from_bits((state >> 32) as u32 & 0x3FFF_FFFF))
-        };
+        let mut rng = crate::test_rng::XorShift::new(0x9e37_79b9_7f4a_7c15);
+        // Random bits of a finite f32 in [0, 2): incompressible.
+        let mut random =
+            move || f64::from(f32::from_bits((rng.next_u64() >> 32) as u32 & 0x3FFF_FFFF));
         let pixels = (0..width * height)
             .map(|i| {
                 let smooth = f64::from(i % width) / f64::from(width);

@@ -187,13 +187,8 @@ mod tests {
 
     #[test]
     fn png_rows_give_the_png_crates_bytes_however_the_rows_arrive() {
-        let mut seed = 0x2545_f491_4f6c_dd1du64;
-        let mut noise = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed as u8
-        };
+        let mut rng = crate::test_rng::XorShift::new(0x2545_f491_4f6c_dd1d);
+        let mut noise = move || rng.next_u64() as u8;
         let sixteen = PngOptions {
             bits: Bits::Sixteen,
             ..PngOptions::default()
