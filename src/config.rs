@@ -141,9 +141,14 @@ fn cgroup_memory_limit() -> Option<u64> {
 pub const LISTEN_BACKLOG: u32 = 1024;
 
 impl ServeConfig {
-    /// The defaults, as if no flag or variable were given.
+    /// The defaults, as if no flag or variable were given: the `SWATCH_*`
+    /// variables of this process's environment are ignored (clap would read
+    /// them), so `swatch openapi` prints the same document wherever it runs.
     pub fn defaults() -> Self {
-        <Self as clap::Parser>::parse_from(["swatch serve"])
+        use clap::{CommandFactory, FromArgMatches};
+        let command = Self::command().mut_args(|arg| arg.env(None::<&str>));
+        let matches = command.get_matches_from(["swatch serve"]);
+        Self::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
     }
 
     /// The request limits the parser enforces.

@@ -30,9 +30,15 @@ impl Film {
         }
     }
 
-    /// The pixel at column `x`, row `y` (row 0 at the top).
-    pub fn pixel(&self, x: u32, y: u32) -> [f64; 4] {
-        self.pixels[y as usize * self.width as usize + x as usize]
+    /// The pixel at column `x`, row `y` (row 0 at the top); `None` outside
+    /// the film.
+    pub fn pixel(&self, x: u32, y: u32) -> Option<[f64; 4]> {
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        self.pixels
+            .get(y as usize * self.width as usize + x as usize)
+            .copied()
     }
 }
 

@@ -155,7 +155,7 @@ impl Space {
 /// by the service's negotiation or the CLI's extension rule, and consumed here.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Encoding {
-    /// An sRGB PNG.
+    /// A PNG in one of the PNG spaces (sRGB, Display P3, Rec.2100 PQ).
     Png(PngOptions),
     /// A scene-linear EXR.
     Exr(ExrOptions),

@@ -5,9 +5,10 @@
 //! which is exact to the contract's rule except within ~1e-16 of a rounding tie.
 //! Calling it per channel costs a `powf` each, so instead we tabulate, once per
 //! bit depth, the f64 thresholds where the code steps up: `threshold[k]` is the
-//! smallest f64 whose reference code is > k, found next to the EOTF of the tie
-//! `(k + 0.5) / max` by bisection over f64 bit patterns (their order is the order
-//! of the values for non-negative floats). A lookup then gives the reference code
+//! smallest f64 whose reference code is > k, found by walking f64 bit patterns
+//! (their order is the order of the values for non-negative floats) from the
+//! EOTF of the tie `(k + 0.5) / max`, a few ulps away (a bisection over all of
+//! [0, 1] is the fallback, never needed). A lookup then gives the reference code
 //! for every input, bit for bit: a bucket table indexed by the input's exponent
 //! and top mantissa bits gives the code at the bucket's lowest value, and a
 //! comparison with the next threshold or two finishes it (one for 8 bits: its

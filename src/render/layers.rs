@@ -119,7 +119,7 @@ impl LaneKernel for FixedLayerRow<'_, '_> {
     fn run<V: Vector>(self) {
         let inv = 1.0 / self.offsets.len() as f64;
         let py = f64::from(self.y);
-        let bg = self.tracer.background;
+        let bg = self.tracer.background_premultiplied;
         for (x0, out) in (0u32..).step_by(V::N).zip(self.beauty.chunks_mut(V::N)) {
             let x = V::from_fn(|i| f64::from(x0 + i as u32));
             let zero = V::splat(0.0);

@@ -276,7 +276,7 @@ mod tests {
             for y in 0..scene.height {
                 for x in 0..scene.width {
                     let scalar = tracer.pixel(x, y, &offsets);
-                    assert_eq!(film.pixel(x, y), scalar, "({x}, {y}) {isa:?}");
+                    assert_eq!(film.pixel(x, y), Some(scalar), "({x}, {y}) {isa:?}");
                     let lanes = lanes::dispatch(isa, PixelLanes(&tracer, x, y, &offsets));
                     assert_eq!(lanes, scalar, "({x}, {y}) {isa:?}");
                 }

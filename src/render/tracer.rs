@@ -77,7 +77,9 @@ pub(super) struct Tracer<T> {
     pub(super) floor: Option<Floor>,
     pub(super) object: Shader<T>,
     pub(super) floor_shader: Option<Shader<T>>,
-    pub(super) background: [f64; 4],
+    /// The scene's straight-alpha background, premultiplied (a sample
+    /// that meets nothing is this).
+    pub(super) background_premultiplied: [f64; 4],
     /// The vector instructions the pixel loops are compiled for.
     pub(super) isa: Isa,
     /// `2^display_exposure` of [`RenderOptions`], for adaptive sampling.
@@ -126,7 +128,7 @@ impl<T: Real> Tracer<T> {
             floor_shader: scene
                 .floor
                 .map(|m| Shader::with_powers(&m, scene.ambient, &scene.lights, exact_powers)),
-            background: [r * a, g * a, b * a, a],
+            background_premultiplied: [r * a, g * a, b * a, a],
             isa: options.isa.unwrap_or_else(Isa::detect),
             display_scale: options.display_exposure.exp2(),
         }
@@ -136,7 +138,7 @@ impl<T: Real> Tracer<T> {
     #[cfg(test)]
     pub(super) fn sample(&self, ray: &Ray) -> [f64; 4] {
         let Some((surface, hit)) = nearest(&self.shape, self.floor.as_ref(), ray) else {
-            return self.background;
+            return self.background_premultiplied;
         };
         let shader = match (surface, &self.floor_shader) {
             (Surface::Floor, Some(floor)) => floor,
@@ -215,7 +217,7 @@ impl<T: Real> Tracer<T> {
             rgb = V::select3(on_floor, lit, rgb);
         }
         LaneSamples {
-            rgba: sample_lanes(on_object | on_floor, rgb, self.background),
+            rgba: sample_lanes(on_object | on_floor, rgb, self.background_premultiplied),
             on_object,
             on_floor,
         }
@@ -364,8 +366,12 @@ impl<T: Real> LaneKernel for FixedRow<'_, T> {
 /// A sample's premultiplied RGBA: the shaded value brought to the film's
 /// range where the ray hit, the (premultiplied) background elsewhere.
 #[inline(always)]
-pub(super) fn sample_lanes<V: Vector>(hit: V::Mask, rgb: [V; 3], background: [f64; 4]) -> [V; 4] {
-    let bg = background;
+pub(super) fn sample_lanes<V: Vector>(
+    hit: V::Mask,
+    rgb: [V; 3],
+    background_premultiplied: [f64; 4],
+) -> [V; 4] {
+    let bg = background_premultiplied;
     [
         V::select(hit, film_lanes(rgb[0]), V::splat(bg[0])),
         V::select(hit, film_lanes(rgb[1]), V::splat(bg[1])),

@@ -101,12 +101,8 @@ pub fn document(limits: &Limits) -> Value {
     }
     schemas.insert("RenderRequest".into(), request);
     schemas.insert("Error".into(), error_schema());
-    let if_none_match = json!({
-        "name": "If-None-Match", "in": "header", "required": false,
-        "description": "an ETag of an earlier answer: 304 if it is this request's",
-        "schema": { "type": "string" }
-    });
-    let json_body = |description: &str, schema: Value| json!({ "description": description, "content": { "application/json": { "schema": schema } } });
+    let mut paths = render_paths();
+    paths.extend(service_paths());
     json!({
         "openapi": "3.1.0",
         "jsonSchemaDialect": "https://json-schema.org/draft/2020-12/schema",
@@ -115,105 +111,134 @@ pub fn document(limits: &Limits) -> Value {
             "version": env!("CARGO_PKG_VERSION"),
             "description": "Colour-accurate HDR material previews: a small JSON scene in, a PNG or OpenEXR image out (shared/spec/render-api.md)."
         },
-        "paths": {
-            "/": {
-                "get": {
-                    "operationId": "playground",
-                    "summary": "The playground: a page to try materials in a browser",
-                    "responses": { "200": {
-                        "description": "the page",
-                        "content": { "text/html": { "schema": { "type": "string" } } }
-                    } }
-                }
-            },
-            "/v1/render": {
-                "post": {
-                    "operationId": "render",
-                    "summary": "Render a scene",
-                    "description": "The answer's format is output.format, else the Accept header's choice between the 200 response's media types (image/png, image/x-exr), else PNG; an Accept that excludes both is 406.",
-                    "parameters": [if_none_match],
-                    "requestBody": {
-                        "required": true,
-                        "content": { "application/json": { "schema": reference("RenderRequest") } }
-                    },
-                    "responses": render_responses(false)
-                },
-                "get": {
-                    "operationId": "renderByUrl",
-                    "summary": "Render the scene in the URL (cacheable)",
-                    "description": "The POST of the scene parameter: the same validation, bytes, ETag and Accept handling.",
-                    "parameters": [
-                        {
-                            "name": "scene", "in": "query", "required": true,
-                            "description": "the request JSON, URL-encoded",
-                            "content": { "application/json": { "schema": reference("RenderRequest") } }
-                        },
-                        if_none_match
-                    ],
-                    "responses": render_responses(true)
-                }
-            },
-            "/v1/geometry": {
-                "get": {
-                    "operationId": "geometry",
-                    "summary": "The preview shapes",
-                    "responses": { "200": json_body("the presets and their floor heights", json!({
-                        "type": "object",
-                        "properties": {
-                            "presets": { "type": "array", "items": {
-                                "type": "object",
-                                "properties": {
-                                    "name": { "type": "string" },
-                                    "definition": { "type": "string" },
-                                    "floor_y": { "type": "number" }
-                                },
-                                "required": ["name", "definition", "floor_y"]
-                            } },
-                            "units": { "type": "string" }
-                        },
-                        "required": ["presets", "units"]
-                    })) }
-                }
-            },
-            "/healthz": {
-                "get": {
-                    "operationId": "healthz",
-                    "summary": "Liveness and readiness",
-                    "responses": { "200": json_body("serving", json!({
-                        "type": "object",
-                        "properties": { "status": { "const": "ok" } },
-                        "required": ["status"]
-                    })) }
-                }
-            },
-            "/metrics": {
-                "get": {
-                    "operationId": "metrics",
-                    "summary": "Prometheus / OpenMetrics text",
-                    "responses": { "200": {
-                        "description": "every series",
-                        "content": { "application/openmetrics-text": { "schema": { "type": "string" } } }
-                    } }
-                }
-            },
-            "/v1/openapi.json": {
-                "get": {
-                    "operationId": "openapi",
-                    "summary": "This document",
-                    "responses": { "200": json_body("OpenAPI 3.1", json!({ "type": "object" })) }
-                }
-            },
-            "/v1/schema/request.json": {
-                "get": {
-                    "operationId": "requestSchema",
-                    "summary": "The request's JSON Schema (2020-12)",
-                    "responses": { "200": {
-                        "description": "JSON Schema",
-                        "content": { "application/schema+json": { "schema": { "type": "object" } } }
-                    } }
-                }
-            }
-        },
+        "paths": paths,
         "components": { "schemas": schemas }
     })
+}
+
+/// A JSON answer's response object.
+fn json_body(description: &str, schema: Value) -> Value {
+    json!({ "description": description, "content": { "application/json": { "schema": schema } } })
+}
+
+/// The rendering routes: POST and GET `/v1/render`, and the shapes they name.
+fn render_paths() -> Map<String, Value> {
+    let if_none_match = json!({
+        "name": "If-None-Match", "in": "header", "required": false,
+        "description": "an ETag of an earlier answer: 304 if it is this request's",
+        "schema": { "type": "string" }
+    });
+    let paths = json!({
+        "/v1/render": {
+            "post": {
+                "operationId": "render",
+                "summary": "Render a scene",
+                "description": "The answer's format is output.format, else the Accept header's choice between the 200 response's media types (image/png, image/x-exr), else PNG; an Accept that excludes both is 406.",
+                "parameters": [if_none_match],
+                "requestBody": {
+                    "required": true,
+                    "content": { "application/json": { "schema": reference("RenderRequest") } }
+                },
+                "responses": render_responses(false)
+            },
+            "get": {
+                "operationId": "renderByUrl",
+                "summary": "Render the scene in the URL (cacheable)",
+                "description": "The POST of the scene parameter: the same validation, bytes, ETag and Accept handling.",
+                "parameters": [
+                    {
+                        "name": "scene", "in": "query", "required": true,
+                        "description": "the request JSON, URL-encoded",
+                        "content": { "application/json": { "schema": reference("RenderRequest") } }
+                    },
+                    if_none_match
+                ],
+                "responses": render_responses(true)
+            }
+        },
+        "/v1/geometry": {
+            "get": {
+                "operationId": "geometry",
+                "summary": "The preview shapes",
+                "responses": { "200": json_body("the presets and their floor heights", json!({
+                    "type": "object",
+                    "properties": {
+                        "presets": { "type": "array", "items": {
+                            "type": "object",
+                            "properties": {
+                                "name": { "type": "string" },
+                                "definition": { "type": "string" },
+                                "floor_y": { "type": "number" }
+                            },
+                            "required": ["name", "definition", "floor_y"]
+                        } },
+                        "units": { "type": "string" }
+                    },
+                    "required": ["presets", "units"]
+                })) }
+            }
+        }
+    });
+    match paths {
+        Value::Object(map) => map,
+        _ => Map::new(),
+    }
+}
+
+/// The service's own routes: the playground, health, metrics, the documents.
+fn service_paths() -> Map<String, Value> {
+    let paths = json!({
+        "/": {
+            "get": {
+                "operationId": "playground",
+                "summary": "The playground: a page to try materials in a browser",
+                "responses": { "200": {
+                    "description": "the page",
+                    "content": { "text/html": { "schema": { "type": "string" } } }
+                } }
+            }
+        },
+        "/healthz": {
+            "get": {
+                "operationId": "healthz",
+                "summary": "Liveness and readiness",
+                "responses": { "200": json_body("serving", json!({
+                    "type": "object",
+                    "properties": { "status": { "const": "ok" } },
+                    "required": ["status"]
+                })) }
+            }
+        },
+        "/metrics": {
+            "get": {
+                "operationId": "metrics",
+                "summary": "Prometheus / OpenMetrics text",
+                "responses": { "200": {
+                    "description": "every series",
+                    "content": { "application/openmetrics-text": { "schema": { "type": "string" } } }
+                } }
+            }
+        },
+        "/v1/openapi.json": {
+            "get": {
+                "operationId": "openapi",
+                "summary": "This document",
+                "responses": { "200": json_body("OpenAPI 3.1", json!({ "type": "object" })) }
+            }
+        },
+        "/v1/schema/request.json": {
+            "get": {
+                "operationId": "requestSchema",
+                "summary": "The request's JSON Schema (2020-12)",
+                "responses": { "200": {
+                    "description": "JSON Schema",
+                    "content": { "application/schema+json": { "schema": { "type": "object" } } }
+                } }
+            }
+        }
+    });
+    match paths {
+        Value::Object(map) => map,
+        _ => Map::new(),
+    }
 }

@@ -419,27 +419,9 @@ async fn run_job(
             };
             (job::run(&scene, &encoding, &options), room, reserved)
         });
-        let (rendered, mut room, reserved) = task.await?;
+        let (rendered, room, reserved) = task.await?;
         let mut rendered = rendered?;
-        // The file stays in memory until it is sent: it keeps the KiB of
-        // its length (at most the estimate, which counts it) and the rest
-        // of the reservation is given back now.
-        let bytes = std::mem::take(&mut rendered.bytes);
-        let held = match room.split(super::kib(bytes.len() as u64) as usize) {
-            Some(part) => {
-                drop(room);
-                part
-            }
-            // A file over its estimate (never seen; the tests bound it)
-            // keeps the whole reservation.
-            None => room,
-        };
-        let length = i64::try_from(bytes.len()).unwrap_or(i64::MAX);
-        let file = HeldFile {
-            bytes,
-            _memory: held,
-            _gauge: GaugeGuard::add(&metrics.memory_reserved, length),
-        };
+        let file = HeldFile::keep(std::mem::take(&mut rendered.bytes), room, &metrics);
         drop(reserved);
         Ok::<_, AppError>((rendered, Bytes::from_owner(file)))
     };
@@ -492,6 +474,33 @@ struct HeldFile {
     bytes: Vec<u8>,
     _memory: tokio::sync::OwnedSemaphorePermit,
     _gauge: GaugeGuard,
+}
+
+impl HeldFile {
+    /// The file, keeping the KiB of its length out of the job's reservation
+    /// `room` (at most the estimate, which counts it) until it is sent; the
+    /// rest of the reservation is given back now.
+    fn keep(
+        bytes: Vec<u8>,
+        mut room: tokio::sync::OwnedSemaphorePermit,
+        metrics: &super::metrics::Metrics,
+    ) -> HeldFile {
+        let held = match room.split(super::kib(bytes.len() as u64) as usize) {
+            Some(part) => {
+                drop(room);
+                part
+            }
+            // A file over its estimate (never seen; the tests bound it)
+            // keeps the whole reservation.
+            None => room,
+        };
+        let length = i64::try_from(bytes.len()).unwrap_or(i64::MAX);
+        HeldFile {
+            bytes,
+            _memory: held,
+            _gauge: GaugeGuard::add(&metrics.memory_reserved, length),
+        }
+    }
 }
 
 impl AsRef<[u8]> for HeldFile {

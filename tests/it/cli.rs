@@ -168,3 +168,30 @@ fn each_command_in_the_help_says_what_it_does() {
         );
     }
 }
+
+/// `swatch openapi` prints the document of the default limits (the committed
+/// `docs/openapi.json`), whatever `SWATCH_*` variables its environment has.
+#[test]
+fn openapi_prints_the_default_limits_whatever_the_environment() {
+    let print = |env: &[(&str, &str)]| {
+        let output = std::process::Command::new(env!("CARGO_BIN_EXE_swatch"))
+            .arg("openapi")
+            .envs(env.iter().copied())
+            .output()
+            .expect("run swatch openapi");
+        assert!(output.status.success(), "{output:?}");
+        String::from_utf8(output.stdout).expect("utf-8")
+    };
+    let plain = print(&[]);
+    let with_env = print(&[("SWATCH_MAX_DIMENSION", "100"), ("SWATCH_MAX_RAYS", "1000")]);
+    assert_eq!(plain, with_env, "the environment changed the document");
+    let committed = String::from_utf8(crate::support::read(
+        &crate::support::root().join("docs/openapi.json"),
+    ))
+    .expect("utf-8");
+    assert_eq!(
+        plain.trim_end(),
+        committed.trim_end(),
+        "docs/openapi.json is stale"
+    );
+}

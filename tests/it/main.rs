@@ -12,6 +12,7 @@ mod boundaries;
 mod bytes;
 mod cli;
 mod defaults;
+mod docs;
 mod memory;
 mod reference;
 mod render_many;

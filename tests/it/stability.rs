@@ -253,7 +253,7 @@ fn the_floor_near_the_horizon_shades_finitely_and_exactly() {
     let shader = Shader::<f64>::new(&floor, s.ambient, &s.lights);
     let v = (s.camera.position - p).normalize();
     let expected = shader.shade([p.x, -1.0, p.z], [0.0, 1.0, 0.0], v.to_array());
-    let got = film.pixel(x, y);
+    let got = film.pixel(x, y).expect("inside the film");
     for c in 0..3 {
         assert!(
             (got[c] - expected[c]).abs() <= 1e-12 * expected[c].max(1.0),
@@ -627,7 +627,7 @@ fn the_contact_of_the_sphere_and_the_floor_is_shadowed_without_a_gap() {
             if on_floor && r < 0.99 {
                 floor_under += 1;
                 assert_eq!(
-                    film.pixel(x, y)[0],
+                    film.pixel(x, y).expect("inside the film")[0],
                     0.0,
                     "({x}, {y}) r = {r}: lit under the sphere"
                 );
