@@ -87,12 +87,7 @@ impl Cylinder {
         let disc = a * V::splat(r) * V::splat(r) - cross * cross;
         let c = V::splat(o.x * o.x + o.z * o.z - r * r);
         let real = a.gt(zero) & !disc.lt(zero);
-        let q = -(b_half + disc.sqrt().copysign(b_half));
-        let double_zero = q.equals(zero);
-        let (t0, t1) = (q / a, c / q);
-        let ordered = t0.le(t1);
-        let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
-        let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
+        let (lo, hi) = super::roots::quadratic_lanes(Some(a), b_half, c, disc);
         // The first of the two within the height (plain code, no closure:
         // see `crate::lanes` on closures and target features).
         let (p_lo, p_hi) = (

@@ -14,7 +14,7 @@
 //!   closed form, so no root is lost to a resolvent, and a near-double root
 //!   (grazing ray) is still bracketed by the critical point between its halves.
 
-use crate::lanes::{Vector, VectorMask};
+use crate::lanes::{Simd, Vector, VectorMask};
 
 /// Roots of `a t² + 2 b_half t + c` given `disc_quarter = b_half² - a c`, computed
 /// by the caller without cancellation. Returns `(t0, t1)` ascending, or `None`
@@ -30,6 +30,29 @@ pub fn quadratic(a: f64, b_half: f64, c: f64, disc_quarter: f64) -> Option<(f64,
     }
     let (t0, t1) = (q / a, c / q);
     Some(if t0 <= t1 { (t0, t1) } else { (t1, t0) })
+}
+
+/// [`quadratic`] on lanes, each lane the scalar operations in the scalar
+/// order (so each lane is the scalar roots, bit for bit): `(t0, t1)`
+/// ascending, both 0 for the double root at 0, meaningful only where
+/// `disc_quarter >= 0` and `a > 0` (the caller's mask). `a: None` is a monic
+/// quadratic (a = 1), whose division `q / 1` is exact and left out: the
+/// sphere's, the hot one.
+#[inline(always)]
+pub fn quadratic_lanes<V: Simd>(a: Option<V>, b_half: V, c: V, disc_quarter: V) -> (V, V) {
+    let zero = V::splat(<V::Scalar as num_traits::Zero>::zero());
+    // As the scalar form: no cancellation between b and the root's sqrt.
+    let q = -(b_half + disc_quarter.sqrt().copysign(b_half));
+    let double_zero = q.equals(zero);
+    let t0 = match a {
+        Some(a) => q / a,
+        None => q,
+    };
+    let t1 = c / q;
+    let ordered = t0.le(t1);
+    let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
+    let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
+    (lo, hi)
 }
 
 /// Evaluates `c[0] + c[1] x + … + c[n] x^n` (Horner) and its derivative.

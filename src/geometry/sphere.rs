@@ -4,7 +4,7 @@ use glam::DVec3;
 
 use super::roots::quadratic;
 use super::{Hit, LaneHits, Ray};
-use crate::lanes::Vector;
+use crate::lanes::{Simd, Vector};
 
 /// A sphere centred at the origin.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -110,6 +110,39 @@ impl Sphere {
     }
 }
 
+impl Sphere {
+    /// [`Shape::occludes`](super::Shape::occludes) of the sphere for shadow
+    /// rays from floor points, on lanes of f64 or f32 (the commonest shadow
+    /// ray: a sphere on its floor), with the scalar operations in the scalar
+    /// order, so each lane is what the scalar test says: the first crossing
+    /// with `t > 0` lies before the light (`t_max`).
+    ///
+    /// A floor point's origin needs no offset: its y is the plane's exactly,
+    /// so the error bound across the plane is 0 and the shadow ray's robust
+    /// origin is the point itself (its normal is +y, exactly).
+    #[inline(always)]
+    pub fn occludes_from_floor_lanes<V: Simd>(
+        &self,
+        origin: [V; 3],
+        direction: [V; 3],
+        t_max: V,
+    ) -> V::Mask {
+        let zero = V::splat(<V::Scalar as num_traits::Zero>::zero());
+        let r2 = self.radius * self.radius;
+        let r2 = V::splat(
+            num_traits::cast(r2).unwrap_or_else(<V::Scalar as num_traits::Float>::infinity),
+        );
+        // As `Sphere::crossings`: b² - c from the distance to the line, no cancellation.
+        let b_half = V::dot(origin, direction);
+        let perp = V::sub_scaled3(origin, b_half, direction);
+        let disc = r2 - V::dot(perp, perp);
+        let c = V::dot(origin, origin) - r2;
+        let (lo, hi) = super::roots::quadratic_lanes(None, b_half, c, disc);
+        let t = V::select(lo.gt(zero), lo, hi);
+        !disc.lt(zero) & t.gt(zero) & t.lt(t_max)
+    }
+}
+
 /// Lines against a sphere, lane by lane ([`Sphere::line_lanes`]): the
 /// quadratic `t² + 2 b_half t + c = 0` and its reduced discriminant.
 #[derive(Clone, Copy, Debug)]
@@ -126,14 +159,7 @@ impl<V: Vector> LineLanes<V> {
     /// (dividing by 1 is exact and omitted); meaningful where `real` holds.
     #[inline(always)]
     pub fn roots(self) -> (V, V) {
-        let zero = V::splat(0.0);
-        let q = -(self.b_half + self.disc.sqrt().copysign(self.b_half));
-        let double_zero = q.equals(zero);
-        let (t0, t1) = (q, self.c / q);
-        let ordered = t0.le(t1);
-        let lo = V::select(double_zero, zero, V::select(ordered, t0, t1));
-        let hi = V::select(double_zero, zero, V::select(ordered, t1, t0));
-        (lo, hi)
+        super::roots::quadratic_lanes(None, self.b_half, self.c, self.disc)
     }
 }
 

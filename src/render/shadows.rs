@@ -260,8 +260,7 @@ where
             (self.on, self.shape, self.lights.get(light))
         {
             if V::Scalar::ROUNDOFF <= f64::EPSILON && against.object && !against.floor {
-                return candidates
-                    & sphere_blocks_floor_lanes(sphere.radius, point, to_light, distance);
+                return candidates & sphere.occludes_from_floor_lanes(point, to_light, distance);
             }
         }
         let lanes = |v: [V; 3]| v.map(|c| c.to_array());
@@ -323,43 +322,6 @@ where
     }
 }
 
-/// [`Shape::occludes`] of the sphere for shadow rays from floor points, on the
-/// lanes (the commonest shadow ray: a sphere on its floor), with the scalar
-/// operations in the scalar order, so each lane is what the scalar test says.
-///
-/// A floor point's origin needs no offset: its y is the plane's exactly, so
-/// the error bound across the plane is 0 and `offset_origin` returns the point
-/// itself (its normal is +y, exactly).
-#[inline(always)]
-fn sphere_blocks_floor_lanes<V: Simd>(
-    radius: f64,
-    origin: [V; 3],
-    direction: [V; 3],
-    t_max: V,
-) -> V::Mask
-where
-    V::Scalar: Real,
-{
-    let s = |x: f64| V::splat(V::Scalar::of(x));
-    let zero = s(0.0);
-    // As `Sphere::crossings`: b² - c from the distance to the line, no cancellation.
-    let b_half = V::dot(origin, direction);
-    let perp = V::sub_scaled3(origin, b_half, direction);
-    let r2 = s(radius * radius);
-    let disc = r2 - V::dot(perp, perp);
-    let c = V::dot(origin, origin) - r2;
-    // As `roots::quadratic` with a = 1: q = -(b + sqrt(disc) sign(b)), t0 = q, t1 = c / q.
-    let q = -(b_half + disc.sqrt().copysign(b_half));
-    let q_zero = q.equals(zero);
-    let t0 = V::select(q_zero, zero, q / s(1.0));
-    let t1 = V::select(q_zero, zero, c / q);
-    let ordered = t0.le(t1);
-    let (lo, hi) = (V::select(ordered, t0, t1), V::select(ordered, t1, t0));
-    // As `Shape::occludes`: the first crossing with t > 0, before the light.
-    let t = V::select(lo.gt(zero), lo, hi);
-    !disc.lt(zero) & t.gt(zero) & t.lt(t_max)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -381,7 +343,7 @@ mod tests {
                 let p = [lane(&|c| c.0.x), lane(&|c| c.0.y), lane(&|c| c.0.z)];
                 let l = [lane(&|c| c.1.x), lane(&|c| c.1.y), lane(&|c| c.1.z)];
                 let d = lane(&|c| c.2);
-                let blocked = sphere_blocks_floor_lanes(1.0, p, l, d);
+                let blocked = Sphere { radius: 1.0 }.occludes_from_floor_lanes(p, l, d);
                 for (i, &(p, l, d)) in chunk.iter().enumerate() {
                     let origin = offset_origin(p, floor.point_error(p), DVec3::Y, l);
                     assert_eq!(origin, p, "a floor point needs no offset");
