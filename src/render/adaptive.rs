@@ -37,7 +37,7 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 
 use super::shading::Real;
-use super::tracer::{Tracer, SEEN_BACKGROUND, SEEN_FLOOR, SEEN_OBJECT};
+use super::tracer::{LaneSamples, Tracer, SEEN_BACKGROUND, SEEN_FLOOR, SEEN_OBJECT};
 use super::{cancelled, sample_pattern, Cancelled};
 use crate::colour::srgb_encode;
 use crate::lanes::{self, LaneKernel, Vector, VectorMask, MAX_LANES};
@@ -217,41 +217,20 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
                 self.tracer
                     .trace_lanes(x + V::splat(c3[0]), V::splat(py + c3[1])),
             ];
-            // The mean as the scalar sum in pattern order from 0 gives it.
-            let quarter = V::splat(0.25);
-            let mut mean = [V::splat(0.0); 4];
-            for ray in &rays {
-                mean = [
-                    mean[0] + ray.rgba[0],
-                    mean[1] + ray.rgba[1],
-                    mean[2] + ray.rgba[2],
-                    mean[3] + ray.rgba[3],
-                ];
-            }
+            let mean = mean_of_four(&rays);
             let mean = [
-                (mean[0] * quarter).to_array(),
-                (mean[1] * quarter).to_array(),
-                (mean[2] * quarter).to_array(),
-                (mean[3] * quarter).to_array(),
+                mean[0].to_array(),
+                mean[1].to_array(),
+                mean[2].to_array(),
+                mean[3].to_array(),
             ];
-            let first = &rays[0];
-            let none = <V::Mask as VectorMask>::splat(false);
-            let (mut floor, mut object, mut background) = (none, none, none);
-            let (mut mixed, mut equal) = (none, !none);
-            for ray in &rays {
-                floor = floor | ray.on_floor;
-                object = object | ray.on_object;
-                background = background | !(ray.on_floor | ray.on_object);
-                let (f, o) = (ray.on_floor, ray.on_object);
-                mixed = mixed
-                    | (f & !first.on_floor)
-                    | (first.on_floor & !f)
-                    | (o & !first.on_object)
-                    | (first.on_object & !o);
-                for c in 0..4 {
-                    equal = equal & ray.rgba[c].equals(first.rgba[c]);
-                }
-            }
+            let Surfaces {
+                floor,
+                object,
+                background,
+                mixed,
+                equal,
+            } = Surfaces::of(&rays);
             let lanes = V::N.min(width - x0);
             let verdicts = if (!(mixed | equal)).any() {
                 let rgba = [rays[0].rgba, rays[1].rgba, rays[2].rgba, rays[3].rgba];
@@ -284,6 +263,73 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
                         0
                     });
             }
+        }
+    }
+}
+
+/// The four rays' mean per channel, as the scalar sum in pattern order from
+/// 0 gives it.
+#[inline(always)]
+fn mean_of_four<V: Vector>(rays: &[LaneSamples<V>; 4]) -> [V; 4] {
+    let quarter = V::splat(0.25);
+    let mut mean = [V::splat(0.0); 4];
+    for ray in rays {
+        mean = [
+            mean[0] + ray.rgba[0],
+            mean[1] + ray.rgba[1],
+            mean[2] + ray.rgba[2],
+            mean[3] + ray.rgba[3],
+        ];
+    }
+    // (No closures here, `map` neither: a closure does not inherit the
+    // kernel's target features; see `crate::lanes`.)
+    [
+        mean[0] * quarter,
+        mean[1] * quarter,
+        mean[2] * quarter,
+        mean[3] * quarter,
+    ]
+}
+
+/// What four rays of each lane's pixel met, as masks.
+struct Surfaces<M> {
+    /// Some ray met the floor; the object; nothing.
+    floor: M,
+    object: M,
+    background: M,
+    /// The rays met different surfaces.
+    mixed: M,
+    /// The four rays' values are identical.
+    equal: M,
+}
+
+impl<M: VectorMask> Surfaces<M> {
+    #[inline(always)]
+    fn of<V: Vector<Mask = M>>(rays: &[LaneSamples<V>; 4]) -> Surfaces<M> {
+        let first = &rays[0];
+        let none = M::splat(false);
+        let (mut floor, mut object, mut background) = (none, none, none);
+        let (mut mixed, mut equal) = (none, !none);
+        for ray in rays {
+            floor = floor | ray.on_floor;
+            object = object | ray.on_object;
+            background = background | !(ray.on_floor | ray.on_object);
+            let (f, o) = (ray.on_floor, ray.on_object);
+            mixed = mixed
+                | (f & !first.on_floor)
+                | (first.on_floor & !f)
+                | (o & !first.on_object)
+                | (first.on_object & !o);
+            for c in 0..4 {
+                equal = equal & ray.rgba[c].equals(first.rgba[c]);
+            }
+        }
+        Surfaces {
+            floor,
+            object,
+            background,
+            mixed,
+            equal,
         }
     }
 }
@@ -459,129 +505,192 @@ pub(super) fn run<T: Real>(
     refinement: Refinement,
     cancel: Option<&AtomicBool>,
 ) -> Result<(Vec<[f64; 4]>, Vec<Taken>), Cancelled> {
-    let (width, height) = (scene.width as usize, scene.height as usize);
-    let coarse = sample_pattern(4);
-    let fine = sample_pattern(max.max(4));
-    let scale = tracer.display_scale;
-
-    // Pass 1 over `seen_rows`: the band's means straight into its pixels,
-    // the rows beyond it into scratch rows.
-    let seen_rows = rows.start.saturating_sub(1)..(rows.end + 1).min(height);
-    let mut pixels = vec![[0.0; 4]; width * rows.len()];
-    let (mut above, mut below) = (vec![[0.0; 4]; width], vec![[0.0; 4]; width]);
-    let mut means: Vec<&mut [[f64; 4]]> = Vec::with_capacity(seen_rows.len());
-    if seen_rows.start < rows.start {
-        means.push(&mut above);
-    }
-    means.extend(pixels.chunks_mut(width.max(1)));
-    if seen_rows.end > rows.end {
-        means.push(&mut below);
-    }
-    let mut refine = vec![Refine::Settled; width * seen_rows.len()];
-    let mut seen = vec![0u8; width * seen_rows.len()];
-    means
-        .into_par_iter()
-        .zip(refine.par_chunks_mut(width))
-        .zip(seen.par_chunks_mut(width))
-        .enumerate()
-        .for_each(|(i, ((row, refine), seen))| {
-            if cancelled(cancel).is_err() {
-                return;
-            }
-            let kernel = CoarseRow {
-                tracer,
-                y: (seen_rows.start + i) as u32,
-                coarse: &coarse,
-                tolerance,
-                scale,
-                table: display_table(),
-                row,
-                refine,
-                seen,
-            };
-            lanes::dispatch(tracer.isa, kernel);
-        });
-    cancelled(cancel)?;
-
-    let windows = Windows::new(&refine, &seen, width);
-    let last = seen_rows.len() - 1;
-
-    // The plan: which pattern each pixel takes (see the module's
-    // documentation); with `max` at most 16 there is no step between.
-    let table = display_table();
+    let mut band = PassOne::new(scene, rows);
+    band.render(tracer, tolerance, cancel)?;
+    // With `max` at most 16 there is no step between coarse and full.
     let graded = refinement == Refinement::Graded && max > MIDDLE_RAYS;
-    let mean_row = |yy: usize| -> &[[f64; 4]] {
-        let image_y = seen_rows.start + yy;
-        if image_y < rows.start {
-            &above
-        } else if image_y >= rows.end {
-            &below
-        } else {
-            &pixels[(image_y - rows.start) * width..][..width]
+    let mut taken = band.plan(graded, tolerance, tracer.display_scale);
+    band.refine(tracer, &mut taken, tolerance, max, cancel)?;
+    // The pattern of each pixel: what the AOV layers must sample too.
+    Ok((band.pixels, taken))
+}
+
+/// A band's pass 1: the coarse means of its rows (and of one row beyond
+/// each end, within the image), and each seen pixel's verdict and surfaces.
+struct PassOne {
+    width: usize,
+    /// The band's rows of the image.
+    rows: Range<usize>,
+    /// `rows` and the rows beyond them that pass 1 looks at.
+    seen_rows: Range<usize>,
+    /// The band's means (pass 1), then its pixels (pass 2).
+    pixels: Vec<[f64; 4]>,
+    /// The means of the row above the band and of the row below it.
+    above: Vec<[f64; 4]>,
+    below: Vec<[f64; 4]>,
+    /// Per seen pixel: what pass 1 decided, and the surfaces its rays met.
+    refine: Vec<Refine>,
+    seen: Vec<u8>,
+}
+
+impl PassOne {
+    fn new(scene: &Scene, rows: Range<usize>) -> PassOne {
+        let (width, height) = (scene.width as usize, scene.height as usize);
+        let seen_rows = rows.start.saturating_sub(1)..(rows.end + 1).min(height);
+        PassOne {
+            width,
+            pixels: vec![[0.0; 4]; width * rows.len()],
+            above: vec![[0.0; 4]; width],
+            below: vec![[0.0; 4]; width],
+            refine: vec![Refine::Settled; width * seen_rows.len()],
+            seen: vec![0u8; width * seen_rows.len()],
+            rows,
+            seen_rows,
         }
-    };
-    // A graded pixel holds an edge when its own rays met two surfaces or
-    // jumped, or a neighbour's pass-1 value lies a jump away.
-    let holds_edge = |x: usize, y: usize| {
-        if refine[y * width + x] == Refine::Neighbourhood {
+    }
+
+    /// Pass 1 over the seen rows: the band's means straight into its pixels,
+    /// the rows beyond it into the scratch rows.
+    fn render<T: Real>(
+        &mut self,
+        tracer: &Tracer<T>,
+        tolerance: f64,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(), Cancelled> {
+        let (width, seen_rows) = (self.width, self.seen_rows.clone());
+        let coarse = sample_pattern(4);
+        let mut means: Vec<&mut [[f64; 4]]> = Vec::with_capacity(seen_rows.len());
+        if seen_rows.start < self.rows.start {
+            means.push(&mut self.above);
+        }
+        means.extend(self.pixels.chunks_mut(width.max(1)));
+        if seen_rows.end > self.rows.end {
+            means.push(&mut self.below);
+        }
+        means
+            .into_par_iter()
+            .zip(self.refine.par_chunks_mut(width))
+            .zip(self.seen.par_chunks_mut(width))
+            .enumerate()
+            .for_each(|(i, ((row, refine), seen))| {
+                if cancelled(cancel).is_err() {
+                    return;
+                }
+                let kernel = CoarseRow {
+                    tracer,
+                    y: (seen_rows.start + i) as u32,
+                    coarse: &coarse,
+                    tolerance,
+                    scale: tracer.display_scale,
+                    table: display_table(),
+                    row,
+                    refine,
+                    seen,
+                };
+                lanes::dispatch(tracer.isa, kernel);
+            });
+        cancelled(cancel)
+    }
+
+    /// The pass-1 means of seen row `yy` (0 is the first seen row).
+    fn mean_row(&self, yy: usize) -> &[[f64; 4]] {
+        let image_y = self.seen_rows.start + yy;
+        if image_y < self.rows.start {
+            &self.above
+        } else if image_y >= self.rows.end {
+            &self.below
+        } else {
+            &self.pixels[(image_y - self.rows.start) * self.width..][..self.width]
+        }
+    }
+
+    /// Whether graded pixel `x` of seen row `y` holds an edge: its own rays
+    /// met two surfaces or jumped, or a neighbour's pass-1 value lies a jump
+    /// away.
+    fn holds_edge(&self, x: usize, y: usize, tolerance: f64, scale: f64) -> bool {
+        let width = self.width;
+        if self.refine[y * width + x] == Refine::Neighbourhood {
             return true;
         }
-        let own = &mean_row(y)[x];
+        let table = display_table();
+        let own = &self.mean_row(y)[x];
+        let last = self.seen_rows.len() - 1;
         let (x0, x1) = (x.saturating_sub(1), (x + 1).min(width - 1));
         (y.saturating_sub(1)..=(y + 1).min(last)).any(|yy| {
-            mean_row(yy)[x0..=x1]
+            self.mean_row(yy)[x0..=x1]
                 .iter()
                 .any(|m| display_change(table, own, m, scale) > 16.0 * tolerance)
         })
-    };
-    let mut taken = vec![Taken::Coarse; width * rows.len()];
-    taken
-        .par_chunks_mut(width)
-        .enumerate()
-        .for_each(|(band_y, taken)| {
-            let y = rows.start + band_y - seen_rows.start;
-            windows.rerender_row(&refine[y * width..][..width], y, taken);
-            if graded {
-                for (x, taken) in taken.iter_mut().enumerate() {
-                    if *taken == Taken::Full && !holds_edge(x, y) {
-                        *taken = Taken::Middle;
+    }
+
+    /// The plan: which pattern each of the band's pixels takes (see the
+    /// module's documentation).
+    fn plan(&self, graded: bool, tolerance: f64, scale: f64) -> Vec<Taken> {
+        let width = self.width;
+        let windows = Windows::new(&self.refine, &self.seen, width);
+        let mut taken = vec![Taken::Coarse; width * self.rows.len()];
+        taken
+            .par_chunks_mut(width)
+            .enumerate()
+            .for_each(|(band_y, taken)| {
+                let y = self.rows.start + band_y - self.seen_rows.start;
+                windows.rerender_row(&self.refine[y * width..][..width], y, taken);
+                if graded {
+                    for (x, taken) in taken.iter_mut().enumerate() {
+                        if *taken == Taken::Full && !self.holds_edge(x, y, tolerance, scale) {
+                            *taken = Taken::Middle;
+                        }
                     }
                 }
-            }
-        });
+            });
+        taken
+    }
 
-    let middle = sample_pattern(MIDDLE_RAYS);
-    pixels
-        .par_chunks_mut(width)
-        .zip(taken.par_chunks_mut(width))
-        .enumerate()
-        .for_each(|(band_y, (row, taken))| {
-            if cancelled(cancel).is_err() {
-                return;
-            }
-            let y = rows.start + band_y - seen_rows.start;
-            let seen_row = |yy: usize| &seen[yy * width..(yy + 1) * width];
-            let kernel = RefineRow {
-                tracer,
-                y: (rows.start + band_y) as u32,
-                middle: &middle,
-                fine: &fine,
-                tolerance,
-                scale,
-                table,
-                seen: [
-                    seen_row(y.saturating_sub(1)),
-                    seen_row(y),
-                    seen_row((y + 1).min(last)),
-                ],
-                row,
-                taken,
-            };
-            lanes::dispatch(tracer.isa, kernel);
-        });
-    cancelled(cancel)?;
-    // The pattern of each pixel: what the AOV layers must sample too.
-    Ok((pixels, taken))
+    /// Pass 2: the band's pixels that the plan refines, rendered again with
+    /// their pattern over the pass-1 means.
+    fn refine<T: Real>(
+        &mut self,
+        tracer: &Tracer<T>,
+        taken: &mut [Taken],
+        tolerance: f64,
+        max: u32,
+        cancel: Option<&AtomicBool>,
+    ) -> Result<(), Cancelled> {
+        let (width, rows, seen_rows) = (self.width, self.rows.clone(), self.seen_rows.clone());
+        let last = seen_rows.len() - 1;
+        let middle = sample_pattern(MIDDLE_RAYS);
+        let fine = sample_pattern(max.max(4));
+        let seen = &self.seen;
+        self.pixels
+            .par_chunks_mut(width)
+            .zip(taken.par_chunks_mut(width))
+            .enumerate()
+            .for_each(|(band_y, (row, taken))| {
+                if cancelled(cancel).is_err() {
+                    return;
+                }
+                let y = rows.start + band_y - seen_rows.start;
+                let seen_row = |yy: usize| &seen[yy * width..(yy + 1) * width];
+                let kernel = RefineRow {
+                    tracer,
+                    y: (rows.start + band_y) as u32,
+                    middle: &middle,
+                    fine: &fine,
+                    tolerance,
+                    scale: tracer.display_scale,
+                    table: display_table(),
+                    seen: [
+                        seen_row(y.saturating_sub(1)),
+                        seen_row(y),
+                        seen_row((y + 1).min(last)),
+                    ],
+                    row,
+                    taken,
+                };
+                lanes::dispatch(tracer.isa, kernel);
+            });
+        cancelled(cancel)
+    }
 }
 
 #[cfg(test)]

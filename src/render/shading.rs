@@ -420,61 +420,20 @@ impl<T: Real> Shader<T> {
         occluder: &O,
     ) -> Terms<V> {
         let s = V::splat;
-        let (zero, one) = (s(T::zero()), s(T::one()));
+        let zero = s(T::zero());
         let mut sum = V::splat3(self.ambient);
         let (mut diffuse_sum, mut specular_sum) = ([s(T::zero()); 3], [s(T::zero()); 3]);
         for (index, term) in self.terms.iter().enumerate() {
-            let (to_light, n_dot_l, mut factor, mut lit, distance) = match term.emitter {
-                Emitter::Point { position } | Emitter::Spot { position, .. } => {
-                    let w = V::sub3(V::splat3(position), point);
-                    let n_dot_w = V::dot(normal, w);
-                    let mut lit = active & n_dot_w.gt(zero);
-                    if !lit.any() {
-                        continue;
-                    }
-                    let d = V::dot(w, w).sqrt();
-                    lit = lit & d.gt(zero);
-                    let (inv_d, radial) = match term.attenuation {
-                        None => (one / d, one),
-                        Some([a0, a1, a2]) => {
-                            let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
-                            let q = one / (d * denominator);
-                            let finite = q.is_finite();
-                            let (mut inv_d, mut radial) = (q * denominator, q * d);
-                            if !(finite | !lit).all() {
-                                // A light on the surface with a0 = 0: as the scalar code.
-                                inv_d = V::select(finite, inv_d, one / d);
-                                radial = V::select(finite, radial, s(T::max_value()));
-                            }
-                            (inv_d, radial)
-                        }
-                    };
-                    (V::scale3(w, inv_d), n_dot_w * inv_d, radial, lit, d)
-                }
-                Emitter::Directional { to_light } => {
-                    let l = V::splat3(to_light);
-                    let n_dot_l = V::dot(normal, l);
-                    let lit = active & n_dot_l.gt(zero);
-                    if !lit.any() {
-                        continue;
-                    }
-                    (l, n_dot_l, one, lit, s(T::infinity()))
-                }
+            let Some(Incidence {
+                to_light,
+                n_dot_l,
+                factor,
+                mut lit,
+                distance,
+            }) = term.incidence(active, point, normal)
+            else {
+                continue;
             };
-            if let Emitter::Spot {
-                axis,
-                cos_cutoff,
-                exponent,
-                ..
-            } = term.emitter
-            {
-                let cos_phi = -V::dot(to_light, V::splat3(axis));
-                lit = lit & !(cos_phi.lt(s(cos_cutoff)) | exponent.negligible_lanes(cos_phi));
-                if !lit.any() {
-                    continue;
-                }
-                factor = factor * exponent.pow_lanes(lit, cos_phi);
-            }
             if O::ACTIVE {
                 // Contract 6.1: a shadow ray only where the light would add
                 // something (facing it, inside its cone, not attenuated to 0).
@@ -522,6 +481,92 @@ impl<T: Real> Shader<T> {
             diffuse: diffuse_sum,
             specular: specular_sum,
         }
+    }
+}
+
+/// Where one light meets the lanes' points: the unit direction to it, N·L,
+/// its attenuation (radial, then the spot's cone), the lanes it lights and
+/// its distance (infinite for a directional light).
+struct Incidence<V: Simd> {
+    to_light: [V; 3],
+    n_dot_l: V,
+    factor: V,
+    lit: V::Mask,
+    distance: V,
+}
+
+impl<T: Real> LightTerm<T> {
+    /// The light's [`Incidence`] at the lanes of `active`; `None` where it
+    /// lights none of them (facing away, outside the cone, negligible), so
+    /// the kernel skips the rest of the light.
+    #[inline(always)]
+    fn incidence<V: Simd<Scalar = T>>(
+        &self,
+        active: V::Mask,
+        point: [V; 3],
+        normal: [V; 3],
+    ) -> Option<Incidence<V>> {
+        let term = self;
+        let s = V::splat;
+        let (zero, one) = (s(T::zero()), s(T::one()));
+        let (to_light, n_dot_l, mut factor, mut lit, distance) = match term.emitter {
+            Emitter::Point { position } | Emitter::Spot { position, .. } => {
+                let w = V::sub3(V::splat3(position), point);
+                let n_dot_w = V::dot(normal, w);
+                let mut lit = active & n_dot_w.gt(zero);
+                if !lit.any() {
+                    return None;
+                }
+                let d = V::dot(w, w).sqrt();
+                lit = lit & d.gt(zero);
+                let (inv_d, radial) = match term.attenuation {
+                    None => (one / d, one),
+                    Some([a0, a1, a2]) => {
+                        let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
+                        let q = one / (d * denominator);
+                        let finite = q.is_finite();
+                        let (mut inv_d, mut radial) = (q * denominator, q * d);
+                        if !(finite | !lit).all() {
+                            // A light on the surface with a0 = 0: as the scalar code.
+                            inv_d = V::select(finite, inv_d, one / d);
+                            radial = V::select(finite, radial, s(T::max_value()));
+                        }
+                        (inv_d, radial)
+                    }
+                };
+                (V::scale3(w, inv_d), n_dot_w * inv_d, radial, lit, d)
+            }
+            Emitter::Directional { to_light } => {
+                let l = V::splat3(to_light);
+                let n_dot_l = V::dot(normal, l);
+                let lit = active & n_dot_l.gt(zero);
+                if !lit.any() {
+                    return None;
+                }
+                (l, n_dot_l, one, lit, s(T::infinity()))
+            }
+        };
+        if let Emitter::Spot {
+            axis,
+            cos_cutoff,
+            exponent,
+            ..
+        } = term.emitter
+        {
+            let cos_phi = -V::dot(to_light, V::splat3(axis));
+            lit = lit & !(cos_phi.lt(s(cos_cutoff)) | exponent.negligible_lanes(cos_phi));
+            if !lit.any() {
+                return None;
+            }
+            factor = factor * exponent.pow_lanes(lit, cos_phi);
+        }
+        Some(Incidence {
+            to_light,
+            n_dot_l,
+            factor,
+            lit,
+            distance,
+        })
     }
 }
 
