@@ -64,9 +64,10 @@
 //!
 //! - `geometry`, `render`, `film`, `colour` and `encode` are pure and
 //!   synchronous: the same scene gives the same bytes, whatever the thread count.
-//! - Colour is linear Rec.709 everywhere except where a transfer function of
-//!   `colour` is applied: hex decoding in `scene`, quantisation in `encode`, the
-//!   display-space error estimate of adaptive sampling in `render`.
+//! - Colour is linear Rec.709 until `encode` converts it, once, into the
+//!   answer's space (P3, Rec.2020, ACES AP1); a transfer function of `colour`
+//!   is applied only in hex decoding (`scene`), quantisation (`encode`) and
+//!   adaptive sampling's display-space error estimate (`render`).
 //! - Domain types in `scene` hold validated values only; nothing downstream
 //!   re-checks a range.
 //! - The answer's format and its settings are one [`encode::Encoding`], decided

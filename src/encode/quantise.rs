@@ -272,16 +272,19 @@ pub struct EightBit {
 }
 
 impl EightBit {
-    /// The table, built on first use from [`Quantiser::eight`].
-    pub fn get() -> &'static EightBit {
-        static T: OnceLock<EightBit> = OnceLock::new();
+    /// The table, built on first use from [`Quantiser::eight`]; `None` if
+    /// the step table refused its thresholds (never seen: they come from the
+    /// exact quantiser, and a test builds it), when callers code with the
+    /// quantiser itself, the same codes more slowly.
+    pub fn get() -> Option<&'static EightBit> {
+        static T: OnceLock<Option<EightBit>> = OnceLock::new();
         built_once(&T, || {
             let q = Quantiser::eight();
             let buckets: Vec<u8> = q.buckets.iter().map(|&code| code as u8).collect();
-            EightBit {
-                table: StepTable::new(LOWEST_BITS >> q.shift, q.shift, &buckets, &q.thresholds),
-            }
+            let table = StepTable::new(LOWEST_BITS >> q.shift, q.shift, &buckets, &q.thresholds);
+            table.ok().map(|table| EightBit { table })
         })
+        .as_ref()
     }
 
     /// [`Quantiser::code`] at 8 bits.
@@ -416,7 +419,10 @@ mod tests {
 
     #[test]
     fn the_eight_bit_step_table_gives_the_quantiser_codes_on_every_isa() {
-        let (q, t) = (Quantiser::eight(), EightBit::get());
+        let (q, t) = (
+            Quantiser::eight(),
+            EightBit::get().expect("the 8-bit table builds"),
+        );
         let mut values = vec![-1.0, f64::NAN, f64::INFINITY, 0.0, -0.0, 2.0, 5e-324];
         let mut bits = 0u64;
         while bits <= 1f64.to_bits() + (1 << 40) {

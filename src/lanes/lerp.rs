@@ -27,32 +27,56 @@ pub fn lerp_bits(table: &[f32], x: f32) -> f32 {
     lo + (hi - lo) * frac
 }
 
+/// Why [`lerp_bits_with`] refused its arguments (and wrote nothing).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum LerpError {
+    /// The table has fewer than 2 entries or more than 2^31.
+    #[error("a table of {0} entries (2 to 2^31 are interpolated)")]
+    TableSize(usize),
+    /// `out` is not as long as `xs`.
+    #[error("{values} values but room for {room}")]
+    Lengths {
+        /// `xs.len()`.
+        values: usize,
+        /// `out.len()`.
+        room: usize,
+    },
+}
+
 /// [`lerp_bits`] of every value of `xs` into `out`, on the vectors of `isa`.
-///
-/// Panics if the table has fewer than 2 entries, more than 2^31, or `out`
-/// is not as long as `xs`.
-pub fn lerp_bits_with(isa: Isa, table: &[f32], xs: &[f32], out: &mut [f32]) {
-    assert!(
-        (2..=1 << 31).contains(&table.len()),
-        "{} entries",
-        table.len()
-    );
-    assert_eq!(xs.len(), out.len(), "one value per value");
+pub fn lerp_bits_with(
+    isa: Isa,
+    table: &[f32],
+    xs: &[f32],
+    out: &mut [f32],
+) -> Result<(), LerpError> {
+    if !(2..=1 << 31).contains(&table.len()) {
+        return Err(LerpError::TableSize(table.len()));
+    }
+    if xs.len() != out.len() {
+        return Err(LerpError::Lengths {
+            values: xs.len(),
+            room: out.len(),
+        });
+    }
     #[cfg(target_arch = "x86_64")]
     {
         if isa == Isa::Avx512 {
             if let Some(avx512) = super::x86::Avx512::detect() {
-                return avx512.lerp_bits(table, xs, out);
+                avx512.lerp_bits(table, xs, out);
+                return Ok(());
             }
         }
         if isa != Isa::Baseline {
             if let Some(avx2) = super::x86::Avx2::detect() {
-                return avx2.lerp_bits(table, xs, out);
+                avx2.lerp_bits(table, xs, out);
+                return Ok(());
             }
         }
     }
     let _ = isa;
     lerp_bits_scalar(table, xs, out);
+    Ok(())
 }
 
 /// The scalar loop: the portable path and the vector kernels' tails.
@@ -105,7 +129,7 @@ mod tests {
         assert_eq!(at(2f32.to_bits()), table[entries - 2]);
         let runs = for_each_isa(|isa| {
             let mut out = vec![0.0; xs.len()];
-            lerp_bits_with(isa, &table, &xs, &mut out);
+            lerp_bits_with(isa, &table, &xs, &mut out).expect("a valid table");
             out
         });
         for (isa, out) in runs {
@@ -117,8 +141,18 @@ mod tests {
     }
 
     #[test]
-    #[should_panic(expected = "1 entries")]
-    fn a_table_of_one_entry_is_refused() {
-        lerp_bits_with(Isa::Baseline, &[0.0], &[0.5], &mut [0.0]);
+    fn a_table_of_one_entry_or_a_short_output_is_refused() {
+        let mut out = [7.0];
+        for isa in Isa::ALL {
+            let refused = lerp_bits_with(isa, &[0.0], &[0.5], &mut out);
+            assert_eq!(refused, Err(LerpError::TableSize(1)), "{isa:?}");
+            let refused = lerp_bits_with(isa, &[0.0, 1.0], &[0.5, 0.25], &mut out);
+            assert_eq!(
+                refused,
+                Err(LerpError::Lengths { values: 2, room: 1 }),
+                "{isa:?}"
+            );
+        }
+        assert_eq!(out, [7.0], "nothing written");
     }
 }

@@ -344,9 +344,9 @@ impl<const N: usize> VectorMask for Mask<N> {
 mod x86;
 
 mod step;
-pub use step::StepTable;
+pub use step::{StepTable, StepTableError};
 mod lerp;
-pub use lerp::{lerp_bits, lerp_bits_with};
+pub use lerp::{lerp_bits, lerp_bits_with, LerpError};
 
 /// Work that runs on vector lanes, for [`dispatch`] to pick the vector type
 /// and instruction set at run time.

@@ -37,34 +37,76 @@ pub struct StepTable {
     shift: u32,
 }
 
+/// The rule of [`StepTable::new`] that its input breaks: each is one the
+/// lookup's exactness relies on.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum StepTableError {
+    /// A bucket would span more than one exponent.
+    #[error("buckets must lie within one exponent (shift {0} > 52)")]
+    Shift(u32),
+    /// More buckets than the table holds.
+    #[error("{0} buckets, more than the table holds")]
+    TooManyBuckets(usize),
+    /// The buckets do not reach 1.0.
+    #[error("the buckets stop short of 1.0")]
+    ShortOfOne,
+    /// Fewer than 255 thresholds.
+    #[error("{0} thresholds, fewer than 255")]
+    TooFewThresholds(usize),
+    /// A threshold below the one before it.
+    #[error("thresholds out of order")]
+    Unordered,
+    /// A bucket's code is not the code at its lowest value.
+    #[error("bucket {bucket}'s code {code} is not the code at its start")]
+    WrongCode {
+        /// The bucket.
+        bucket: usize,
+        /// Its code.
+        code: u8,
+    },
+    /// A bucket holds two steps or more.
+    #[error("bucket {0} holds more than one step")]
+    TwoSteps(usize),
+    /// The first bucket (which also serves every value below it) has a step.
+    #[error("the first bucket has a step")]
+    FirstHasStep,
+}
+
 impl StepTable {
     /// The table whose bucket `b` holds the values with `bits >> shift ==
     /// first + b` and has code `bucket_codes[b]` at its lowest value (values
     /// below the first bucket take bucket 0), and whose `thresholds[k]` is the
     /// smallest value with code > k, for k < 255.
     ///
-    /// Panics unless the buckets reach 1.0, the thresholds are non-decreasing,
-    /// the first bucket has code 0 and no step (so values under it, which
-    /// share its entry, have code 0), and every bucket's code is right at its
-    /// start and the bucket holds at most one step.
-    pub fn new(first: u64, shift: u32, bucket_codes: &[u8], thresholds: &[f64]) -> StepTable {
-        assert!(shift <= 52, "buckets within one exponent");
-        assert!(
-            bucket_codes.len() <= BUCKETS,
-            "{} buckets",
-            bucket_codes.len()
-        );
-        assert!(
-            ((1f64.to_bits() >> shift) - first) < bucket_codes.len() as u64,
-            "the buckets stop short of 1.0"
-        );
-        assert!(thresholds.len() >= 255, "{} thresholds", thresholds.len());
+    /// Refused ([`StepTableError`]) unless the buckets reach 1.0, the
+    /// thresholds are non-decreasing, the first bucket has code 0 and no step
+    /// (so values under it, which share its entry, have code 0), and every
+    /// bucket's code is right at its start and the bucket holds at most one
+    /// step.
+    pub fn new(
+        first: u64,
+        shift: u32,
+        bucket_codes: &[u8],
+        thresholds: &[f64],
+    ) -> Result<StepTable, StepTableError> {
+        if shift > 52 {
+            return Err(StepTableError::Shift(shift));
+        }
+        if bucket_codes.len() > BUCKETS {
+            return Err(StepTableError::TooManyBuckets(bucket_codes.len()));
+        }
+        let to_one = (1f64.to_bits() >> shift).checked_sub(first);
+        if to_one.is_none_or(|n| n >= bucket_codes.len() as u64) {
+            return Err(StepTableError::ShortOfOne);
+        }
+        if thresholds.len() < 255 {
+            return Err(StepTableError::TooFewThresholds(thresholds.len()));
+        }
         let mut steps = [f64::INFINITY; 256];
         steps[..255].copy_from_slice(&thresholds[..255]);
-        assert!(
-            steps.windows(2).all(|w| w[0] <= w[1]),
-            "thresholds out of order"
-        );
+        if !steps.windows(2).all(|w| w[0] <= w[1]) {
+            return Err(StepTableError::Unordered);
+        }
         let width = 1u64 << shift;
         let mut entries = Box::new([255 << CODE_SHIFT | width; BUCKETS]);
         for (b, (entry, &code)) in entries.iter_mut().zip(bucket_codes).enumerate() {
@@ -72,30 +114,27 @@ impl StepTable {
             let next = f64::from_bits(lowest + width);
             let k = usize::from(code);
             let start = f64::from_bits(lowest);
-            assert!(
-                (k == 0 || steps[k - 1] <= start) && start < steps[k],
-                "bucket {b}'s code {code} is not the code at its start"
-            );
-            assert!(
-                k == 255 || steps[k + 1] >= next,
-                "bucket {b} holds more than one step"
-            );
+            if !((k == 0 || steps[k - 1] <= start) && start < steps[k]) {
+                return Err(StepTableError::WrongCode { bucket: b, code });
+            }
+            if !(k == 255 || steps[k + 1] >= next) {
+                return Err(StepTableError::TwoSteps(b));
+            }
             let offset = if steps[k] < next {
                 steps[k].to_bits() - lowest
             } else {
                 width
             };
-            assert!(
-                b > 0 || (k == 0 && offset == width),
-                "the first bucket has a step"
-            );
+            if !(b > 0 || (k == 0 && offset == width)) {
+                return Err(StepTableError::FirstHasStep);
+            }
             *entry = u64::from(code) << CODE_SHIFT | offset;
         }
-        StepTable {
+        Ok(StepTable {
             entries,
             first,
             shift,
-        }
+        })
     }
 
     /// The code of `x`, clamped to [0, 1] first (NaN gives the code of 0).
@@ -164,7 +203,7 @@ mod tests {
             .map(|b| code_of(f64::from_bits(b << shift)))
             .collect();
         // Below 1/1024 every value has code 0, as bucket 0's start does.
-        StepTable::new(first, shift, &buckets, &thresholds)
+        StepTable::new(first, shift, &buckets, &thresholds).expect("a valid table")
     }
 
     #[test]
@@ -227,11 +266,15 @@ mod tests {
     }
 
     #[test]
-    #[should_panic(expected = "more than one step")]
     fn a_bucket_with_two_steps_is_refused() {
         let shift = 52; // one bucket per exponent: [0.5, 1) holds many steps
         let first = 0.25f64.to_bits() >> shift;
         let thresholds: Vec<f64> = (1..=255).map(|k| 0.25 + f64::from(k) / 340.0).collect();
-        StepTable::new(first, shift, &[0, 0, 255], &thresholds);
+        let refused = StepTable::new(first, shift, &[0, 0, 255], &thresholds);
+        assert!(
+            matches!(refused, Err(StepTableError::TwoSteps(_))),
+            "{:?}",
+            refused.err()
+        );
     }
 }

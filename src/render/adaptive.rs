@@ -138,7 +138,11 @@ fn display_verdicts<V: Vector>(
         }
     }
     let mut shown = [0.0f32; 12 * MAX_LANES];
-    lanes::lerp_bits_with(isa, table, &linear[..12 * n], &mut shown[..12 * n]);
+    if lanes::lerp_bits_with(isa, table, &linear[..12 * n], &mut shown[..12 * n]).is_err() {
+        // Never: the slices are as long as each other and the table is
+        // fixed. Were it refused, refining every pixel is still exact.
+        return [Refine::Pixel; MAX_LANES];
+    }
     // values[channel][ray][lane]
     let mut values = [[[0.0f32; MAX_LANES]; 4]; 4];
     for (k, ray) in rays.iter().enumerate() {

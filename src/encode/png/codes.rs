@@ -30,7 +30,9 @@ impl Coder {
             scale: options.exposure.exp2(),
             matrix: options.space.matrix(),
             pq: options.space == PngSpace::Rec2100Pq,
-            eight: (options.depth() == Bits::Eight).then(EightBit::get),
+            eight: (options.depth() == Bits::Eight)
+                .then(EightBit::get)
+                .flatten(),
         }
     }
 
@@ -165,7 +167,7 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
                 o[3] = q.linear_code(a) as u8;
             }
         }
-    } else if scale == 1.0 {
+    } else if let (Some(eight), None, true) = (coder.eight, &coder.matrix, scale == 1.0) {
         // The encoder's common case: every sample of the row through the
         // 8-bit table on vector lanes, alpha too, which is exact where alpha
         // is 1 (its OETF code, 255, is its linear code); other pixels are
@@ -181,7 +183,7 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
             out[..pixels.len() * 4].fill(0);
             return;
         }
-        EightBit::get().codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
+        eight.codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
         if !opaque {
             for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
                 if pixel[3] != 1.0 {
@@ -190,8 +192,9 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
             }
         }
     } else {
+        // Exposure, or no 8-bit table: each pixel through the quantiser.
         for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
-            for (slot, code) in o.iter_mut().zip(codes(q, scale, pixel)) {
+            for (slot, code) in o.iter_mut().zip(coder.codes(pixel)) {
                 *slot = code as u8;
             }
         }
