@@ -82,6 +82,26 @@ fn render(name: &str, request: &serde_json::Value, dir: &Path) -> String {
     format!("{:x}", Sha256::digest(&bytes))
 }
 
+/// The `hash  name` lines of `file` (under the root) as name -> hash; with
+/// `SWATCH_BLESS` set, `actual` is written there instead and `None` returned.
+fn recorded_unless_blessed(
+    file: &str,
+    actual: &BTreeMap<String, String>,
+) -> Option<BTreeMap<String, String>> {
+    let path = root().join(file);
+    if std::env::var_os("SWATCH_BLESS").is_some() {
+        let text: String = actual.iter().map(|(n, h)| format!("{h}  {n}\n")).collect();
+        std::fs::write(&path, text).expect("bless");
+        return None;
+    }
+    let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{file}: {e}"));
+    let lines = text.lines().map(|line| {
+        let (hash, name) = line.split_once("  ").expect("hash  name");
+        (name.to_owned(), hash.to_owned())
+    });
+    Some(lines.collect())
+}
+
 #[test]
 fn every_fixture_renders_to_the_recorded_bytes() {
     let dir = std::env::temp_dir().join(format!("swatch-bytes-{}", std::process::id()));
@@ -91,20 +111,9 @@ fn every_fixture_renders_to_the_recorded_bytes() {
         .map(|(name, request)| (name.clone(), render(name, request, &dir)))
         .collect();
     let _ = std::fs::remove_dir_all(&dir);
-    let file = root().join("fixtures/bytes.sha256");
-    if std::env::var_os("SWATCH_BLESS").is_some() {
-        let text: String = actual.iter().map(|(n, h)| format!("{h}  {n}\n")).collect();
-        std::fs::write(&file, text).expect("bless");
+    let Some(recorded) = recorded_unless_blessed("fixtures/bytes.sha256", &actual) else {
         return;
-    }
-    let recorded: BTreeMap<String, String> = std::fs::read_to_string(&file)
-        .expect("fixtures/bytes.sha256")
-        .lines()
-        .map(|line| {
-            let (hash, name) = line.split_once("  ").expect("hash  name");
-            (name.to_owned(), hash.to_owned())
-        })
-        .collect();
+    };
     assert!(recorded.len() >= 96, "{} recorded variants", recorded.len());
     let changed: Vec<&String> = recorded
         .keys()
@@ -139,20 +148,9 @@ fn request_keys() -> BTreeMap<String, String> {
 #[test]
 fn every_fixture_keeps_its_recorded_request_key() {
     let actual = request_keys();
-    let file = root().join("fixtures/keys.txt");
-    if std::env::var_os("SWATCH_BLESS").is_some() {
-        let text: String = actual.iter().map(|(n, h)| format!("{h}  {n}\n")).collect();
-        std::fs::write(&file, text).expect("bless");
+    let Some(recorded) = recorded_unless_blessed("fixtures/keys.txt", &actual) else {
         return;
-    }
-    let recorded: BTreeMap<String, String> = std::fs::read_to_string(&file)
-        .expect("fixtures/keys.txt")
-        .lines()
-        .map(|line| {
-            let (hash, name) = line.split_once("  ").expect("hash  name");
-            (name.to_owned(), hash.to_owned())
-        })
-        .collect();
+    };
     assert!(recorded.len() >= 96, "{} recorded keys", recorded.len());
     let distinct: std::collections::BTreeSet<&String> = recorded.values().collect();
     assert_eq!(distinct.len(), recorded.len(), "two variants share a key");

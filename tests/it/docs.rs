@@ -8,6 +8,20 @@ fn text(path: &str) -> String {
     String::from_utf8(support::read(&support::root().join(path))).expect("utf-8")
 }
 
+/// README.md and every Markdown page of docs/.
+fn pages() -> Vec<std::path::PathBuf> {
+    let root = support::root();
+    let mut pages = vec![root.join("README.md")];
+    for entry in std::fs::read_dir(root.join("docs")).expect("docs/") {
+        let path = entry.expect("entry").path();
+        if path.extension().is_some_and(|e| e == "md") {
+            pages.push(path);
+        }
+    }
+    pages.sort();
+    pages
+}
+
 /// `docs/contract.md` is byte for byte the contract it copies, wherever the
 /// original (`../shared/spec/render-api.md` beside the repository) is
 /// present; a clone without it still has the copy, which must be the whole
@@ -36,16 +50,8 @@ fn the_contract_copy_is_the_contract() {
 /// Every relative link of README.md and of docs/*.md names a file that exists.
 #[test]
 fn every_relative_link_resolves() {
-    let root = support::root();
-    let mut pages = vec![root.join("README.md")];
-    for entry in std::fs::read_dir(root.join("docs")).expect("docs/") {
-        let path = entry.expect("entry").path();
-        if path.extension().is_some_and(|e| e == "md") {
-            pages.push(path);
-        }
-    }
     let mut checked = 0;
-    for page in &pages {
+    for page in &pages() {
         let body = String::from_utf8(support::read(page)).expect("utf-8");
         for link in body.split("](").skip(1) {
             let target = link.split(')').next().unwrap_or("");
@@ -64,15 +70,8 @@ fn every_relative_link_resolves() {
 /// The docs carry current figures and how to reproduce them; history is git's.
 #[test]
 fn the_docs_name_no_session_and_no_commit() {
-    let root = support::root();
-    let mut pages = vec![root.join("README.md")];
-    for entry in std::fs::read_dir(root.join("docs")).expect("docs/") {
-        let path = entry.expect("entry").path();
-        if path.extension().is_some_and(|e| e == "md") && !path.ends_with("contract.md") {
-            pages.push(path);
-        }
-    }
-    for page in &pages {
+    // The contract is the project's as given, not ours to reword.
+    for page in pages().iter().filter(|p| !p.ends_with("contract.md")) {
         let body = String::from_utf8(support::read(page)).expect("utf-8");
         assert!(
             !body.to_lowercase().contains("session"),
