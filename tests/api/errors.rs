@@ -2,15 +2,6 @@
 
 use crate::helpers::{config, fixtures, render, send, spawn_app};
 
-fn status_of(kind: &str) -> u16 {
-    match kind {
-        "syntax" => 400,
-        "invalid" => 422,
-        "over_limit" => 413,
-        other => panic!("unknown kind {other}"),
-    }
-}
-
 #[tokio::test]
 async fn the_bad_input_sweep_gets_its_4xx_and_the_server_keeps_serving() {
     let app = spawn_app(config()).await;
@@ -22,7 +13,7 @@ async fn the_bad_input_sweep_gets_its_4xx_and_the_server_keeps_serving() {
     for (file, expected) in index.as_object().expect("map") {
         let body = std::fs::read(fixtures().join("invalid").join(file)).expect("fixture");
         let reply = render(app.addr, body, &[]).await;
-        let status = status_of(expected["kind"].as_str().expect("kind"));
+        let status = crate::support::status_of_kind(expected["kind"].as_str().expect("kind"));
         assert_eq!(reply.status.as_u16(), status, "{file}: {:?}", reply.body);
         let json = reply.json();
         assert!(

@@ -33,11 +33,7 @@ fn every_invalid_fixture_is_refused_with_its_kind_and_path() {
         let err = scene::parse(&body)
             .err()
             .unwrap_or_else(|| panic!("{file} must be refused"));
-        let kind = match err.kind {
-            ErrorKind::Syntax => "syntax",
-            ErrorKind::Invalid => "invalid",
-            ErrorKind::OverLimit => "over_limit",
-        };
+        let kind = support::kind_name(err.kind);
         assert_eq!(kind, expected["kind"], "{file}: {err}");
         assert_eq!(
             err.path.as_deref(),

@@ -64,3 +64,31 @@ pub fn read_exr(
         .from_buffered(std::io::Cursor::new(bytes))
         .expect("a readable EXR")
 }
+
+/// The error kinds of `fixtures/scenes/invalid-index.json`: each kind's name
+/// there, the parser's kind and the status the contract gives it (section 5:
+/// 400 for a body that is not JSON, 422 for one that does not fit, 413 over
+/// a limit). The one table both suites read.
+pub const ERROR_KINDS: [(&str, swatch::scene::ErrorKind, u16); 3] = [
+    ("syntax", swatch::scene::ErrorKind::Syntax, 400),
+    ("invalid", swatch::scene::ErrorKind::Invalid, 422),
+    ("over_limit", swatch::scene::ErrorKind::OverLimit, 413),
+];
+
+/// The index's name of a parser error kind.
+pub fn kind_name(kind: swatch::scene::ErrorKind) -> &'static str {
+    ERROR_KINDS
+        .iter()
+        .find(|(_, k, _)| *k == kind)
+        .map(|(name, _, _)| *name)
+        .unwrap_or_else(|| panic!("{kind:?} is not in ERROR_KINDS"))
+}
+
+/// The status the contract gives the index's kind `name`.
+pub fn status_of_kind(name: &str) -> u16 {
+    ERROR_KINDS
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|(_, _, status)| *status)
+        .unwrap_or_else(|| panic!("unknown kind {name}"))
+}
