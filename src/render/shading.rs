@@ -506,10 +506,9 @@ impl<T: Real> LightTerm<T> {
         point: [V; 3],
         normal: [V; 3],
     ) -> Option<Incidence<V>> {
-        let term = self;
         let s = V::splat;
         let (zero, one) = (s(T::zero()), s(T::one()));
-        let (to_light, n_dot_l, mut factor, mut lit, distance) = match term.emitter {
+        let (to_light, n_dot_l, mut factor, mut lit, distance) = match self.emitter {
             Emitter::Point { position } | Emitter::Spot { position, .. } => {
                 let w = V::sub3(V::splat3(position), point);
                 let n_dot_w = V::dot(normal, w);
@@ -519,7 +518,7 @@ impl<T: Real> LightTerm<T> {
                 }
                 let d = V::dot(w, w).sqrt();
                 lit = lit & d.gt(zero);
-                let (inv_d, radial) = match term.attenuation {
+                let (inv_d, radial) = match self.attenuation {
                     None => (one / d, one),
                     Some([a0, a1, a2]) => {
                         let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
@@ -551,7 +550,7 @@ impl<T: Real> LightTerm<T> {
             cos_cutoff,
             exponent,
             ..
-        } = term.emitter
+        } = self.emitter
         {
             let cos_phi = -V::dot(to_light, V::splat3(axis));
             lit = lit & !(cos_phi.lt(s(cos_cutoff)) | exponent.negligible_lanes(cos_phi));

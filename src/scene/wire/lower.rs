@@ -112,7 +112,12 @@ impl WireLight {
         };
         match kind {
             LightKind::Point => {
-                self.refuse_fields(path, kind, &["direction", "cutoff_deg", "exponent"])?;
+                let fields = [
+                    ("direction", self.direction.is_some()),
+                    ("cutoff_deg", self.cutoff_deg.is_some()),
+                    ("exponent", self.exponent.is_some()),
+                ];
+                refuse_fields(path, kind, &fields)?;
                 Ok(Light::Point {
                     position: self.position(path)?,
                     intensity,
@@ -121,8 +126,13 @@ impl WireLight {
             }
             LightKind::Spot => self.lower_spot(path, intensity),
             LightKind::Directional => {
-                let fields = ["position", "attenuation", "cutoff_deg", "exponent"];
-                self.refuse_fields(path, kind, &fields)?;
+                let fields = [
+                    ("position", self.position.is_some()),
+                    ("attenuation", self.attenuation.is_some()),
+                    ("cutoff_deg", self.cutoff_deg.is_some()),
+                    ("exponent", self.exponent.is_some()),
+                ];
+                refuse_fields(path, kind, &fields)?;
                 let direction = direction(
                     &join(path, "direction"),
                     self.direction.unwrap_or(DEFAULT_DIRECTIONAL_DIRECTION),
@@ -164,29 +174,6 @@ impl WireLight {
             },
             exponent,
         })
-    }
-
-    /// Whether the field is present in the request.
-    fn has(&self, field: &str) -> bool {
-        match field {
-            "position" => self.position.is_some(),
-            "direction" => self.direction.is_some(),
-            "attenuation" => self.attenuation.is_some(),
-            "cutoff_deg" => self.cutoff_deg.is_some(),
-            "exponent" => self.exponent.is_some(),
-            _ => false,
-        }
-    }
-
-    /// The first of `fields` present, refused: it does not apply to `kind`.
-    fn refuse_fields(&self, path: &str, kind: LightKind, fields: &[&str]) -> Result<(), Error> {
-        match fields.iter().find(|f| self.has(f)) {
-            Some(field) => Err(Error::invalid(
-                join(path, field),
-                format!("does not apply to a {} light", kind.name()),
-            )),
-            None => Ok(()),
-        }
     }
 
     fn position(&self, path: &str) -> Result<DVec3, Error> {
@@ -475,6 +462,18 @@ impl WireRequest {
             }
         }
         Ok(out)
+    }
+}
+
+/// The first of `fields` (name, present in the request) that is present,
+/// refused: it does not apply to a `kind` light.
+fn refuse_fields(path: &str, kind: LightKind, fields: &[(&str, bool)]) -> Result<(), Error> {
+    match fields.iter().find(|(_, present)| *present) {
+        Some((field, _)) => Err(Error::invalid(
+            join(path, field),
+            format!("does not apply to a {} light", kind.name()),
+        )),
+        None => Ok(()),
     }
 }
 
