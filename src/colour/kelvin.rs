@@ -31,6 +31,12 @@ const C2: f64 = 1.438776877e-2;
 /// Lowest and highest temperatures a request may name, kelvin.
 pub const KELVIN_RANGE: (f64, f64) = (1000.0, 40000.0);
 
+/// Lowest and highest `scale` (luminance Y) of a colour temperature (contract
+/// 6.2). A bound a schema can state: the largest channel of a unit-luminance
+/// black body in [`KELVIN_RANGE`] is about 4.6 (red at 1000 K), so every colour
+/// stays below 1e31, far inside f32's range (3.4e38), whatever the temperature.
+pub const KELVIN_SCALE_RANGE: (f64, f64) = (0.0, 1e30);
+
 /// The colour matching functions, decoded once.
 pub fn observer() -> &'static [[f64; 3]] {
     static CMFS: OnceLock<Vec<[f64; 3]>> = OnceLock::new();
@@ -79,6 +85,24 @@ pub fn kelvin_rgb(kelvin: f64, scale: f64) -> [f64; 3] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_largest_scale_keeps_every_colour_far_inside_f32() {
+        let (lo, hi) = KELVIN_RANGE;
+        let mut largest = 0.0f64;
+        let mut t = lo;
+        while t <= hi {
+            let rgb = kelvin_rgb(t, 1.0);
+            largest = rgb.iter().copied().fold(largest, f64::max);
+            t += 10.0;
+        }
+        // The bound KELVIN_SCALE_RANGE's doc comment states.
+        assert!(largest < 5.0, "{largest}");
+        assert!(largest * KELVIN_SCALE_RANGE.1 < 1e31);
+        assert!(kelvin_rgb(lo, KELVIN_SCALE_RANGE.1)
+            .iter()
+            .all(|v| v.is_finite() && *v < f64::from(f32::MAX)));
+    }
 
     #[test]
     fn the_table_is_the_1931_observer() {

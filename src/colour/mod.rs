@@ -15,7 +15,7 @@ pub mod spaces;
 
 use palette::encoding::{FromLinear, IntoLinear, Srgb};
 
-pub use kelvin::{blackbody_xyz, kelvin_rgb, KELVIN_RANGE};
+pub use kelvin::{blackbody_xyz, kelvin_rgb, KELVIN_RANGE, KELVIN_SCALE_RANGE};
 
 /// sRGB EOTF: encoded value `V` in [0, 1] to linear light.
 pub fn srgb_decode(encoded: f64) -> f64 {

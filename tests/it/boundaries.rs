@@ -194,6 +194,20 @@ const BOUNDS: &[Bound] = &[
         true,
         false,
     ),
+    bound(
+        r#"{"lights":[{"intensity":{"kelvin":1000,"scale":@}}]}"#,
+        "lights[0].intensity.scale",
+        0.0,
+        true,
+        true,
+    ),
+    bound(
+        r#"{"lights":[{"intensity":{"kelvin":1000,"scale":@}}]}"#,
+        "lights[0].intensity.scale",
+        1e30,
+        true,
+        false,
+    ),
 ];
 
 /// The request of `b` with `value` in it, written as the shortest decimal that

@@ -57,10 +57,6 @@ const BEYOND_THE_SCHEMA: &[(&str, &str)] = &[
         "camera_up_parallel_to_view",
         "camera.up must not be parallel to the view direction",
     ),
-    (
-        "kelvin_scale_past_f32",
-        "a kelvin colour's scale must keep every channel within f32's range",
-    ),
 ];
 
 #[test]

@@ -6,7 +6,7 @@ use glam::DVec3;
 
 use super::defaults::DEFAULT_KELVIN_SCALE;
 use super::{WireColour, WireKelvin};
-use crate::colour::{kelvin_rgb, KELVIN_RANGE};
+use crate::colour::{kelvin_rgb, KELVIN_RANGE, KELVIN_SCALE_RANGE};
 use crate::scene::{Error, Rgb};
 
 pub(super) fn join(parent: &str, field: &str) -> String {
@@ -74,15 +74,14 @@ pub(super) fn kelvin_colour(path: &str, k: &WireKelvin, bounded: bool) -> Result
         ));
     }
     let scale = k.scale.unwrap_or(DEFAULT_KELVIN_SCALE);
-    let rgb = kelvin_rgb(k.kelvin, scale);
-    // A huge scale must not make a channel past f32's range (the EXR's type).
-    let limit = f64::from(f32::MAX);
-    if !(scale >= 0.0 && rgb.iter().all(|v| v.is_finite() && *v <= limit)) {
+    let (lo, hi) = KELVIN_SCALE_RANGE;
+    if !(scale >= lo && scale <= hi) {
         return Err(Error::invalid(
             join(path, "scale"),
-            format!("must be finite, >= 0 and keep the colour within f32's range, got {scale:e}"),
+            format!("must be in [{lo}, {hi:e}] (the luminance Y), got {scale:e}"),
         ));
     }
+    let rgb = kelvin_rgb(k.kelvin, scale);
     Ok(rgb)
 }
 

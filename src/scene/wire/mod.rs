@@ -21,7 +21,7 @@ use serde::Deserialize;
 
 use super::hex::decode_hex;
 use super::{Error, ErrorKind, Scene};
-use crate::colour::KELVIN_RANGE;
+use crate::colour::{KELVIN_RANGE, KELVIN_SCALE_RANGE};
 
 pub use schema::{request_schema, RULES_BEYOND_THE_SCHEMA};
 
@@ -281,8 +281,8 @@ struct WireKelvin {
     /// The black body's temperature, kelvin.
     #[schemars(range(min = KELVIN_RANGE.0, max = KELVIN_RANGE.1))]
     kelvin: f64,
-    /// The colour's luminance Y (the colour must stay within f32's range).
-    #[schemars(range(min = 0.0))]
+    /// The colour's luminance Y.
+    #[schemars(range(min = KELVIN_SCALE_RANGE.0, max = KELVIN_SCALE_RANGE.1))]
     scale: Option<f64>,
 }
 

@@ -13,7 +13,7 @@ use schemars::{json_schema, JsonSchema, Schema, SchemaGenerator};
 use serde_json::{json, Map, Value};
 
 use super::{Limits, WireBackground, WireFloor, WireRequest, WireSamples, WireWhole};
-use crate::colour::KELVIN_RANGE;
+use crate::colour::{KELVIN_RANGE, KELVIN_SCALE_RANGE};
 
 /// What JSON Schema cannot say: the rules the parser checks beyond the schema
 /// (each one a 422 with the field's path, or a 413 for the budget).
@@ -22,7 +22,6 @@ pub const RULES_BEYOND_THE_SCHEMA: &[&str] = &[
     "camera.up must not be parallel to the view direction",
     "a direction (a light's, camera.up, or a spot light's default one, -position) must be at least 1e-12 long; the schema asks for one component at least 1e-12 in magnitude, which is enough but not necessary",
     "width x height x samples (\"auto\" counts as 64 rays per pixel) must not exceed the ray budget (413)",
-    "a kelvin colour's scale must keep every channel within f32's range",
     "a number written past f64's range (1e999) is refused",
 ];
 
@@ -99,7 +98,7 @@ schema_from!(
                 "type": "object",
                 "properties": {
                     "kelvin": { "type": "number", "minimum": KELVIN_RANGE.0, "maximum": KELVIN_RANGE.1 },
-                    "scale": { "type": ["number", "null"], "minimum": 0, "description": "the luminance Y (default 1)" }
+                    "scale": { "type": ["number", "null"], "minimum": KELVIN_SCALE_RANGE.0, "maximum": KELVIN_SCALE_RANGE.1, "description": "the luminance Y (default 1)" }
                 },
                 "required": ["kelvin"],
                 "additionalProperties": false
