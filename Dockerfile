@@ -16,7 +16,8 @@ ENV SWATCH_ADDR=0.0.0.0:8080 \
     RUST_LOG=info \
     MALLOC_ARENA_MAX=2
 EXPOSE 8080
-# The runtime image has no curl: the binary checks itself.
+# The runtime image has no curl: the binary checks itself (on SWATCH_ADMIN_ADDR
+# when that is set: health and metrics then live on their own port).
 HEALTHCHECK --interval=10s --timeout=3s --start-period=2s --retries=3 \
     CMD ["/usr/local/bin/swatch", "healthcheck"]
 STOPSIGNAL SIGTERM

@@ -14,6 +14,11 @@ a request on the next replica when one fails to connect, times out, or sheds
 load with 503 (`proxy_next_upstream error timeout http_503 non_idempotent`:
 a render is a pure function of its request, so retrying a POST is safe), and
 caches `GET /v1/render?scene=` answers by URL and Accept (`proxy_cache`).
+
+Each replica serves /healthz, /readyz and /metrics on its own admin port
+(`--admin-addr`, the replica's port + 100), which nginx does not proxy: the
+public address answers 404 for them (checked at start), and the readiness
+wait asks the admin port, as a Kubernetes probe or a Prometheus scrape would.
 """
 
 import argparse
@@ -29,6 +34,8 @@ import time
 import urllib.parse
 
 NGINX = "/usr/sbin/nginx"
+# A replica's admin port is its public port plus this.
+ADMIN_OFFSET = 100
 
 CONFIG = """
 {user}
@@ -86,9 +93,10 @@ class Cluster:
     def start_replica(self, port):
         log = open(os.path.join(self.dir, f"replica-{port}.log"), "ab")
         self.replicas[port] = subprocess.Popen(
-            [self.binary, "serve", "--addr", f"127.0.0.1:{port}"], stdout=log, stderr=log
+            [self.binary, "serve", "--addr", f"127.0.0.1:{port}", "--admin-addr", f"127.0.0.1:{port + ADMIN_OFFSET}"],
+            stdout=log, stderr=log,
         )
-        wait_for(f"127.0.0.1:{port}", "/healthz")
+        wait_for(f"127.0.0.1:{port + ADMIN_OFFSET}", "/readyz")
 
     def start(self):
         for port in self.ports:
@@ -101,7 +109,12 @@ class Cluster:
             user = "user root;" if os.geteuid() == 0 else ""
             f.write(CONFIG.format(user=user, dir=self.dir, servers=servers, port=self.port))
         self.nginx = subprocess.Popen([NGINX, "-c", conf, "-g", "daemon off;"])
-        wait_for(f"127.0.0.1:{self.port}", "/healthz")
+        wait_for(f"127.0.0.1:{self.port}", "/v1/geometry")
+        for path in ("/healthz", "/readyz", "/metrics"):
+            c = http.client.HTTPConnection(f"127.0.0.1:{self.port}", timeout=2)
+            c.request("GET", path)
+            status = c.getresponse().status
+            assert status == 404, f"{path} is reachable through nginx ({status})"
 
     def stop(self):
         if self.nginx:

@@ -1,6 +1,7 @@
 //! Service configuration: addresses and limits, from flags or `SWATCH_*` variables.
 
 use std::net::SocketAddr;
+use std::path::PathBuf;
 use std::time::Duration;
 
 use crate::scene::Limits;
@@ -66,6 +67,75 @@ pub struct ServeConfig {
     /// shipper); both carry the same fields and the request id.
     #[arg(long, env = "SWATCH_LOG_FORMAT", value_enum, default_value_t = LogFormat::Text)]
     pub log_format: LogFormat,
+    /// An API key (repeatable; the variable takes a comma-separated list).
+    /// With any key (or signing key) set, the render and preset routes need
+    /// `Authorization: Bearer <key>`; without, the service is open.
+    #[arg(
+        long = "api-key",
+        env = "SWATCH_API_KEYS",
+        value_delimiter = ',',
+        hide_env_values = true,
+        value_name = "KEY"
+    )]
+    pub api_key: Vec<Secret>,
+    /// A file of API keys, one per line (blank lines and `#` lines skipped),
+    /// besides `--api-key`; re-read on SIGHUP, connections kept.
+    #[arg(long, env = "SWATCH_API_KEYS_FILE", value_name = "PATH")]
+    pub api_keys_file: Option<PathBuf>,
+    /// A key for signed GET URLs (repeatable, for rotation; the variable takes
+    /// a comma-separated list): a GET without a bearer key is served when its
+    /// query ends in `&sig=` with the HMAC-SHA256 of the query before it
+    /// under one of these keys, and its `exp` (unix seconds), if any, is not
+    /// past. `swatch sign` signs with the first.
+    #[arg(
+        long = "signing-key",
+        env = "SWATCH_SIGNING_KEYS",
+        value_delimiter = ',',
+        hide_env_values = true,
+        value_name = "KEY"
+    )]
+    pub signing_key: Vec<Secret>,
+    /// A directory of named requests, one per `NAME.json`, served at
+    /// `GET /v1/presets/NAME` (checked at start-up: a bad file stops it).
+    #[arg(long, env = "SWATCH_PRESETS", value_name = "DIR")]
+    pub presets: Option<PathBuf>,
+    /// Presets need a key (or a signature) too; by default they are public
+    /// even when keys are set.
+    #[arg(long, env = "SWATCH_PRESETS_PRIVATE")]
+    pub presets_private: bool,
+    /// A second address for `/healthz`, `/readyz` and `/metrics`, which the
+    /// public address then no longer serves: a saturated public listener
+    /// cannot fail a health check there.
+    #[arg(long, env = "SWATCH_ADMIN_ADDR", value_name = "ADDR")]
+    pub admin_addr: Option<SocketAddr>,
+    /// Connections the admin address serves at once (its own limit, apart
+    /// from `--max-connections`).
+    #[arg(long, env = "SWATCH_ADMIN_MAX_CONNECTIONS", default_value_t = 16)]
+    pub admin_max_connections: usize,
+}
+
+/// A key's text: never written by `Debug` (so a logged configuration or a
+/// panic message cannot show it).
+#[derive(Clone, PartialEq, Eq)]
+pub struct Secret(String);
+
+impl Secret {
+    /// The key's text, for the one place that needs it.
+    pub fn expose(&self) -> &str {
+        &self.0
+    }
+}
+
+impl From<String> for Secret {
+    fn from(text: String) -> Self {
+        Secret(text)
+    }
+}
+
+impl std::fmt::Debug for Secret {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Secret(..)")
+    }
 }
 
 /// How log lines are written (`--log-format`).
@@ -151,6 +221,17 @@ impl ServeConfig {
         Self::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
     }
 
+    /// The API keys of `--api-key` / `SWATCH_API_KEYS`, without empty ones
+    /// (`SWATCH_API_KEYS=""` or `a,,b` name no empty key) and trimmed.
+    pub fn api_keys(&self) -> impl Iterator<Item = &str> {
+        non_empty(&self.api_key)
+    }
+
+    /// The signing keys, without empty ones, the first the one `swatch sign` uses.
+    pub fn signing_keys(&self) -> impl Iterator<Item = &str> {
+        non_empty(&self.signing_key)
+    }
+
     /// The request limits the parser enforces.
     pub fn limits(&self) -> Limits {
         Limits {
@@ -204,6 +285,12 @@ impl ServeConfig {
     }
 }
 
+fn non_empty(keys: &[Secret]) -> impl Iterator<Item = &str> {
+    keys.iter()
+        .map(|k| k.expose().trim())
+        .filter(|k| !k.is_empty())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -236,5 +323,25 @@ mod tests {
         assert_eq!(default_budget(None), 2 << 30);
         assert_eq!(default_budget(Some(4 << 30)), 3 << 30);
         assert_eq!(default_budget(Some(1 << 30)), 805_306_368);
+    }
+
+    #[test]
+    fn keys_are_lists_and_never_debug_printed() {
+        let config = <ServeConfig as clap::Parser>::parse_from([
+            "swatch",
+            "--api-key",
+            "alpha-key,beta-key",
+            "--api-key",
+            " gamma-key ",
+            "--signing-key",
+            ",sign-key,",
+        ]);
+        let keys: Vec<&str> = config.api_keys().collect();
+        assert_eq!(keys, ["alpha-key", "beta-key", "gamma-key"]);
+        assert_eq!(config.signing_keys().collect::<Vec<_>>(), ["sign-key"]);
+        let printed = format!("{config:?}");
+        for key in ["alpha-key", "beta-key", "gamma-key", "sign-key"] {
+            assert!(!printed.contains(key), "{printed}");
+        }
     }
 }

@@ -51,13 +51,15 @@
 //! indicatif                      -> main.rs
 //! axum, tokio, hyper_util, http_body_util, tracing_subscriber, prometheus_client
 //!                                -> server
+//! tower_http                     -> server
+//! hmac, subtle, base64           -> server/access.rs
 //! serde, serde_path_to_error     -> scene/wire, server/error.rs
 //! schemars                       -> scene/wire, server
 //! clap                           -> main.rs, config
 //! exr, png, fdeflate, miniz_oxide, half, crc32fast
 //!                                -> encode
 //! palette                        -> colour
-//! sha2                           -> job, batch
+//! sha2                           -> job, batch, server/access.rs
 //! ```
 //!
 //! # Architecture invariants

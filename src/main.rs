@@ -55,12 +55,27 @@ enum Command {
     /// Print the OpenAPI 3.1 document the service serves with its default
     /// limits (`docs/openapi.json` is this output).
     Openapi,
-    /// Exit 0 if the service at `--addr` answers GET /healthz with 200 (for
-    /// container health checks: the runtime image has no curl).
+    /// Exit 0 if the service answers GET /healthz with 200 (for container
+    /// health checks: the runtime image has no curl). Asks the admin address
+    /// when one is set (`SWATCH_ADMIN_ADDR`), else `--addr`.
     Healthcheck {
         /// The service's address; an unspecified IP (0.0.0.0) means this host.
         #[arg(long, env = "SWATCH_ADDR", default_value = "127.0.0.1:8080")]
         addr: std::net::SocketAddr,
+        /// The service's `--admin-addr`, which serves /healthz when set.
+        #[arg(long, env = "SWATCH_ADMIN_ADDR")]
+        admin_addr: Option<std::net::SocketAddr>,
+    },
+    /// Print URL signed for the service's signing keys (contract 7.5): the
+    /// query gets `&sig=`, the base64url HMAC-SHA256 of the query before it.
+    /// The key is read from `SWATCH_SIGNING_KEYS` (the first of the list),
+    /// never from the command line, so it stays out of shell history and `ps`.
+    Sign {
+        /// The URL (or path and query) to sign, already URL-encoded.
+        url: String,
+        /// Add `exp=<now + SECONDS>` before signing: the URL stops working then.
+        #[arg(long, value_name = "SECONDS")]
+        expires_in: Option<u64>,
     },
 }
 
@@ -69,13 +84,16 @@ fn main() -> ExitCode {
     match cli.command {
         None => serve(ServeConfig::parse_from(["swatch"])),
         Some(Command::Serve(config)) => serve(config),
-        Some(Command::Healthcheck { addr }) => match healthcheck(addr) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(e) => {
-                eprintln!("swatch: unhealthy: {e:#}");
-                ExitCode::FAILURE
+        Some(Command::Sign { url, expires_in }) => sign(&url, expires_in),
+        Some(Command::Healthcheck { addr, admin_addr }) => {
+            match healthcheck(admin_addr.unwrap_or(addr)) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(e) => {
+                    eprintln!("swatch: unhealthy: {e:#}");
+                    ExitCode::FAILURE
+                }
             }
-        },
+        }
         Some(Command::RenderMany {
             library,
             out_dir,
@@ -115,6 +133,35 @@ fn serve(config: ServeConfig) -> ExitCode {
         Err(e) => {
             eprintln!("swatch: {e:#}");
             ExitCode::FAILURE
+        }
+    }
+}
+
+/// `swatch sign`: exit 2 when the URL cannot be signed, 1 without a key.
+fn sign(url: &str, expires_in: Option<u64>) -> ExitCode {
+    let keys = std::env::var("SWATCH_SIGNING_KEYS").unwrap_or_default();
+    let Some(key) = keys.split(',').map(str::trim).find(|k| !k.is_empty()) else {
+        eprintln!("swatch: sign: set SWATCH_SIGNING_KEYS (the service's --signing-key values, the first signs)");
+        return ExitCode::FAILURE;
+    };
+    let url = match expires_in {
+        Some(seconds) => {
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_secs());
+            let separator = if url.contains('?') { '&' } else { '?' };
+            format!("{url}{separator}exp={}", now.saturating_add(seconds))
+        }
+        None => url.to_owned(),
+    };
+    match swatch::server::sign_url(&url, key.as_bytes()) {
+        Ok(signed) => {
+            println!("{signed}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("swatch: sign: {e}");
+            ExitCode::from(2)
         }
     }
 }

@@ -1,6 +1,10 @@
 # The service: 3 replicas behind a Service, scaled on CPU, at most one
 # replica down in a voluntary disruption. Settings come from the ConfigMap as
-# SWATCH_* variables (see docs/api.md, "Service configuration"). The memory
+# SWATCH_* variables (see docs/api.md, "Service configuration"). Health,
+# readiness and metrics are on their own port (SWATCH_ADMIN_ADDR, "admin"),
+# which the Service does not expose: probes and the Prometheus scrape reach
+# the pod directly, and a public listener full of clients cannot fail them.
+# The memory
 # budget (SWATCH_MAX_MEMORY) is 1 GiB of the 1.5 GiB limit: the rest is the
 # process itself, responses being written, and the estimate's slack.
 apiVersion: v1
@@ -11,6 +15,7 @@ metadata:
     app.kubernetes.io/name: swatch
 data:
   SWATCH_ADDR: "0.0.0.0:8080"
+  SWATCH_ADMIN_ADDR: "0.0.0.0:9090"
   SWATCH_MAX_MEMORY: "1GiB"
   SWATCH_CONCURRENCY: "0"
   SWATCH_QUEUE_DEPTH: "64"
@@ -44,7 +49,7 @@ spec:
         app.kubernetes.io/name: swatch
       annotations:
         prometheus.io/scrape: "true"
-        prometheus.io/port: "8080"
+        prometheus.io/port: "9090"
         prometheus.io/path: /metrics
     spec:
       # SIGTERM: the service stops accepting and finishes in-flight renders
@@ -63,6 +68,8 @@ spec:
           ports:
             - name: http
               containerPort: 8080
+            - name: admin
+              containerPort: 9090
           envFrom:
             - configMapRef:
                 name: swatch
@@ -72,16 +79,17 @@ spec:
               memory: 1536Mi
             limits:
               memory: 1536Mi
+          # Ready: the render pool runs a job within 1 s and the queue has room.
           readinessProbe:
             httpGet:
-              path: /healthz
-              port: http
+              path: /readyz
+              port: admin
             periodSeconds: 5
-            timeoutSeconds: 2
+            timeoutSeconds: 3
           livenessProbe:
             httpGet:
               path: /healthz
-              port: http
+              port: admin
             initialDelaySeconds: 5
             periodSeconds: 10
             timeoutSeconds: 3

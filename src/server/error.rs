@@ -64,6 +64,12 @@ pub enum AppError {
     /// No such route.
     #[error("no route {0}")]
     NotFound(String),
+    /// No preset of that name.
+    #[error("no preset {0:?}: GET /v1/presets lists them")]
+    NoPreset(String),
+    /// The key check refused the request (401 or 403).
+    #[error(transparent)]
+    Refused(#[from] super::access::Refusal),
     /// The route exists with other methods.
     #[error("method {0} is not allowed here")]
     MethodNotAllowed(String),
@@ -121,7 +127,9 @@ impl AppError {
             AppError::NotAcceptable(_) => StatusCode::NOT_ACCEPTABLE,
             AppError::Busy | AppError::Timeout { .. } => StatusCode::SERVICE_UNAVAILABLE,
             AppError::BodyTimeout { .. } => StatusCode::REQUEST_TIMEOUT,
-            AppError::NotFound(_) => StatusCode::NOT_FOUND,
+            AppError::NotFound(_) | AppError::NoPreset(_) => StatusCode::NOT_FOUND,
+            AppError::Refused(refusal) if refusal.is_unauthenticated() => StatusCode::UNAUTHORIZED,
+            AppError::Refused(_) => StatusCode::FORBIDDEN,
             AppError::MethodNotAllowed(_) => StatusCode::METHOD_NOT_ALLOWED,
             AppError::BadBody(_) | AppError::BadQuery(_) => StatusCode::BAD_REQUEST,
             AppError::UriTooLong { .. } => StatusCode::URI_TOO_LONG,
@@ -154,6 +162,19 @@ impl IntoResponse for AppError {
             response
                 .headers_mut()
                 .insert(header::RETRY_AFTER, HeaderValue::from_static("1"));
+        }
+        if status == StatusCode::UNAUTHORIZED {
+            // RFC 6750 §3: the scheme, and "invalid_token" for a key sent but wrong.
+            let challenge = match self {
+                AppError::Refused(super::access::Refusal::WrongKey) => {
+                    "Bearer realm=\"swatch\", error=\"invalid_token\""
+                }
+                _ => "Bearer realm=\"swatch\"",
+            };
+            response.headers_mut().insert(
+                header::WWW_AUTHENTICATE,
+                HeaderValue::from_static(challenge),
+            );
         }
         response
     }

@@ -6,10 +6,12 @@
 //! bounded: past `concurrency + queue_depth` requests in flight, a render request
 //! is answered 503 at once rather than queued without bound.
 
+mod access;
 mod error;
 mod metrics;
 mod negotiate;
 mod openapi;
+mod presets;
 mod routes;
 mod timers;
 
@@ -23,8 +25,10 @@ use axum::Router;
 use tokio::net::TcpListener;
 use tokio::sync::Semaphore;
 
+pub use access::{read_keys_file, sign_url, Access, KeysError, Refusal, SignError};
 pub use error::AppError;
 pub use openapi::{document as openapi_document, request_json_schema};
+pub use presets::{Preset, PresetError, Presets};
 
 use crate::config::ServeConfig;
 use crate::scene::Limits;
@@ -50,15 +54,39 @@ pub struct AppState {
     memory: Arc<Semaphore>,
     /// The budget, bytes (`--max-memory`).
     memory_budget: u64,
+    /// The keys the render routes (and private presets) need.
+    access: Arc<Access>,
+    /// `--presets`, read at start-up.
+    presets: Arc<Presets>,
+    /// `--presets-private`: presets need a key too.
+    presets_private: bool,
+    /// `--admin-addr` is set: health and metrics are served there only.
+    admin_apart: bool,
+}
+
+/// Why the service could not start with its configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum StartError {
+    /// The API keys file.
+    #[error(transparent)]
+    Keys(#[from] KeysError),
+    /// A preset file.
+    #[error(transparent)]
+    Presets(#[from] PresetError),
 }
 
 impl AppState {
-    /// State for `config`.
-    pub fn new(config: &ServeConfig) -> Self {
+    /// State for `config`: its keys and presets read and checked.
+    pub fn new(config: &ServeConfig) -> Result<Self, StartError> {
         let concurrency = config.concurrency();
         let budget = config.memory_budget().min(MAX_BUDGET);
-        AppState {
-            limits: config.limits(),
+        let limits = config.limits();
+        let presets = match &config.presets {
+            Some(dir) => presets::load(dir, &limits, budget)?,
+            None => Presets::new(),
+        };
+        Ok(AppState {
+            limits,
             max_body_bytes: config.max_body_bytes,
             slots: Arc::new(Semaphore::new(concurrency)),
             concurrency,
@@ -68,7 +96,16 @@ impl AppState {
             metrics: metrics::Metrics::new(),
             memory: Arc::new(Semaphore::new(kib(budget) as usize)),
             memory_budget: budget,
-        }
+            access: Arc::new(Access::new(config)?),
+            presets: Arc::new(presets),
+            presets_private: config.presets_private,
+            admin_apart: config.admin_addr.is_some(),
+        })
+    }
+
+    /// Whether the render queue has room for one more request.
+    fn has_room(&self) -> bool {
+        self.admitted.load(Ordering::Relaxed) < self.capacity
     }
 
     /// Takes a place in the render queue, or `None` when it is full.
@@ -110,27 +147,95 @@ impl Drop for Admission {
     }
 }
 
-/// The router with every route, fallback and the request log.
+/// The public router: every route (health and metrics too, unless
+/// `--admin-addr` serves them), the key check on the keyed ones, the
+/// fallbacks, the request log and the headers every answer carries.
 pub fn app(state: AppState) -> Router {
-    Router::new()
-        .route("/", get(routes::playground))
+    // The key check of contract 7.5, on the keyed routes only.
+    let require_key = || axum::middleware::from_fn_with_state(state.clone(), routes::require_key);
+    let keyed = Router::new()
         .route("/v1/render", post(routes::render).get(routes::render_get))
+        .route_layer(require_key());
+    let mut presets = Router::new()
+        .route("/v1/presets", get(routes::presets))
+        .route("/v1/presets/{name}", get(routes::preset));
+    if state.presets_private {
+        presets = presets.route_layer(require_key());
+    }
+    let mut router = Router::new()
+        .route("/", get(routes::playground))
+        .route("/playground.js", get(routes::playground_script))
+        .route("/playground.css", get(routes::playground_style))
         .route("/v1/geometry", get(routes::geometry))
-        .route("/healthz", get(routes::healthz))
-        .route("/metrics", get(routes::metrics))
         .route("/v1/openapi.json", get(routes::openapi))
         .route("/v1/schema/request.json", get(routes::request_schema))
+        .merge(keyed)
+        .merge(presets);
+    if !state.admin_apart {
+        router = router.merge(admin_routes());
+    }
+    finish(router, state)
+}
+
+/// The admin router (`--admin-addr`): health, readiness and metrics only.
+pub fn admin_app(state: AppState) -> Router {
+    finish(admin_routes(), state)
+}
+
+fn admin_routes() -> Router<AppState> {
+    Router::new()
+        .route("/healthz", get(routes::healthz))
+        .route("/readyz", get(routes::readyz))
+        .route("/metrics", get(routes::metrics))
+}
+
+/// The fallbacks, the request log and the common headers around `router`.
+fn finish(router: Router<AppState>, state: AppState) -> Router {
+    use axum::http::{header, HeaderValue};
+    use tower_http::set_header::SetResponseHeaderLayer;
+    router
         .fallback(routes::not_found)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
             routes::log_request,
         ))
+        // Every answer: no content sniffing (an error's JSON is never run
+        // as a script), and no referrer leaves a page of ours (a signed URL
+        // in it would).
+        .layer(SetResponseHeaderLayer::overriding(
+            header::X_CONTENT_TYPE_OPTIONS,
+            HeaderValue::from_static("nosniff"),
+        ))
+        .layer(SetResponseHeaderLayer::overriding(
+            header::REFERRER_POLICY,
+            HeaderValue::from_static("no-referrer"),
+        ))
         .with_state(state)
 }
 
-/// Serves on an already bound listener until `shutdown` resolves, then stops
-/// accepting and lets in-flight requests finish.
+/// The sockets the service serves: the public one, and the admin one when
+/// `--admin-addr` is set.
+#[derive(Debug)]
+pub struct Listeners {
+    /// Every route but the admin ones when `admin` is set.
+    pub public: TcpListener,
+    /// `/healthz`, `/readyz` and `/metrics`.
+    pub admin: Option<TcpListener>,
+}
+
+impl From<TcpListener> for Listeners {
+    fn from(public: TcpListener) -> Self {
+        Listeners {
+            public,
+            admin: None,
+        }
+    }
+}
+
+/// Serves on already bound listeners until `shutdown` resolves, then stops
+/// accepting and lets in-flight requests finish. Fails before serving when
+/// the configuration's keys file or presets cannot be read.
 ///
 /// Served with hyper's own connection builder rather than `axum::serve`,
 /// which hides the knobs a slow client needs: each socket keeps the header
@@ -138,21 +243,90 @@ pub fn app(state: AppState) -> Router {
 /// `--header-timeout-ms` of a request's first byte, the next request started
 /// within `--idle-timeout-ms` of an answer), and at most `--max-connections`
 /// are served at once (past it the accept loop waits, and new connections
-/// wait in the kernel's backlog).
+/// wait in the kernel's backlog). The admin listener has its own loop and
+/// its own limit (`--admin-max-connections`), so a public listener full of
+/// idle clients does not delay a health check.
 pub async fn run(
-    listener: TcpListener,
+    listeners: impl Into<Listeners>,
     config: &ServeConfig,
     shutdown: impl Future<Output = ()> + Send + 'static,
-) -> std::io::Result<()> {
+) -> Result<(), StartError> {
+    let listeners = listeners.into();
+    let state = AppState::new(config)?;
+    #[cfg(unix)]
+    if config.api_keys_file.is_some() {
+        reload_keys_on_sighup(state.access.clone())?;
+    }
+    let (stop, stopped) = tokio::sync::watch::channel(false);
+    tokio::spawn(async move {
+        shutdown.await;
+        let _ = stop.send(true);
+    });
+    let graceful = hyper_util::server::graceful::GracefulShutdown::new();
+    let timers = (config.header_timeout(), config.idle_timeout());
+    let public = accept_loop(
+        listeners.public,
+        app(state.clone()),
+        config.max_connections,
+        timers,
+        &graceful,
+        stopped.clone(),
+    );
+    let admin = async {
+        if let Some(listener) = listeners.admin {
+            let app = admin_app(state.clone());
+            let limit = config.admin_max_connections;
+            accept_loop(listener, app, limit, timers, &graceful, stopped.clone()).await;
+        }
+    };
+    tokio::join!(public, admin);
+    graceful.shutdown().await;
+    Ok(())
+}
+
+/// Re-reads the API keys file on every SIGHUP; connections stay open, and a
+/// file that cannot be read leaves the keys as they were.
+#[cfg(unix)]
+fn reload_keys_on_sighup(access: Arc<Access>) -> Result<(), StartError> {
+    use tokio::signal::unix::{signal, SignalKind};
+    let mut hangups = signal(SignalKind::hangup()).map_err(|source| {
+        StartError::Keys(KeysError::Read {
+            path: "(SIGHUP handler)".into(),
+            source,
+        })
+    })?;
+    tokio::spawn(async move {
+        while hangups.recv().await.is_some() {
+            match access.reload() {
+                Ok(keys) => tracing::info!(keys, "SIGHUP: API keys re-read"),
+                Err(e) => {
+                    tracing::error!(error = %e, "SIGHUP: API keys not re-read, the old ones stay")
+                }
+            }
+        }
+    });
+    Ok(())
+}
+
+/// Accepts and serves connections on `listener`, at most `limit` at once,
+/// until `stopped` turns true.
+async fn accept_loop(
+    listener: TcpListener,
+    app: Router,
+    limit: usize,
+    (header_timeout, idle_timeout): (Duration, Duration),
+    graceful: &hyper_util::server::graceful::GracefulShutdown,
+    mut stopped: tokio::sync::watch::Receiver<bool>,
+) {
     use hyper_util::rt::{TokioExecutor, TokioIo, TokioTimer};
     use hyper_util::server::conn::auto::Builder;
-    use hyper_util::server::graceful::GracefulShutdown;
     use hyper_util::service::TowerToHyperService;
 
-    let app = app(AppState::new(config));
-    let graceful = GracefulShutdown::new();
-    let connections = Arc::new(Semaphore::new(config.max_connections.max(1)));
-    let (header_timeout, idle_timeout) = (config.header_timeout(), config.idle_timeout());
+    let connections = Arc::new(Semaphore::new(limit.max(1)));
+    // The sender sends `true` once, then is dropped: any change is the stop.
+    let shutdown = async move {
+        let _ = stopped.changed().await;
+    };
     tokio::pin!(shutdown);
     loop {
         let permit = tokio::select! {
@@ -160,7 +334,7 @@ pub async fn run(
                 Ok(permit) => permit,
                 Err(_) => break,
             },
-            () = &mut shutdown => break,
+            _ = &mut shutdown => break,
         };
         let stream = tokio::select! {
             accepted = listener.accept() => match accepted {
@@ -172,7 +346,7 @@ pub async fn run(
                     continue;
                 }
             },
-            () = &mut shutdown => break,
+            _ = &mut shutdown => break,
         };
         let mut builder = Builder::new(TokioExecutor::new());
         // hyper's own header timer (30 s by default once a timer is set)
@@ -193,9 +367,6 @@ pub async fn run(
             let _ = connection.await;
         });
     }
-    drop(listener);
-    graceful.shutdown().await;
-    Ok(())
 }
 
 /// Binds `addr` with the service's listen backlog ([`crate::config::LISTEN_BACKLOG`]).
@@ -210,12 +381,21 @@ pub fn bind(addr: std::net::SocketAddr) -> std::io::Result<TcpListener> {
     socket.listen(crate::config::LISTEN_BACKLOG)
 }
 
-/// Binds `config.addr` and serves until SIGINT or SIGTERM.
+/// Binds `config.addr` (and `--admin-addr`) and serves until SIGINT or SIGTERM.
 pub async fn serve(config: ServeConfig) -> anyhow::Result<()> {
     use anyhow::Context;
-    let listener = bind(config.addr).with_context(|| format!("binding {}", config.addr))?;
-    tracing::info!(addr = %listener.local_addr()?, "swatch listening");
-    run(listener, &config, shutdown_signal()).await?;
+    let public = bind(config.addr).with_context(|| format!("binding {}", config.addr))?;
+    let admin = match config.admin_addr {
+        Some(addr) => Some(bind(addr).with_context(|| format!("binding --admin-addr {addr}"))?),
+        None => None,
+    };
+    let admin_addr = admin.as_ref().map(TcpListener::local_addr).transpose()?;
+    tracing::info!(
+        addr = %public.local_addr()?,
+        admin_addr = admin_addr.map(tracing::field::display),
+        "swatch listening"
+    );
+    run(Listeners { public, admin }, &config, shutdown_signal()).await?;
     tracing::info!("swatch stopped");
     Ok(())
 }

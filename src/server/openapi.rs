@@ -81,12 +81,45 @@ fn render_responses(get: bool) -> Value {
             "content": { "application/json": { "schema": reference("Error") } }
         }
     });
+    refusals(&mut responses, get);
     if get {
         responses["414"] = error("the URL is longer than 16 KiB: POST the request instead");
     } else {
         responses["408"] = error("the body did not arrive within the request's time limit");
         responses["415"] = error("the Content-Type is not application/json");
     }
+    responses
+}
+
+/// The answers of `GET /v1/presets/{name}`: a render's, and 404.
+fn preset_responses() -> Value {
+    let mut responses = render_responses(true);
+    if let Value::Object(map) = &mut responses {
+        map.remove("414");
+        map.remove("400");
+    }
+    responses["200"]["headers"]["Cache-Control"] = json!({ "description": "public, max-age=31536000, immutable", "schema": { "type": "string" } });
+    responses["404"] = error("no preset of that name");
+    responses
+}
+
+fn preset_list_responses() -> Value {
+    let mut responses = json!({ "200": json_body("every preset: its name, URL and request", json!({
+        "type": "object",
+        "properties": {
+            "presets": { "type": "array", "items": {
+                "type": "object",
+                "properties": {
+                    "name": { "type": "string" },
+                    "url": { "type": "string" },
+                    "request": reference("RenderRequest")
+                },
+                "required": ["name", "url", "request"]
+            } }
+        },
+        "required": ["presets"]
+    })) });
+    refusals(&mut responses, true);
     responses
 }
 
@@ -112,8 +145,51 @@ pub fn document(limits: &Limits) -> Value {
             "description": "Colour-accurate HDR material previews: a small JSON scene in, a PNG or OpenEXR image out (shared/spec/render-api.md)."
         },
         "paths": paths,
-        "components": { "schemas": schemas }
+        "components": { "schemas": schemas, "securitySchemes": security_schemes() }
     })
+}
+
+/// Who may call an operation (`x-swatch-access`), for readers and for the
+/// tests that hold every route of this document to its rule:
+/// `public`; `keys` (with keys set: a bearer key, or a signed URL for a GET);
+/// `presets` (as `keys` with `--presets-private`, else public); `admin`
+/// (public, on `--admin-addr` alone when that is set).
+const ACCESS: &str = "x-swatch-access";
+
+fn security_schemes() -> Value {
+    json!({
+        "bearerKey": {
+            "type": "http", "scheme": "bearer",
+            "description": "an API key of the service (--api-key, SWATCH_API_KEYS, --api-keys-file); needed only when the operator set keys"
+        },
+        "signedUrl": {
+            "type": "apiKey", "in": "query", "name": "sig",
+            "description": "the query ends in &sig=<base64url, no padding, of HMAC-SHA256(signing key, the query before &sig=)>; an exp=<unix seconds> in it must not be past (contract 7.5)"
+        }
+    })
+}
+
+/// The security of a keyed operation: open by default (`{}`), a bearer key,
+/// or for a GET a signature.
+fn keyed_security(get: bool) -> Value {
+    if get {
+        json!([{}, { "bearerKey": [] }, { "signedUrl": [] }])
+    } else {
+        json!([{}, { "bearerKey": [] }])
+    }
+}
+
+/// The 401 and 403 answers of a keyed operation.
+fn refusals(responses: &mut Value, get: bool) {
+    responses["401"] = json!({
+        "description": "keys are set and no valid bearer key was sent",
+        "headers": { "WWW-Authenticate": { "description": "Bearer realm=\"swatch\"", "schema": { "type": "string" } } },
+        "content": { "application/json": { "schema": reference("Error") } }
+    });
+    if get {
+        responses["403"] =
+            error("signing keys are set and the URL's signature is missing, wrong or expired");
+    }
 }
 
 /// A JSON answer's response object.
@@ -135,6 +211,8 @@ fn render_paths() -> Map<String, Value> {
                 "summary": "Render a scene",
                 "description": "The answer's format is output.format, else the Accept header's choice between the 200 response's media types (image/png, image/x-exr), else PNG; an Accept that excludes both is 406.",
                 "parameters": [if_none_match],
+                "security": keyed_security(false),
+                ACCESS: "keys",
                 "requestBody": {
                     "required": true,
                     "content": { "application/json": { "schema": reference("RenderRequest") } }
@@ -145,6 +223,8 @@ fn render_paths() -> Map<String, Value> {
                 "operationId": "renderByUrl",
                 "summary": "Render the scene in the URL (cacheable)",
                 "description": "The POST of the scene parameter: the same validation, bytes, ETag and Accept handling.",
+                "security": keyed_security(true),
+                ACCESS: "keys",
                 "parameters": [
                     {
                         "name": "scene", "in": "query", "required": true,
@@ -156,9 +236,33 @@ fn render_paths() -> Map<String, Value> {
                 "responses": render_responses(true)
             }
         },
+        "/v1/presets": {
+            "get": {
+                "operationId": "presets",
+                "summary": "The named presets (--presets DIR)",
+                "security": keyed_security(true),
+                ACCESS: "presets",
+                "responses": preset_list_responses()
+            }
+        },
+        "/v1/presets/{name}": {
+            "get": {
+                "operationId": "preset",
+                "summary": "Render a named preset (cacheable for a year)",
+                "description": "The POST of the preset's file: the same bytes, ETag and Accept handling.",
+                "parameters": [
+                    { "name": "name", "in": "path", "required": true, "schema": { "type": "string" } },
+                    if_none_match
+                ],
+                "security": keyed_security(true),
+                ACCESS: "presets",
+                "responses": preset_responses()
+            }
+        },
         "/v1/geometry": {
             "get": {
                 "operationId": "geometry",
+                ACCESS: "public",
                 "summary": "The preview shapes",
                 "responses": { "200": json_body("the presets and their floor heights", json!({
                     "type": "object",
@@ -192,16 +296,56 @@ fn service_paths() -> Map<String, Value> {
             "get": {
                 "operationId": "playground",
                 "summary": "The playground: a page to try materials in a browser",
+                ACCESS: "public",
                 "responses": { "200": {
                     "description": "the page",
                     "content": { "text/html": { "schema": { "type": "string" } } }
                 } }
             }
         },
+        "/playground.js": {
+            "get": {
+                "operationId": "playgroundScript",
+                "summary": "The playground's script",
+                ACCESS: "public",
+                "responses": { "200": {
+                    "description": "JavaScript",
+                    "content": { "text/javascript": { "schema": { "type": "string" } } }
+                } }
+            }
+        },
+        "/playground.css": {
+            "get": {
+                "operationId": "playgroundStyle",
+                "summary": "The playground's style sheet",
+                ACCESS: "public",
+                "responses": { "200": {
+                    "description": "CSS",
+                    "content": { "text/css": { "schema": { "type": "string" } } }
+                } }
+            }
+        },
+        "/readyz": {
+            "get": {
+                "operationId": "readyz",
+                "summary": "Readiness: the render pool runs jobs and the queue has room",
+                "description": "On --admin-addr when that is set (and then 404 on the public address).",
+                ACCESS: "admin",
+                "responses": {
+                    "200": json_body("ready", json!({ "type": "object", "properties": { "status": { "const": "ready" } }, "required": ["status"] })),
+                    "503": {
+                        "description": "not ready: the render pool did not run a job within 1 s, or the queue is full",
+                        "content": { "application/json": { "schema": { "type": "object", "properties": { "status": { "const": "not ready" } }, "required": ["status"] } } }
+                    }
+                }
+            }
+        },
         "/healthz": {
             "get": {
                 "operationId": "healthz",
-                "summary": "Liveness and readiness",
+                "summary": "Liveness: the process serves",
+                "description": "On --admin-addr when that is set (and then 404 on the public address).",
+                ACCESS: "admin",
                 "responses": { "200": json_body("serving", json!({
                     "type": "object",
                     "properties": { "status": { "const": "ok" } },
@@ -213,6 +357,8 @@ fn service_paths() -> Map<String, Value> {
             "get": {
                 "operationId": "metrics",
                 "summary": "Prometheus / OpenMetrics text",
+                "description": "On --admin-addr when that is set (and then 404 on the public address).",
+                ACCESS: "admin",
                 "responses": { "200": {
                     "description": "every series",
                     "content": { "application/openmetrics-text": { "schema": { "type": "string" } } }
@@ -223,6 +369,7 @@ fn service_paths() -> Map<String, Value> {
             "get": {
                 "operationId": "openapi",
                 "summary": "This document",
+                ACCESS: "public",
                 "responses": { "200": json_body("OpenAPI 3.1", json!({ "type": "object" })) }
             }
         },
@@ -230,6 +377,7 @@ fn service_paths() -> Map<String, Value> {
             "get": {
                 "operationId": "requestSchema",
                 "summary": "The request's JSON Schema (2020-12)",
+                ACCESS: "public",
                 "responses": { "200": {
                     "description": "JSON Schema",
                     "content": { "application/schema+json": { "schema": { "type": "object" } } }

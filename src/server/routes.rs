@@ -114,12 +114,21 @@ pub(super) async fn metrics(State(state): State<AppState>) -> Response {
         .into_response()
 }
 
-/// The playground page (contract 6.5): one file, its CSS and script inline,
-/// embedded at compile time.
-const PLAYGROUND: &str = include_str!("playground.html");
+/// The playground page (contract 6.5), its script and its style, embedded
+/// at compile time: three files, so that the page's content security policy
+/// can allow only this service's own script and style (no inline code).
+const PLAYGROUND: &str = include_str!("playground/index.html");
+const PLAYGROUND_SCRIPT: &str = include_str!("playground/playground.js");
+const PLAYGROUND_STYLE: &str = include_str!("playground/playground.css");
 
-/// `GET /`: the playground. Its content security policy lets it talk to this
-/// service only (no other host, no CDN), and show the previews it fetched.
+/// The playground's content security policy: its script, style and
+/// connections are this service's only (no other host, no CDN, nothing
+/// inline), and its images this service's or the previews it fetched.
+const PLAYGROUND_POLICY: &str = "default-src 'none'; script-src 'self'; style-src 'self'; \
+     connect-src 'self'; img-src 'self' blob: data:; base-uri 'none'; form-action 'none'; \
+     frame-ancestors 'none'";
+
+/// `GET /`: the playground.
 pub(super) async fn playground() -> Response {
     (
         [
@@ -129,16 +138,47 @@ pub(super) async fn playground() -> Response {
             ),
             (
                 header::CONTENT_SECURITY_POLICY,
-                HeaderValue::from_static(
-                    "default-src 'none'; connect-src 'self' blob:; img-src 'self' blob: data:; \
-                     style-src 'unsafe-inline'; script-src 'unsafe-inline'; base-uri 'none'; \
-                     form-action 'none'",
-                ),
+                HeaderValue::from_static(PLAYGROUND_POLICY),
             ),
         ],
         PLAYGROUND,
     )
         .into_response()
+}
+
+/// `GET /playground.js`.
+pub(super) async fn playground_script() -> Response {
+    let media = HeaderValue::from_static("text/javascript; charset=utf-8");
+    ([(header::CONTENT_TYPE, media)], PLAYGROUND_SCRIPT).into_response()
+}
+
+/// `GET /playground.css`.
+pub(super) async fn playground_style() -> Response {
+    let media = HeaderValue::from_static("text/css; charset=utf-8");
+    ([(header::CONTENT_TYPE, media)], PLAYGROUND_STYLE).into_response()
+}
+
+/// The key check of contract 7.5 in front of a keyed route: the request goes
+/// on, or is answered 401 (no or a wrong key) or 403 (a GET whose signature
+/// is missing, wrong or expired) before its body is read.
+pub(super) async fn require_key(
+    State(state): State<AppState>,
+    request: Request,
+    next: Next,
+) -> Response {
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let verdict = state.access.admit(
+        request.method(),
+        request.headers(),
+        request.uri().query(),
+        now,
+    );
+    match verdict {
+        Ok(()) => next.run(request).await,
+        Err(refusal) => AppError::Refused(refusal).into_response(),
+    }
 }
 
 /// `GET /v1/openapi.json`.
@@ -158,8 +198,79 @@ pub(super) async fn request_schema(State(state): State<AppState>) -> Response {
         .into_response()
 }
 
+/// `GET /healthz`: the process serves (liveness).
 pub(super) async fn healthz() -> Json<serde_json::Value> {
     Json(serde_json::json!({ "status": "ok" }))
+}
+
+/// How long `/readyz` waits for the render pool to run a no-op job.
+const READY_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// `GET /readyz`: 200 when the service takes renders: the render pool runs
+/// a job (its threads are alive and not all held past [`READY_WAIT`]) and the
+/// queue has room; the presets were loaded before the first request. Else
+/// 503, so that a balancer sends the work elsewhere.
+pub(super) async fn readyz(State(state): State<AppState>) -> Response {
+    let pool = tokio::time::timeout(READY_WAIT, on_render_pool(|| ()))
+        .await
+        .is_ok_and(|ran| ran.is_ok());
+    let room = state.has_room();
+    let ready = pool && room;
+    let body = serde_json::json!({
+        "status": if ready { "ready" } else { "not ready" },
+        "render_pool": if pool { "runs jobs" } else { "did not run a job within 1 s" },
+        "queue": if room { "has room" } else { "full" },
+        "presets": state.presets.len(),
+    });
+    let status = if ready {
+        StatusCode::OK
+    } else {
+        StatusCode::SERVICE_UNAVAILABLE
+    };
+    (status, Json(body)).into_response()
+}
+
+/// `GET /v1/presets`: every preset's name, URL and request.
+pub(super) async fn presets(State(state): State<AppState>) -> Json<serde_json::Value> {
+    let list: Vec<serde_json::Value> = state
+        .presets
+        .iter()
+        .map(|(name, preset)| {
+            serde_json::json!({
+                "name": name,
+                "url": format!("/v1/presets/{name}"),
+                "request": preset.request,
+            })
+        })
+        .collect();
+    Json(serde_json::json!({ "presets": list }))
+}
+
+/// How a cache may keep a preset's answer: a year, never revalidated while
+/// fresh (a preset's request is fixed while the service runs; the ETag names
+/// the request and the renderer's version).
+const PRESET_CACHE_CONTROL: &str = "public, max-age=31536000, immutable";
+
+/// `GET /v1/presets/NAME`: the POST of the preset's file (same bytes, ETag,
+/// Accept handling), cacheable for a year.
+pub(super) async fn preset(
+    State(state): State<AppState>,
+    axum::extract::Path(name): axum::extract::Path<String>,
+    headers: HeaderMap,
+) -> Result<Response, AppError> {
+    let deadline = tokio::time::Instant::now() + state.timeout;
+    let preset = state
+        .presets
+        .get(&name)
+        .ok_or_else(|| AppError::NoPreset(name.clone()))?;
+    let mut response = render_request(&state, &headers, &preset.body, deadline).await?;
+    let headers = response.headers_mut();
+    headers.insert(
+        header::CACHE_CONTROL,
+        HeaderValue::from_static(PRESET_CACHE_CONTROL),
+    );
+    headers.insert(header::VARY, HeaderValue::from_static("accept"));
+    Ok(response)
 }
 
 /// The presets of the contract's section 2, with the floor height of each.

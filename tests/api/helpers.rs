@@ -139,3 +139,96 @@ pub async fn saturated() -> (TestApp, Vec<tokio::task::JoinHandle<Reply>>) {
     tokio::time::sleep(std::time::Duration::from_millis(200)).await;
     (app, running)
 }
+
+/// `swatch serve` as a child process on ephemeral ports, its log kept.
+pub struct ServeProcess {
+    pub child: std::process::Child,
+    pub addr: SocketAddr,
+    /// The `--admin-addr`'s bound address, when given.
+    pub admin: Option<SocketAddr>,
+    /// Every log line so far.
+    pub log: std::sync::Arc<std::sync::Mutex<Vec<String>>>,
+}
+
+impl ServeProcess {
+    /// Starts `swatch serve --addr 127.0.0.1:0 ARGS` with `env` and waits for
+    /// its "listening" line.
+    pub fn start(args: &[&str], env: &[(&str, &str)]) -> ServeProcess {
+        use std::io::{BufRead, BufReader};
+        let mut command = std::process::Command::new(env!("CARGO_BIN_EXE_swatch"));
+        command
+            .args(["serve", "--addr", "127.0.0.1:0"])
+            .args(args)
+            .env("RUST_LOG", "info")
+            .env("NO_COLOR", "1")
+            .stderr(std::process::Stdio::piped());
+        for (k, v) in env {
+            command.env(k, v);
+        }
+        let mut child = command.spawn().expect("spawn swatch serve");
+        let stderr = child.stderr.take().expect("stderr");
+        let mut lines = BufReader::new(stderr).lines();
+        let log = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let field = |line: &str, name: &str| -> Option<SocketAddr> {
+            // Text (`addr=...`) or JSON (`"addr":"..."`) log lines.
+            let text = line
+                .split(&format!(" {name}="))
+                .nth(1)
+                .or_else(|| line.split(&format!("\"{name}\":\"")).nth(1))?;
+            text.trim_start_matches('"')
+                .split(|c: char| c.is_whitespace() || c == '"')
+                .next()?
+                .parse()
+                .ok()
+        };
+        let (addr, admin) = loop {
+            let line = lines
+                .next()
+                .expect("a log line before exit")
+                .expect("utf-8");
+            log.lock().expect("log").push(line.clone());
+            if line.contains("swatch listening") {
+                break (
+                    field(&line, "addr").expect("addr"),
+                    field(&line, "admin_addr"),
+                );
+            }
+        };
+        let sink = log.clone();
+        std::thread::spawn(move || {
+            for line in lines.map_while(Result::ok) {
+                sink.lock().expect("log").push(line);
+            }
+        });
+        ServeProcess {
+            child,
+            addr,
+            admin,
+            log,
+        }
+    }
+
+    /// Sends `signal` (`"-HUP"`, `"-TERM"`) to the process.
+    pub fn signal(&self, signal: &str) {
+        let status = std::process::Command::new("kill")
+            .args([signal, &self.child.id().to_string()])
+            .status()
+            .expect("kill");
+        assert!(status.success());
+    }
+
+    /// Stops the process (SIGTERM), waits, and gives its whole log.
+    pub fn stop(mut self) -> String {
+        self.signal("-TERM");
+        let _ = self.child.wait();
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        self.log.lock().expect("log").join("\n")
+    }
+}
+
+impl Drop for ServeProcess {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}

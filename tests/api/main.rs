@@ -1,5 +1,6 @@
 //! The HTTP service, spoken to over real sockets on loopback.
 
+mod access;
 mod errors;
 mod get;
 mod helpers;

@@ -23,7 +23,12 @@ async fn the_served_openapi_document_is_the_committed_one() {
         "/v1/render",
         "/v1/geometry",
         "/healthz",
+        "/readyz",
         "/metrics",
+        "/v1/presets",
+        "/v1/presets/{name}",
+        "/playground.js",
+        "/playground.css",
         "/v1/openapi.json",
         "/v1/schema/request.json",
     ] {
@@ -65,7 +70,7 @@ async fn the_schema_states_the_limits_of_the_server_serving_it() {
 }
 
 #[tokio::test]
-async fn the_playground_is_one_self_contained_page_with_its_hooks() {
+async fn the_playground_is_served_by_the_binary_with_its_hooks() {
     let app = spawn_app(config()).await;
     let page = send(app.addr, "GET", "/", &[], "").await;
     assert_eq!(page.status, 200);
@@ -79,6 +84,9 @@ async fn the_playground_is_one_self_contained_page_with_its_hooks() {
         "{csp}"
     );
     let html = String::from_utf8(page.body.to_vec()).expect("utf-8");
+    let script = send(app.addr, "GET", "/playground.js", &[], "").await;
+    let script = String::from_utf8(script.body.to_vec()).expect("utf-8");
+    let page_and_script = format!("{html}{script}");
     for hook in [
         r#"<img id="preview""#,
         r#"<textarea id="request""#,
@@ -92,10 +100,10 @@ async fn the_playground_is_one_self_contained_page_with_its_hooks() {
         r#"name="material.kd""#,
         "name=\"lights[${i}].intensity\"",
     ] {
-        assert!(html.contains(hook), "no {hook}");
+        assert!(page_and_script.contains(hook), "no {hook}");
     }
     // Nothing from another host: no absolute URL in a src or href.
     for attribute in ["src=\"http", "href=\"http", "src=\"//", "href=\"//"] {
-        assert!(!html.contains(attribute), "{attribute}");
+        assert!(!page_and_script.contains(attribute), "{attribute}");
     }
 }
