@@ -265,14 +265,10 @@ mod tests {
     use super::*;
 
     fn access(api: &[&str], signing: &[&str]) -> Access {
-        let mut args = vec!["swatch".to_owned()];
-        for key in api {
-            args.extend(["--api-key".to_owned(), (*key).to_owned()]);
-        }
-        for key in signing {
-            args.extend(["--signing-key".to_owned(), (*key).to_owned()]);
-        }
-        let config = <ServeConfig as clap::Parser>::parse_from(args);
+        let secrets = |keys: &[&str]| keys.iter().map(|k| Secret::from((*k).to_owned())).collect();
+        let mut config = ServeConfig::defaults();
+        config.api_key = secrets(api);
+        config.signing_key = secrets(signing);
         Access::new(&config).expect("keys")
     }
 

@@ -263,14 +263,8 @@ pub(super) async fn preset(
         .presets
         .get(&name)
         .ok_or_else(|| AppError::NoPreset(name.clone()))?;
-    let mut response = render_request(&state, &headers, &preset.body, deadline).await?;
-    let headers = response.headers_mut();
-    headers.insert(
-        header::CACHE_CONTROL,
-        HeaderValue::from_static(PRESET_CACHE_CONTROL),
-    );
-    headers.insert(header::VARY, HeaderValue::from_static("accept"));
-    Ok(response)
+    let response = render_request(&state, &headers, &preset.body, deadline).await?;
+    Ok(cacheable(response, PRESET_CACHE_CONTROL))
 }
 
 /// The presets of the contract's section 2, with the floor height of each.
@@ -394,16 +388,21 @@ pub(super) async fn render_get(
         });
     }
     let scene = scene_parameter(uri.query().unwrap_or(""))?;
-    let mut response = render_request(&state, &headers, scene.as_bytes(), deadline).await?;
+    let response = render_request(&state, &headers, scene.as_bytes(), deadline).await?;
+    Ok(cacheable(response, GET_CACHE_CONTROL))
+}
+
+/// A GET render's answer as a shared cache may keep it: `cache_control`,
+/// and `Vary: accept`, since without `output.format` the answer depends on
+/// Accept and a cache must key on it too.
+fn cacheable(mut response: Response, cache_control: &'static str) -> Response {
     let headers = response.headers_mut();
     headers.insert(
         header::CACHE_CONTROL,
-        HeaderValue::from_static(GET_CACHE_CONTROL),
+        HeaderValue::from_static(cache_control),
     );
-    // Without `output.format` the answer depends on Accept: a shared cache
-    // must key on it too.
     headers.insert(header::VARY, HeaderValue::from_static("accept"));
-    Ok(response)
+    response
 }
 
 /// The one `scene` parameter of a query string, decoded (`+` and `%20` are

@@ -73,8 +73,11 @@ fn the_docs_name_no_session_and_no_commit() {
     // The contract is the project's as given, not ours to reword.
     for page in pages().iter().filter(|p| !p.ends_with("contract.md")) {
         let body = String::from_utf8(support::read(page)).expect("utf-8");
+        // The browser's `sessionStorage` (where the playground keeps a key) is
+        // the one technical use of the word.
+        let words = body.to_lowercase().replace("sessionstorage", "");
         assert!(
-            !body.to_lowercase().contains("session"),
+            !words.contains("session"),
             "{} speaks of a session",
             page.display()
         );

@@ -12,11 +12,52 @@ use swatch::encode::Format;
 /// threads (measured: ~5 MiB; the slack also covers allocator rounding).
 const BASELINE: u64 = 24 << 20;
 
-/// Peak RSS in bytes of `swatch render request -o out`.
+/// Peak RSS in bytes of `swatch render request -o out`, measured by a fresh
+/// process of this test binary ([`peak_rss_of_one_render`]). Not by this
+/// one: a child started with vfork (as `Command` does) takes its parent's
+/// high-water mark into its own `ru_maxrss` when it execs (Linux records the
+/// old address space's peak), and this process's peak is whatever the tests
+/// running beside this one have held (measured: 311 MB for a 9 MB render).
+fn peak_rss(request: &Path, out: &Path) -> u64 {
+    let exe = std::env::current_exe().expect("the test binary");
+    let output = Command::new(exe)
+        .args(["--exact", "memory::peak_rss_of_one_render", "--ignored"])
+        .args(["--nocapture", "--test-threads=1"])
+        .env(PEAK_OF, format!("{}\n{}", request.display(), out.display()))
+        .output()
+        .expect("run the helper");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    stdout
+        .lines()
+        // The harness may print the test's name on the same line first.
+        .find_map(|line| line.split("peak_rss=").nth(1))
+        .and_then(|n| n.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("the helper printed no peak: {stdout}"))
+}
+
+/// The variable that hands [`peak_rss_of_one_render`] its request and output.
+const PEAK_OF: &str = "SWATCH_TEST_PEAK_RSS_OF";
+
+/// [`peak_rss`]'s fresh process: renders once and prints `peak_rss=BYTES`.
+#[test]
+#[ignore = "a helper that peak_rss runs in a fresh process of this binary"]
+fn peak_rss_of_one_render() {
+    let Ok(paths) = std::env::var(PEAK_OF) else {
+        eprintln!("a helper of peak_rss: {PEAK_OF} names its request and output");
+        return;
+    };
+    let (request, out) = paths.split_once('\n').expect("request and output");
+    println!(
+        "peak_rss={}",
+        wait4_peak_rss(Path::new(request), Path::new(out))
+    );
+}
+
+/// Peak RSS in bytes of `swatch render request -o out`, a child of this process.
 // The child is reaped by `wait4`, which `Child::wait` cannot stand in for
 // (it gives no rusage).
 #[allow(clippy::zombie_processes)]
-fn peak_rss(request: &Path, out: &Path) -> u64 {
+fn wait4_peak_rss(request: &Path, out: &Path) -> u64 {
     let child = Command::new(env!("CARGO_BIN_EXE_swatch"))
         .arg("render")
         .arg(request)
