@@ -79,7 +79,19 @@ enum Command {
     },
 }
 
+/// Stack of each render thread, bytes. The lane kernels are inlined whole
+/// into one dispatch function per instruction set (`#[inline(always)]`), and
+/// without optimisation (`cargo run` without `--release`) that one frame is
+/// past rayon's 2 MiB default: every `"samples": "auto"` render aborted with a
+/// stack overflow (4 MiB sufficed). Optimised builds need far less; the rest
+/// of 8 MiB is address space, not memory.
+const RENDER_STACK_BYTES: usize = 8 << 20;
+
 fn main() -> ExitCode {
+    // Before anything renders; an error means the pool exists already.
+    let _ = rayon::ThreadPoolBuilder::new()
+        .stack_size(RENDER_STACK_BYTES)
+        .build_global();
     let cli = Cli::parse();
     match cli.command {
         None => serve(ServeConfig::parse_from(["swatch"])),

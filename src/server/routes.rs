@@ -123,9 +123,10 @@ const PLAYGROUND_STYLE: &str = include_str!("playground/playground.css");
 
 /// The playground's content security policy: its script, style and
 /// connections are this service's only (no other host, no CDN, nothing
-/// inline), and its images this service's or the previews it fetched.
+/// inline), and its images this service's or the previews it fetched (as
+/// `blob:` URLs of its own, which it may also read back).
 const PLAYGROUND_POLICY: &str = "default-src 'none'; script-src 'self'; style-src 'self'; \
-     connect-src 'self'; img-src 'self' blob: data:; base-uri 'none'; form-action 'none'; \
+     connect-src 'self' blob:; img-src 'self' blob: data:; base-uri 'none'; form-action 'none'; \
      frame-ancestors 'none'";
 
 /// `GET /`: the playground.
