@@ -16,7 +16,9 @@ use crate::geometry::Preset;
 
 pub use canonical::canonical_json;
 pub use error::{Error, ErrorKind};
-pub use wire::{parse, parse_with_limits, request_schema, Limits, RULES_BEYOND_THE_SCHEMA};
+pub use wire::{
+    parse, parse_with_limits, request_schema, rig_names, rigs_json, Limits, RULES_BEYOND_THE_SCHEMA,
+};
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
 pub type Rgb = [f64; 3];

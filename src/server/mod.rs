@@ -167,6 +167,7 @@ pub fn app(state: AppState) -> Router {
         .route("/playground.js", get(routes::playground_script))
         .route("/playground.css", get(routes::playground_style))
         .route("/v1/geometry", get(routes::geometry))
+        .route("/v1/rigs", get(routes::rigs))
         .route("/v1/openapi.json", get(routes::openapi))
         .route("/v1/schema/request.json", get(routes::request_schema))
         .merge(keyed)

@@ -259,6 +259,27 @@ fn render_paths() -> Map<String, Value> {
                 "responses": preset_responses()
             }
         },
+        "/v1/rigs": {
+            "get": {
+                "operationId": "rigs",
+                ACCESS: "public",
+                "summary": "The lighting rigs a request may name as its lights",
+                "responses": { "200": json_body("each rig's name and lights, as a request writes them", json!({
+                    "type": "object",
+                    "properties": {
+                        "rigs": { "type": "array", "items": {
+                            "type": "object",
+                            "properties": {
+                                "name": { "enum": crate::scene::rig_names().collect::<Vec<_>>() },
+                                "lights": { "type": "array", "items": reference("Light") }
+                            },
+                            "required": ["name", "lights"]
+                        } }
+                    },
+                    "required": ["rigs"]
+                })) }
+            }
+        },
         "/v1/geometry": {
             "get": {
                 "operationId": "geometry",

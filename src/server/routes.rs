@@ -273,6 +273,11 @@ pub(super) async fn geometry() -> Json<serde_json::Value> {
     Json(scene::presets_json())
 }
 
+/// The lighting rigs of contract 7.2, each with its lights as request JSON.
+pub(super) async fn rigs() -> Json<serde_json::Value> {
+    Json(scene::rigs_json())
+}
+
 pub(super) async fn not_found(uri: Uri) -> AppError {
     AppError::NotFound(uri.path().to_owned())
 }

@@ -8,6 +8,7 @@ mod load;
 mod metrics;
 mod openapi;
 mod render;
+mod rigs;
 mod shutdown;
 mod slow;
 #[path = "../it/support.rs"]

@@ -16,6 +16,7 @@ mod docs;
 mod memory;
 mod reference;
 mod render_many;
+mod rigs;
 mod scenes;
 mod schema;
 mod shadows;

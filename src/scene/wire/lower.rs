@@ -5,11 +5,12 @@ use glam::DVec3;
 
 use super::checks::{colour_in, direction, join, non_negative, vector};
 use super::defaults::*;
+use super::rigs::{rig_lights, rig_names};
 use super::Limits;
 use super::{
     LightKind, WireBackground, WireCamera, WireColour, WireCompression, WireFloor, WireFormat,
-    WireLayer, WireLight, WireMaterial, WireOutput, WirePrecision, WirePreset, WireRequest,
-    WireSamples, WireSpace, WireWhole,
+    WireLayer, WireLight, WireLights, WireMaterial, WireOutput, WirePrecision, WirePreset,
+    WireRequest, WireSamples, WireSpace, WireWhole,
 };
 use crate::encode::{Bits, Compression, ExrOptions, Format, Layers, PngOptions, Precision, Space};
 use crate::geometry::Preset;
@@ -431,8 +432,24 @@ impl WireRequest {
     }
 
     fn lights(&self, limits: &Limits) -> Result<Vec<Light>, Error> {
-        let Some(list) = &self.lights else {
-            return Ok(default_lights());
+        let rig;
+        let list = match &self.lights {
+            None => return Ok(default_lights()),
+            Some(WireLights::List(list)) => list,
+            Some(WireLights::Rig(name)) if name == "default" => return Ok(default_lights()),
+            Some(WireLights::Rig(name)) => {
+                rig = rig_lights(name).ok_or_else(|| {
+                    let names: Vec<&str> = rig_names().collect();
+                    Error::invalid(
+                        "lights",
+                        format!(
+                            "no rig {name:?}: one of {}, or a list of lights",
+                            names.join(", ")
+                        ),
+                    )
+                })?;
+                &rig
+            }
         };
         if list.len() > limits.max_lights {
             return Err(Error::invalid(

@@ -13,6 +13,7 @@
 mod checks;
 mod defaults;
 mod lower;
+mod rigs;
 mod schema;
 
 use schemars::JsonSchema;
@@ -23,6 +24,7 @@ use super::hex::decode_hex;
 use super::{Error, ErrorKind, Scene};
 use crate::colour::{KELVIN_RANGE, KELVIN_SCALE_RANGE};
 
+pub use rigs::{rig_names, rigs_json};
 pub use schema::{request_schema, RULES_BEYOND_THE_SCHEMA};
 
 /// Size bounds a request must keep; the service sets them from its configuration.
@@ -97,9 +99,8 @@ struct WireRequest {
     #[schemars(with = "Option<schema::Intensity>")]
     ambient: Option<WireColour>,
     material: Option<WireMaterial>,
-    /// `[]` is valid: ambient only.
-    #[schemars(extend("x-swatch-limit" = "max_lights"))]
-    lights: Option<Vec<WireLight>>,
+    /// A list (`[]` is valid: ambient only) or a rig's name (contract 7.2).
+    lights: Option<WireLights>,
     background: Option<WireBackground>,
     /// Each light's term times its visibility (contract 6.1).
     shadows: Option<bool>,
@@ -111,6 +112,12 @@ struct WireRequest {
 #[schemars(rename = "FloorMaterial")]
 struct WireFloorObject {
     material: Option<WireMaterial>,
+}
+
+/// `lights`: a list of lights, or the name of a rig (contract 7.2).
+enum WireLights {
+    List(Vec<WireLight>),
+    Rig(String),
 }
 
 /// `floor`: `true`/`false` or `{ "material": ... }`.
@@ -351,6 +358,26 @@ impl<'de> Deserialize<'de> for WireFloor {
             fn visit_map<A: MapAccess<'de>>(self, map: A) -> Result<WireFloor, A::Error> {
                 WireFloorObject::deserialize(de::value::MapAccessDeserializer::new(map))
                     .map(WireFloor::Object)
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+impl<'de> Deserialize<'de> for WireLights {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = WireLights;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a list of lights, or a rig's name (\"studio\", ...)")
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<WireLights, E> {
+                Ok(WireLights::Rig(v.to_owned()))
+            }
+            fn visit_seq<A: SeqAccess<'de>>(self, seq: A) -> Result<WireLights, A::Error> {
+                Vec::<WireLight>::deserialize(de::value::SeqAccessDeserializer::new(seq))
+                    .map(WireLights::List)
             }
         }
         d.deserialize_any(V)

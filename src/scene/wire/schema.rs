@@ -285,6 +285,23 @@ schema_from!(
     })
 );
 
+impl JsonSchema for super::WireLights {
+    fn schema_name() -> Cow<'static, str> {
+        Cow::Borrowed("Lights")
+    }
+    fn json_schema(generator: &mut SchemaGenerator) -> Schema {
+        let light = generator.subschema_for::<super::WireLight>();
+        let rigs: Vec<&str> = super::rig_names().collect();
+        json_schema!({
+            "description": "a list of lights ([] is valid: ambient only), or the name of a lighting rig (contract 7.2; GET /v1/rigs lists each one's lights)",
+            "oneOf": [
+                { "type": "array", "items": light, LIMIT_KEY: "max_lights" },
+                { "enum": rigs }
+            ]
+        })
+    }
+}
+
 impl JsonSchema for WireFloor {
     fn schema_name() -> Cow<'static, str> {
         Cow::Borrowed("Floor")
