@@ -5,8 +5,8 @@ hand (a report, not a test: loopback timing is noise-bound):
     tools/key-timing.py target/release/swatch [--rounds 20000]
 
 Starts the service with one 32-character key and sends, alternating on one
-kept-alive connection, POST /v1/render (answered 401 before the body is read)
-with: a wrong key differing only in its last character, one differing in its
+kept-alive connection, GET /v1/render?scene={} (answered 401 before any
+render) with: a wrong key differing only in its last character, one differing in its
 first, one of another length, and no key. Prints each class's median and
 interquartile range in microseconds, and the medians' largest difference.
 """
@@ -42,11 +42,11 @@ def main():
         times = {name: [] for name in CLASSES}
         for round_ in range(args.rounds):
             for name, key in CLASSES.items():
-                headers = {"Content-Type": "application/json", "Content-Length": "2"}
+                headers = {}
                 if key is not None:
                     headers["Authorization"] = "Bearer " + key
                 start = time.perf_counter_ns()
-                conn.request("POST", "/v1/render", body=b"{}", headers=headers)
+                conn.request("GET", "/v1/render?scene=%7B%7D", headers=headers)
                 reply = conn.getresponse()
                 reply.read()
                 elapsed = time.perf_counter_ns() - start
