@@ -5,7 +5,8 @@ Usage: playground_test.py BASE_URL [SCREENSHOT.png]
 Checks what a person relies on and what outside tools hook into: the page
 loads with no console error and no request to any other host; the preview is
 exactly the POST of #request's JSON; moving material.ns changes the image;
-editing #request re-renders; an invalid value shows its path in #error and
+editing #request re-renders; a lighting rig by name renders as its lights
+written out; an invalid value shows its path in #error and
 next to its control; the page fits 360 px without horizontal scrolling; the
 keyboard orbits the camera; #curl holds a command for the same request.
 """
@@ -139,6 +140,20 @@ def main():
         assert page.locator(f'[name="lights[{count}].cutoff_deg"]').count() == 1
         print("light added, made a spot with a cone control")
 
+        # A rig by name, then "custom": its lights written out, the same image.
+        page.wait_for_selector('#c-rig option[value="studio"]', state="attached", timeout=15000)
+        page.select_option("#c-rig", "studio")
+        src = wait_for_new_image(page, src)
+        assert json.loads(page.input_value("#request"))["lights"] == "studio"
+        by_name, body = shown_image(page)
+        assert by_name == post(body), "the rig's preview is not the POST of #request"
+        page.select_option("#c-rig", "")
+        src = wait_for_new_image(page, src)
+        written = json.loads(page.input_value("#request"))["lights"]
+        assert isinstance(written, list) and len(written) == 3, written
+        assert shown_image(page)[0] == by_name, "studio written out renders differently"
+        print("rig selector: studio by name and written out, the same image")
+
         # curl: the same request.
         page.click("#show-curl")
         curl = page.text_content("#curl")
@@ -148,12 +163,15 @@ def main():
         print("#curl renders the same bytes")
 
         if SCREENSHOT:
-            # A fresh page with the shadows toggle on, for the README.
+            # A fresh page with shadows on and the studio rig, for the README.
             shot = browser.new_page(viewport={"width": 1100, "height": 700})
             shot.goto(BASE + "/")
             first = wait_for_new_image(shot, "")
             shot.check('[name="shadows"]')
-            wait_for_new_image(shot, first)
+            second = wait_for_new_image(shot, first)
+            shot.wait_for_selector('#c-rig option[value="studio"]', state="attached", timeout=15000)
+            shot.select_option("#c-rig", "studio")
+            wait_for_new_image(shot, second)
             shot.screenshot(path=SCREENSHOT)
 
         # 360 px wide: no horizontal scrolling, every control reachable.

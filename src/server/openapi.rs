@@ -123,6 +123,17 @@ fn preset_list_responses() -> Value {
     responses
 }
 
+/// `document` as a server with these presets serves it: the preset route's
+/// `name` is one of them (so a client, or a fuzzer, knows the names).
+pub(super) fn name_presets<'a>(document: &mut Value, names: impl Iterator<Item = &'a String>) {
+    let names: Vec<&String> = names.collect();
+    if names.is_empty() {
+        return;
+    }
+    let name = &mut document["paths"]["/v1/presets/{name}"]["get"]["parameters"][0];
+    name["schema"]["enum"] = json!(names);
+}
+
 /// The OpenAPI 3.1 document for a server with `limits`.
 pub fn document(limits: &Limits) -> Value {
     let (request, definitions) = request_schema(limits, Some(COMPONENTS));

@@ -184,7 +184,9 @@ pub(super) async fn require_key(
 
 /// `GET /v1/openapi.json`.
 pub(super) async fn openapi(State(state): State<AppState>) -> Json<serde_json::Value> {
-    Json(super::openapi::document(&state.limits))
+    let mut document = super::openapi::document(&state.limits);
+    super::openapi::name_presets(&mut document, state.presets.keys());
+    Json(document)
 }
 
 /// `GET /v1/schema/request.json`.

@@ -349,6 +349,12 @@ async fn a_preset_answers_as_the_post_of_its_file() {
         .await;
         assert_eq!(again.status, 304);
     }
+    // The served document names them (docs/openapi.json, without presets, does not).
+    let document = send(app.addr, "GET", "/v1/openapi.json", &[], "")
+        .await
+        .json();
+    let name = &document["paths"]["/v1/presets/{name}"]["get"]["parameters"][0];
+    assert_eq!(name["schema"]["enum"], serde_json::json!(["glossy", "red"]));
     let missing = send(app.addr, "GET", "/v1/presets/blue", &[], "").await;
     assert_eq!(missing.status, 404);
     assert!(missing.json()["error"]

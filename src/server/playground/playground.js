@@ -49,6 +49,7 @@ function lightRow(i, light) {
 
 // Controls from the state (after an edit of the textarea, or a light added).
 function syncControls() {
+  $("c-rig").value = typeof state.lights === "string" ? state.lights : "";
   const list = $("light-list"); list.innerHTML = "";
   (Array.isArray(state.lights) ? state.lights : []).forEach((l, i) => list.appendChild(lightRow(i, l || {})));
   for (const el of document.querySelectorAll("#controls [name]")) {
@@ -221,6 +222,25 @@ $("controls").addEventListener("input", (e) => { if (e.target.name) readControl(
 $("controls").addEventListener("click", (e) => {
   const i = e.target.dataset && e.target.dataset.remove;
   if (i !== undefined) { state.lights.splice(Number(i), 1); syncControls(); changed(); }
+});
+// Lighting rigs (contract 7.2): the names and lights come from /v1/rigs. A
+// rig replaces the list by its name; "custom" writes the rig's lights out,
+// to be edited one by one.
+let rigs = {};
+fetch("/v1/rigs").then((r) => r.json()).then((listing) => {
+  for (const rig of listing.rigs) {
+    rigs[rig.name] = rig.lights;
+    const option = document.createElement("option");
+    option.value = option.textContent = rig.name;
+    $("c-rig").appendChild(option);
+  }
+  syncControls();
+}).catch(() => {});
+$("c-rig").addEventListener("change", (e) => {
+  const name = e.target.value;
+  if (name) state.lights = name;
+  else state.lights = JSON.parse(JSON.stringify(rigs[state.lights] || rigs.default || []));
+  syncControls(); changed();
 });
 $("add-light").addEventListener("click", () => {
   if (!Array.isArray(state.lights)) state.lights = [];
