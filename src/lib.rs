@@ -18,11 +18,12 @@
 //!                                 (HTTP: routes, negotiation of the answer's
 //!                                  Encoding, limits, metrics, the async runtime)
 //! config   -> scene               (limits and addresses, flags and SWATCH_* env)
-//! job      -> scene, render, encode
+//! job      -> scene, render, encode, film
 //!                                 (scene + Encoding to file bytes, for CLI and
 //!                                  server: their one door to the renderer; a PNG
 //!                                  streams rows into its samples, an EXR and an
-//!                                  adaptive PNG render by bands)
+//!                                  adaptive PNG render by bands; turntables'
+//!                                  frames, contact sheets' cells)
 //! render   -> scene, geometry, film, colour, lanes
 //!                                 (camera, the lighting model once as a lane
 //!                                  kernel, the row schedule, adaptive sampling)
@@ -54,6 +55,7 @@
 //! tower_http                     -> server
 //! hmac, subtle, base64           -> server/access.rs
 //! serde, serde_path_to_error     -> scene/wire, server/error.rs
+//! json_patch                     -> scene/wire/sheet.rs
 //! schemars                       -> scene/wire, server
 //! clap                           -> main.rs, config
 //! exr, png, fdeflate, miniz_oxide, half, crc32fast

@@ -1,4 +1,5 @@
-//! The `swatch` binary: `swatch serve` (the default) and `swatch render`.
+//! The `swatch` binary: `swatch serve` (the default), `swatch render`,
+//! `swatch sheet` and the tools around them.
 
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
@@ -31,6 +32,17 @@ enum Command {
         request: PathBuf,
         /// The output file; its extension (.png or .exr) picks the format unless
         /// the request's `output.format` names one.
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Render a contact sheet (contract 7.3) to a file: the cells of a
+    /// sheet request (`base` and `cells` merge patches, or `sweep`) in one
+    /// image.
+    Sheet {
+        /// The sheet request JSON file, or `-` for standard input.
+        sheet: PathBuf,
+        /// The output file; its extension (.png or .exr) picks the format
+        /// unless the base's `output.format` names one.
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -125,17 +137,8 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Some(Command::Render { request, output }) => match render(&request, &output) {
-            Ok(()) => ExitCode::SUCCESS,
-            Err(Failure::Invalid(message)) => {
-                eprintln!("swatch: invalid request: {message}");
-                ExitCode::from(2)
-            }
-            Err(Failure::Other(e)) => {
-                eprintln!("swatch: {e:#}");
-                ExitCode::FAILURE
-            }
-        },
+        Some(Command::Render { request, output }) => finish(render(&request, &output)),
+        Some(Command::Sheet { sheet, output }) => finish(render_sheet(&sheet, &output)),
     }
 }
 
@@ -191,8 +194,25 @@ impl From<anyhow::Error> for Failure {
     }
 }
 
-fn render(request: &Path, output: &Path) -> Result<(), Failure> {
-    let body = if request == Path::new("-") {
+/// The exit code of a render: 2 for an invalid request, 1 for any other
+/// failure.
+fn finish(result: Result<(), Failure>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure::Invalid(message)) => {
+            eprintln!("swatch: invalid request: {message}");
+            ExitCode::from(2)
+        }
+        Err(Failure::Other(e)) => {
+            eprintln!("swatch: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// A request file's bytes, or standard input's for `-`.
+fn read_request(request: &Path) -> Result<Vec<u8>, Failure> {
+    Ok(if request == Path::new("-") {
         let mut body = Vec::new();
         std::io::stdin()
             .read_to_end(&mut body)
@@ -200,17 +220,44 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
         body
     } else {
         std::fs::read(request).with_context(|| format!("reading {}", request.display()))?
-    };
-    let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
-    let format = cli_format(scene.output.format, output)?;
-    let encoding = scene.output.encoding(format).ok_or_else(|| {
+    })
+}
+
+/// The encoding of `output` for a request's `output`: the extension rule.
+fn file_encoding(
+    scene_output: &swatch::scene::Output,
+    output: &Path,
+) -> Result<swatch::encode::Encoding, Failure> {
+    let format = cli_format(scene_output.format, output)?;
+    scene_output.encoding(format).ok_or_else(|| {
         Failure::Invalid(format!(
             "output.space: {} has no {} form: name the file .{} or pick another space",
-            scene.output.space.name(),
+            scene_output.space.name(),
             format.name(),
-            scene.output.space.first_format().name()
+            scene_output.space.first_format().name()
         ))
-    })?;
+    })
+}
+
+fn render_sheet(request: &Path, output: &Path) -> Result<(), Failure> {
+    let body = read_request(request)?;
+    let sheet = swatch::scene::parse_sheet(&body, &swatch::scene::Limits::default())
+        .map_err(|e| Failure::Invalid(e.to_string()))?;
+    let encoding = file_encoding(&sheet.first().output, output)?;
+    let rendered = swatch::job::run_sheet(&sheet, &encoding, &swatch::job::Options::default())
+        .map_err(|e| Failure::Other(e.into()))?;
+    swatch::batch::write_atomically(output, &rendered.bytes)
+        .with_context(|| format!("writing {}", output.display()))?;
+    Ok(())
+}
+
+fn render(request: &Path, output: &Path) -> Result<(), Failure> {
+    let body = read_request(request)?;
+    let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
+    let encoding = file_encoding(&scene.output, output)?;
+    scene
+        .check_encoding(&encoding)
+        .map_err(|e| Failure::Invalid(e.to_string()))?;
     let rendered = swatch::job::run(&scene, &encoding, &swatch::job::Options::default())
         .map_err(|e| Failure::Other(e.into()))?;
     swatch::batch::write_atomically(output, &rendered.bytes)

@@ -8,7 +8,7 @@
 use glam::DVec3;
 use serde_json::{json, Value};
 
-use super::{Attenuation, Camera, Light, Material, Refinement, Samples, Scene};
+use super::{Attenuation, Camera, Light, Material, Refinement, Samples, Scene, Sheet, Turntable};
 use crate::encode::{
     Bits, Compression, Encoding, ExrOptions, ExrSpace, Layers, PngOptions, PngSpace, Precision,
 };
@@ -20,6 +20,37 @@ use crate::encode::{
 /// as the same f64. Every struct is destructured without `..`, so a new field
 /// cannot be left out of the key without a compile error.
 pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
+    canonical_value(scene, encoding).to_string()
+}
+
+/// A contact sheet's canonical text: its layout and background, each cell's
+/// canonical request (as [`canonical_json`] writes it, without the encoding
+/// every cell shares) in order, and the encoding once.
+pub fn canonical_sheet_json(sheet: &Sheet, encoding: &Encoding) -> String {
+    let Sheet {
+        cells,
+        columns,
+        gap,
+        background,
+    } = sheet;
+    let cells: Vec<Value> = cells
+        .iter()
+        .map(|cell| {
+            let mut value = canonical_value(cell, encoding);
+            if let Some(object) = value.as_object_mut() {
+                object.remove("encoding");
+            }
+            value
+        })
+        .collect();
+    json!({
+        "sheet": { "columns": columns, "gap": gap, "background": background, "cells": cells },
+        "encoding": encoding_json(encoding),
+    })
+    .to_string()
+}
+
+fn canonical_value(scene: &Scene, encoding: &Encoding) -> Value {
     let Scene {
         geometry,
         floor,
@@ -35,8 +66,9 @@ pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
         // Resolved into `encoding`: the format the request named is one way
         // to reach the same answer as the one negotiation picked.
         output: _,
+        turntable,
     } = scene;
-    let canonical: Value = json!({
+    let mut canonical: Value = json!({
         "geometry": geometry.name(),
         "floor": floor.as_ref().map(material),
         "width": width,
@@ -50,7 +82,21 @@ pub fn canonical_json(scene: &Scene, encoding: &Encoding) -> String {
         "shadows": shadows,
         "encoding": encoding_json(encoding),
     });
-    canonical.to_string()
+    // Only a turntable has the key, so every still keeps the key (and the
+    // ETag) it always had.
+    if let (Some(t), Some(object)) = (turntable, canonical.as_object_mut()) {
+        let Turntable {
+            frames,
+            fps,
+            target,
+            axis,
+        } = t;
+        object.insert(
+            "turntable".to_owned(),
+            json!({ "frames": frames, "fps": fps, "target": v3(*target), "axis": v3(*axis) }),
+        );
+    }
+    canonical
 }
 
 fn v3(v: DVec3) -> Value {

@@ -14,10 +14,11 @@ use glam::DVec3;
 use crate::encode::{Encoding, ExrOptions, Format, PngOptions, Space};
 use crate::geometry::Preset;
 
-pub use canonical::canonical_json;
+pub use canonical::{canonical_json, canonical_sheet_json};
 pub use error::{Error, ErrorKind};
 pub use wire::{
-    parse, parse_with_limits, request_schema, rig_names, rigs_json, Limits, RULES_BEYOND_THE_SCHEMA,
+    parse, parse_sheet, parse_with_limits, request_schema, rig_names, rigs_json, sheet_schema,
+    Limits, MAX_CELLS, RULES_BEYOND_THE_SCHEMA,
 };
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
@@ -227,6 +228,180 @@ pub struct Scene {
     pub shadows: bool,
     /// Encoding choices.
     pub output: Output,
+    /// `output.frames`: the camera's orbit of an animated PNG (contract 7.4).
+    pub turntable: Option<Turntable>,
+}
+
+/// An animated PNG whose frames orbit the camera (contract 7.4): frame `k`
+/// is the still with `camera.position` rotated about the axis through
+/// `camera.target` along `camera.up` by `k * 360 / frames` degrees,
+/// counter-clockwise seen from the tip of `up`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Turntable {
+    /// Frames, in [2, 360].
+    pub frames: u32,
+    /// Frames per second (each frame shows for `1 / fps` s), in [1, 60].
+    pub fps: u32,
+    /// The orbit's centre, `camera.target`, world units.
+    pub target: DVec3,
+    /// The orbit's unit axis: `camera.up`, normalised as the camera's
+    /// lowering normalises it (so a frame's camera is the one the request
+    /// with that frame's position would get, bit for bit).
+    pub axis: DVec3,
+}
+
+impl Turntable {
+    /// The camera position of frame `k` (`k < frames`) for the still's
+    /// `position`: Rodrigues' rotation of `v = position - target` about the
+    /// unit `axis` by `θ = k * 360 / frames` degrees,
+    /// `v cos θ + (axis × v) sin θ + axis (axis · v)(1 − cos θ)`, plus
+    /// `target`. Frame 0 is `position` itself (not `target + v`, which may
+    /// differ in the last bit), and quarter turns use exact sines and
+    /// cosines (f64's `cos(π/2)` is 6e-17, not 0).
+    pub fn position(&self, position: DVec3, k: u32) -> DVec3 {
+        if k % self.frames == 0 {
+            return position;
+        }
+        let (sin, cos) = sin_cos_degrees(f64::from(k) * 360.0 / f64::from(self.frames));
+        let v = position - self.target;
+        let axis = self.axis;
+        self.target + v * cos + axis.cross(v) * sin + axis * (axis.dot(v) * (1.0 - cos))
+    }
+}
+
+/// `(sin, cos)` of an angle in degrees, exact at multiples of 90.
+fn sin_cos_degrees(degrees: f64) -> (f64, f64) {
+    let turn = degrees.rem_euclid(360.0);
+    if turn == 0.0 {
+        (0.0, 1.0)
+    } else if turn == 90.0 {
+        (1.0, 0.0)
+    } else if turn == 180.0 {
+        (0.0, -1.0)
+    } else if turn == 270.0 {
+        (-1.0, 0.0)
+    } else {
+        turn.to_radians().sin_cos()
+    }
+}
+
+impl Camera {
+    /// The camera at `position` looking at `target` with `up` (unit) as
+    /// contract section 3 builds it: `f = normalize(target − position)`,
+    /// `r = normalize(f × up)`, `u = r × f`; `None` when there is no view
+    /// direction or `up` is parallel to it (`|f × up| < 1e-6`: near 0 the
+    /// right vector is noise).
+    pub fn looking_at(position: DVec3, target: DVec3, up: DVec3, tan_half_fov: f64) -> Option<Camera> {
+        let to_target = target - position;
+        if to_target.length() < 1e-9 * position.length().max(1.0) {
+            return None;
+        }
+        let forward = to_target.normalize();
+        let side = forward.cross(up);
+        if side.length() < 1e-6 {
+            return None;
+        }
+        let right = side.normalize();
+        Some(Camera {
+            position,
+            forward,
+            right,
+            up: right.cross(forward),
+            tan_half_fov,
+        })
+    }
+}
+
+impl Scene {
+    /// Frame `k` of a turntable: this scene with the camera at the frame's
+    /// position and no turntable; the scene itself for a still. The parser
+    /// checked every frame's camera, so the fallback to the still's camera
+    /// is never taken.
+    pub fn frame(&self, k: u32) -> Scene {
+        let mut frame = self.clone();
+        frame.turntable = None;
+        if let Some(turntable) = &self.turntable {
+            let position = turntable.position(self.camera.position, k);
+            if let Some(camera) = Camera::looking_at(
+                position,
+                turntable.target,
+                turntable.axis,
+                self.camera.tan_half_fov,
+            ) {
+                frame.camera = camera;
+            }
+        }
+        frame
+    }
+
+    /// Refuses an answer the request cannot have: a turntable is an
+    /// animated PNG, so `output.frames` with an EXR answer is invalid
+    /// (contract 7.4).
+    pub fn check_encoding(&self, encoding: &Encoding) -> Result<(), Error> {
+        match (self.turntable, encoding) {
+            (Some(_), Encoding::Exr(_)) => Err(Error::invalid(
+                "output.frames",
+                "a turntable is an animated PNG: an EXR answer has no frames",
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// Images this request renders: its frames, or 1.
+    pub fn images(&self) -> u32 {
+        self.turntable.map_or(1, |t| t.frames)
+    }
+}
+
+/// A validated contact sheet (contract 7.3): cells of one size and output,
+/// laid out row by row from the top-left, `gap` pixels apart.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sheet {
+    /// The cells' requests, 1 to [`MAX_CELLS`], every one of the same width,
+    /// height and output, none a turntable.
+    pub cells: Vec<Scene>,
+    /// Cells per row, in [1, 64].
+    pub columns: u32,
+    /// Pixels between neighbouring cells, in [0, 256].
+    pub gap: u32,
+    /// The gaps' linear RGBA, straight alpha in [0, 1].
+    pub background: [f64; 4],
+}
+
+impl Sheet {
+    /// Rows of cells: `ceil(cells / columns)`.
+    pub fn rows(&self) -> u32 {
+        (self.cells.len() as u32).div_ceil(self.columns)
+    }
+
+    /// The first cell, whose width, height and output every cell shares.
+    pub fn first(&self) -> &Scene {
+        &self.cells[0]
+    }
+
+    /// The sheet's width in pixels: `columns` cells and the gaps between them.
+    pub fn width(&self) -> u64 {
+        let columns = u64::from(self.columns);
+        columns * u64::from(self.first().width) + (columns - 1) * u64::from(self.gap)
+    }
+
+    /// The sheet's height in pixels.
+    pub fn height(&self) -> u64 {
+        let rows = u64::from(self.rows());
+        rows * u64::from(self.first().height) + (rows - 1) * u64::from(self.gap)
+    }
+
+    /// The `Sheet-Layout` header's value: `columns=C; rows=R; cell=WxH; gap=G`.
+    pub fn layout(&self) -> String {
+        format!(
+            "columns={}; rows={}; cell={}x{}; gap={}",
+            self.columns,
+            self.rows(),
+            self.first().width,
+            self.first().height,
+            self.gap
+        )
+    }
 }
 
 /// The presets a request's `geometry` may name, each with its definition and

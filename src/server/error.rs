@@ -88,6 +88,7 @@ impl From<JobError> for AppError {
         match e {
             JobError::Cancelled(_) => AppError::Timeout { ms: None },
             e @ JobError::Encode(_) => AppError::Internal(e.into()),
+            JobError::Refused(e) => e.into(),
         }
     }
 }

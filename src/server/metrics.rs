@@ -24,11 +24,13 @@ pub struct RequestLabels {
     pub status: u16,
 }
 
-/// `swatch_render_duration_seconds`'s label.
+/// `swatch_render_duration_seconds`'s labels.
 #[derive(Clone, Debug, Hash, PartialEq, Eq, EncodeLabelSet)]
-pub struct FormatLabels {
+pub struct RenderLabels {
     /// `png` or `exr`.
     pub format: String,
+    /// The route template that rendered (`/v1/render`, `/v1/sheet`).
+    pub route: String,
 }
 
 type IntGauge = Gauge<i64, AtomicI64>;
@@ -46,7 +48,7 @@ pub struct Metrics {
     /// Requests answered, by route template and status.
     pub requests: Family<RequestLabels, Counter>,
     /// Render plus encode time of each render answered 200, seconds.
-    pub render_seconds: Family<FormatLabels, Histogram, fn() -> Histogram>,
+    pub render_seconds: Family<RenderLabels, Histogram, fn() -> Histogram>,
     /// Renders holding a render slot.
     pub in_flight: IntGauge,
     /// Render requests admitted and waiting for memory or a slot.
@@ -64,7 +66,7 @@ impl Metrics {
         let mut registry = Registry::default();
         let requests = Family::<RequestLabels, Counter>::default();
         let render_seconds =
-            Family::<FormatLabels, Histogram, fn() -> Histogram>::new_with_constructor(
+            Family::<RenderLabels, Histogram, fn() -> Histogram>::new_with_constructor(
                 render_buckets,
             );
         let (in_flight, waiting, memory_reserved) = Default::default();

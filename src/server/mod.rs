@@ -155,6 +155,7 @@ pub fn app(state: AppState) -> Router {
     let require_key = || axum::middleware::from_fn_with_state(state.clone(), routes::require_key);
     let keyed = Router::new()
         .route("/v1/render", post(routes::render).get(routes::render_get))
+        .route("/v1/sheet", post(routes::sheet).get(routes::sheet_get))
         .route_layer(require_key());
     let mut presets = Router::new()
         .route("/v1/presets", get(routes::presets))

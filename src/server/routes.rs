@@ -12,12 +12,11 @@ use axum::response::{IntoResponse, Response};
 use axum::Json;
 
 use super::error::AppError;
-use super::metrics::{FormatLabels, GaugeGuard, RequestLabels};
+use super::metrics::{GaugeGuard, RenderLabels, RequestLabels};
 use super::negotiate;
 use super::AppState;
-use crate::encode::Encoding;
 use crate::job;
-use crate::scene::{self, Scene};
+use crate::scene;
 
 /// Sets the render's cancel flag when dropped (harmless once it has finished).
 struct CancelOnDrop(Arc<AtomicBool>);
@@ -341,13 +340,6 @@ async fn read_body(headers: &HeaderMap, body: Body, limit: usize) -> Result<Byte
     })
 }
 
-/// A strong validator: the same canonical request (validated scene, resolved
-/// encoding, renderer version) always renders to the same bytes.
-fn etag(scene: &Scene, encoding: &Encoding) -> Result<HeaderValue, AppError> {
-    let hash = job::request_hash(scene, encoding);
-    HeaderValue::from_str(&format!("\"{hash}\"")).map_err(|e| AppError::Internal(e.into()))
-}
-
 fn if_none_match(headers: &HeaderMap, tag: &str) -> bool {
     headers
         .get_all(header::IF_NONE_MATCH)
@@ -395,7 +387,7 @@ pub(super) async fn render_get(
             limit: MAX_URI_BYTES,
         });
     }
-    let scene = scene_parameter(uri.query().unwrap_or(""))?;
+    let scene = query_parameter(uri.query().unwrap_or(""), "scene", "/v1/render")?;
     let response = render_request(&state, &headers, scene.as_bytes(), deadline).await?;
     Ok(cacheable(response, GET_CACHE_CONTROL))
 }
@@ -413,19 +405,19 @@ fn cacheable(mut response: Response, cache_control: &'static str) -> Response {
     response
 }
 
-/// The one `scene` parameter of a query string, decoded (`+` and `%20` are
+/// The one `name` parameter of a query string, decoded (`+` and `%20` are
 /// both a space, as browsers and `URLSearchParams` write them); other
 /// parameters (a cache-buster) are ignored.
-fn scene_parameter(query: &str) -> Result<String, AppError> {
-    let mut scenes = form_urlencoded::parse(query.as_bytes())
-        .filter(|(name, _)| name == "scene")
+fn query_parameter(query: &str, name: &str, route: &str) -> Result<String, AppError> {
+    let mut values = form_urlencoded::parse(query.as_bytes())
+        .filter(|(n, _)| n == name)
         .map(|(_, value)| value.into_owned());
-    let usage = "GET /v1/render takes the request JSON, URL-encoded, as ?scene=...";
-    match (scenes.next(), scenes.next()) {
-        (Some(scene), None) => Ok(scene),
-        (None, _) => Err(AppError::BadQuery(format!("no scene parameter: {usage}"))),
+    let usage = format!("GET {route} takes the request JSON, URL-encoded, as ?{name}=...");
+    match (values.next(), values.next()) {
+        (Some(value), None) => Ok(value),
+        (None, _) => Err(AppError::BadQuery(format!("no {name} parameter: {usage}"))),
         (Some(_), Some(_)) => Err(AppError::BadQuery(format!(
-            "more than one scene parameter: {usage}"
+            "more than one {name} parameter: {usage}"
         ))),
     }
 }
@@ -440,41 +432,158 @@ async fn render_request(
     let scene = scene::parse_with_limits(body, &state.limits)?;
     let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
     let encoding = negotiate::encoding(&scene.output, accept).map_err(AppError::NotAcceptable)?;
-    let tag = etag(&scene, &encoding)?;
-    if if_none_match(headers, tag.to_str().unwrap_or_default()) {
-        return Ok((StatusCode::NOT_MODIFIED, [(header::ETAG, tag)]).into_response());
-    }
-    let pixels = u64::from(scene.width) * u64::from(scene.height);
-    let format = encoding.format().name();
-    let (rendered, file) = run_job(state, scene, encoding, deadline).await?;
-    state
-        .metrics
-        .render_seconds
-        .get_or_create(&FormatLabels {
-            format: format.to_owned(),
-        })
-        .observe((rendered.render_time + rendered.encode_time).as_secs_f64());
-    let stats = RenderStats {
-        pixels,
-        render_ms: rendered.render_time.as_secs_f64() * 1e3,
-        encode_ms: rendered.encode_time.as_secs_f64() * 1e3,
+    scene.check_encoding(&encoding)?;
+    let answer = Answer {
+        tag: job::request_hash(&scene, &encoding),
+        estimate: job::estimated_peak_bytes(&scene, &encoding),
+        pixels: u64::from(scene.width) * u64::from(scene.height) * u64::from(scene.images()),
+        format: encoding.format().name(),
+        route: "/v1/render",
+        layout: None,
     };
-    let timing = format!(
-        "render;dur={:.3}, encode;dur={:.3}",
-        stats.render_ms, stats.encode_ms
-    );
-    let content_type = HeaderValue::from_static(rendered.content_type);
-    let mut response = (
-        [(header::CONTENT_TYPE, content_type), (header::ETAG, tag)],
-        file,
-    )
-        .into_response();
-    if let Ok(v) = HeaderValue::from_str(&timing) {
-        response.headers_mut().insert("server-timing", v);
-    }
-    response.extensions_mut().insert(stats);
-    Ok(response)
+    answer
+        .send(state, headers, deadline, move |options| {
+            job::run(&scene, &encoding, options)
+        })
+        .await
 }
+
+/// `POST /v1/sheet` (contract 7.3): a contact sheet of the body's cells.
+pub(super) async fn sheet(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: Body,
+) -> Result<Response, AppError> {
+    require_json(&headers)?;
+    let deadline = tokio::time::Instant::now() + state.timeout;
+    let body = read_body_by(&headers, body, &state, deadline).await?;
+    sheet_request(&state, &headers, &body, deadline).await
+}
+
+/// `GET /v1/sheet?sheet=<URL-encoded sheet JSON>`: the POST of that body,
+/// cacheable by URL.
+pub(super) async fn sheet_get(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    uri: Uri,
+) -> Result<Response, AppError> {
+    let deadline = tokio::time::Instant::now() + state.timeout;
+    let length = uri.path_and_query().map_or(0, |p| p.as_str().len());
+    if length > MAX_URI_BYTES {
+        return Err(AppError::UriTooLong {
+            limit: MAX_URI_BYTES,
+        });
+    }
+    let body = query_parameter(uri.query().unwrap_or(""), "sheet", "/v1/sheet")?;
+    let response = sheet_request(&state, &headers, body.as_bytes(), deadline).await?;
+    Ok(cacheable(response, GET_CACHE_CONTROL))
+}
+
+/// A sheet's body, read: as [`render_request`], with the first cell's
+/// output negotiated for every cell and a `Sheet-Layout` header.
+async fn sheet_request(
+    state: &AppState,
+    headers: &HeaderMap,
+    body: &[u8],
+    deadline: tokio::time::Instant,
+) -> Result<Response, AppError> {
+    let sheet = scene::parse_sheet(body, &state.limits)?;
+    let accept = headers.get(header::ACCEPT).and_then(|v| v.to_str().ok());
+    let encoding =
+        negotiate::encoding(&sheet.first().output, accept).map_err(AppError::NotAcceptable)?;
+    let answer = Answer {
+        tag: job::sheet_hash(&sheet, &encoding),
+        estimate: job::estimated_sheet_peak_bytes(&sheet, &encoding),
+        pixels: sheet.width() * sheet.height(),
+        format: encoding.format().name(),
+        route: "/v1/sheet",
+        layout: Some(sheet.layout()),
+    };
+    answer
+        .send(state, headers, deadline, move |options| {
+            job::run_sheet(&sheet, &encoding, options)
+        })
+        .await
+}
+
+/// What an answer is, known before its render: its ETag, memory estimate,
+/// size and labels.
+struct Answer {
+    /// The content hash (the ETag without quotes).
+    tag: String,
+    /// [`job::estimated_peak_bytes`] or the sheet's.
+    estimate: u64,
+    /// Pixels rendered (every frame's), for the request log.
+    pixels: u64,
+    /// `png` or `exr`.
+    format: &'static str,
+    /// The route template, for the render-time metric.
+    route: &'static str,
+    /// A sheet's `Sheet-Layout` header.
+    layout: Option<String>,
+}
+
+impl Answer {
+    /// 304 when the client has the tag (a strong validator: the same canonical
+    /// request always renders to the same bytes); else the job's file with its
+    /// headers (the ETag, Server-Timing, Sheet-Layout), timed in the metrics.
+    async fn send(
+        self,
+        state: &AppState,
+        headers: &HeaderMap,
+        deadline: tokio::time::Instant,
+        work: impl FnOnce(&job::Options) -> Result<job::Rendered, job::JobError> + Send + 'static,
+    ) -> Result<Response, AppError> {
+        let tag = HeaderValue::from_str(&format!("\"{}\"", self.tag))
+            .map_err(|e| AppError::Internal(e.into()))?;
+        let layout = self
+            .layout
+            .map(|l| HeaderValue::from_str(&l).map_err(|e| AppError::Internal(e.into())))
+            .transpose()?;
+        if if_none_match(headers, tag.to_str().unwrap_or_default()) {
+            let mut response = (StatusCode::NOT_MODIFIED, [(header::ETAG, tag)]).into_response();
+            if let Some(layout) = layout {
+                response.headers_mut().insert(SHEET_LAYOUT, layout);
+            }
+            return Ok(response);
+        }
+        let (rendered, file) = run_job(state, self.estimate, work, deadline).await?;
+        state
+            .metrics
+            .render_seconds
+            .get_or_create(&RenderLabels {
+                format: self.format.to_owned(),
+                route: self.route.to_owned(),
+            })
+            .observe((rendered.render_time + rendered.encode_time).as_secs_f64());
+        let stats = RenderStats {
+            pixels: self.pixels,
+            render_ms: rendered.render_time.as_secs_f64() * 1e3,
+            encode_ms: rendered.encode_time.as_secs_f64() * 1e3,
+        };
+        let timing = format!(
+            "render;dur={:.3}, encode;dur={:.3}",
+            stats.render_ms, stats.encode_ms
+        );
+        let content_type = HeaderValue::from_static(rendered.content_type);
+        let mut response = (
+            [(header::CONTENT_TYPE, content_type), (header::ETAG, tag)],
+            file,
+        )
+            .into_response();
+        if let Ok(v) = HeaderValue::from_str(&timing) {
+            response.headers_mut().insert("server-timing", v);
+        }
+        if let Some(layout) = layout {
+            response.headers_mut().insert(SHEET_LAYOUT, layout);
+        }
+        response.extensions_mut().insert(stats);
+        Ok(response)
+    }
+}
+
+/// A sheet's layout header (contract 7.3).
+const SHEET_LAYOUT: &str = "sheet-layout";
 
 /// Runs the job on the render pool ([`on_render_pool`]) once the queue
 /// admits it and a render slot is free, within the request's time limit
@@ -483,11 +592,10 @@ async fn render_request(
 /// client is gone (see [`HeldFile`]).
 async fn run_job(
     state: &AppState,
-    scene: Scene,
-    encoding: Encoding,
+    estimate: u64,
+    work: impl FnOnce(&job::Options) -> Result<job::Rendered, job::JobError> + Send + 'static,
     deadline: tokio::time::Instant,
 ) -> Result<(job::Rendered, Bytes), AppError> {
-    let estimate = job::estimated_peak_bytes(&scene, &encoding);
     if estimate > state.memory_budget {
         return Err(AppError::OverMemory {
             estimate,
@@ -535,7 +643,7 @@ async fn run_job(
                 cancel: Some(&cancel),
                 workers: Some(workers),
             };
-            (job::run(&scene, &encoding, &options), room, reserved)
+            (work(&options), room, reserved)
         });
         let (rendered, room, reserved) = task.await?;
         let mut rendered = rendered?;

@@ -5,12 +5,14 @@
 //!
 //! This file holds the options and the entry points; `codes.rs` computes
 //! the codes, `rows.rs` streams filtered rows into the deflate, `frame.rs`
-//! writes the chunks around them.
+//! writes the chunks around them, `animated.rs` writes turntables' APNGs.
 
+mod animated;
 mod codes;
 mod frame;
 mod rows;
 
+pub use animated::ApngWriter;
 pub use codes::{quantise, quantise_rows};
 pub use rows::{PngFinish, PngRows, StoredRows};
 

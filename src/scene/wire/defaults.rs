@@ -24,6 +24,8 @@ pub(super) const DEFAULT_KELVIN_SCALE: f64 = 1.0;
 pub(super) const DEFAULT_SHADOWS: bool = false;
 /// `output.exposure` when absent, stops.
 pub(super) const DEFAULT_EXPOSURE: f64 = 0.0;
+/// `output.fps` when absent: a turntable's frames per second.
+pub(super) const DEFAULT_FPS: u32 = 24;
 /// `output.bits` when absent.
 pub(super) const DEFAULT_BITS: u32 = 8;
 /// `camera.target` when absent, world units.

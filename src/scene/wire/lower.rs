@@ -16,6 +16,7 @@ use crate::encode::{Bits, Compression, ExrOptions, Format, Layers, PngOptions, P
 use crate::geometry::Preset;
 use crate::scene::{
     Attenuation, Camera, Error, ErrorKind, Light, Material, Output, Refinement, Rgb, Samples, Scene,
+    Turntable,
 };
 
 impl WireMaterial {
@@ -37,7 +38,9 @@ impl WireMaterial {
 }
 
 impl WireCamera {
-    fn lower(&self) -> Result<Camera, Error> {
+    /// The camera, and the target and unit up it was built from (a
+    /// turntable orbits about them).
+    fn lower(&self) -> Result<(Camera, DVec3, DVec3), Error> {
         let position = vector(
             "camera.position",
             self.position.unwrap_or(DEFAULT_CAMERA_POSITION),
@@ -54,31 +57,33 @@ impl WireCamera {
                 format!("must be in (0, 180), got {fov_deg}"),
             ));
         }
-        let to_target = target - position;
-        if to_target.length() < 1e-9 * position.length().max(1.0) {
-            return Err(Error::invalid(
-                "camera.target",
-                "must differ from camera.position (the camera has no view direction)",
-            ));
-        }
-        let forward = to_target.normalize();
-        let side = forward.cross(up);
-        // |f x up| is the sine of the angle between them; near 0 the right vector is noise.
-        if side.length() < 1e-6 {
-            return Err(Error::invalid(
-                "camera.up",
-                "must not be parallel to the view direction (target - position)",
-            ));
-        }
-        let right = side.normalize();
-        Ok(Camera {
-            position,
-            forward,
-            right,
-            up: right.cross(forward),
-            tan_half_fov: (fov_deg.to_radians() / 2.0).tan(),
-        })
+        let tan_half_fov = (fov_deg.to_radians() / 2.0).tan();
+        Ok((camera_at(position, target, up, tan_half_fov, "")?, target, up))
     }
+}
+
+/// [`Camera::looking_at`], its failures named at their fields (`at` says
+/// which frame of a turntable, when it is one).
+pub(super) fn camera_at(
+    position: DVec3,
+    target: DVec3,
+    up: DVec3,
+    tan_half_fov: f64,
+    at: &str,
+) -> Result<Camera, Error> {
+    Camera::looking_at(position, target, up, tan_half_fov).ok_or_else(|| {
+        if (target - position).length() < 1e-9 * position.length().max(1.0) {
+            Error::invalid(
+                "camera.target",
+                format!("must differ from camera.position{at} (the camera has no view direction)"),
+            )
+        } else {
+            Error::invalid(
+                "camera.up",
+                format!("must not be parallel to the view direction (target - position){at}"),
+            )
+        }
+    })
 }
 
 impl WirePreset {
@@ -343,7 +348,7 @@ impl WireRequest {
         let height = dimension("height", self.height, limits)?;
         let samples = self.samples(limits)?;
         let floor = self.floor()?;
-        let camera = self
+        let (camera, target, up) = self
             .camera
             .as_ref()
             .map_or_else(|| WireCamera::default().lower(), WireCamera::lower)?;
@@ -361,7 +366,9 @@ impl WireRequest {
             .output
             .as_ref()
             .map_or_else(|| WireOutput::default().lower(), WireOutput::lower)?;
-        within_ray_budget(width, height, &samples, limits)?;
+        let turntable = self.turntable(&camera, target, up, &output)?;
+        let images = turntable.map_or(1, |t| t.frames);
+        within_ray_budget(width, height, &samples, images, limits)?;
         Ok(Scene {
             geometry: self.geometry.map_or(DEFAULT_GEOMETRY, WirePreset::lower),
             floor,
@@ -375,7 +382,64 @@ impl WireRequest {
             background,
             shadows: self.shadows.unwrap_or(DEFAULT_SHADOWS),
             output,
+            turntable,
         })
+    }
+
+    /// `output.frames` and `output.fps` (contract 7.4): every frame's
+    /// camera is checked here, so rendering a frame cannot fail.
+    fn turntable(
+        &self,
+        camera: &Camera,
+        target: DVec3,
+        up: DVec3,
+        output: &Output,
+    ) -> Result<Option<Turntable>, Error> {
+        let wire = self.output.as_ref();
+        let fps = match wire.and_then(|o| o.fps) {
+            None => DEFAULT_FPS,
+            Some(WireWhole(v)) => match u32::try_from(v) {
+                Ok(v) if (1..=60).contains(&v) => v,
+                _ => {
+                    return Err(Error::invalid(
+                        "output.fps",
+                        format!("must be in [1, 60] frames per second, got {v}"),
+                    ))
+                }
+            },
+        };
+        let Some(WireWhole(frames)) = wire.and_then(|o| o.frames) else {
+            return Ok(None);
+        };
+        let frames = match u32::try_from(frames) {
+            Ok(v) if (2..=360).contains(&v) => v,
+            _ => {
+                return Err(Error::invalid(
+                    "output.frames",
+                    format!("must be in [2, 360], got {frames}"),
+                ))
+            }
+        };
+        if output.format == Some(Format::Exr) || output.space.png().is_none() {
+            return Err(Error::invalid(
+                "output.frames",
+                "a turntable is an animated PNG: an EXR answer has no frames",
+            ));
+        }
+        let turntable = Turntable {
+            frames,
+            fps,
+            target,
+            axis: up,
+        };
+        for k in 1..frames {
+            let position = turntable.position(camera.position, k);
+            let at = format!(" in frame {k} of output.frames");
+            vector("camera.position", position.to_array())
+                .map_err(|e| Error::invalid("camera.position", format!("{}{at}", e.message)))?;
+            camera_at(position, target, up, camera.tan_half_fov, &at)?;
+        }
+        Ok(Some(turntable))
     }
 
     fn samples(&self, limits: &Limits) -> Result<Samples, Error> {
@@ -464,22 +528,28 @@ impl WireRequest {
     }
 
     fn background(&self) -> Result<[f64; 4], Error> {
-        let Some(WireBackground(v)) = self.background else {
-            return Ok(DEFAULT_BACKGROUND);
-        };
-        let mut out = [0.0f64; 4];
-        for (i, (&x, o)) in v.iter().zip(&mut out).enumerate() {
-            let p = format!("background[{i}]");
-            *o = non_negative(&p, x)?;
-            if i == 3 && x > 1.0 {
-                return Err(Error::invalid(
-                    p,
-                    format!("alpha must be in [0, 1], got {x}"),
-                ));
-            }
+        match self.background {
+            Some(WireBackground(v)) => background_rgba("background", v),
+            None => Ok(DEFAULT_BACKGROUND),
         }
-        Ok(out)
     }
+}
+
+/// A background (a render's, or a sheet's gaps): linear RGBA, straight
+/// alpha, each value finite and >= 0, alpha at most 1.
+pub(super) fn background_rgba(path: &str, v: [f64; 4]) -> Result<[f64; 4], Error> {
+    let mut out = [0.0f64; 4];
+    for (i, (&x, o)) in v.iter().zip(&mut out).enumerate() {
+        let p = format!("{path}[{i}]");
+        *o = non_negative(&p, x)?;
+        if i == 3 && x > 1.0 {
+            return Err(Error::invalid(
+                p,
+                format!("alpha must be in [0, 1], got {x}"),
+            ));
+        }
+    }
+    Ok(out)
 }
 
 /// The first of `fields` (name, present in the request) that is present,
@@ -512,9 +582,13 @@ fn within_ray_budget(
     width: u32,
     height: u32,
     samples: &Samples,
+    images: u32,
     limits: &Limits,
 ) -> Result<(), Error> {
-    let rays = u64::from(width) * u64::from(height) * u64::from(samples.max_per_pixel());
+    let rays = u64::from(width)
+        * u64::from(height)
+        * u64::from(samples.max_per_pixel())
+        * u64::from(images);
     if rays <= limits.max_rays {
         return Ok(());
     }
@@ -522,7 +596,8 @@ fn within_ray_budget(
         kind: ErrorKind::OverLimit,
         path: None,
         message: format!(
-            "width x height x samples = {rays} is over the budget of {} rays",
+            "width x height x samples{} = {rays} is over the budget of {} rays",
+            if images > 1 { " x output.frames" } else { "" },
             limits.max_rays
         ),
     })

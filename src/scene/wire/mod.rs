@@ -15,6 +15,7 @@ mod defaults;
 mod lower;
 mod rigs;
 mod schema;
+mod sheet;
 
 use schemars::JsonSchema;
 use serde::de::{self, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
@@ -26,6 +27,7 @@ use crate::colour::{KELVIN_RANGE, KELVIN_SCALE_RANGE};
 
 pub use rigs::{rig_names, rigs_json};
 pub use schema::{request_schema, RULES_BEYOND_THE_SCHEMA};
+pub use sheet::{parse_sheet, sheet_schema, MAX_CELLS};
 
 /// Size bounds a request must keep; the service sets them from its configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -210,6 +212,13 @@ struct WireOutput {
     /// EXR only: each layer at most once.
     #[schemars(with = "Option<schema::LayerList>")]
     layers: Option<Vec<WireLayer>>,
+    /// PNG only: an animated PNG of this many frames orbiting the camera
+    /// about `camera.target` along `camera.up` (contract 7.4).
+    #[schemars(with = "Option<u32>", range(min = 2, max = 360))]
+    frames: Option<WireWhole>,
+    /// Frames per second of a turntable.
+    #[schemars(with = "Option<u32>", range(min = 1, max = 60))]
+    fps: Option<WireWhole>,
 }
 
 #[derive(Deserialize, Clone, Copy, PartialEq, Eq, JsonSchema)]

@@ -2,7 +2,13 @@
 //! the HTTP service share, so both give the same bytes for the same request.
 //! It is their one door to the renderer: [`Options`] are the render settings
 //! a caller of a job may choose, [`pool_share`] the share of the pool a job
-//! takes beside others.
+//! takes beside others. A still is made here, a turntable's APNG in
+//! `turntable.rs`, a contact sheet in `sheet.rs`.
+
+mod sheet;
+mod turntable;
+
+pub use sheet::{estimated_sheet_peak_bytes, run_sheet, sheet_hash};
 
 use std::num::NonZeroUsize;
 use std::sync::atomic::AtomicBool;
@@ -36,6 +42,9 @@ pub enum JobError {
     /// The encoder failed.
     #[error(transparent)]
     Encode(#[from] EncodeError),
+    /// The request cannot have this answer (a turntable as an EXR).
+    #[error(transparent)]
+    Refused(#[from] crate::scene::Error),
 }
 
 /// What the caller of a job decides about its render; everything else of
@@ -64,15 +73,24 @@ pub fn pool_share(running: usize) -> NonZeroUsize {
 /// transform ([`Encoding::display_exposure`]), so a PNG's exposure shapes
 /// where it refines and an EXR's rays do not depend on a PNG-only field.
 pub fn run(scene: &Scene, encoding: &Encoding, options: &Options) -> Result<Rendered, JobError> {
-    let options = &RenderOptions {
+    scene.check_encoding(encoding)?;
+    let options = &render_options(encoding, options);
+    match (encoding, &scene.turntable) {
+        (Encoding::Png(png), Some(turntable)) => {
+            turntable::run_apng(scene, turntable, png, options)
+        }
+        (Encoding::Png(png), None) => run_png(scene, png, options),
+        (Encoding::Exr(exr), _) => run_exr(scene, exr, options),
+    }
+}
+
+/// The renderer's settings for a job's `options` and answer.
+fn render_options<'a>(encoding: &Encoding, options: &Options<'a>) -> RenderOptions<'a> {
+    RenderOptions {
         cancel: options.cancel,
         workers: options.workers,
         display_exposure: encoding.display_exposure(),
         ..RenderOptions::default()
-    };
-    match encoding {
-        Encoding::Png(png) => run_png(scene, png, options),
-        Encoding::Exr(exr) => run_exr(scene, exr, options),
     }
 }
 
@@ -111,7 +129,7 @@ fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<R
 /// Renders `scene` into `write` as PNG sample rows, top to bottom; the
 /// first error of `write` ends the job (the render runs to its end, and
 /// nothing more is written).
-fn stream_png_rows(
+pub(crate) fn stream_png_rows(
     scene: &Scene,
     png: &PngOptions,
     options: &RenderOptions,
@@ -164,7 +182,7 @@ fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<R
 
 /// Rows per band of an EXR job: [`crate::render::band_rows`] rounded down to a whole number of
 /// the compression's blocks (at least one).
-fn band_rows(width: u32, exr: &ExrOptions) -> usize {
+pub(crate) fn band_rows(width: u32, exr: &ExrOptions) -> usize {
     let lines = lines_per_block(exr.compression);
     (crate::render::band_rows(width) / lines).max(1) * lines
 }
@@ -174,8 +192,12 @@ fn band_rows(width: u32, exr: &ExrOptions) -> usize {
 /// in hex. The same hash always renders to the same bytes: the service's
 /// ETag, and what `render-many` records to skip work already done.
 pub fn request_hash(scene: &Scene, encoding: &Encoding) -> String {
+    content_hash(&crate::scene::canonical_json(scene, encoding))
+}
+
+/// SHA-256 of the renderer's version and `canonical`, first 16 bytes in hex.
+fn content_hash(canonical: &str) -> String {
     use sha2::{Digest, Sha256};
-    let canonical = crate::scene::canonical_json(scene, encoding);
     let mut hasher = Sha256::new();
     hasher.update(concat!("swatch ", env!("CARGO_PKG_VERSION"), "\n"));
     hasher.update(canonical.as_bytes());
@@ -186,9 +208,9 @@ pub fn request_hash(scene: &Scene, encoding: &Encoding) -> String {
 }
 
 /// Bytes per pixel of the f64 RGBA film.
-const FILM_BYTES: u64 = 32;
+pub(crate) const FILM_BYTES: u64 = 32;
 /// Bytes per pixel of the f64 layer film ([`crate::film::LayerPixel`]).
-const LAYER_BYTES: u64 = 104;
+pub(crate) const LAYER_BYTES: u64 = 104;
 /// Bytes per pixel adaptive sampling holds beside its film: the coarse
 /// verdicts of pass 1 and the refine mask (measured: 36 B/px for a PNG
 /// with "auto", of which 32 are the film).
@@ -215,19 +237,16 @@ const ADAPTIVE_BYTES: u64 = 16;
 ///
 /// `tests/it/memory.rs` holds it to measured peaks.
 pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
+    if let (Some(turntable), Encoding::Png(png)) = (&scene.turntable, encoding) {
+        return turntable::estimated_peak_bytes(scene, turntable, png);
+    }
     let pixels = u64::from(scene.width) * u64::from(scene.height);
     let adaptive = matches!(scene.samples, crate::scene::Samples::Auto { .. });
     let pass_one = if adaptive { ADAPTIVE_BYTES } else { 0 };
     match encoding {
         Encoding::Png(png) => {
             let samples = bytes_per_pixel(png) as u64;
-            let band = if adaptive {
-                let (band, films) = banded(scene, crate::render::band_rows(scene.width));
-                band * (films * FILM_BYTES + pass_one)
-            } else {
-                0
-            };
-            pixels * 2 * samples + band
+            pixels * 2 * samples + png_render_bytes(scene)
         }
         Encoding::Exr(exr) => {
             let sample = exr.precision.bytes_per_sample() as u64;
@@ -239,11 +258,22 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
     }
 }
 
+/// What rendering a PNG holds beside its samples: nothing at fixed
+/// sampling (a few rows), and with `samples: "auto"` two bands' films and
+/// pass 1's state (see [`estimated_peak_bytes`]).
+pub(crate) fn png_render_bytes(scene: &Scene) -> u64 {
+    if !matches!(scene.samples, crate::scene::Samples::Auto { .. }) {
+        return 0;
+    }
+    let (band, films) = banded(scene, crate::render::band_rows(scene.width));
+    band * (films * FILM_BYTES + ADAPTIVE_BYTES)
+}
+
 /// The pixels of one band of `rows` rows of `scene` (the whole image when
 /// it is shorter), and how many band films a banded render holds at once:
 /// the band being consumed and the next one rendering beside it
 /// ([`crate::render::render_bands`]), or the one band of a short image.
-fn banded(scene: &Scene, rows: usize) -> (u64, u64) {
+pub(crate) fn banded(scene: &Scene, rows: usize) -> (u64, u64) {
     let pixels = u64::from(scene.width) * u64::from(scene.height);
     let band = pixels.min(u64::from(scene.width) * rows as u64);
     let films = if scene.height as usize > rows { 2 } else { 1 };

@@ -1,0 +1,323 @@
+//! A contact sheet (contract 7.3): one image of cells laid out row by row,
+//! `gap` pixels of background between them. Each cell is rendered exactly
+//! as its own request would be (the same renderer call and, for a PNG, the
+//! same quantiser), so its pixels in the sheet are that render's codes or
+//! floats; only the cells of one row of the sheet are held at a time.
+
+use std::time::Instant;
+
+use super::{
+    band_rows, banded, content_hash, png_render_bytes, render_options, stream_png_rows, JobError,
+    Options, Rendered, FILM_BYTES, LAYER_BYTES,
+};
+use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
+use crate::encode::png::{bytes_per_pixel, quantise_rows, PngFinish, PngRows};
+use crate::encode::{EncodeError, Encoding, Format, PngOptions};
+use crate::film::{Film, LayerPixel};
+use crate::render::{render_with, render_with_layers, RenderOptions};
+use crate::scene::{Scene, Sheet};
+
+/// Renders `sheet` and encodes it as `encoding` says (the first cell's
+/// output, which every cell shares).
+pub fn run_sheet(sheet: &Sheet, encoding: &Encoding, options: &Options) -> Result<Rendered, JobError> {
+    let options = &render_options(encoding, options);
+    match encoding {
+        Encoding::Png(png) => run_png(sheet, png, options),
+        Encoding::Exr(exr) => run_exr(sheet, exr, options),
+    }
+}
+
+/// The sheet's content hash (its ETag): as [`super::request_hash`], over the
+/// canonical sheet ([`crate::scene::canonical_sheet_json`]).
+pub fn sheet_hash(sheet: &Sheet, encoding: &Encoding) -> String {
+    content_hash(&crate::scene::canonical_sheet_json(sheet, encoding))
+}
+
+/// The sheet's size and its cells', in pixels.
+#[derive(Clone, Copy)]
+struct Layout {
+    columns: usize,
+    rows: usize,
+    cell_width: usize,
+    cell_height: usize,
+    gap: usize,
+    width: usize,
+    height: usize,
+}
+
+impl Layout {
+    fn of(sheet: &Sheet) -> Layout {
+        let first = sheet.first();
+        Layout {
+            columns: sheet.columns as usize,
+            rows: sheet.rows() as usize,
+            cell_width: first.width as usize,
+            cell_height: first.height as usize,
+            gap: sheet.gap as usize,
+            // Within the dimension limit (the parser checked), so a u32.
+            width: sheet.width() as usize,
+            height: sheet.height() as usize,
+        }
+    }
+
+    /// Lays out one row of cells as sheet rows: for each of the cells' rows,
+    /// that row of each cell (`None` past the last cell: background) with
+    /// `gap` background pixels between cells, handed to `emit` one sheet row
+    /// at a time; then, below every row of cells but the last, `gap` rows of
+    /// background. A pixel is `background.len()` elements (a PNG's 4 or 8
+    /// sample bytes, a film's one RGBA).
+    fn emit_rows<P: Copy>(
+        &self,
+        cells: &[Option<&[P]>],
+        background: &[P],
+        last: bool,
+        line: &mut Vec<P>,
+        emit: &mut dyn FnMut(&[P]),
+    ) {
+        let unit = background.len();
+        let w = self.cell_width * unit;
+        let fill = |line: &mut Vec<P>, pixels: usize| {
+            for _ in 0..pixels {
+                line.extend_from_slice(background);
+            }
+        };
+        for y in 0..self.cell_height {
+            line.clear();
+            for (c, cell) in cells.iter().enumerate() {
+                if c > 0 {
+                    fill(line, self.gap);
+                }
+                match cell {
+                    Some(pixels) => line.extend_from_slice(&pixels[y * w..(y + 1) * w]),
+                    None => fill(line, self.cell_width),
+                }
+            }
+            emit(line);
+        }
+        if !last && self.gap > 0 {
+            line.clear();
+            fill(line, self.width);
+            for _ in 0..self.gap {
+                emit(line);
+            }
+        }
+    }
+}
+
+/// The background's film pixel: premultiplied, as a ray that misses gets it.
+fn premultiplied([r, g, b, a]: [f64; 4]) -> [f64; 4] {
+    [r * a, g * a, b * a, a]
+}
+
+/// A PNG sheet: each row of cells rendered (one cell after another, each
+/// cell's rows in parallel on the pool) into its samples while the row
+/// above is laid out and deflated beside it; the same fallback to stored
+/// blocks as a still ([`super::run_png`]).
+fn run_png(sheet: &Sheet, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
+    let start = Instant::now();
+    let layout = Layout::of(sheet);
+    let (width, height) = (layout.width as u32, layout.height as u32);
+    let mut rows = PngRows::new(width, height, png)?;
+    stream_sheet_rows(sheet, &layout, png, options, |row| rows.write_rows(row))?;
+    let rendered = Instant::now();
+    let bytes = match rows.finish()? {
+        PngFinish::File(bytes) => bytes,
+        PngFinish::Stored(mut stored) => {
+            stream_sheet_rows(sheet, &layout, png, options, |row| stored.write_rows(row))?;
+            stored.finish()?
+        }
+    };
+    Ok(Rendered {
+        bytes,
+        content_type: Format::Png.media_type(),
+        render_time: rendered - start,
+        encode_time: rendered.elapsed(),
+    })
+}
+
+/// Renders the sheet's PNG sample rows, top to bottom, into `write`; its
+/// first error ends the writing (the render runs on, as a still's does).
+fn stream_sheet_rows(
+    sheet: &Sheet,
+    layout: &Layout,
+    png: &PngOptions,
+    options: &RenderOptions,
+    mut write: impl FnMut(&[u8]) -> Result<(), EncodeError> + Send,
+) -> Result<(), JobError> {
+    let bpp = bytes_per_pixel(png);
+    let mut background = vec![0u8; bpp];
+    quantise_rows(&[premultiplied(sheet.background)], png, &mut background);
+    let render_row = |r: usize| -> Result<Vec<Option<Vec<u8>>>, JobError> {
+        (0..layout.columns)
+            .map(|c| {
+                sheet
+                    .cells
+                    .get(r * layout.columns + c)
+                    .map(|cell| cell_samples(cell, png, options))
+                    .transpose()
+            })
+            .collect()
+    };
+    let mut failed: Option<EncodeError> = None;
+    let mut line = Vec::with_capacity(layout.width * bpp);
+    let mut lay_out = |cells: &[Option<Vec<u8>>], last: bool| {
+        let cells: Vec<Option<&[u8]>> = cells.iter().map(|c| c.as_deref()).collect();
+        layout.emit_rows(&cells, &background, last, &mut line, &mut |row| {
+            if failed.is_none() {
+                failed = write(row).err();
+            }
+        });
+    };
+    let mut current = render_row(0)?;
+    for r in 0..layout.rows {
+        let last = r + 1 == layout.rows;
+        let (next, ()) = rayon::join(
+            || (!last).then(|| render_row(r + 1)).transpose(),
+            || lay_out(&current, last),
+        );
+        if let Some(next) = next? {
+            current = next;
+        }
+    }
+    match failed {
+        Some(e) => Err(e.into()),
+        None => Ok(()),
+    }
+}
+
+/// A cell's PNG samples: the rows of the still PNG of its request.
+fn cell_samples(cell: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Vec<u8>, JobError> {
+    let mut samples = Vec::with_capacity(cell.width as usize * cell.height as usize * bytes_per_pixel(png));
+    stream_png_rows(cell, png, options, |band| {
+        samples.extend_from_slice(band);
+        Ok(())
+    })?;
+    Ok(samples)
+}
+
+/// An EXR sheet: each row of cells rendered into films (the floats of each
+/// cell's own EXR), laid out into sheet rows and written in bands of whole
+/// blocks, so the job holds the file, one row of cells' films and a band.
+fn run_exr(sheet: &Sheet, exr: &ExrOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
+    let start = Instant::now();
+    let layout = Layout::of(sheet);
+    let with_layers = exr.layers.any();
+    let lines = lines_per_block(exr.compression);
+    // Flush in bands of about a still's band, whole blocks.
+    let flush_rows = (band_rows(layout.width as u32, exr) / lines).max(1) * lines;
+    let background = premultiplied(sheet.background);
+    // A gap's layers are those of a pixel no ray hits.
+    let no_hit = LayerPixel {
+        depth: f64::INFINITY,
+        ..LayerPixel::default()
+    };
+    let mut last_write = start;
+    let bytes = write_exr(layout.width as u32, layout.height as u32, exr, |file| {
+        let mut band: Vec<[f64; 4]> = Vec::new();
+        let mut band_layers: Vec<LayerPixel> = Vec::new();
+        let mut line = Vec::with_capacity(layout.width);
+        let mut layer_line = Vec::with_capacity(layout.width);
+        let mut flush = |band: &mut Vec<[f64; 4]>,
+                         band_layers: &mut Vec<LayerPixel>,
+                         all: bool|
+         -> Result<(), JobError> {
+            let rows = band.len() / layout.width.max(1);
+            let take = if all { rows } else { rows / lines * lines };
+            if take == 0 {
+                return Ok(());
+            }
+            let pixels = layout.width * take;
+            let film = Film {
+                width: layout.width as u32,
+                height: take as u32,
+                pixels: band.drain(..pixels).collect(),
+            };
+            let layers: Vec<LayerPixel> = band_layers.drain(..pixels.min(band_layers.len())).collect();
+            file.write_band(&film, with_layers.then_some(&layers[..]))?;
+            last_write = Instant::now();
+            Ok(())
+        };
+        for r in 0..layout.rows {
+            let last = r + 1 == layout.rows;
+            let mut films = Vec::with_capacity(layout.columns);
+            for c in 0..layout.columns {
+                let Some(cell) = sheet.cells.get(r * layout.columns + c) else {
+                    films.push(None);
+                    continue;
+                };
+                films.push(Some(if with_layers {
+                    let (film, layers) = render_with_layers(cell, options)?;
+                    (film.pixels, layers.pixels)
+                } else {
+                    (render_with(cell, options)?.pixels, Vec::new())
+                }));
+            }
+            let pixels: Vec<Option<&[[f64; 4]]>> =
+                films.iter().map(|f| f.as_ref().map(|(p, _)| &p[..])).collect();
+            layout.emit_rows(&pixels, &[background], last, &mut line, &mut |row| {
+                band.extend_from_slice(row)
+            });
+            if with_layers {
+                let layers: Vec<Option<&[LayerPixel]>> =
+                    films.iter().map(|f| f.as_ref().map(|(_, l)| &l[..])).collect();
+                layout.emit_rows(&layers, &[no_hit], last, &mut layer_line, &mut |row| {
+                    band_layers.extend_from_slice(row)
+                });
+            }
+            drop(films);
+            if band.len() >= flush_rows * layout.width {
+                flush(&mut band, &mut band_layers, false)?;
+            }
+        }
+        flush(&mut band, &mut band_layers, true)
+    })?;
+    Ok(Rendered {
+        bytes,
+        content_type: Format::Exr.media_type(),
+        render_time: last_write - start,
+        encode_time: last_write.elapsed(),
+    })
+}
+
+/// An honest upper estimate of a sheet job's peak memory, bytes, from the
+/// request alone (reserved once against `--max-memory` for the whole sheet):
+///
+/// - PNG: the sheet's file as a still's (twice its samples, see
+///   [`super::estimated_peak_bytes`]), two rows of cells' samples (the row
+///   being laid out, the next one rendering), and what rendering one cell
+///   holds.
+/// - EXR: the file at its uncompressed size, one row of cells' films (and
+///   layer films), the band being gathered (up to a flush's rows plus a
+///   row of cells) and its encoded blocks, and one cell's banded render.
+pub fn estimated_sheet_peak_bytes(sheet: &Sheet, encoding: &Encoding) -> u64 {
+    let layout = Layout::of(sheet);
+    let first = sheet.first();
+    let sheet_pixels = layout.width as u64 * layout.height as u64;
+    let cell_pixels = layout.cell_width as u64 * layout.cell_height as u64;
+    let row_pixels = layout.columns as u64 * cell_pixels;
+    match encoding {
+        Encoding::Png(png) => {
+            let samples = bytes_per_pixel(png) as u64;
+            sheet_pixels * 2 * samples + 2 * row_pixels * samples + png_render_bytes(first)
+        }
+        Encoding::Exr(exr) => {
+            let sample = exr.precision.bytes_per_sample() as u64;
+            let file = exr.layers.channel_count() as u64 * sample;
+            let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
+            let per_pixel = FILM_BYTES + layers;
+            let lines = lines_per_block(exr.compression);
+            let flush = ((band_rows(layout.width as u32, exr) / lines).max(1) * lines) as u64;
+            let band = (flush + layout.cell_height as u64 + layout.gap as u64) * layout.width as u64;
+            let (cell_band, films) = banded(first, crate::render::band_rows(first.width));
+            let adaptive = if matches!(first.samples, crate::scene::Samples::Auto { .. }) {
+                16
+            } else {
+                0
+            };
+            sheet_pixels * file
+                + row_pixels * per_pixel
+                + band * (per_pixel + file)
+                + cell_band * (films * per_pixel + adaptive)
+        }
+    }
+}

@@ -1,0 +1,557 @@
+//! A contact sheet's wire form (contract 7.3) and its lowering into a
+//! [`Sheet`]: every cell is `base` with a JSON merge patch (RFC 7396, the
+//! `json-patch` crate) applied, or with one field set by `sweep`, and is then
+//! parsed as the render request it is, by the same parser, so a cell renders
+//! exactly as that request would on its own.
+
+use schemars::JsonSchema;
+use serde::Deserialize;
+use serde_json::{Map, Value};
+
+use super::{parse_with_limits, Limits, WireBackground, WireRequest, WireWhole};
+use crate::scene::{Error, ErrorKind, Scene, Sheet};
+
+/// Most cells a sheet holds.
+pub const MAX_CELLS: usize = 256;
+/// Most columns a sheet has.
+pub const MAX_COLUMNS: u32 = 64;
+/// Widest gap between cells, pixels.
+pub const MAX_GAP: u32 = 256;
+/// The gap between cells when `gap` is absent, pixels.
+const DEFAULT_GAP: u32 = 8;
+
+#[derive(Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(
+    title = "SheetRequest",
+    description = "A contact sheet (contract 7.3): one image of many cells, each `base` with a JSON merge patch (RFC 7396) applied, or one per value of `sweep`. Cells share width, height and output; null means absent."
+)]
+struct WireSheet {
+    /// The render request every cell starts from (absent: `{}`).
+    #[schemars(with = "Option<WireRequest>")]
+    base: Option<Value>,
+    /// One JSON merge patch of `base` per cell, 1 to 256; or give `sweep`.
+    #[schemars(with = "Option<Vec<Map<String, Value>>>", length(min = 1, max = 256))]
+    cells: Option<Vec<Value>>,
+    /// One cell per value of one field.
+    sweep: Option<WireSweep>,
+    /// Cells per row; absent: ceil(sqrt(cells)).
+    #[schemars(with = "Option<u32>", range(min = 1, max = 64))]
+    columns: Option<WireWhole>,
+    /// Pixels between cells (and no border around them).
+    #[schemars(with = "Option<u32>", range(min = 0, max = 256))]
+    gap: Option<WireWhole>,
+    /// The gaps' colour, linear RGBA with straight alpha (absent: transparent).
+    background: Option<WireBackground>,
+}
+
+#[derive(Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+#[schemars(rename = "Sweep")]
+struct WireSweep {
+    /// The field, named as in error paths (`material.ns`, `lights[0].intensity`);
+    /// not `width`, `height` or `output`.
+    field: String,
+    /// One cell per value, 1 to 256, in order.
+    #[schemars(length(min = 1, max = 256))]
+    values: Vec<Value>,
+}
+
+/// The JSON Schema of a sheet request, its render requests by `$ref` to
+/// `request_ref` (the OpenAPI document's `RenderRequest`).
+pub fn sheet_schema(request_ref: &str) -> Value {
+    let settings = schemars::generate::SchemaSettings::draft2020_12();
+    let mut generator = settings.into_generator();
+    let mut root = generator.root_schema_for::<WireSheet>().to_value();
+    let sweep = root
+        .get_mut("$defs")
+        .and_then(|d| d.get_mut("Sweep"))
+        .map(Value::take);
+    if let Value::Object(map) = &mut root {
+        map.remove("$defs");
+        map.remove("$schema");
+        if let Some(properties) = map.get_mut("properties").and_then(Value::as_object_mut) {
+            properties.insert(
+                "base".into(),
+                serde_json::json!({ "$ref": request_ref, "description": "The render request every cell starts from (absent: {})." }),
+            );
+            if let Some(sweep) = sweep {
+                properties.insert("sweep".into(), sweep);
+            }
+            properties.insert(
+                "background".into(),
+                serde_json::json!({
+                    "type": "array", "minItems": 3, "maxItems": 4,
+                    "items": { "type": "number", "minimum": 0 },
+                    "description": "The gaps' colour: linear [r, g, b, a] (straight alpha, a in [0, 1]) or [r, g, b] (opaque); absent: transparent."
+                }),
+            );
+        }
+    }
+    root
+}
+
+/// Parses and validates a sheet request against `limits`: each cell as a
+/// render request, and the whole sheet's size and rays.
+pub fn parse_sheet(body: &[u8], limits: &Limits) -> Result<Sheet, Error> {
+    if let Err(e) = serde_json::from_slice::<serde::de::IgnoredAny>(body) {
+        return Err(Error {
+            kind: ErrorKind::Syntax,
+            path: None,
+            message: format!("the body is not valid JSON: {e}"),
+        });
+    }
+    let mut deserializer = serde_json::Deserializer::from_slice(body);
+    let wire: WireSheet = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+        let path = e.path().to_string();
+        let path = if path == "." { String::new() } else { path };
+        Error::invalid(path, e.into_inner().to_string())
+    })?;
+    wire.lower(limits)
+}
+
+impl WireSheet {
+    fn lower(self, limits: &Limits) -> Result<Sheet, Error> {
+        let base = match self.base {
+            None | Some(Value::Null) => Value::Object(Map::new()),
+            Some(base @ Value::Object(_)) => base,
+            Some(_) => return Err(Error::invalid("base", "must be a render request (an object)")),
+        };
+        let first = parse_cell(&base, limits).map_err(|e| prefixed(e, "base", ""))?;
+        if first.turntable.is_some() {
+            return Err(Error::invalid(
+                "base.output.frames",
+                "a sheet is one still image: it has no frames",
+            ));
+        }
+        let cells = match (self.cells, self.sweep) {
+            (Some(_), Some(_)) => {
+                return Err(Error::invalid(
+                    "sweep",
+                    "give cells or sweep, not both",
+                ))
+            }
+            (None, None) => {
+                return Err(Error::invalid(
+                    "cells",
+                    "a sheet needs cells (merge patches of base) or a sweep",
+                ))
+            }
+            (Some(cells), None) => patched_cells(&base, &first, cells, limits)?,
+            (None, Some(sweep)) => swept_cells(&base, &first, sweep, limits)?,
+        };
+        let n = cells.len();
+        let columns = match self.columns {
+            None => (n as f64).sqrt().ceil() as u32,
+            Some(WireWhole(c)) => match u32::try_from(c) {
+                Ok(c) if (1..=MAX_COLUMNS).contains(&c) => c,
+                _ => {
+                    return Err(Error::invalid(
+                        "columns",
+                        format!("must be in [1, {MAX_COLUMNS}], got {c}"),
+                    ))
+                }
+            },
+        };
+        let gap = match self.gap {
+            None => DEFAULT_GAP,
+            Some(WireWhole(g)) => match u32::try_from(g) {
+                Ok(g) if g <= MAX_GAP => g,
+                _ => {
+                    return Err(Error::invalid(
+                        "gap",
+                        format!("must be in [0, {MAX_GAP}] pixels, got {g}"),
+                    ))
+                }
+            },
+        };
+        let background = match self.background {
+            None => [0.0; 4],
+            Some(WireBackground(v)) => super::lower::background_rgba("background", v)?,
+        };
+        let sheet = Sheet {
+            cells,
+            columns,
+            gap,
+            background,
+        };
+        within_limits(&sheet, limits)?;
+        Ok(sheet)
+    }
+}
+
+/// The cells of `cells`: each a merge patch of `base`.
+fn patched_cells(
+    base: &Value,
+    first: &Scene,
+    cells: Vec<Value>,
+    limits: &Limits,
+) -> Result<Vec<Scene>, Error> {
+    check_count("cells", cells.len())?;
+    cells
+        .iter()
+        .enumerate()
+        .map(|(i, patch)| {
+            let at = format!("cells[{i}]");
+            if !patch.is_object() {
+                return Err(Error::invalid(
+                    at,
+                    "must be an object: a JSON merge patch of base",
+                ));
+            }
+            let mut request = base.clone();
+            json_patch::merge(&mut request, patch);
+            let scene = parse_cell(&request, limits).map_err(|e| {
+                if e.path.as_deref().is_some_and(|p| sets(patch, p)) {
+                    prefixed(e, &at, "")
+                } else {
+                    prefixed(e, "base", &format!("in {at}: "))
+                }
+            })?;
+            shares_the_image(&scene, first).map_err(|field| {
+                let path = match patch.get(field) {
+                    Some(Value::Object(inner)) if field == "output" => inner
+                        .keys()
+                        .next()
+                        .map_or(format!("{at}.output"), |k| format!("{at}.output.{k}")),
+                    _ => format!("{at}.{field}"),
+                };
+                Error::invalid(
+                    path,
+                    format!("every cell has base's {field}: a patch may not change it"),
+                )
+            })?;
+            Ok(scene)
+        })
+        .collect()
+}
+
+/// The cells of a sweep: `base` with `field` set to each value.
+fn swept_cells(
+    base: &Value,
+    first: &Scene,
+    sweep: WireSweep,
+    limits: &Limits,
+) -> Result<Vec<Scene>, Error> {
+    check_count("sweep.values", sweep.values.len())?;
+    let path = field_path(&sweep.field)
+        .ok_or_else(|| Error::invalid("sweep.field", format!("{:?} is not a field path such as material.ns or lights[0].intensity", sweep.field)))?;
+    if let Some(Step::Key(k)) = path.first() {
+        if ["width", "height", "output"].contains(&k.as_str()) {
+            return Err(Error::invalid(
+                "sweep.field",
+                format!("every cell has base's {k}: a sweep may not change it"),
+            ));
+        }
+    }
+    sweep
+        .values
+        .into_iter()
+        .enumerate()
+        .map(|(i, value)| {
+            let mut request = base.clone();
+            set(&mut request, &path, value).map_err(|message| {
+                Error::invalid("sweep.field", message)
+            })?;
+            let at = format!("sweep.values[{i}]");
+            let scene = parse_cell(&request, limits).map_err(|e| {
+                let own = e.path.as_deref().is_some_and(|p| {
+                    p == sweep.field
+                        || p.strip_prefix(sweep.field.as_str())
+                            .is_some_and(|rest| rest.starts_with(['.', '[']))
+                });
+                if own {
+                    Error {
+                        path: Some(at.clone()),
+                        message: format!("as {}: {}", e.path.as_deref().unwrap_or(""), e.message),
+                        ..e
+                    }
+                } else {
+                    prefixed(e, "base", &format!("in {at}: "))
+                }
+            })?;
+            shares_the_image(&scene, first)
+                .map_err(|field| Error::invalid("sweep.field", format!("changes {field}")))?;
+            Ok(scene)
+        })
+        .collect()
+}
+
+fn check_count(path: &str, n: usize) -> Result<(), Error> {
+    if (1..=MAX_CELLS).contains(&n) {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            path,
+            format!("a sheet has 1 to {MAX_CELLS} cells, got {n}"),
+        ))
+    }
+}
+
+/// A cell's request, parsed as its own JSON text would be.
+fn parse_cell(request: &Value, limits: &Limits) -> Result<Scene, Error> {
+    let body = serde_json::to_vec(request).map_err(|e| Error::invalid("", e.to_string()))?;
+    parse_with_limits(&body, limits)
+}
+
+/// `error` with its path under `prefix` (`cells[3].material.ns`) and
+/// `note` before its message; an error of no field is the prefix's.
+fn prefixed(error: Error, prefix: &str, note: &str) -> Error {
+    Error {
+        path: Some(match error.path {
+            Some(p) if p.starts_with('[') => format!("{prefix}{p}"),
+            Some(p) => format!("{prefix}.{p}"),
+            None => prefix.to_owned(),
+        }),
+        message: format!("{note}{}", error.message),
+        ..error
+    }
+}
+
+/// The field a cell may not change, if it changed one: width, height and
+/// output are the sheet's.
+fn shares_the_image(cell: &Scene, first: &Scene) -> Result<(), &'static str> {
+    if cell.width != first.width {
+        Err("width")
+    } else if cell.height != first.height {
+        Err("height")
+    } else if cell.output != first.output || cell.turntable.is_some() {
+        Err("output")
+    } else {
+        Ok(())
+    }
+}
+
+/// One step of a field path.
+#[derive(Clone, Debug, PartialEq)]
+enum Step {
+    Key(String),
+    Index(usize),
+}
+
+/// `material.ns` or `lights[0].intensity[1]` as steps; `None` if malformed.
+fn field_path(field: &str) -> Option<Vec<Step>> {
+    let mut steps = Vec::new();
+    for part in field.split('.') {
+        let (key, mut rest) = part.split_at(part.find('[').unwrap_or(part.len()));
+        if key.is_empty() {
+            return None;
+        }
+        steps.push(Step::Key(key.to_owned()));
+        while !rest.is_empty() {
+            let close = rest.find(']')?;
+            let index = rest.get(1..close)?.parse().ok()?;
+            steps.push(Step::Index(index));
+            rest = rest.get(close + 1..)?;
+            if !rest.is_empty() && !rest.starts_with('[') {
+                return None;
+            }
+        }
+    }
+    (!steps.is_empty()).then_some(steps)
+}
+
+/// Sets `path` in `request` to `value`, making the objects on the way that
+/// are absent; an index must name an element the request has.
+fn set(request: &mut Value, path: &[Step], value: Value) -> Result<(), String> {
+    let mut node = request;
+    for (i, step) in path.iter().enumerate() {
+        let last = i + 1 == path.len();
+        node = match step {
+            Step::Key(key) => {
+                if node.is_null() {
+                    *node = Value::Object(Map::new());
+                }
+                let Value::Object(map) = node else {
+                    return Err(format!("base has no object where {key:?} could be set"));
+                };
+                if last {
+                    map.insert(key.clone(), value);
+                    return Ok(());
+                }
+                map.entry(key.clone()).or_insert(Value::Null)
+            }
+            Step::Index(index) => {
+                let Some(element) = node.as_array_mut().and_then(|a| a.get_mut(*index)) else {
+                    return Err(format!(
+                        "base has no element [{index}] there (a sweep sets an element of a list base writes out)"
+                    ));
+                };
+                if last {
+                    *element = value;
+                    return Ok(());
+                }
+                element
+            }
+        };
+    }
+    Ok(())
+}
+
+/// Whether `patch` sets the field at error path `path`, or a value that
+/// holds it (a patch's list replaces base's whole list, RFC 7396).
+fn sets(patch: &Value, path: &str) -> bool {
+    let Some(steps) = field_path(path) else {
+        return true;
+    };
+    let mut node = patch;
+    for step in &steps {
+        match (step, node) {
+            (Step::Key(key), Value::Object(map)) => match map.get(key) {
+                Some(inner) => node = inner,
+                None => return false,
+            },
+            // Past an object: the patch wrote this value whole.
+            _ => return true,
+        }
+    }
+    true
+}
+
+/// The sheet's pixels and rays within the server's limits: 413, as every budget.
+fn within_limits(sheet: &Sheet, limits: &Limits) -> Result<(), Error> {
+    let over = |message: String| Error {
+        kind: ErrorKind::OverLimit,
+        path: None,
+        message,
+    };
+    let (width, height) = (sheet.width(), sheet.height());
+    if width > u64::from(limits.max_dimension) || height > u64::from(limits.max_dimension) {
+        return Err(over(format!(
+            "the sheet is {width} x {height} pixels ({} columns, {} rows of {} x {} cells, gap {}): over the limit of {} pixels a side",
+            sheet.columns,
+            sheet.rows(),
+            sheet.cells[0].width,
+            sheet.cells[0].height,
+            sheet.gap,
+            limits.max_dimension
+        )));
+    }
+    let rays: u64 = sheet
+        .cells
+        .iter()
+        .map(|c| u64::from(c.width) * u64::from(c.height) * u64::from(c.samples.max_per_pixel()))
+        .sum();
+    if rays > limits.max_rays {
+        return Err(over(format!(
+            "the cells' width x height x samples add up to {rays}, over the budget of {} rays",
+            limits.max_rays
+        )));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn error(body: &str) -> Error {
+        match parse_sheet(body.as_bytes(), &Limits::default()) {
+            Ok(_) => panic!("{body} must be refused"),
+            Err(e) => e,
+        }
+    }
+
+    #[test]
+    fn cells_are_base_with_their_patch() {
+        let sheet = parse_sheet(
+            br#"{"base":{"width":32,"height":16,"material":{"ns":4,"kd":[0.2,0.3,0.4]}},
+                 "cells":[{"material":{"ns":8}},{"material":{"kd":null}},{"geometry":"cube"}]}"#,
+            &Limits::default(),
+        )
+        .expect("valid");
+        let alone = |body: &str| crate::scene::parse(body.as_bytes()).expect("valid");
+        assert_eq!(
+            sheet.cells[0],
+            alone(r#"{"width":32,"height":16,"material":{"ns":8,"kd":[0.2,0.3,0.4]}}"#)
+        );
+        // null removes the field (RFC 7396): the default kd.
+        assert_eq!(
+            sheet.cells[1],
+            alone(r#"{"width":32,"height":16,"material":{"ns":4}}"#)
+        );
+        assert_eq!(
+            sheet.cells[2],
+            alone(r#"{"width":32,"height":16,"geometry":"cube","material":{"ns":4,"kd":[0.2,0.3,0.4]}}"#)
+        );
+        // Three cells: two columns, two rows; 2 * 32 + 8 by 2 * 16 + 8.
+        assert_eq!((sheet.columns, sheet.rows()), (2, 2));
+        assert_eq!((sheet.width(), sheet.height()), (72, 40));
+        assert_eq!(sheet.layout(), "columns=2; rows=2; cell=32x16; gap=8");
+    }
+
+    #[test]
+    fn a_sweep_sets_one_field_per_cell() {
+        let sheet = parse_sheet(
+            br##"{"base":{"width":8,"height":8,"lights":[{"intensity":2},{"kind":"directional"}]},
+                 "sweep":{"field":"lights[1].intensity","values":[0.5,[1,0,0],"#00ff00"]},"gap":0}"##,
+            &Limits::default(),
+        )
+        .expect("valid");
+        let expected = crate::scene::parse(
+            br#"{"width":8,"height":8,"lights":[{"intensity":2},{"kind":"directional","intensity":[1,0,0]}]}"#,
+        )
+        .expect("valid");
+        assert_eq!(sheet.cells.len(), 3);
+        assert_eq!(sheet.cells[1], expected);
+        let ns = parse_sheet(
+            br#"{"sweep":{"field":"material.ns","values":[1,8]}}"#,
+            &Limits::default(),
+        )
+        .expect("valid");
+        assert_eq!(ns.cells[1].material.ns, 8.0);
+    }
+
+    #[test]
+    fn errors_name_the_cell_or_base() {
+        let cases = [
+            (r#"{"cells":[{},{},{},{"material":{"ns":-1}}]}"#, "cells[3].material.ns"),
+            (r#"{"base":{"material":{"ns":-1}},"cells":[{}]}"#, "base.material.ns"),
+            (r#"{"cells":[{"lights":[{},{"kind":"spot","cutoff_deg":120}]}]}"#, "cells[0].lights[1].cutoff_deg"),
+            (r#"{"base":{"width":10},"cells":[{"width":11}]}"#, "cells[0].width"),
+            (r#"{"cells":[{"output":{"bits":16}}]}"#, "cells[0].output.bits"),
+            (r#"{"cells":[5]}"#, "cells[0]"),
+            (r#"{"cells":[]}"#, "cells"),
+            (r#"{}"#, "cells"),
+            (r#"{"cells":[{}],"sweep":{"field":"material.ns","values":[1]}}"#, "sweep"),
+            (r#"{"sweep":{"field":"material.ns","values":[1,-2]}}"#, "sweep.values[1]"),
+            (r#"{"sweep":{"field":"width","values":[1]}}"#, "sweep.field"),
+            (r#"{"sweep":{"field":"lights[0].intensity","values":[1]}}"#, "sweep.field"),
+            (r#"{"sweep":{"field":"material..ns","values":[1]}}"#, "sweep.field"),
+            (r#"{"cells":[{}],"columns":0}"#, "columns"),
+            (r#"{"cells":[{}],"columns":65}"#, "columns"),
+            (r#"{"cells":[{}],"gap":257}"#, "gap"),
+            (r#"{"cells":[{}],"background":[0,0,0,2]}"#, "background[3]"),
+            (r#"{"cells":[{}],"base":{"output":{"frames":4}}}"#, "base.output.frames"),
+            (r#"{"cells":[{}],"rows":2}"#, "rows"),
+        ];
+        for (body, path) in cases {
+            let e = error(body);
+            assert_eq!(e.kind, ErrorKind::Invalid, "{body}: {e}");
+            assert_eq!(e.path.as_deref(), Some(path), "{body}: {e}");
+        }
+        assert_eq!(error("{\"cells\":").kind, ErrorKind::Syntax);
+    }
+
+    #[test]
+    fn the_sheet_is_held_to_the_limits() {
+        let limits = Limits {
+            max_dimension: 100,
+            max_rays: 1000,
+            ..Limits::default()
+        };
+        // Two 50-wide cells and a gap of 8: 108 wide.
+        let wide = parse_sheet(
+            br#"{"base":{"width":50,"height":2},"cells":[{},{}],"columns":2}"#,
+            &limits,
+        );
+        assert_eq!(wide.map(|_| ()).unwrap_err().kind, ErrorKind::OverLimit);
+        // Each cell's 600 rays fit; both do not.
+        let rays = parse_sheet(
+            br#"{"base":{"width":30,"height":20},"cells":[{},{}],"gap":0}"#,
+            &limits,
+        );
+        assert_eq!(rays.map(|_| ()).unwrap_err().kind, ErrorKind::OverLimit);
+        assert!(parse_sheet(br#"{"base":{"width":30,"height":20},"cells":[{}]}"#, &limits).is_ok());
+    }
+}
