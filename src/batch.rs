@@ -254,35 +254,33 @@ pub fn render_one(item: &Item, out_dir: &Path, force: bool) -> Outcome {
     if let Some(defect) = &item.defect {
         return Outcome::Invalid(defect.clone());
     }
-    let scene = match scene::parse(&item.body) {
-        Ok(scene) => scene,
+    let request = match Request::parse(&item.body) {
+        Ok(request) => request,
         Err(e) => return Outcome::Invalid(e.to_string()),
     };
+    let output = request.output();
     // The request's format, else the one its space has (PNG first), as the
     // service's negotiation picks without an Accept.
-    let format = scene
-        .output
-        .format
-        .unwrap_or_else(|| scene.output.space.first_format());
-    let Some(encoding) = scene.output.encoding(format) else {
+    let format = output.format.unwrap_or_else(|| output.space.first_format());
+    let Some(encoding) = output.encoding(format) else {
         return Outcome::Invalid(format!(
             "output.space: {} has no {} form",
-            scene.output.space.name(),
+            output.space.name(),
             format.name()
         ));
     };
     let file = format!("{}.{}", item.name, format.name());
     let output = out_dir.join(&file);
     let sum = out_dir.join(".swatch").join(format!("{file}.sum"));
-    let request = job::request_hash(&scene, &encoding);
-    if !force && up_to_date(&output, &sum, &request) {
+    let hash = request.hash(&encoding);
+    if !force && up_to_date(&output, &sum, &hash) {
         return Outcome::Skipped;
     }
-    let rendered = match job::run(&scene, &encoding, &job::Options::default()) {
+    let rendered = match request.run(&encoding) {
         Ok(rendered) => rendered,
         Err(e) => return Outcome::Failed(e.to_string()),
     };
-    let record = format!("request {request}\nfile {}\n", sha256_hex(&rendered.bytes));
+    let record = format!("request {hash}\nfile {}\n", sha256_hex(&rendered.bytes));
     let written = write_atomically(&output, &rendered.bytes).and_then(|()| {
         std::fs::create_dir_all(out_dir.join(".swatch"))
             .and_then(|()| write_atomically(&sum, record.as_bytes()))
@@ -290,6 +288,57 @@ pub fn render_one(item: &Item, out_dir: &Path, force: bool) -> Outcome {
     match written {
         Ok(()) => Outcome::Rendered,
         Err(e) => Outcome::Failed(format!("writing {}: {e}", output.display())),
+    }
+}
+
+/// A library entry: a render request (a still or a turntable) or a contact
+/// sheet, told apart by the sheet's own fields (a render request refuses
+/// them as unknown).
+enum Request {
+    Render(Box<scene::Scene>),
+    Sheet(scene::Sheet),
+}
+
+impl Request {
+    fn parse(body: &[u8]) -> Result<Request, scene::Error> {
+        let sheet = serde_json::from_slice::<serde_json::Value>(body)
+            .ok()
+            .and_then(|v| {
+                v.as_object().map(|o| {
+                    ["base", "cells", "sweep"]
+                        .iter()
+                        .any(|k| o.contains_key(*k))
+                })
+            })
+            .unwrap_or(false);
+        if sheet {
+            scene::parse_sheet(body, &scene::Limits::default()).map(Request::Sheet)
+        } else {
+            scene::parse(body).map(|s| Request::Render(Box::new(s)))
+        }
+    }
+
+    /// The output every image of the request has.
+    fn output(&self) -> &scene::Output {
+        match self {
+            Request::Render(scene) => &scene.output,
+            Request::Sheet(sheet) => &sheet.first().output,
+        }
+    }
+
+    fn hash(&self, encoding: &crate::encode::Encoding) -> String {
+        match self {
+            Request::Render(scene) => job::request_hash(scene, encoding),
+            Request::Sheet(sheet) => job::sheet_hash(sheet, encoding),
+        }
+    }
+
+    fn run(&self, encoding: &crate::encode::Encoding) -> Result<job::Rendered, job::JobError> {
+        let options = job::Options::default();
+        match self {
+            Request::Render(scene) => job::run(scene, encoding, &options),
+            Request::Sheet(sheet) => job::run_sheet(sheet, encoding, &options),
+        }
     }
 }
 

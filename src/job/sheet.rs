@@ -19,7 +19,11 @@ use crate::scene::{Scene, Sheet};
 
 /// Renders `sheet` and encodes it as `encoding` says (the first cell's
 /// output, which every cell shares).
-pub fn run_sheet(sheet: &Sheet, encoding: &Encoding, options: &Options) -> Result<Rendered, JobError> {
+pub fn run_sheet(
+    sheet: &Sheet,
+    encoding: &Encoding,
+    options: &Options,
+) -> Result<Rendered, JobError> {
     let options = &render_options(encoding, options);
     match encoding {
         Encoding::Png(png) => run_png(sheet, png, options),
@@ -60,45 +64,42 @@ impl Layout {
         }
     }
 
-    /// Lays out one row of cells as sheet rows: for each of the cells' rows,
-    /// that row of each cell (`None` past the last cell: background) with
-    /// `gap` background pixels between cells, handed to `emit` one sheet row
-    /// at a time; then, below every row of cells but the last, `gap` rows of
-    /// background. A pixel is `background.len()` elements (a PNG's 4 or 8
-    /// sample bytes, a film's one RGBA).
-    fn emit_rows<P: Copy>(
+    /// Sheet rows one row of cells spans: the cells' rows, then (below
+    /// every row of cells but the last) `gap` rows of background.
+    fn rows_below(&self, last: bool) -> usize {
+        self.cell_height + if last { 0 } else { self.gap }
+    }
+
+    /// Writes row `y` (`< rows_below`) of one row of cells into `line`: that
+    /// row of each cell (`None` past the last cell: background) with `gap`
+    /// background pixels between cells, or a whole row of background in a
+    /// gap. A pixel is `background.len()` elements (a PNG's 4 or 8 sample
+    /// bytes, a film's one pixel).
+    fn fill_row<P: Copy>(
         &self,
         cells: &[Option<&[P]>],
         background: &[P],
-        last: bool,
+        y: usize,
         line: &mut Vec<P>,
-        emit: &mut dyn FnMut(&[P]),
     ) {
-        let unit = background.len();
-        let w = self.cell_width * unit;
         let fill = |line: &mut Vec<P>, pixels: usize| {
             for _ in 0..pixels {
                 line.extend_from_slice(background);
             }
         };
-        for y in 0..self.cell_height {
-            line.clear();
-            for (c, cell) in cells.iter().enumerate() {
-                if c > 0 {
-                    fill(line, self.gap);
-                }
-                match cell {
-                    Some(pixels) => line.extend_from_slice(&pixels[y * w..(y + 1) * w]),
-                    None => fill(line, self.cell_width),
-                }
-            }
-            emit(line);
-        }
-        if !last && self.gap > 0 {
-            line.clear();
+        line.clear();
+        if y >= self.cell_height {
             fill(line, self.width);
-            for _ in 0..self.gap {
-                emit(line);
+            return;
+        }
+        let w = self.cell_width * background.len();
+        for (c, cell) in cells.iter().enumerate() {
+            if c > 0 {
+                fill(line, self.gap);
+            }
+            match cell {
+                Some(pixels) => line.extend_from_slice(&pixels[y * w..(y + 1) * w]),
+                None => fill(line, self.cell_width),
             }
         }
     }
@@ -162,11 +163,13 @@ fn stream_sheet_rows(
     let mut line = Vec::with_capacity(layout.width * bpp);
     let mut lay_out = |cells: &[Option<Vec<u8>>], last: bool| {
         let cells: Vec<Option<&[u8]>> = cells.iter().map(|c| c.as_deref()).collect();
-        layout.emit_rows(&cells, &background, last, &mut line, &mut |row| {
-            if failed.is_none() {
-                failed = write(row).err();
+        for y in 0..layout.rows_below(last) {
+            if failed.is_some() {
+                return;
             }
-        });
+            layout.fill_row(&cells, &background, y, &mut line);
+            failed = write(&line).err();
+        }
     };
     let mut current = render_row(0)?;
     for r in 0..layout.rows {
@@ -186,8 +189,13 @@ fn stream_sheet_rows(
 }
 
 /// A cell's PNG samples: the rows of the still PNG of its request.
-fn cell_samples(cell: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Vec<u8>, JobError> {
-    let mut samples = Vec::with_capacity(cell.width as usize * cell.height as usize * bytes_per_pixel(png));
+fn cell_samples(
+    cell: &Scene,
+    png: &PngOptions,
+    options: &RenderOptions,
+) -> Result<Vec<u8>, JobError> {
+    let mut samples =
+        Vec::with_capacity(cell.width as usize * cell.height as usize * bytes_per_pixel(png));
     stream_png_rows(cell, png, options, |band| {
         samples.extend_from_slice(band);
         Ok(())
@@ -213,29 +221,22 @@ fn run_exr(sheet: &Sheet, exr: &ExrOptions, options: &RenderOptions) -> Result<R
     };
     let mut last_write = start;
     let bytes = write_exr(layout.width as u32, layout.height as u32, exr, |file| {
-        let mut band: Vec<[f64; 4]> = Vec::new();
+        let band_pixels = flush_rows * layout.width;
+        let mut band = Film {
+            width: layout.width as u32,
+            height: 0,
+            pixels: Vec::with_capacity(band_pixels),
+        };
         let mut band_layers: Vec<LayerPixel> = Vec::new();
         let mut line = Vec::with_capacity(layout.width);
         let mut layer_line = Vec::with_capacity(layout.width);
-        let mut flush = |band: &mut Vec<[f64; 4]>,
-                         band_layers: &mut Vec<LayerPixel>,
-                         all: bool|
-         -> Result<(), JobError> {
-            let rows = band.len() / layout.width.max(1);
-            let take = if all { rows } else { rows / lines * lines };
-            if take == 0 {
-                return Ok(());
-            }
-            let pixels = layout.width * take;
-            let film = Film {
-                width: layout.width as u32,
-                height: take as u32,
-                pixels: band.drain(..pixels).collect(),
-            };
-            let layers: Vec<LayerPixel> = band_layers.drain(..pixels.min(band_layers.len())).collect();
-            file.write_band(&film, with_layers.then_some(&layers[..]))?;
+        let mut write = |band: &mut Film, band_layers: &mut Vec<LayerPixel>| {
+            file.write_band(band, with_layers.then_some(&band_layers[..]))?;
+            band.pixels.clear();
+            band.height = 0;
+            band_layers.clear();
             last_write = Instant::now();
-            Ok(())
+            Ok::<_, JobError>(())
         };
         for r in 0..layout.rows {
             let last = r + 1 == layout.rows;
@@ -252,24 +253,32 @@ fn run_exr(sheet: &Sheet, exr: &ExrOptions, options: &RenderOptions) -> Result<R
                     (render_with(cell, options)?.pixels, Vec::new())
                 }));
             }
-            let pixels: Vec<Option<&[[f64; 4]]>> =
-                films.iter().map(|f| f.as_ref().map(|(p, _)| &p[..])).collect();
-            layout.emit_rows(&pixels, &[background], last, &mut line, &mut |row| {
-                band.extend_from_slice(row)
-            });
-            if with_layers {
-                let layers: Vec<Option<&[LayerPixel]>> =
-                    films.iter().map(|f| f.as_ref().map(|(_, l)| &l[..])).collect();
-                layout.emit_rows(&layers, &[no_hit], last, &mut layer_line, &mut |row| {
-                    band_layers.extend_from_slice(row)
-                });
-            }
-            drop(films);
-            if band.len() >= flush_rows * layout.width {
-                flush(&mut band, &mut band_layers, false)?;
+            let pixels: Vec<Option<&[[f64; 4]]>> = films
+                .iter()
+                .map(|f| f.as_ref().map(|(p, _)| &p[..]))
+                .collect();
+            let layers: Vec<Option<&[LayerPixel]>> = films
+                .iter()
+                .map(|f| f.as_ref().map(|(_, l)| &l[..]))
+                .collect();
+            for y in 0..layout.rows_below(last) {
+                layout.fill_row(&pixels, &[background], y, &mut line);
+                band.pixels.extend_from_slice(&line);
+                if with_layers {
+                    layout.fill_row(&layers, &[no_hit], y, &mut layer_line);
+                    band_layers.extend_from_slice(&layer_line);
+                }
+                band.height += 1;
+                // A band of whole blocks, written as soon as it is full.
+                if band.height as usize == flush_rows {
+                    write(&mut band, &mut band_layers)?;
+                }
             }
         }
-        flush(&mut band, &mut band_layers, true)
+        if band.height > 0 {
+            write(&mut band, &mut band_layers)?;
+        }
+        Ok::<_, JobError>(())
     })?;
     Ok(Rendered {
         bytes,
@@ -287,8 +296,8 @@ fn run_exr(sheet: &Sheet, exr: &ExrOptions, options: &RenderOptions) -> Result<R
 ///   being laid out, the next one rendering), and what rendering one cell
 ///   holds.
 /// - EXR: the file at its uncompressed size, one row of cells' films (and
-///   layer films), the band being gathered (up to a flush's rows plus a
-///   row of cells) and its encoded blocks, and one cell's banded render.
+///   layer films), the band being gathered (a still's band of rows, whole
+///   blocks) and its encoded blocks, and one cell's render beside its film.
 pub fn estimated_sheet_peak_bytes(sheet: &Sheet, encoding: &Encoding) -> u64 {
     let layout = Layout::of(sheet);
     let first = sheet.first();
@@ -307,7 +316,7 @@ pub fn estimated_sheet_peak_bytes(sheet: &Sheet, encoding: &Encoding) -> u64 {
             let per_pixel = FILM_BYTES + layers;
             let lines = lines_per_block(exr.compression);
             let flush = ((band_rows(layout.width as u32, exr) / lines).max(1) * lines) as u64;
-            let band = (flush + layout.cell_height as u64 + layout.gap as u64) * layout.width as u64;
+            let band = flush * layout.width as u64;
             let (cell_band, films) = banded(first, crate::render::band_rows(first.width));
             let adaptive = if matches!(first.samples, crate::scene::Samples::Auto { .. }) {
                 16

@@ -259,7 +259,7 @@ impl Turntable {
     /// differ in the last bit), and quarter turns use exact sines and
     /// cosines (f64's `cos(π/2)` is 6e-17, not 0).
     pub fn position(&self, position: DVec3, k: u32) -> DVec3 {
-        if k % self.frames == 0 {
+        if k.is_multiple_of(self.frames) {
             return position;
         }
         let (sin, cos) = sin_cos_degrees(f64::from(k) * 360.0 / f64::from(self.frames));
@@ -291,7 +291,12 @@ impl Camera {
     /// `r = normalize(f × up)`, `u = r × f`; `None` when there is no view
     /// direction or `up` is parallel to it (`|f × up| < 1e-6`: near 0 the
     /// right vector is noise).
-    pub fn looking_at(position: DVec3, target: DVec3, up: DVec3, tan_half_fov: f64) -> Option<Camera> {
+    pub fn looking_at(
+        position: DVec3,
+        target: DVec3,
+        up: DVec3,
+        tan_half_fov: f64,
+    ) -> Option<Camera> {
         let to_target = target - position;
         if to_target.length() < 1e-9 * position.length().max(1.0) {
             return None;

@@ -10,7 +10,7 @@
 use serde_json::{json, Map, Value};
 
 use super::error::Body;
-use crate::scene::{request_schema, Limits};
+use crate::scene::{request_schema, sheet_schema, Limits};
 
 /// Where the OpenAPI document keeps its schemas.
 const COMPONENTS: &str = "/components/schemas/";
@@ -91,6 +91,21 @@ fn render_responses(get: bool) -> Value {
     responses
 }
 
+/// The answers of a contact sheet, POST or GET: a render's, with the
+/// `Sheet-Layout` header.
+fn sheet_responses(get: bool) -> Value {
+    let mut responses = render_responses(get);
+    responses["200"]["description"] =
+        json!("the sheet: every cell's image, gap pixels of background between them");
+    responses["200"]["headers"]["Sheet-Layout"] = json!({
+        "description": "columns=C; rows=R; cell=WxH; gap=G",
+        "schema": { "type": "string", "pattern": "^columns=[0-9]+; rows=[0-9]+; cell=[0-9]+x[0-9]+; gap=[0-9]+$" }
+    });
+    responses["422"] = error("JSON that does not fit the sheet schema, or a cell that is not a valid render request (path: cells[i].<field>, sweep.values[i], or base.<field>)");
+    responses["413"] = error("over a budget: the sheet's size (each side within the dimension limit), the rays of every cell together, the memory budget, or the body size");
+    responses
+}
+
 /// The answers of `GET /v1/presets/{name}`: a render's, and 404.
 fn preset_responses() -> Value {
     let mut responses = render_responses(true);
@@ -144,6 +159,10 @@ pub fn document(limits: &Limits) -> Value {
         map.remove("$schema");
     }
     schemas.insert("RenderRequest".into(), request);
+    schemas.insert(
+        "SheetRequest".into(),
+        sheet_schema(&format!("#{COMPONENTS}RenderRequest")),
+    );
     schemas.insert("Error".into(), error_schema());
     let mut paths = render_paths();
     paths.extend(service_paths());
@@ -245,6 +264,37 @@ fn render_paths() -> Map<String, Value> {
                     if_none_match
                 ],
                 "responses": render_responses(true)
+            }
+        },
+        "/v1/sheet": {
+            "post": {
+                "operationId": "sheet",
+                "summary": "Render a contact sheet: many cells in one image",
+                "description": "Each cell is base with a JSON merge patch (RFC 7396) applied, or one per value of sweep; every cell renders exactly as its own request would. The format is negotiated as for a render, from base's output.",
+                "parameters": [if_none_match],
+                "security": keyed_security(false),
+                ACCESS: "keys",
+                "requestBody": {
+                    "required": true,
+                    "content": { "application/json": { "schema": reference("SheetRequest") } }
+                },
+                "responses": sheet_responses(false)
+            },
+            "get": {
+                "operationId": "sheetByUrl",
+                "summary": "Render the contact sheet in the URL (cacheable)",
+                "description": "The POST of the sheet parameter: the same validation, bytes, ETag and Accept handling.",
+                "security": keyed_security(true),
+                ACCESS: "keys",
+                "parameters": [
+                    {
+                        "name": "sheet", "in": "query", "required": true,
+                        "description": "the sheet request JSON, URL-encoded",
+                        "content": { "application/json": { "schema": reference("SheetRequest") } }
+                    },
+                    if_none_match
+                ],
+                "responses": sheet_responses(true)
             }
         },
         "/v1/presets": {

@@ -57,11 +57,23 @@ fn bearer(key: &str) -> String {
     format!("Bearer {key}")
 }
 
+/// A small contact sheet, for the sheet routes.
+const SHEET: &str = r#"{"base": {"width": 8, "height": 8}, "cells": [{}, {}]}"#;
+
 /// One request to an operation of the document, with `auth` headers.
 async fn call(addr: SocketAddr, method: &str, path: &str, auth: &[(&str, &str)]) -> Reply {
     let path = path.replace("{name}", "red");
     let mut headers = auth.to_vec();
     match (method, path.as_str()) {
+        ("POST", "/v1/sheet") => {
+            headers.push(("content-type", "application/json"));
+            send(addr, method, &path, &headers, SHEET).await
+        }
+        ("GET", "/v1/sheet") => {
+            let query: String = form_urlencoded::byte_serialize(SHEET.as_bytes()).collect();
+            let url = format!("/v1/sheet?sheet={query}");
+            send(addr, method, &url, &headers, "").await
+        }
         ("POST", _) => {
             headers.push(("content-type", "application/json"));
             send(

@@ -9,6 +9,7 @@ mod metrics;
 mod openapi;
 mod render;
 mod rigs;
+mod sheets;
 mod shutdown;
 mod slow;
 #[path = "../it/support.rs"]

@@ -56,7 +56,9 @@ async fn requests_and_renders_are_counted_by_route_status_and_format() {
     let renders = |format: &str| {
         series(
             &text,
-            &format!("swatch_render_duration_seconds_count{{format=\"{format}\"}}"),
+            &format!(
+                "swatch_render_duration_seconds_count{{format=\"{format}\",route=\"/v1/render\"}}"
+            ),
         )
     };
     assert_eq!(renders("png"), Some(3.0));
@@ -65,7 +67,7 @@ async fn requests_and_renders_are_counted_by_route_status_and_format() {
     assert_eq!(
         series(
             &text,
-            r#"swatch_render_duration_seconds_bucket{le="+Inf",format="png"}"#
+            r#"swatch_render_duration_seconds_bucket{le="+Inf",format="png",route="/v1/render"}"#
         ),
         Some(3.0),
         "{text}"

@@ -20,4 +20,6 @@ mod rigs;
 mod scenes;
 mod schema;
 mod shadows;
+mod sheets;
 mod stability;
+mod turntables;

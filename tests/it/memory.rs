@@ -19,11 +19,19 @@ const BASELINE: u64 = 24 << 20;
 /// old address space's peak), and this process's peak is whatever the tests
 /// running beside this one have held (measured: 311 MB for a 9 MB render).
 fn peak_rss(request: &Path, out: &Path) -> u64 {
+    peak_rss_of("render", request, out)
+}
+
+/// [`peak_rss`] of `swatch <command> request -o out` (`render` or `sheet`).
+fn peak_rss_of(command: &str, request: &Path, out: &Path) -> u64 {
     let exe = std::env::current_exe().expect("the test binary");
     let output = Command::new(exe)
         .args(["--exact", "memory::peak_rss_of_one_render", "--ignored"])
         .args(["--nocapture", "--test-threads=1"])
-        .env(PEAK_OF, format!("{}\n{}", request.display(), out.display()))
+        .env(
+            PEAK_OF,
+            format!("{command}\n{}\n{}", request.display(), out.display()),
+        )
         .output()
         .expect("run the helper");
     let stdout = String::from_utf8_lossy(&output.stdout);
@@ -46,20 +54,24 @@ fn peak_rss_of_one_render() {
         eprintln!("a helper of peak_rss: {PEAK_OF} names its request and output");
         return;
     };
-    let (request, out) = paths.split_once('\n').expect("request and output");
+    let mut lines = paths.lines();
+    let (Some(command), Some(request), Some(out)) = (lines.next(), lines.next(), lines.next())
+    else {
+        panic!("{PEAK_OF} must be the command, request and output, a line each");
+    };
     println!(
         "peak_rss={}",
-        wait4_peak_rss(Path::new(request), Path::new(out))
+        wait4_peak_rss(command, Path::new(request), Path::new(out))
     );
 }
 
-/// Peak RSS in bytes of `swatch render request -o out`, a child of this process.
+/// Peak RSS in bytes of `swatch <command> request -o out`, a child of this process.
 // The child is reaped by `wait4`, which `Child::wait` cannot stand in for
 // (it gives no rusage).
 #[allow(clippy::zombie_processes)]
-fn wait4_peak_rss(request: &Path, out: &Path) -> u64 {
+fn wait4_peak_rss(command: &str, request: &Path, out: &Path) -> u64 {
     let child = Command::new(env!("CARGO_BIN_EXE_swatch"))
-        .arg("render")
+        .arg(command)
         .arg(request)
         .arg("-o")
         .arg(out)
@@ -136,6 +148,107 @@ fn the_estimate_covers_the_measured_peak_and_does_not_overstate_it() {
         assert!(
             estimate <= over * peak,
             "{extra}: estimate {estimate} over {over} x the peak {peak}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Contract 7.3's streaming: a 16 x 16 sheet of 256² cells (a 4216² PNG)
+/// holds the file and a row or two of cells, never the 256 cells: the
+/// process peaks under 1.2 x the sheet's file plus one row of the cells'
+/// f64 films (16 x 256² x 32 bytes, 32 MiB), with the process itself in it.
+/// And the service's estimate of sheets and turntables covers their peaks.
+#[test]
+fn a_sheet_of_256_cells_peaks_near_its_file_and_estimates_cover_the_peaks() {
+    let dir = std::env::temp_dir().join(format!("swatch-memory-sheet-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let cells: Vec<serde_json::Value> = (0..256)
+        .map(|i| {
+            let geometry = ["sphere", "cube", "cylinder", "torus"][i % 4];
+            serde_json::json!({ "geometry": geometry, "material": { "ns": 1 + i * 4 } })
+        })
+        .collect();
+    let sheet = serde_json::json!({
+        "base": { "width": 256, "height": 256, "floor": true },
+        "cells": cells, "columns": 16
+    });
+    let request = dir.join("sheet.json");
+    std::fs::write(&request, sheet.to_string()).expect("write");
+    let out = dir.join("sheet.png");
+    let peak = peak_rss_of("sheet", &request, &out);
+    let file = std::fs::metadata(&out).expect("written").len();
+    let row_films: u64 = 16 * 256 * 256 * 32;
+    let bound = file as f64 * 1.2 + row_films as f64;
+    let mib = |b: f64| b / f64::from(1 << 20);
+    let parsed = swatch::scene::parse_sheet(sheet.to_string().as_bytes(), &Default::default())
+        .expect("valid");
+    let encoding = parsed.first().output.encoding(Format::Png).expect("png");
+    let estimate = swatch::job::estimated_sheet_peak_bytes(&parsed, &encoding);
+    println!(
+        "16 x 16 sheet of 256² cells ({} x {} PNG): file {:.1} MiB, peak {:.1} MiB, bound (1.2 x file + a row of films) {:.1} MiB, estimate {:.1} MiB",
+        parsed.width(),
+        parsed.height(),
+        mib(file as f64),
+        mib(peak as f64),
+        mib(bound),
+        mib(estimate as f64)
+    );
+    assert!((peak as f64) < bound, "peak {peak} over {bound}");
+    assert!(
+        peak <= estimate + BASELINE,
+        "peak {peak} over the estimate {estimate}"
+    );
+    // An EXR sheet and two turntables against their estimates.
+    let small_sheet = serde_json::json!({
+        "base": { "width": 384, "height": 384, "floor": true, "output": { "layers": ["depth", "normal"] } },
+        "sweep": { "field": "material.ns", "values": [1, 4, 16, 64, 256, 1024, 4096, 16384, 65536] }
+    });
+    // 24 frames, and 12 at "auto" (64 rays a pixel: 24 would be over the
+    // CLI's ray budget).
+    let turntable = |extra: serde_json::Value| {
+        let mut request = serde_json::json!({ "width": 512, "height": 384, "floor": true, "output": { "frames": 24 } });
+        if let Some(samples) = extra.get("samples") {
+            request["samples"] = samples.clone();
+            request["output"]["frames"] = 12.into();
+        }
+        request
+    };
+    for (command, ext, body) in [
+        ("sheet", "exr", small_sheet),
+        ("render", "png", turntable(serde_json::json!({}))),
+        (
+            "render",
+            "png",
+            turntable(serde_json::json!({ "samples": "auto" })),
+        ),
+    ] {
+        let request = dir.join(format!("{command}-{ext}.json"));
+        std::fs::write(&request, body.to_string()).expect("write");
+        let peak = peak_rss_of(command, &request, &dir.join(format!("{command}.{ext}")));
+        let format = Format::from_extension(ext).expect("format");
+        let estimate = if command == "sheet" {
+            let parsed =
+                swatch::scene::parse_sheet(body.to_string().as_bytes(), &Default::default())
+                    .expect("valid");
+            let encoding = parsed.first().output.encoding(format).expect("encoding");
+            swatch::job::estimated_sheet_peak_bytes(&parsed, &encoding)
+        } else {
+            let scene = swatch::scene::parse(body.to_string().as_bytes()).expect("valid");
+            let encoding = scene.output.encoding(format).expect("encoding");
+            swatch::job::estimated_peak_bytes(&scene, &encoding)
+        };
+        println!(
+            "{command} {ext} {body}: peak {:.1} MiB, estimate {:.1} MiB",
+            mib(peak as f64),
+            mib(estimate as f64)
+        );
+        assert!(
+            peak <= estimate + BASELINE,
+            "{body}: peak {peak} over {estimate}"
+        );
+        assert!(
+            estimate <= 6 * peak,
+            "{body}: estimate {estimate} over 6 x the peak {peak}"
         );
     }
     let _ = std::fs::remove_dir_all(&dir);

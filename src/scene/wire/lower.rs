@@ -15,8 +15,8 @@ use super::{
 use crate::encode::{Bits, Compression, ExrOptions, Format, Layers, PngOptions, Precision, Space};
 use crate::geometry::Preset;
 use crate::scene::{
-    Attenuation, Camera, Error, ErrorKind, Light, Material, Output, Refinement, Rgb, Samples, Scene,
-    Turntable,
+    Attenuation, Camera, Error, ErrorKind, Light, Material, Output, Refinement, Rgb, Samples,
+    Scene, Turntable,
 };
 
 impl WireMaterial {
@@ -58,7 +58,11 @@ impl WireCamera {
             ));
         }
         let tan_half_fov = (fov_deg.to_radians() / 2.0).tan();
-        Ok((camera_at(position, target, up, tan_half_fov, "")?, target, up))
+        Ok((
+            camera_at(position, target, up, tan_half_fov, "")?,
+            target,
+            up,
+        ))
     }
 }
 

@@ -21,7 +21,8 @@ pub const RULES_BEYOND_THE_SCHEMA: &[&str] = &[
     "camera.position must differ from camera.target",
     "camera.up must not be parallel to the view direction",
     "a direction (a light's, camera.up, or a spot light's default one, -position) must be at least 1e-12 long; the schema asks for one component at least 1e-12 in magnitude, which is enough but not necessary",
-    "width x height x samples (\"auto\" counts as 64 rays per pixel) must not exceed the ray budget (413)",
+    "width x height x samples (\"auto\" counts as 64 rays per pixel), times output.frames for a turntable, must not exceed the ray budget (413)",
+    "output.frames makes an animated PNG: it is refused (422) with output.format exr, a space that has only an EXR form, or an Accept header that picks EXR; every frame's camera.position stays within 1e12",
     "a number written past f64's range (1e999) is refused",
 ];
 

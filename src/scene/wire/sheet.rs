@@ -6,7 +6,7 @@
 
 use schemars::JsonSchema;
 use serde::Deserialize;
-use serde_json::{Map, Value};
+use serde_json::{json, Map, Value};
 
 use super::{parse_with_limits, Limits, WireBackground, WireRequest, WireWhole};
 use crate::scene::{Error, ErrorKind, Scene, Sheet};
@@ -22,16 +22,13 @@ const DEFAULT_GAP: u32 = 8;
 
 #[derive(Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
-#[schemars(
-    title = "SheetRequest",
-    description = "A contact sheet (contract 7.3): one image of many cells, each `base` with a JSON merge patch (RFC 7396) applied, or one per value of `sweep`. Cells share width, height and output; null means absent."
-)]
+#[schemars(title = "SheetRequest")]
 struct WireSheet {
     /// The render request every cell starts from (absent: `{}`).
     #[schemars(with = "Option<WireRequest>")]
     base: Option<Value>,
     /// One JSON merge patch of `base` per cell, 1 to 256; or give `sweep`.
-    #[schemars(with = "Option<Vec<Map<String, Value>>>", length(min = 1, max = 256))]
+    #[schemars(with = "Option<Vec<Value>>", length(min = 1, max = 256))]
     cells: Option<Vec<Value>>,
     /// One cell per value of one field.
     sweep: Option<WireSweep>,
@@ -71,25 +68,63 @@ pub fn sheet_schema(request_ref: &str) -> Value {
         map.remove("$defs");
         map.remove("$schema");
         if let Some(properties) = map.get_mut("properties").and_then(Value::as_object_mut) {
+            let described = |schema: Value, description: &str| json!({ "anyOf": [schema, { "type": "null" }], "description": description });
             properties.insert(
                 "base".into(),
-                serde_json::json!({ "$ref": request_ref, "description": "The render request every cell starts from (absent: {})." }),
+                described(
+                    json!({ "$ref": request_ref }),
+                    "The render request every cell starts from (absent: {}).",
+                ),
             );
+            if let Some(cells) = properties.get_mut("cells") {
+                cells["items"] = json!({ "$ref": request_ref });
+            }
             if let Some(sweep) = sweep {
-                properties.insert("sweep".into(), sweep);
+                properties.insert(
+                    "sweep".into(),
+                    described(sweep, "One cell per value of one field of base."),
+                );
             }
             properties.insert(
                 "background".into(),
-                serde_json::json!({
-                    "type": "array", "minItems": 3, "maxItems": 4,
-                    "items": { "type": "number", "minimum": 0 },
+                json!({
+                    "type": ["array", "null"], "minItems": 3, "maxItems": 4,
+                    "items": { "type": "number", "minimum": 0, "maximum": f64::from(f32::MAX) },
                     "description": "The gaps' colour: linear [r, g, b, a] (straight alpha, a in [0, 1]) or [r, g, b] (opaque); absent: transparent."
                 }),
             );
         }
+        // Exactly one of cells and sweep.
+        map.insert(
+            "oneOf".into(),
+            json!([
+                { "required": ["cells"], "properties": { "cells": { "type": "array" } },
+                  "not": { "required": ["sweep"], "properties": { "sweep": { "type": "object" } } } },
+                { "required": ["sweep"], "properties": { "sweep": { "type": "object" } },
+                  "not": { "required": ["cells"], "properties": { "cells": { "type": "array" } } } }
+            ]),
+        );
+        let rules = SHEET_RULES
+            .iter()
+            .map(|r| format!("- {r}"))
+            .collect::<Vec<_>>()
+            .join("\n");
+        let description = format!(
+            "A contact sheet (contract 7.3): one image of many cells, each base with a JSON merge patch (RFC 7396) applied (a patch has a render request's fields; null removes one), or one per value of sweep. Null means absent; unknown fields are refused. Rules JSON Schema cannot express (422 with the path, 413 for a budget):\n{rules}"
+        );
+        map.insert("description".into(), Value::String(description));
     }
     root
 }
+
+/// What a sheet's JSON Schema cannot say.
+pub const SHEET_RULES: &[&str] = &[
+    "base, and every cell (base with its patch), is a valid render request with every rule of RenderRequest; errors name cells[i].<field>, sweep.values[i] or base.<field>",
+    "every cell has base's width, height and output (a patch or sweep.field that changes one is 422); base has no output.frames",
+    "sweep.field names a field as error paths do (material.ns, lights[0].intensity); a list element must exist in base",
+    "the sheet, columns x width + (columns - 1) x gap by rows x height + (rows - 1) x gap, is within the dimension limit on each side (413)",
+    "the rays of every cell together (width x height x samples each) are within the ray budget (413)",
+];
 
 /// Parses and validates a sheet request against `limits`: each cell as a
 /// render request, and the whole sheet's size and rays.
@@ -115,7 +150,12 @@ impl WireSheet {
         let base = match self.base {
             None | Some(Value::Null) => Value::Object(Map::new()),
             Some(base @ Value::Object(_)) => base,
-            Some(_) => return Err(Error::invalid("base", "must be a render request (an object)")),
+            Some(_) => {
+                return Err(Error::invalid(
+                    "base",
+                    "must be a render request (an object)",
+                ))
+            }
         };
         let first = parse_cell(&base, limits).map_err(|e| prefixed(e, "base", ""))?;
         if first.turntable.is_some() {
@@ -126,10 +166,7 @@ impl WireSheet {
         }
         let cells = match (self.cells, self.sweep) {
             (Some(_), Some(_)) => {
-                return Err(Error::invalid(
-                    "sweep",
-                    "give cells or sweep, not both",
-                ))
+                return Err(Error::invalid("sweep", "give cells or sweep, not both"))
             }
             (None, None) => {
                 return Err(Error::invalid(
@@ -234,8 +271,15 @@ fn swept_cells(
     limits: &Limits,
 ) -> Result<Vec<Scene>, Error> {
     check_count("sweep.values", sweep.values.len())?;
-    let path = field_path(&sweep.field)
-        .ok_or_else(|| Error::invalid("sweep.field", format!("{:?} is not a field path such as material.ns or lights[0].intensity", sweep.field)))?;
+    let path = field_path(&sweep.field).ok_or_else(|| {
+        Error::invalid(
+            "sweep.field",
+            format!(
+                "{:?} is not a field path such as material.ns or lights[0].intensity",
+                sweep.field
+            ),
+        )
+    })?;
     if let Some(Step::Key(k)) = path.first() {
         if ["width", "height", "output"].contains(&k.as_str()) {
             return Err(Error::invalid(
@@ -250,9 +294,8 @@ fn swept_cells(
         .enumerate()
         .map(|(i, value)| {
             let mut request = base.clone();
-            set(&mut request, &path, value).map_err(|message| {
-                Error::invalid("sweep.field", message)
-            })?;
+            set(&mut request, &path, value)
+                .map_err(|message| Error::invalid("sweep.field", message))?;
             let at = format!("sweep.values[{i}]");
             let scene = parse_cell(&request, limits).map_err(|e| {
                 let own = e.path.as_deref().is_some_and(|p| {
@@ -472,7 +515,9 @@ mod tests {
         );
         assert_eq!(
             sheet.cells[2],
-            alone(r#"{"width":32,"height":16,"geometry":"cube","material":{"ns":4,"kd":[0.2,0.3,0.4]}}"#)
+            alone(
+                r#"{"width":32,"height":16,"geometry":"cube","material":{"ns":4,"kd":[0.2,0.3,0.4]}}"#
+            )
         );
         // Three cells: two columns, two rows; 2 * 32 + 8 by 2 * 16 + 8.
         assert_eq!((sheet.columns, sheet.rows()), (2, 2));
@@ -505,24 +550,54 @@ mod tests {
     #[test]
     fn errors_name_the_cell_or_base() {
         let cases = [
-            (r#"{"cells":[{},{},{},{"material":{"ns":-1}}]}"#, "cells[3].material.ns"),
-            (r#"{"base":{"material":{"ns":-1}},"cells":[{}]}"#, "base.material.ns"),
-            (r#"{"cells":[{"lights":[{},{"kind":"spot","cutoff_deg":120}]}]}"#, "cells[0].lights[1].cutoff_deg"),
-            (r#"{"base":{"width":10},"cells":[{"width":11}]}"#, "cells[0].width"),
-            (r#"{"cells":[{"output":{"bits":16}}]}"#, "cells[0].output.bits"),
+            (
+                r#"{"cells":[{},{},{},{"material":{"ns":-1}}]}"#,
+                "cells[3].material.ns",
+            ),
+            (
+                r#"{"base":{"material":{"ns":-1}},"cells":[{}]}"#,
+                "base.material.ns",
+            ),
+            (
+                r#"{"cells":[{"lights":[{},{"kind":"spot","cutoff_deg":120}]}]}"#,
+                "cells[0].lights[1].cutoff_deg",
+            ),
+            (
+                r#"{"base":{"width":10},"cells":[{"width":11}]}"#,
+                "cells[0].width",
+            ),
+            (
+                r#"{"cells":[{"output":{"bits":16}}]}"#,
+                "cells[0].output.bits",
+            ),
             (r#"{"cells":[5]}"#, "cells[0]"),
             (r#"{"cells":[]}"#, "cells"),
             (r#"{}"#, "cells"),
-            (r#"{"cells":[{}],"sweep":{"field":"material.ns","values":[1]}}"#, "sweep"),
-            (r#"{"sweep":{"field":"material.ns","values":[1,-2]}}"#, "sweep.values[1]"),
+            (
+                r#"{"cells":[{}],"sweep":{"field":"material.ns","values":[1]}}"#,
+                "sweep",
+            ),
+            (
+                r#"{"sweep":{"field":"material.ns","values":[1,-2]}}"#,
+                "sweep.values[1]",
+            ),
             (r#"{"sweep":{"field":"width","values":[1]}}"#, "sweep.field"),
-            (r#"{"sweep":{"field":"lights[0].intensity","values":[1]}}"#, "sweep.field"),
-            (r#"{"sweep":{"field":"material..ns","values":[1]}}"#, "sweep.field"),
+            (
+                r#"{"sweep":{"field":"lights[0].intensity","values":[1]}}"#,
+                "sweep.field",
+            ),
+            (
+                r#"{"sweep":{"field":"material..ns","values":[1]}}"#,
+                "sweep.field",
+            ),
             (r#"{"cells":[{}],"columns":0}"#, "columns"),
             (r#"{"cells":[{}],"columns":65}"#, "columns"),
             (r#"{"cells":[{}],"gap":257}"#, "gap"),
             (r#"{"cells":[{}],"background":[0,0,0,2]}"#, "background[3]"),
-            (r#"{"cells":[{}],"base":{"output":{"frames":4}}}"#, "base.output.frames"),
+            (
+                r#"{"cells":[{}],"base":{"output":{"frames":4}}}"#,
+                "base.output.frames",
+            ),
             (r#"{"cells":[{}],"rows":2}"#, "rows"),
         ];
         for (body, path) in cases {
@@ -552,6 +627,10 @@ mod tests {
             &limits,
         );
         assert_eq!(rays.map(|_| ()).unwrap_err().kind, ErrorKind::OverLimit);
-        assert!(parse_sheet(br#"{"base":{"width":30,"height":20},"cells":[{}]}"#, &limits).is_ok());
+        assert!(parse_sheet(
+            br#"{"base":{"width":30,"height":20},"cells":[{}]}"#,
+            &limits
+        )
+        .is_ok());
     }
 }
