@@ -234,3 +234,70 @@ fn a_directory_of_request_files_is_a_library_too() {
     assert_eq!(names, ["hdr.exr", "red.png"]);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A library may hold contact sheets and turntables (contract 7.3, 7.4):
+/// their files are `swatch sheet`'s and `swatch render`'s, a second run
+/// skips them, and an invalid cell is reported with its path.
+#[test]
+fn render_many_takes_sheets_and_turntables() {
+    let dir = temp("sheets");
+    let manifest = dir.join("library.jsonl");
+    let sheet = r#"{"base":{"width":16,"height":12},"sweep":{"field":"material.ns","values":[2,40,900]}}"#;
+    let turntable = r#"{"width":16,"height":12,"output":{"frames":5}}"#;
+    let bad = r#"{"cells":[{},{"material":{"kd":7}}]}"#;
+    let with_name = |name: &str, body: &str| {
+        let mut v: serde_json::Value = serde_json::from_str(body).expect("json");
+        v["name"] = name.into();
+        v.to_string()
+    };
+    std::fs::write(
+        &manifest,
+        [
+            with_name("sheet", sheet),
+            with_name("turntable", turntable),
+            with_name("bad", bad),
+        ]
+        .join("\n"),
+    )
+    .expect("write");
+    let out = dir.join("out");
+    let run = || {
+        swatch(&[
+            "render-many",
+            manifest.to_str().expect("utf-8"),
+            "--out-dir",
+            out.to_str().expect("utf-8"),
+        ])
+    };
+    let first = run();
+    assert_eq!(first.status.code(), Some(2), "the bad cell is invalid");
+    let stderr = String::from_utf8_lossy(&first.stderr);
+    assert!(stderr.contains("cells[1].material.kd"), "{stderr}");
+    let single = |command: &str, body: &str, name: &str| {
+        let request = dir.join(format!("{name}.json"));
+        std::fs::write(&request, body).expect("write");
+        let target = dir.join(format!("{name}.png"));
+        let status = Command::new(env!("CARGO_BIN_EXE_swatch"))
+            .args([command, request.to_str().expect("utf-8"), "-o"])
+            .arg(&target)
+            .status()
+            .expect("run");
+        assert!(status.success());
+        std::fs::read(target).expect("written")
+    };
+    let written = files(&out);
+    assert_eq!(written["sheet.png"], single("sheet", sheet, "sheet"));
+    assert_eq!(
+        written["turntable.png"],
+        single("render", turntable, "turntable")
+    );
+    assert!(!written.contains_key("bad.png"));
+    let second = run();
+    let stdout = String::from_utf8_lossy(&second.stdout);
+    let stderr = String::from_utf8_lossy(&second.stderr);
+    assert!(
+        format!("{stdout}{stderr}").contains("2 skipped"),
+        "{stdout}{stderr}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
