@@ -8,7 +8,9 @@ exactly the POST of #request's JSON; moving material.ns changes the image;
 editing #request re-renders; a lighting rig by name renders as its lights
 written out; an invalid value shows its path in #error and
 next to its control; the page fits 360 px without horizontal scrolling; the
-keyboard orbits the camera; #curl holds a command for the same request.
+keyboard orbits the camera; a turntable is the POST of the request with
+frames and the browser plays it (screenshots of its <img> over a second
+differ); #curl holds a command for the same request.
 """
 
 import base64
@@ -153,6 +155,36 @@ def main():
         assert isinstance(written, list) and len(written) == 3, written
         assert shown_image(page)[0] == by_name, "studio written out renders differently"
         print("rig selector: studio by name and written out, the same image")
+
+        # A turntable: the POST of the request with frames, and the browser
+        # plays it (two snapshots of the <img> drawn to a canvas differ).
+        page.click("#make-turntable")
+        page.wait_for_function(
+            "() => { const i = document.getElementById('turntable'); return i.src && i.complete && i.naturalWidth > 0; }",
+            timeout=30000,
+        )
+        data = page.evaluate(
+            """async () => {
+                const img = document.getElementById('turntable');
+                const buf = await (await fetch(img.src)).arrayBuffer();
+                let s = ''; for (const b of new Uint8Array(buf)) s += String.fromCharCode(b);
+                return [btoa(s), img.dataset.body];
+            }"""
+        )
+        apng, body = base64.b64decode(data[0]), data[1]
+        # Screenshots of the <img> as the browser paints it, apart in time.
+        turntable_img = page.locator("#turntable")
+        turntable_img.scroll_into_view_if_needed()
+        shots = []
+        for _ in range(4):
+            shots.append(turntable_img.screenshot())
+            page.wait_for_timeout(300)
+        differ = len(set(shots))
+        assert json.loads(body)["output"]["frames"] == 36
+        assert apng == post(body), "the turntable is not the POST of its request"
+        assert b"acTL" in apng, "the turntable is not an animated PNG"
+        assert differ > 1, "the browser did not play the turntable"
+        print(f"turntable: the POST of #request with 36 frames, played ({differ} different paints in 4 screenshots)")
 
         # curl: the same request.
         page.click("#show-curl")

@@ -242,7 +242,8 @@ fn a_directory_of_request_files_is_a_library_too() {
 fn render_many_takes_sheets_and_turntables() {
     let dir = temp("sheets");
     let manifest = dir.join("library.jsonl");
-    let sheet = r#"{"base":{"width":16,"height":12},"sweep":{"field":"material.ns","values":[2,40,900]}}"#;
+    let sheet =
+        r#"{"base":{"width":16,"height":12},"sweep":{"field":"material.ns","values":[2,40,900]}}"#;
     let turntable = r#"{"width":16,"height":12,"output":{"frames":5}}"#;
     let bad = r#"{"cells":[{},{"material":{"kd":7}}]}"#;
     let with_name = |name: &str, body: &str| {

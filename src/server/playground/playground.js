@@ -263,6 +263,33 @@ async function download(format) {
   a.href = URL.createObjectURL(await response.blob()); a.download = "swatch." + format; a.click();
   setTimeout(() => URL.revokeObjectURL(a.href), 1000);
 }
+// A turntable (contract 7.4) of the request as it is: 36 frames orbiting
+// the camera about its target, at a third of the preview's size, shown as
+// an animated PNG that the browser plays.
+const TURNTABLE_FRAMES = 36;
+async function turntable() {
+  const request = JSON.parse(JSON.stringify(state));
+  request.width = Math.max(1, Math.round((state.width || 512) / 3));
+  request.height = Math.max(1, Math.round((state.height || 512) / 3));
+  request.output = Object.assign({}, state.output, { format: "png", frames: TURNTABLE_FRAMES, fps: 24 });
+  const body = JSON.stringify(request);
+  $("turntable-box").hidden = false;
+  $("turntable-status").textContent = "rendering " + TURNTABLE_FRAMES + " frames…";
+  const response = await fetch("/v1/render", { method: "POST", headers: renderHeaders("image/png"), body });
+  if (response.status === 401) askForKey();
+  if (!response.ok) {
+    let e = { error: response.statusText };
+    try { e = await response.json(); } catch (_) {}
+    $("turntable-status").textContent = e.path ? `${e.path}: ${e.error}` : e.error;
+    return;
+  }
+  const img = $("turntable"), old = img.src;
+  img.src = URL.createObjectURL(await response.blob());
+  img.dataset.body = body;
+  if (old) URL.revokeObjectURL(old);
+  $("turntable-status").textContent = `${TURNTABLE_FRAMES} frames at 24 fps`;
+}
+$("make-turntable").addEventListener("click", () => { turntable().catch((e) => { $("turntable-status").textContent = String(e); }); });
 $("download-png").addEventListener("click", () => download("png"));
 $("download-exr").addEventListener("click", () => download("exr"));
 $("show-curl").addEventListener("click", (e) => {
