@@ -104,3 +104,62 @@ fn the_schema_rejects_the_invalid_fixtures_it_can_see() {
         "only {rejected} of {total} rejected"
     );
 }
+
+/// The OpenAPI document's `SheetRequest` (contract 7.3) against the sheet
+/// parser: sheets it accepts validate, and those it refuses for what the
+/// schema can see (cells and sweep both or neither, ranges, a cell that is
+/// no request object, an unknown field) are rejected by the schema too.
+#[test]
+fn the_sheet_schema_agrees_with_the_sheet_parser() {
+    let limits = ServeConfig::defaults().limits();
+    let document = swatch::server::openapi_document(&limits);
+    let root = serde_json::json!({
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "$ref": "#/components/schemas/SheetRequest",
+        "components": document["components"],
+    });
+    let validator = jsonschema::validator_for(&root).expect("the sheet schema compiles");
+    let valid = [
+        r#"{"cells": [{}]}"#,
+        r#"{"base": null, "cells": [{"material": {"ns": 8}}, {"lights": "studio", "floor": true}]}"#,
+        r#"{"base": {"width": 32, "height": 32}, "sweep": {"field": "material.ns", "values": [1, 8, 64]}, "columns": 3, "gap": 0, "background": [0.1, 0.1, 0.1]}"#,
+        r#"{"cells": [{"material": {"kd": null}}], "sweep": null, "background": [0, 0, 0, 0.5]}"#,
+    ];
+    for body in valid {
+        assert!(
+            swatch::scene::parse_sheet(body.as_bytes(), &limits).is_ok(),
+            "{body}"
+        );
+        let instance: serde_json::Value = serde_json::from_str(body).expect("json");
+        let errors: Vec<String> = validator
+            .iter_errors(&instance)
+            .map(|e| format!("{e} at {}", e.instance_path()))
+            .collect();
+        assert!(errors.is_empty(), "{body}: {errors:?}");
+    }
+    let invalid = [
+        r#"{}"#,
+        r#"{"cells": [{}], "sweep": {"field": "material.ns", "values": [1]}}"#,
+        r#"{"cells": []}"#,
+        r#"{"cells": [5]}"#,
+        r#"{"cells": [{"teapot": true}]}"#,
+        r#"{"cells": [{}], "columns": 0}"#,
+        r#"{"cells": [{}], "columns": 65}"#,
+        r#"{"cells": [{}], "gap": 257}"#,
+        r#"{"cells": [{}], "rows": 2}"#,
+        r#"{"sweep": {"field": "material.ns", "values": []}}"#,
+        r#"{"sweep": {"values": [1]}}"#,
+        r#"{"cells": [{}], "background": [0, 0]}"#,
+        r#"{"base": {"width": 0}, "cells": [{}]}"#,
+    ];
+    for body in invalid {
+        let parsed = swatch::scene::parse_sheet(body.as_bytes(), &limits);
+        assert_eq!(
+            parsed.map(|_| ()).map_err(|e| e.kind),
+            Err(ErrorKind::Invalid),
+            "{body}"
+        );
+        let instance: serde_json::Value = serde_json::from_str(body).expect("json");
+        assert!(!validator.is_valid(&instance), "the schema accepts {body}");
+    }
+}
