@@ -27,23 +27,25 @@ pub type Presets = BTreeMap<String, Preset>;
 #[derive(Debug, thiserror::Error)]
 pub enum PresetError {
     /// The directory or a file could not be read.
-    #[error("reading presets from {}: {source}", .path.display())]
+    // The cause is in the message, and not also a `source`: `{:#}` of an
+    // error chain would print it twice.
+    #[error("reading presets from {}: {cause}", .path.display())]
     Read {
         /// The directory or file.
         path: PathBuf,
         /// Why.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A file name that is no preset name.
     #[error("preset {}: a preset's name (its file name before .json) is letters, digits, '-', '_' and '.', starting with a letter or digit, at most {MAX_NAME} bytes", .0.display())]
     BadName(PathBuf),
     /// A file that is not a valid request.
-    #[error("preset {}: {source}", .path.display())]
+    #[error("preset {}: {cause}", .path.display())]
     Invalid {
         /// The file.
         path: PathBuf,
         /// The request's error, naming the field.
-        source: scene::Error,
+        cause: scene::Error,
     },
     /// A valid request whose render alone exceeds the memory budget: it
     /// could only ever be a 413.
@@ -75,7 +77,7 @@ fn is_preset_name(name: &str) -> bool {
 pub fn load(dir: &Path, limits: &Limits, budget: u64) -> Result<Presets, PresetError> {
     let read_error = |path: &Path| {
         let path = path.to_owned();
-        move |source| PresetError::Read { path, source }
+        move |cause| PresetError::Read { path, cause }
     };
     let mut presets = Presets::new();
     for entry in std::fs::read_dir(dir).map_err(read_error(dir))? {
@@ -95,9 +97,9 @@ pub fn load(dir: &Path, limits: &Limits, budget: u64) -> Result<Presets, PresetE
 }
 
 fn check(path: &Path, body: Vec<u8>, limits: &Limits, budget: u64) -> Result<Preset, PresetError> {
-    let invalid = |source| PresetError::Invalid {
+    let invalid = |cause| PresetError::Invalid {
         path: path.to_owned(),
-        source,
+        cause,
     };
     let scene = scene::parse_with_limits(&body, limits).map_err(invalid)?;
     // What a GET without Accept answers.

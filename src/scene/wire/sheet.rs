@@ -48,6 +48,7 @@ struct WireSheet {
 struct WireSweep {
     /// The field, named as in error paths (`material.ns`, `lights[0].intensity`);
     /// not `width`, `height` or `output`.
+    #[schemars(regex(pattern = r"^[A-Za-z_]+(\[[0-9]+\])*(\.[A-Za-z_]+(\[[0-9]+\])*)*$"))]
     field: String,
     /// One cell per value, 1 to 256, in order.
     #[schemars(length(min = 1, max = 256))]
