@@ -107,14 +107,31 @@ fn render_options<'a>(encoding: &Encoding, options: &Options<'a>) -> RenderOptio
 /// rendering is deterministic, and keeping every image's samples for this
 /// would cost more than the rare second render.
 fn run_png(scene: &Scene, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
+    streamed_png(scene.width, scene.height, png, |write| {
+        stream_png_rows(scene, png, options, write)
+    })
+}
+
+/// A sample-row writer of a streamed PNG.
+type WriteRows<'a> = dyn FnMut(&[u8]) -> Result<(), EncodeError> + Send + 'a;
+
+/// A PNG of `width` x `height` whose sample rows `stream` hands to its
+/// writer top to bottom, deflated as they come ([`run_png`]); `stream`
+/// runs again into stored blocks when the deflate does not pay.
+fn streamed_png(
+    width: u32,
+    height: u32,
+    png: &PngOptions,
+    stream: impl Fn(&mut WriteRows<'_>) -> Result<(), JobError>,
+) -> Result<Rendered, JobError> {
     let start = Instant::now();
-    let mut rows = PngRows::new(scene.width, scene.height, png)?;
-    stream_png_rows(scene, png, options, |band| rows.write_rows(band))?;
+    let mut rows = PngRows::new(width, height, png)?;
+    stream(&mut |band| rows.write_rows(band))?;
     let rendered = Instant::now();
     let bytes = match rows.finish()? {
         PngFinish::File(bytes) => bytes,
         PngFinish::Stored(mut stored) => {
-            stream_png_rows(scene, png, options, |band| stored.write_rows(band))?;
+            stream(&mut |band| stored.write_rows(band))?;
             stored.finish()?
         }
     };

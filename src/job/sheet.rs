@@ -7,11 +7,11 @@
 use std::time::Instant;
 
 use super::{
-    band_rows, banded, content_hash, png_render_bytes, render_options, stream_png_rows, JobError,
-    Options, Rendered, FILM_BYTES, LAYER_BYTES,
+    band_rows, banded, content_hash, png_render_bytes, render_options, stream_png_rows,
+    streamed_png, JobError, Options, Rendered, FILM_BYTES, LAYER_BYTES,
 };
 use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
-use crate::encode::png::{bytes_per_pixel, quantise_rows, PngFinish, PngRows};
+use crate::encode::png::{bytes_per_pixel, quantise_rows};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
 use crate::film::{Film, LayerPixel};
 use crate::render::{render_with, render_with_layers, RenderOptions};
@@ -112,27 +112,13 @@ fn premultiplied([r, g, b, a]: [f64; 4]) -> [f64; 4] {
 
 /// A PNG sheet: each row of cells rendered (one cell after another, each
 /// cell's rows in parallel on the pool) into its samples while the row
-/// above is laid out and deflated beside it; the same fallback to stored
-/// blocks as a still ([`super::run_png`]).
+/// above is laid out and deflated beside it, streamed as a still's rows
+/// are ([`streamed_png`], with its fallback to stored blocks).
 fn run_png(sheet: &Sheet, png: &PngOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
-    let start = Instant::now();
     let layout = Layout::of(sheet);
     let (width, height) = (layout.width as u32, layout.height as u32);
-    let mut rows = PngRows::new(width, height, png)?;
-    stream_sheet_rows(sheet, &layout, png, options, |row| rows.write_rows(row))?;
-    let rendered = Instant::now();
-    let bytes = match rows.finish()? {
-        PngFinish::File(bytes) => bytes,
-        PngFinish::Stored(mut stored) => {
-            stream_sheet_rows(sheet, &layout, png, options, |row| stored.write_rows(row))?;
-            stored.finish()?
-        }
-    };
-    Ok(Rendered {
-        bytes,
-        content_type: Format::Png.media_type(),
-        render_time: rendered - start,
-        encode_time: rendered.elapsed(),
+    streamed_png(width, height, png, |write| {
+        stream_sheet_rows(sheet, &layout, png, options, write)
     })
 }
 

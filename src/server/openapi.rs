@@ -83,7 +83,12 @@ fn render_responses(get: bool) -> Value {
     });
     refusals(&mut responses, get);
     if get {
-        responses["414"] = error("the URL is longer than 16 KiB: POST the request instead");
+        // No content: past 64 KiB the HTTP layer (hyper, whose URIs end at
+        // u16::MAX bytes) answers 414 itself, with an empty body, before any
+        // route runs; the service's own 414 (16 to 64 KiB) has a JSON body.
+        responses["414"] = json!({
+            "description": "the URL is longer than 16 KiB: POST the request instead (a JSON error body up to 64 KiB; past that the HTTP layer answers with no body)"
+        });
     } else {
         responses["408"] = error("the body did not arrive within the request's time limit");
         responses["415"] = error("the Content-Type is not application/json");

@@ -381,13 +381,7 @@ pub(super) async fn render_get(
     uri: Uri,
 ) -> Result<Response, AppError> {
     let deadline = tokio::time::Instant::now() + state.timeout;
-    let length = uri.path_and_query().map_or(0, |p| p.as_str().len());
-    if length > MAX_URI_BYTES {
-        return Err(AppError::UriTooLong {
-            limit: MAX_URI_BYTES,
-        });
-    }
-    let scene = query_parameter(uri.query().unwrap_or(""), "scene", "/v1/render")?;
+    let scene = url_body(&uri, "scene", "/v1/render")?;
     let response = render_request(&state, &headers, scene.as_bytes(), deadline).await?;
     Ok(cacheable(response, GET_CACHE_CONTROL))
 }
@@ -403,6 +397,18 @@ fn cacheable(mut response: Response, cache_control: &'static str) -> Response {
     );
     headers.insert(header::VARY, HeaderValue::from_static("accept"));
     response
+}
+
+/// The request JSON a GET carries in its `name` parameter: 414 past
+/// [`MAX_URI_BYTES`], 400 without exactly one.
+fn url_body(uri: &Uri, name: &str, route: &str) -> Result<String, AppError> {
+    let length = uri.path_and_query().map_or(0, |p| p.as_str().len());
+    if length > MAX_URI_BYTES {
+        return Err(AppError::UriTooLong {
+            limit: MAX_URI_BYTES,
+        });
+    }
+    query_parameter(uri.query().unwrap_or(""), name, route)
 }
 
 /// The one `name` parameter of a query string, decoded (`+` and `%20` are
@@ -468,13 +474,7 @@ pub(super) async fn sheet_get(
     uri: Uri,
 ) -> Result<Response, AppError> {
     let deadline = tokio::time::Instant::now() + state.timeout;
-    let length = uri.path_and_query().map_or(0, |p| p.as_str().len());
-    if length > MAX_URI_BYTES {
-        return Err(AppError::UriTooLong {
-            limit: MAX_URI_BYTES,
-        });
-    }
-    let body = query_parameter(uri.query().unwrap_or(""), "sheet", "/v1/sheet")?;
+    let body = url_body(&uri, "sheet", "/v1/sheet")?;
     let response = sheet_request(&state, &headers, body.as_bytes(), deadline).await?;
     Ok(cacheable(response, GET_CACHE_CONTROL))
 }

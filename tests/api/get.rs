@@ -141,6 +141,34 @@ async fn get_negotiates_caches_and_refuses_as_the_post_does() {
     assert!(reply.json()["error"]
         .as_str()
         .is_some_and(|e| e.contains("POST")));
+    // Past 64 KiB the HTTP layer refuses the URI itself (hyper's limit):
+    // still 414, with no body (as the OpenAPI document says).
+    // (Over a plain socket: the test's HTTP client cannot build such a URI.)
+    let huge = query(format!("{{\"width\":8{}}}", " ".repeat(70 * 1024)).as_bytes());
+    let raw = {
+        use tokio::io::{AsyncReadExt, AsyncWriteExt};
+        let mut stream = tokio::net::TcpStream::connect(app.addr)
+            .await
+            .expect("connect");
+        let head = format!("GET {huge} HTTP/1.1\r\nHost: x\r\nConnection: close\r\n\r\n");
+        stream.write_all(head.as_bytes()).await.expect("write");
+        let mut answer = Vec::new();
+        stream.read_to_end(&mut answer).await.expect("read");
+        String::from_utf8_lossy(&answer).into_owned()
+    };
+    assert!(raw.starts_with("HTTP/1.1 414"), "{raw}");
+    assert!(raw.ends_with("\r\n\r\n"), "a body after the headers: {raw}");
+    // The sheet's GET: the same rule.
+    let sheet = format!(
+        "/v1/sheet?sheet={}",
+        form_urlencoded::byte_serialize(format!("{{\"cells\":[{{}}]{padding}}}").as_bytes())
+            .collect::<String>()
+    );
+    let reply = send(app.addr, "GET", &sheet, &[], Vec::new()).await;
+    assert_eq!(reply.status, 414);
+    assert!(reply.json()["error"]
+        .as_str()
+        .is_some_and(|e| e.contains("POST")));
     // Just under it: served.
     let fits = query(format!("{{\"width\":8,\"height\":8{}}}", " ".repeat(5000)).as_bytes());
     assert!(fits.len() < 16 * 1024);

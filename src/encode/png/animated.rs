@@ -2,7 +2,7 @@
 //! by the png crate with the chunks, filter and compression of a still, so
 //! every frame's samples are those of the still PNG of its render.
 
-use super::{Bits, PngOptions, PngSpace};
+use super::PngOptions;
 use crate::encode::EncodeError;
 
 /// An APNG being written: frames go in one after another as sample rows
@@ -23,16 +23,7 @@ impl<'a> ApngWriter<'a> {
         frames: u32,
         fps: u16,
     ) -> Result<Self, EncodeError> {
-        let mut encoder = ::png::Encoder::new(out, width, height);
-        encoder.set_color(::png::ColorType::Rgba);
-        encoder.set_depth(if options.depth() == Bits::Sixteen {
-            ::png::BitDepth::Sixteen
-        } else {
-            ::png::BitDepth::Eight
-        });
-        if options.space == PngSpace::Srgb {
-            encoder.set_source_srgb(::png::SrgbRenderingIntent::Perceptual);
-        }
+        let mut encoder = super::frame::encoder(out, width, height, options);
         // The still's settings (`PngRows` reproduces the png crate's bytes
         // for exactly these).
         encoder.set_compression(::png::Compression::Fast);
@@ -40,10 +31,7 @@ impl<'a> ApngWriter<'a> {
         // Zero plays: forever.
         encoder.set_animated(frames, 0)?;
         encoder.set_frame_delay(1, fps)?;
-        let mut writer = encoder.write_header()?;
-        if let Some(cicp) = options.space.cicp() {
-            writer.write_chunk(::png::chunk::cICP, &cicp)?;
-        }
+        let writer = super::frame::write_header(encoder, options)?;
         Ok(ApngWriter { writer })
     }
 

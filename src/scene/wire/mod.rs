@@ -61,6 +61,12 @@ pub fn parse(body: &[u8]) -> Result<Scene, Error> {
 
 /// Parses and validates a request body against `limits`.
 pub fn parse_with_limits(body: &[u8], limits: &Limits) -> Result<Scene, Error> {
+    read::<WireRequest>(body)?.lower(limits)
+}
+
+/// Passes 1 and 2 of the module's parse: syntax, then the typed wire form
+/// with the path of whatever does not fit (a request's, or a sheet's).
+fn read<T: serde::de::DeserializeOwned>(body: &[u8]) -> Result<T, Error> {
     if let Err(e) = serde_json::from_slice::<IgnoredAny>(body) {
         return Err(Error {
             kind: ErrorKind::Syntax,
@@ -69,12 +75,11 @@ pub fn parse_with_limits(body: &[u8], limits: &Limits) -> Result<Scene, Error> {
         });
     }
     let mut deserializer = serde_json::Deserializer::from_slice(body);
-    let wire: WireRequest = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
+    serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
         let path = e.path().to_string();
         let path = if path == "." { String::new() } else { path };
         Error::invalid(path, e.into_inner().to_string())
-    })?;
-    wire.lower(limits)
+    })
 }
 
 // ---------------------------------------------------------------------------

@@ -130,20 +130,7 @@ pub const SHEET_RULES: &[&str] = &[
 /// Parses and validates a sheet request against `limits`: each cell as a
 /// render request, and the whole sheet's size and rays.
 pub fn parse_sheet(body: &[u8], limits: &Limits) -> Result<Sheet, Error> {
-    if let Err(e) = serde_json::from_slice::<serde::de::IgnoredAny>(body) {
-        return Err(Error {
-            kind: ErrorKind::Syntax,
-            path: None,
-            message: format!("the body is not valid JSON: {e}"),
-        });
-    }
-    let mut deserializer = serde_json::Deserializer::from_slice(body);
-    let wire: WireSheet = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
-        let path = e.path().to_string();
-        let path = if path == "." { String::new() } else { path };
-        Error::invalid(path, e.into_inner().to_string())
-    })?;
-    wire.lower(limits)
+    super::read::<WireSheet>(body)?.lower(limits)
 }
 
 impl WireSheet {
