@@ -143,6 +143,7 @@ fn the_sheet_schema_agrees_with_the_sheet_parser() {
         r#"{"cells": []}"#,
         r#"{"cells": [5]}"#,
         r#"{"cells": [{"teapot": true}]}"#,
+        r#"{"cells": [{"output": {"8": null}}]}"#,
         r#"{"cells": [{}], "columns": 0}"#,
         r#"{"cells": [{}], "columns": 65}"#,
         r#"{"cells": [{}], "gap": 257}"#,

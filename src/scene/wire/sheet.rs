@@ -224,6 +224,18 @@ fn patched_cells(
                     "must be an object: a JSON merge patch of base",
                 ));
             }
+            // A patch has a render request's fields: an unknown one is
+            // refused even as null (RFC 7396 would drop it silently, and a
+            // misspelt field would then do nothing).
+            if let Err(e) = serde_path_to_error::deserialize::<_, WireRequest>(patch) {
+                let path = e.path().to_string();
+                let path = if path == "." { String::new() } else { path };
+                return Err(prefixed(
+                    Error::invalid(path, e.into_inner().to_string()),
+                    &at,
+                    "",
+                ));
+            }
             let mut request = base.clone();
             json_patch::merge(&mut request, patch);
             let scene = parse_cell(&request, limits).map_err(|e| {
@@ -587,6 +599,9 @@ mod tests {
                 "base.output.frames",
             ),
             (r#"{"cells":[{}],"rows":2}"#, "rows"),
+            // An unknown field, even as null (which RFC 7396 would drop).
+            (r#"{"cells":[{},{"materal":null}]}"#, "cells[1].materal"),
+            (r#"{"cells":[{"output":{"8":null}}]}"#, "cells[0].output.8"),
         ];
         for (body, path) in cases {
             let e = error(body);
