@@ -83,6 +83,7 @@ fn main() {
                 exposure: 0.0,
                 bits: swatch::encode::Bits::Eight,
                 space: swatch::encode::PngSpace::Srgb,
+                ..PngOptions::default()
             };
             let quantise = median(|| {
                 black_box(swatch::encode::png::sample_bytes(&film, &png_options));
@@ -237,6 +238,7 @@ fn main() {
         exposure: 0.0,
         bits,
         space,
+        ..PngOptions::default()
     };
     let exr = |space| ExrOptions {
         precision: Precision::Float,

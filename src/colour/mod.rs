@@ -10,8 +10,10 @@
 //! palette's f32 -> u8 lookup table is deliberately not used anywhere: it is off
 //! by one code on about 1% of inputs relative to `floor(V * 255 + 0.5)`.
 
+pub mod aces2;
 mod kelvin;
 pub mod spaces;
+pub mod view;
 
 use palette::encoding::{FromLinear, IntoLinear, Srgb};
 

@@ -9,6 +9,7 @@ use glam::DVec3;
 use serde_json::{json, Value};
 
 use super::{Attenuation, Camera, Light, Material, Refinement, Samples, Scene, Sheet, Turntable};
+use crate::colour::view::View;
 use crate::encode::{
     Bits, Compression, Encoding, ExrOptions, ExrSpace, Layers, PngOptions, PngSpace, Precision,
 };
@@ -183,9 +184,18 @@ fn encoding_json(encoding: &Encoding) -> Value {
             exposure,
             bits,
             space,
-        }) => json!({ "png": {
-            "exposure": exposure, "bits": bits_key(bits), "space": png_space_key(space)
-        } }),
+            view,
+        }) => {
+            let mut png = json!({
+                "exposure": exposure, "bits": bits_key(bits), "space": png_space_key(space)
+            });
+            // Only a view other than the default enters the key, so that a
+            // request without one keeps its ETag (fixtures/keys.txt).
+            if view != View::Standard {
+                png["view"] = json!(view.name());
+            }
+            json!({ "png": png })
+        }
         Encoding::Exr(ExrOptions {
             precision,
             compression,

@@ -71,6 +71,7 @@ fn png_options(scene: &scene::Scene) -> PngOptions {
         exposure: scene.output.png.exposure,
         bits: swatch::encode::Bits::Eight,
         space: swatch::encode::PngSpace::Srgb,
+        ..PngOptions::default()
     }
 }
 

@@ -23,3 +23,4 @@ mod shadows;
 mod sheets;
 mod stability;
 mod turntables;
+mod views;

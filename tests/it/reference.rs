@@ -533,6 +533,7 @@ fn a_highlight_at_eight_times_white_is_brighter_than_white_and_not_clipped_in_pq
         exposure: 0.0,
         bits: swatch::encode::Bits::Sixteen,
         space: PngSpace::Rec2100Pq,
+        ..Default::default()
     };
     let film = Film {
         width: 3,

@@ -5,7 +5,9 @@
 use rayon::prelude::*;
 
 use super::{Bits, PngOptions, PngSpace};
+use crate::colour::aces2::Aces2Preset;
 use crate::colour::spaces::{self, Matrix3};
+use crate::colour::view::{self, View};
 use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
 use crate::encode::quantise::{EightBit, Quantiser};
 use crate::film::Film;
@@ -21,6 +23,8 @@ pub(super) struct Coder {
     pub(super) pq: bool,
     /// The fixed-size 8-bit sRGB table (the same codes as `q` at 8 bits).
     pub(super) eight: Option<&'static EightBit>,
+    /// The display view (contract 7.1).
+    pub(super) view: View,
 }
 
 impl Coder {
@@ -33,12 +37,78 @@ impl Coder {
             eight: (options.depth() == Bits::Eight)
                 .then(EightBit::get)
                 .flatten(),
+            view: options.view,
         }
+    }
+
+    /// The ACES 2.0 preset of the answer's space (contract 7.1's table).
+    fn aces_preset(&self) -> Aces2Preset {
+        if self.pq {
+            Aces2Preset::Hdr1000Rec2020
+        } else if self.matrix.is_some() {
+            Aces2Preset::Sdr100P3D65
+        } else {
+            Aces2Preset::Sdr100Rec709
+        }
+    }
+
+    /// The four codes of one premultiplied pixel under a view other than
+    /// `standard`: straight colour, exposure, the view, then the space.
+    fn view_codes(&self, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
+        if a.is_nan() || a <= 0.0 {
+            return [0; 4];
+        }
+        let straight = if a == 1.0 && self.scale == 1.0 {
+            [r, g, b]
+        } else {
+            [r / a * self.scale, g / a * self.scale, b / a * self.scale]
+        };
+        let alpha = self.q.linear_code(a);
+        let rgb = match self.view {
+            View::Standard | View::PbrNeutral => {
+                let mut c = if self.view == View::PbrNeutral {
+                    view::pbr_neutral(straight)
+                } else {
+                    straight
+                };
+                if let Some(m) = &self.matrix {
+                    c = spaces::apply(m, c);
+                }
+                if self.pq {
+                    c = c.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
+                }
+                c
+            }
+            View::Aces2 => {
+                // Encoded by OCIO's display transform itself (contract
+                // 7.1): the code is section 5's rounding of that value.
+                let max = f64::from(self.q.max());
+                let [r, g, b] = view::aces2_encoded(self.aces_preset(), straight)
+                    .map(|e| (e * max + 0.5).floor() as u16);
+                return [r, g, b, alpha];
+            }
+            View::FalseColour => {
+                // Codes, not values: a 16-bit file carries code * 257, the
+                // same encoded value (c / 255 = 257 c / 65535).
+                let per_code = (self.q.max() / 255) as u16;
+                let [r, g, b] = view::false_colour(straight).map(|c| u16::from(c) * per_code);
+                return [r, g, b, alpha];
+            }
+        };
+        [
+            self.q.code(rgb[0]),
+            self.q.code(rgb[1]),
+            self.q.code(rgb[2]),
+            alpha,
+        ]
     }
 
     /// The four codes of one premultiplied pixel.
     #[inline]
     pub(super) fn codes(&self, pixel: [f64; 4]) -> [u16; 4] {
+        if self.view != View::Standard {
+            return self.view_codes(pixel);
+        }
         let Some(m) = &self.matrix else {
             return codes(self.q, self.scale, pixel);
         };
@@ -137,7 +207,14 @@ pub(super) fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
     let coder = Coder::of(options);
     let (q, scale) = (coder.q, coder.scale);
-    if options.depth() == Bits::Sixteen {
+    if options.view != View::Standard && options.depth() == Bits::Eight {
+        // A view couples the channels: each pixel through it, one by one.
+        for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+            for (slot, code) in o.iter_mut().zip(coder.view_codes(pixel)) {
+                *slot = code as u8;
+            }
+        }
+    } else if options.depth() == Bits::Sixteen {
         for (o, &pixel) in out.chunks_exact_mut(8).zip(pixels) {
             for (slot, code) in o.chunks_exact_mut(2).zip(coder.codes(pixel)) {
                 slot.copy_from_slice(&code.to_be_bytes());

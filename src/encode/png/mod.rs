@@ -22,6 +22,7 @@ use rayon::prelude::*;
 
 use super::EncodeError;
 use crate::colour::spaces::{self, Matrix3};
+use crate::colour::view::View;
 use crate::film::Film;
 
 /// PNG bit depth.
@@ -86,6 +87,9 @@ pub struct PngOptions {
     pub bits: Bits,
     /// The colour encoding.
     pub space: PngSpace,
+    /// The display view between exposure and the space's encoding
+    /// (contract 7.1; `false-colour` only with sRGB, which the parser holds).
+    pub view: View,
 }
 
 impl PngOptions {

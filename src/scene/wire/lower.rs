@@ -10,8 +10,9 @@ use super::Limits;
 use super::{
     LightKind, WireBackground, WireCamera, WireColour, WireCompression, WireFloor, WireFormat,
     WireLayer, WireLight, WireLights, WireMaterial, WireOutput, WirePrecision, WirePreset,
-    WireRequest, WireSamples, WireSpace, WireWhole,
+    WireRequest, WireSamples, WireSpace, WireView, WireWhole,
 };
+use crate::colour::view::View;
 use crate::encode::{Bits, Compression, ExrOptions, Format, Layers, PngOptions, Precision, Space};
 use crate::geometry::Preset;
 use crate::scene::{
@@ -245,6 +246,17 @@ impl WirePrecision {
     }
 }
 
+impl WireView {
+    fn lower(self) -> View {
+        match self {
+            WireView::Standard => View::Standard,
+            WireView::PbrNeutral => View::PbrNeutral,
+            WireView::Aces2 => View::Aces2,
+            WireView::FalseColour => View::FalseColour,
+        }
+    }
+}
+
 impl WireCompression {
     fn lower(self) -> Compression {
         match self {
@@ -281,12 +293,23 @@ impl WireOutput {
                 ),
             ));
         }
+        let view = self.view.map_or_else(View::default, WireView::lower);
+        if view == View::FalseColour && space != Space::Srgb {
+            return Err(Error::invalid(
+                "output.view",
+                format!(
+                    "false-colour is written as sRGB codes: it needs output.space srgb, not {}",
+                    space.name()
+                ),
+            ));
+        }
         Ok(Output {
             format,
             png: PngOptions {
                 exposure,
                 bits: self.bits(space)?,
                 space: space.png().unwrap_or_default(),
+                view,
             },
             exr: ExrOptions {
                 precision: self

@@ -214,6 +214,9 @@ struct WireOutput {
     precision: Option<WirePrecision>,
     compression: Option<WireCompression>,
     space: Option<WireSpace>,
+    /// PNG only: the display view after exposure (contract 7.1);
+    /// `false-colour` with `srgb` only.
+    view: Option<WireView>,
     /// EXR only: each layer at most once.
     #[schemars(with = "Option<schema::LayerList>")]
     layers: Option<Vec<WireLayer>>,
@@ -246,6 +249,19 @@ enum WireSpace {
     Rec2020,
     Acescg,
     Rec2100Pq,
+}
+
+#[derive(Deserialize, Clone, Copy, JsonSchema)]
+#[schemars(rename = "View")]
+enum WireView {
+    #[serde(rename = "standard")]
+    Standard,
+    #[serde(rename = "pbr-neutral")]
+    PbrNeutral,
+    #[serde(rename = "aces-2.0")]
+    Aces2,
+    #[serde(rename = "false-colour")]
+    FalseColour,
 }
 
 #[derive(Deserialize, Clone, Copy, JsonSchema)]

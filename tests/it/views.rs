@@ -1,0 +1,161 @@
+//! Display views (contract 7.1) against references that none of our code
+//! computes: `fixtures/generate.py` renders the view scenes
+//! (`fixtures/scenes/views`) in numpy and codes them with PBR Neutral's
+//! formula in numpy, ACES 2.0 through OpenColorIO 2.6's built-in transforms,
+//! and the false-colour table.
+
+use crate::support::{fixtures, json_files, read};
+
+use swatch::colour::aces2::Aces2Preset;
+use swatch::colour::view::{self, View};
+use swatch::encode::{Encoding, Format, PngSpace};
+use swatch::scene;
+
+fn f64s(bytes: &[u8]) -> Vec<f64> {
+    bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect()
+}
+
+fn f32s(bytes: &[u8]) -> Vec<f32> {
+    bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")))
+        .collect()
+}
+
+const PRESETS: [(Aces2Preset, &str); 3] = [
+    (Aces2Preset::Sdr100Rec709, "srgb"),
+    (Aces2Preset::Sdr100P3D65, "display-p3"),
+    (Aces2Preset::Hdr1000Rec2020, "rec2100-pq"),
+];
+
+#[test]
+fn aces2_display_values_agree_with_opencolorio_within_2e_5() {
+    let dir = fixtures().join("reference");
+    let rgb = f64s(&read(&dir.join("aces2_points.rgb.f64")));
+    let display = f32s(&read(&dir.join("aces2_points.display.f32")));
+    let count = rgb.len() / 3;
+    assert!(count > 1500 && display.len() == count * 9);
+    for (p, (preset, name)) in PRESETS.into_iter().enumerate() {
+        let (mut worst, mut at, mut over) = (0.0f64, 0, 0usize);
+        for i in 0..count {
+            let input = [rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]];
+            let ours = view::aces2_encoded(preset, input);
+            for c in 0..3 {
+                let theirs = f64::from(display[9 * i + 3 * p + c]).clamp(0.0, 1.0);
+                assert!(ours[c].is_finite(), "{name}: {input:?} gives {ours:?}");
+                let e = (ours[c] - theirs).abs();
+                over += usize::from(e > 1e-6);
+                if e > worst {
+                    (worst, at) = (e, i);
+                }
+            }
+        }
+        let input = &rgb[3 * at..3 * at + 3];
+        println!(
+            "ACES 2.0 {name:10}: {count} colours, max |ours - OCIO| {worst:.2e} (at {input:?}), \
+             {over} of {} values more than 1e-6 apart",
+            3 * count
+        );
+        // Contract 7.1 expects an implementation to agree to about 1e-4; this
+        // one follows OCIO's own operations, and what remains is rounding in
+        // the gamut compressor's steep region (saturated colours).
+        assert!(worst <= 2e-5, "{name}: {worst:e} at {input:?}");
+        assert!(
+            over * 100 <= 3 * count,
+            "{name}: {over} values more than 1e-6 apart"
+        );
+    }
+}
+
+fn decode_png(bytes: &[u8]) -> Vec<u16> {
+    let decoder = png::Decoder::new(std::io::Cursor::new(bytes.to_vec()));
+    let mut reader = decoder.read_info().expect("png header");
+    let mut buf = vec![0; reader.output_buffer_size().expect("size")];
+    let frame = reader.next_frame(&mut buf).expect("png frame");
+    let data = &buf[..frame.buffer_size()];
+    match frame.bit_depth {
+        png::BitDepth::Sixteen => data
+            .chunks_exact(2)
+            .map(|c| u16::from_be_bytes([c[0], c[1]]))
+            .collect(),
+        _ => data.iter().map(|&b| u16::from(b)).collect(),
+    }
+}
+
+#[test]
+fn view_codes_agree_with_the_references_within_the_contracts_bounds() {
+    let scenes = json_files("scenes/views");
+    let mut covered = std::collections::BTreeSet::new();
+    println!("| fixture | view | space | bits | identical | within 1 | worst |");
+    for (name, body) in scenes {
+        let scene = scene::parse(&body).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let Some(Encoding::Png(options)) = scene.output.encoding(Format::Png) else {
+            panic!("{name}: a PNG answer");
+        };
+        let film = swatch::render::render(&scene).expect("film");
+        let bytes = swatch::encode::encode(&film, &Encoding::Png(options)).expect("png");
+        let ours = decode_png(&bytes);
+        let reference: Vec<u16> = read(&fixtures().join(format!("reference/{name}.codes.u16")))
+            .chunks_exact(2)
+            .map(|c| u16::from_le_bytes([c[0], c[1]]))
+            .collect();
+        assert_eq!(ours.len(), reference.len(), "{name}");
+        let (mut identical, mut within_one, mut worst) = (0usize, 0usize, 0i32);
+        let pixels = ours.len() / 4;
+        for (a, b) in ours.chunks_exact(4).zip(reference.chunks_exact(4)) {
+            let d = a
+                .iter()
+                .zip(b)
+                .map(|(&x, &y)| (i32::from(x) - i32::from(y)).abs())
+                .max()
+                .unwrap_or(0);
+            identical += usize::from(d == 0);
+            within_one += usize::from(d <= 1);
+            worst = worst.max(d);
+        }
+        let bits = if options.depth() == swatch::encode::Bits::Sixteen {
+            16
+        } else {
+            8
+        };
+        println!(
+            "| {name} | {} | {:?} | {bits} | {:.3} % | {:.3} % | {worst} |",
+            options.view.name(),
+            options.space,
+            100.0 * identical as f64 / pixels as f64,
+            100.0 * within_one as f64 / pixels as f64,
+        );
+        covered.insert((options.view.name(), format!("{:?}", options.space)));
+        match (options.view, bits) {
+            (View::Aces2, 8) => {
+                assert!(
+                    identical * 1000 >= pixels * 999,
+                    "{name}: {identical}/{pixels}"
+                );
+                assert!(worst <= 2, "{name}: worst {worst}");
+            }
+            (View::Aces2, _) => assert!(worst <= 32, "{name}: worst {worst}"),
+            (View::PbrNeutral | View::FalseColour, _) => {
+                assert!(
+                    within_one * 1000 >= pixels * 999,
+                    "{name}: {within_one}/{pixels}"
+                );
+                assert!(worst <= 2, "{name}: worst {worst}");
+            }
+            (View::Standard, _) => panic!("{name}: a view fixture without a view"),
+        }
+    }
+    // Every view in every space it exists in.
+    for space in [PngSpace::Srgb, PngSpace::DisplayP3, PngSpace::Rec2100Pq] {
+        for view in [View::PbrNeutral, View::Aces2] {
+            assert!(
+                covered.contains(&(view.name(), format!("{space:?}"))),
+                "{view:?} {space:?}"
+            );
+        }
+    }
+    assert!(covered.contains(&("false-colour", "Srgb".to_string())));
+}
