@@ -46,6 +46,35 @@ impl View {
     }
 }
 
+/// A view resolved for one answer's space: what a pixel's display value is.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+pub enum Transform {
+    /// No view: each channel clamped and through the sRGB OETF.
+    #[default]
+    Standard,
+    /// PBR Neutral, then the sRGB OETF.
+    PbrNeutral,
+    /// ACES 2.0 of the preset through its display encoding.
+    Aces2(Aces2Preset),
+    /// The false-colour band's sRGB codes.
+    FalseColour,
+}
+
+impl Transform {
+    /// Display values in [0, 1] of exposed linear Rec.709 `c`: a decision
+    /// aid for adaptive sampling (contract 7.1: "auto" judges its tolerance
+    /// in the view's display values), never an output file's codes.
+    pub fn display(self, c: [f64; 3]) -> [f32; 3] {
+        let srgb = |v: f64| super::srgb_encode(v.clamp(0.0, 1.0)) as f32;
+        match self {
+            Transform::Standard => c.map(srgb),
+            Transform::PbrNeutral => pbr_neutral(c).map(srgb),
+            Transform::Aces2(preset) => aces2_encoded(preset, c).map(|v| v as f32),
+            Transform::FalseColour => false_colour(c).map(|v| f32::from(v) / 255.0),
+        }
+    }
+}
+
 /// PBR Neutral's constants (KhronosGroup ToneMapping, PBR_Neutral).
 const START_COMPRESSION: f64 = 0.8 - 0.04;
 const DESATURATION: f64 = 0.15;

@@ -183,6 +183,15 @@ impl Encoding {
             Encoding::Exr(_) => 0.0,
         }
     }
+
+    /// The view after that exposure: the PNG's, none for an EXR (which stays
+    /// scene-linear).
+    pub fn display_view(&self) -> crate::colour::view::Transform {
+        match self {
+            Encoding::Png(png) => png.view_transform(),
+            Encoding::Exr(_) => crate::colour::view::Transform::Standard,
+        }
+    }
 }
 
 #[cfg(test)]

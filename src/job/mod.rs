@@ -90,6 +90,7 @@ fn render_options<'a>(encoding: &Encoding, options: &Options<'a>) -> RenderOptio
         cancel: options.cancel,
         workers: options.workers,
         display_exposure: encoding.display_exposure(),
+        display_view: encoding.display_view(),
         ..RenderOptions::default()
     }
 }

@@ -53,6 +53,10 @@ pub struct RenderOptions<'a> {
     /// PNG's exposure, 0 for an EXR): adaptive sampling measures its error
     /// after it. Set by the job from the resolved encoding.
     pub display_exposure: f64,
+    /// The view the answer's display transform applies after that exposure
+    /// (contract 7.1): adaptive sampling judges its tolerance in its display
+    /// values. Set by the job from the resolved encoding.
+    pub display_view: crate::colour::view::Transform,
     /// At most this many of rayon's workers take rows of a render streamed
     /// by rows ([`render_rows_into`] at fixed sampling: the PNG jobs);
     /// `None`: every worker. The same bytes whatever it is. The service

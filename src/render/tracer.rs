@@ -14,6 +14,7 @@ use super::shading::to_film;
 use super::shading::{NoShadows, Real, Shader};
 use super::shadows::{On, ShadowTest};
 use super::{adaptive, cancelled, sample_pattern, Cancelled, RenderOptions};
+use crate::colour::view::Transform;
 #[cfg(test)]
 use crate::geometry::Ray;
 #[cfg(test)]
@@ -84,6 +85,8 @@ pub(super) struct Tracer<T> {
     pub(super) isa: Isa,
     /// `2^display_exposure` of [`RenderOptions`], for adaptive sampling.
     pub(super) display_scale: f64,
+    /// [`RenderOptions::display_view`], for adaptive sampling.
+    pub(super) display_view: Transform,
     /// Shadow rays for object points, where any light needs them.
     pub(super) object_shadows: Option<ShadowTest>,
     /// Shadow rays for floor points, where any light needs them.
@@ -131,6 +134,7 @@ impl<T: Real> Tracer<T> {
             background_premultiplied: [r * a, g * a, b * a, a],
             isa: options.isa.unwrap_or_else(Isa::detect),
             display_scale: options.display_exposure.exp2(),
+            display_view: options.display_view,
         }
     }
 

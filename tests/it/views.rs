@@ -159,3 +159,85 @@ fn view_codes_agree_with_the_references_within_the_contracts_bounds() {
     }
     assert!(covered.contains(&("false-colour", "Srgb".to_string())));
 }
+
+/// Over the pixels where `standard` clips (every channel of `b` at or past
+/// 1): the worst |difference| of ACES 2.0 sRGB display values between two
+/// films, how many differ by more than `tolerance`, and how many there are.
+fn highlight_error(
+    a: &swatch::film::Film,
+    b: &swatch::film::Film,
+    tolerance: f64,
+) -> (f64, usize, usize) {
+    let (mut worst, mut over, mut count) = (0.0f64, 0usize, 0usize);
+    for (p, q) in a.pixels.iter().zip(&b.pixels) {
+        if q[3] < 1.0 || q[..3].iter().any(|&v| v < 1.0) {
+            continue;
+        }
+        let (x, y) = (
+            view::aces2_encoded(Aces2Preset::Sdr100Rec709, [p[0], p[1], p[2]]),
+            view::aces2_encoded(Aces2Preset::Sdr100Rec709, [q[0], q[1], q[2]]),
+        );
+        let e = (0..3).map(|c| (x[c] - y[c]).abs()).fold(0.0, f64::max);
+        worst = worst.max(e);
+        over += usize::from(e > tolerance);
+        count += 1;
+    }
+    (worst, over, count)
+}
+
+#[test]
+fn auto_sampling_refines_under_aces_a_highlight_that_standard_clips() {
+    use swatch::render::{render_with, RenderOptions};
+    let body = |samples: &str| {
+        format!(
+            r#"{{"geometry": "sphere", "width": 96, "height": 72, "samples": {samples},
+                "material": {{"ka": 0.05, "kd": [0.9, 0.3, 0.05], "ks": 1, "ns": 400}},
+                "lights": [{{"position": [2, 2, 4], "intensity": 40}}],
+                "output": {{"view": "aces-2.0"}}}}"#
+        )
+    };
+    let adaptive = scene::parse(body(r#""auto", "tolerance": 0.0005"#).as_bytes()).expect("valid");
+    let reference = scene::parse(body("64").as_bytes()).expect("valid");
+    let film = |scene: &scene::Scene, view| {
+        render_with(
+            scene,
+            &RenderOptions {
+                display_view: view,
+                ..RenderOptions::default()
+            },
+        )
+        .expect("film")
+    };
+    let Some(Encoding::Png(options)) = adaptive.output.encoding(Format::Png) else {
+        panic!("a PNG answer");
+    };
+    let truth = film(&reference, view::Transform::Standard);
+    let under_standard = film(&adaptive, view::Transform::Standard);
+    let under_aces = film(&adaptive, options.view_transform());
+    let tolerance = 0.0005;
+    let (standard_worst, standard_over, pixels) =
+        highlight_error(&under_standard, &truth, tolerance);
+    let (aces_worst, aces_over, _) = highlight_error(&under_aces, &truth, tolerance);
+    println!(
+        "{pixels} pixels past display white, ACES display error against 64 rays: guided by \
+         standard worst {standard_worst:.4}, {standard_over} over the tolerance; guided by \
+         aces-2.0 worst {aces_worst:.4}, {aces_over} over"
+    );
+    assert!(pixels > 100, "{pixels}");
+    // Standard sees nothing inside the clipped highlight and settles it at
+    // four rays; the view's values show its gradient, so it refines there.
+    let refined = under_aces
+        .pixels
+        .iter()
+        .zip(&under_standard.pixels)
+        .zip(&truth.pixels)
+        .filter(|((a, s), t)| t[..3].iter().all(|&v| v >= 1.0) && a != s)
+        .count();
+    println!("{refined} of them refined under aces-2.0 and not under standard");
+    assert!(refined * 10 > pixels, "{refined} of {pixels}");
+    assert!(
+        aces_worst < standard_worst,
+        "{aces_worst} vs {standard_worst}"
+    );
+    assert!(aces_over < standard_over, "{aces_over} vs {standard_over}");
+}

@@ -5,9 +5,8 @@
 use rayon::prelude::*;
 
 use super::{Bits, PngOptions, PngSpace};
-use crate::colour::aces2::Aces2Preset;
 use crate::colour::spaces::{self, Matrix3};
-use crate::colour::view::{self, View};
+use crate::colour::view::{self, Transform};
 use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
 use crate::encode::quantise::{EightBit, Quantiser};
 use crate::film::Film;
@@ -23,8 +22,8 @@ pub(super) struct Coder {
     pub(super) pq: bool,
     /// The fixed-size 8-bit sRGB table (the same codes as `q` at 8 bits).
     pub(super) eight: Option<&'static EightBit>,
-    /// The display view (contract 7.1).
-    pub(super) view: View,
+    /// The display view (contract 7.1) as the space resolves it.
+    pub(super) transform: Transform,
 }
 
 impl Coder {
@@ -37,18 +36,7 @@ impl Coder {
             eight: (options.depth() == Bits::Eight)
                 .then(EightBit::get)
                 .flatten(),
-            view: options.view,
-        }
-    }
-
-    /// The ACES 2.0 preset of the answer's space (contract 7.1's table).
-    fn aces_preset(&self) -> Aces2Preset {
-        if self.pq {
-            Aces2Preset::Hdr1000Rec2020
-        } else if self.matrix.is_some() {
-            Aces2Preset::Sdr100P3D65
-        } else {
-            Aces2Preset::Sdr100Rec709
+            transform: options.view_transform(),
         }
     }
 
@@ -64,9 +52,9 @@ impl Coder {
             [r / a * self.scale, g / a * self.scale, b / a * self.scale]
         };
         let alpha = self.q.linear_code(a);
-        let rgb = match self.view {
-            View::Standard | View::PbrNeutral => {
-                let mut c = if self.view == View::PbrNeutral {
+        let rgb = match self.transform {
+            Transform::Standard | Transform::PbrNeutral => {
+                let mut c = if self.transform == Transform::PbrNeutral {
                     view::pbr_neutral(straight)
                 } else {
                     straight
@@ -79,15 +67,15 @@ impl Coder {
                 }
                 c
             }
-            View::Aces2 => {
+            Transform::Aces2(preset) => {
                 // Encoded by OCIO's display transform itself (contract
                 // 7.1): the code is section 5's rounding of that value.
                 let max = f64::from(self.q.max());
-                let [r, g, b] = view::aces2_encoded(self.aces_preset(), straight)
-                    .map(|e| (e * max + 0.5).floor() as u16);
+                let [r, g, b] =
+                    view::aces2_encoded(preset, straight).map(|e| (e * max + 0.5).floor() as u16);
                 return [r, g, b, alpha];
             }
-            View::FalseColour => {
+            Transform::FalseColour => {
                 // Codes, not values: a 16-bit file carries code * 257, the
                 // same encoded value (c / 255 = 257 c / 65535).
                 let per_code = (self.q.max() / 255) as u16;
@@ -106,7 +94,7 @@ impl Coder {
     /// The four codes of one premultiplied pixel.
     #[inline]
     pub(super) fn codes(&self, pixel: [f64; 4]) -> [u16; 4] {
-        if self.view != View::Standard {
+        if self.transform != Transform::Standard {
             return self.view_codes(pixel);
         }
         let Some(m) = &self.matrix else {
@@ -207,7 +195,7 @@ pub(super) fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
     let coder = Coder::of(options);
     let (q, scale) = (coder.q, coder.scale);
-    if options.view != View::Standard && options.depth() == Bits::Eight {
+    if coder.transform != Transform::Standard && options.depth() == Bits::Eight {
         // A view couples the channels: each pixel through it, one by one.
         for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
             for (slot, code) in o.iter_mut().zip(coder.view_codes(pixel)) {

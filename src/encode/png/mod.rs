@@ -21,8 +21,9 @@ use std::sync::OnceLock;
 use rayon::prelude::*;
 
 use super::EncodeError;
+use crate::colour::aces2::Aces2Preset;
 use crate::colour::spaces::{self, Matrix3};
-use crate::colour::view::View;
+use crate::colour::view::{self, View};
 use crate::film::Film;
 
 /// PNG bit depth.
@@ -93,6 +94,21 @@ pub struct PngOptions {
 }
 
 impl PngOptions {
+    /// The view as this answer's space resolves it (contract 7.1's ACES 2.0
+    /// presets by space).
+    pub fn view_transform(&self) -> view::Transform {
+        match self.view {
+            View::Standard => view::Transform::Standard,
+            View::PbrNeutral => view::Transform::PbrNeutral,
+            View::FalseColour => view::Transform::FalseColour,
+            View::Aces2 => view::Transform::Aces2(match self.space {
+                PngSpace::Srgb => Aces2Preset::Sdr100Rec709,
+                PngSpace::DisplayP3 => Aces2Preset::Sdr100P3D65,
+                PngSpace::Rec2100Pq => Aces2Preset::Hdr1000Rec2020,
+            }),
+        }
+    }
+
     /// The file's bit depth: `bits`, except that PQ is always 16.
     pub fn depth(&self) -> Bits {
         match self.space {

@@ -6,6 +6,7 @@ use std::sync::OnceLock;
 
 use super::Refine;
 use crate::colour::srgb_encode;
+use crate::colour::view::Transform;
 use crate::lanes::{self, Vector, MAX_LANES};
 
 /// Display-space value of a linear premultiplied channel: exposure, clamp, sRGB
@@ -61,7 +62,11 @@ pub(super) fn display_verdicts<V: Vector>(
     scale: f64,
     table: &DisplayTable,
     isa: lanes::Isa,
+    view: Transform,
 ) -> [Refine; MAX_LANES] {
+    if view != Transform::Standard {
+        return view_verdicts(rays, tolerance, scale, view);
+    }
     // The 12 colour values of each lane through the table at once (a
     // gather per vector, where a loop of scalar lookups did not vectorise):
     // linear[(ray * 3 + channel) * N + lane].
@@ -92,8 +97,39 @@ pub(super) fn display_verdicts<V: Vector>(
             values[3][k][i] = alpha[i] as f32;
         }
     }
+    verdicts_of::<V>(&values, tolerance)
+}
+
+/// [`display_verdicts`] under a view that couples the channels: each ray's
+/// colour through the view, one lane at a time.
+fn view_verdicts<V: Vector>(
+    rays: &[[V; 4]; 4],
+    tolerance: f64,
+    scale: f64,
+    view: Transform,
+) -> [Refine; MAX_LANES] {
+    let mut values = [[[0.0f32; MAX_LANES]; 4]; 4];
+    for (k, ray) in rays.iter().enumerate() {
+        let [r, g, b, a] = ray.map(|v| v.to_array());
+        for i in 0..V::N {
+            let shown = view.display([r[i] * scale, g[i] * scale, b[i] * scale]);
+            for c in 0..3 {
+                values[c][k][i] = shown[c];
+            }
+            values[3][k][i] = a[i] as f32;
+        }
+    }
+    verdicts_of::<V>(&values, tolerance)
+}
+
+/// The verdicts of `values[channel][ray][lane]` from their jump and twist.
+#[inline(always)]
+fn verdicts_of<V: Vector>(
+    values: &[[[f32; MAX_LANES]; 4]; 4],
+    tolerance: f64,
+) -> [Refine; MAX_LANES] {
     let (mut jump, mut twist) = ([0.0f32; MAX_LANES], [0.0f32; MAX_LANES]);
-    for [v0, v1, v2, v3] in &values {
+    for [v0, v1, v2, v3] in values {
         for i in 0..V::N {
             let (lo, hi) = (
                 v0[i].min(v1[i]).min(v2[i].min(v3[i])),
@@ -119,9 +155,21 @@ pub(super) fn display_verdicts<V: Vector>(
 
 /// The largest display-space change between two linear premultiplied pixels
 /// (alpha as it is).
-pub(super) fn display_change(table: &DisplayTable, a: &[f64; 4], b: &[f64; 4], scale: f64) -> f64 {
-    let colour = (0..3).fold(0.0f32, |m, c| {
-        m.max((display(table, a[c], scale) - display(table, b[c], scale)).abs())
-    });
+pub(super) fn display_change(
+    table: &DisplayTable,
+    a: &[f64; 4],
+    b: &[f64; 4],
+    scale: f64,
+    view: Transform,
+) -> f64 {
+    let colour = if view == Transform::Standard {
+        (0..3).fold(0.0f32, |m, c| {
+            m.max((display(table, a[c], scale) - display(table, b[c], scale)).abs())
+        })
+    } else {
+        let shown = |p: &[f64; 4]| view.display([p[0] * scale, p[1] * scale, p[2] * scale]);
+        let (sa, sb) = (shown(a), shown(b));
+        (0..3).fold(0.0f32, |m, c| m.max((sa[c] - sb[c]).abs()))
+    };
     f64::from(colour).max((a[3] - b[3]).abs())
 }

@@ -42,6 +42,7 @@ use rayon::prelude::*;
 use super::shading::Real;
 use super::tracer::Tracer;
 use super::{cancelled, sample_pattern, Cancelled};
+use crate::colour::view::Transform;
 use crate::lanes;
 use crate::scene::{Refinement, Scene};
 use display::{display_change, display_table};
@@ -93,7 +94,7 @@ pub(super) fn run<T: Real>(
     band.render(tracer, tolerance, cancel)?;
     // With `max` at most 16 there is no step between coarse and full.
     let graded = refinement == Refinement::Graded && max > MIDDLE_RAYS;
-    let mut taken = band.plan(graded, tolerance, tracer.display_scale);
+    let mut taken = band.plan(graded, tolerance, tracer.display_scale, tracer.display_view);
     band.refine(tracer, &mut taken, tolerance, max, cancel)?;
     // The pattern of each pixel: what the AOV layers must sample too.
     Ok((band.pixels, taken))
@@ -191,7 +192,7 @@ impl PassOne {
     /// Whether graded pixel `x` of seen row `y` holds an edge: its own rays
     /// met two surfaces or jumped, or a neighbour's pass-1 value lies a jump
     /// away.
-    fn holds_edge(&self, x: usize, y: usize, tolerance: f64, scale: f64) -> bool {
+    fn holds_edge(&self, x: usize, y: usize, tolerance: f64, scale: f64, view: Transform) -> bool {
         let width = self.width;
         if self.refine[y * width + x] == Refine::Neighbourhood {
             return true;
@@ -203,13 +204,13 @@ impl PassOne {
         (y.saturating_sub(1)..=(y + 1).min(last)).any(|yy| {
             self.mean_row(yy)[x0..=x1]
                 .iter()
-                .any(|m| display_change(table, own, m, scale) > 16.0 * tolerance)
+                .any(|m| display_change(table, own, m, scale, view) > 16.0 * tolerance)
         })
     }
 
     /// The plan: which pattern each of the band's pixels takes (see the
     /// module's documentation).
-    fn plan(&self, graded: bool, tolerance: f64, scale: f64) -> Vec<Taken> {
+    fn plan(&self, graded: bool, tolerance: f64, scale: f64, view: Transform) -> Vec<Taken> {
         let width = self.width;
         let windows = Windows::new(&self.refine, &self.seen, width);
         let mut taken = vec![Taken::Coarse; width * self.rows.len()];
@@ -221,7 +222,7 @@ impl PassOne {
                 windows.rerender_row(&self.refine[y * width..][..width], y, taken);
                 if graded {
                     for (x, taken) in taken.iter_mut().enumerate() {
-                        if *taken == Taken::Full && !self.holds_edge(x, y, tolerance, scale) {
+                        if *taken == Taken::Full && !self.holds_edge(x, y, tolerance, scale, view) {
                             *taken = Taken::Middle;
                         }
                     }

@@ -72,6 +72,7 @@ impl<T: Real> LaneKernel for CoarseRow<'_, T> {
                     self.scale,
                     self.table,
                     self.tracer.isa,
+                    self.tracer.display_view,
                 )
             } else {
                 [Refine::Settled; MAX_LANES]
@@ -204,8 +205,13 @@ impl<T: Real> LaneKernel for RefineRow<'_, T> {
                     .all(|row| row[x0..=x1].iter().all(|&s| s & surfaces != 0));
                 let settled = surfaces.count_ones() == 1
                     && shared
-                    && display_change(self.table, &mean, &self.row[x], self.scale)
-                        <= self.tolerance;
+                    && display_change(
+                        self.table,
+                        &mean,
+                        &self.row[x],
+                        self.scale,
+                        self.tracer.display_view,
+                    ) <= self.tolerance;
                 if settled {
                     self.row[x] = mean;
                 } else {
