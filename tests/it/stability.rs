@@ -16,6 +16,9 @@
 //! | N·L, V·R at 0 and ±1 ulp | - | exactly as the guards say |
 //! | shadows, grazing light N·L 1e-1 .. 1e-3, 4 convex presets, camera 1 .. 1e4 | fixed epsilon 1e-13 on `o + t d`: 724 of 2022 lit points self-shadowed at 1e4 | error-bounded origin: 0 self-shadowed pixels |
 //! | shadows, the sphere's contact with the floor | a large epsilon starts past the sphere: light leaks | every floor point up to r = 0 shadowed |
+//! | views: black, 1e-30, 1e30, f32::MAX, negative channels, primaries at 1e12, 1000 K ten stops over | the CAM's J = 100 A^cz without its A <= 0 guard: NaN | every view finite, in [0, 1] |
+//! | views on greys, -24 .. +24 stops | - | non-decreasing, topping at the display's peak (false colour: its band rises) |
+//! | an orange highlight 0 .. 5 stops over | per-channel clip: hue drifts 33° towards yellow | ACES 2.0 SDR 1.3° / 1.6°, HDR and PBR Neutral 10.4° |
 
 use crate::support;
 
@@ -636,4 +639,175 @@ fn the_contact_of_the_sphere_and_the_floor_is_shadowed_without_a_gap() {
     }
     println!("contact: {checked} floor points up to the contact shadowed, {floor_under} floor pixels under the sphere dark");
     assert!(floor_under > 100);
+}
+
+/// Every display view and space, at colours where tone mappers fail: black,
+/// denormal-small, enormous, f32::MAX, negative channels, primaries far
+/// outside every target gamut, a 1000 K black body ten stops over.
+fn view_transforms() -> Vec<(&'static str, swatch::colour::view::Transform)> {
+    use swatch::colour::aces2::Aces2Preset;
+    use swatch::colour::view::Transform;
+    vec![
+        ("standard", Transform::Standard),
+        ("pbr-neutral", Transform::PbrNeutral),
+        (
+            "aces-2.0 sdr rec709",
+            Transform::Aces2(Aces2Preset::Sdr100Rec709),
+        ),
+        (
+            "aces-2.0 sdr p3",
+            Transform::Aces2(Aces2Preset::Sdr100P3D65),
+        ),
+        (
+            "aces-2.0 hdr rec2020",
+            Transform::Aces2(Aces2Preset::Hdr1000Rec2020),
+        ),
+        ("false-colour", Transform::FalseColour),
+    ]
+}
+
+#[test]
+fn every_view_stays_finite_and_in_display_range_where_methods_fail() {
+    let kelvin = swatch::colour::kelvin_rgb(1000.0, 1.0);
+    let mut inputs = vec![
+        [0.0; 3],
+        [1e-30; 3],
+        [1e-30, 0.0, 0.0],
+        [1e30; 3],
+        [f64::from(f32::MAX); 3],
+        [f64::from(f32::MAX), 0.0, 0.0],
+        [1e300, 1.0, 0.0],
+        [-1.0, 0.5, 0.2],
+        [-1e30, -1e30, -1e30],
+        [0.5, -0.01, 0.0],
+        kelvin.map(|v| v * 1024.0),
+    ];
+    for m in [1e-3, 1.0, 1e3, 1e6, 1e12] {
+        inputs.extend([[m, 0.0, 0.0], [0.0, m, 0.0], [0.0, 0.0, m], [m, 0.0, m]]);
+    }
+    for (name, view) in view_transforms() {
+        for c in &inputs {
+            let shown = view.display(*c);
+            assert!(
+                shown
+                    .iter()
+                    .all(|v| v.is_finite() && (0.0..=1.0).contains(v)),
+                "{name}: {c:?} shows as {shown:?}"
+            );
+        }
+    }
+    // The naive CAM: J = 100 A^cz without the guard for A <= 0 (black and
+    // negative colours reach it) is NaN, and an unclamped out-of-gamut
+    // colour gives a negative achromatic response there.
+    let cz = 0.59f32 * (1.48 + 0.2f32.sqrt());
+    assert!((100.0 * (-1e-3f32).powf(cz)).is_nan());
+    // Through the whole PNG encoder too: codes and no panic.
+    use swatch::colour::view::View;
+    use swatch::encode::{encode_png, Bits, PngOptions, PngSpace};
+    let film = swatch::film::Film {
+        width: inputs.len() as u32,
+        height: 1,
+        pixels: inputs.iter().map(|c| [c[0], c[1], c[2], 1.0]).collect(),
+    };
+    for view in [View::PbrNeutral, View::Aces2, View::FalseColour] {
+        for space in [PngSpace::Srgb, PngSpace::DisplayP3, PngSpace::Rec2100Pq] {
+            if view == View::FalseColour && space != PngSpace::Srgb {
+                continue;
+            }
+            for bits in [Bits::Eight, Bits::Sixteen] {
+                let options = PngOptions {
+                    exposure: 0.0,
+                    bits,
+                    space,
+                    view,
+                };
+                assert!(encode_png(&film, &options).is_ok(), "{view:?} {space:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn every_view_is_monotone_in_exposure_on_greys() {
+    use swatch::colour::view::{false_colour, Transform, FALSE_COLOUR_BANDS};
+    // -24 to +24 stops about 18 % grey, in eighth stops.
+    let greys = (-192..=192).map(|step| 0.18 * f64::exp2(f64::from(step) / 8.0));
+    for (name, view) in view_transforms() {
+        if view == Transform::FalseColour {
+            // Its colours are labels: the band, not a channel, rises.
+            let mut band = 0;
+            for grey in greys.clone() {
+                let codes = false_colour([grey; 3]);
+                let index = FALSE_COLOUR_BANDS
+                    .iter()
+                    .position(|(_, b)| *b == codes)
+                    .map_or(0, |i| i + 1);
+                assert!(index >= band, "{grey}: band {index} after {band}");
+                band = index;
+            }
+            assert_eq!(band, FALSE_COLOUR_BANDS.len(), "the top band is reached");
+            continue;
+        }
+        let mut last = [0.0f32; 3];
+        for grey in greys.clone() {
+            let shown = view.display([grey; 3]);
+            for c in 0..3 {
+                assert!(
+                    shown[c] >= last[c],
+                    "{name}: {grey} shows {shown:?} after {last:?}"
+                );
+            }
+            last = shown;
+        }
+        // The top is the display's peak: 1.0 in SDR, 1000 cd/m² in PQ.
+        let peak = if name.contains("hdr") {
+            swatch::colour::pq_encode(0.1) as f32
+        } else {
+            1.0
+        };
+        assert!(
+            last.iter().all(|&v| (v - peak).abs() < 2e-3),
+            "{name}: the top is {last:?}"
+        );
+    }
+}
+
+/// HSV hue in degrees of display RGB.
+fn hue([r, g, b]: [f32; 3]) -> f32 {
+    let (max, min) = (r.max(g).max(b), r.min(g).min(b));
+    let d = max - min;
+    if d <= 0.0 {
+        return f32::NAN;
+    }
+    let h = if max == r {
+        ((g - b) / d).rem_euclid(6.0)
+    } else if max == g {
+        (b - r) / d + 2.0
+    } else {
+        (r - g) / d + 4.0
+    };
+    60.0 * h
+}
+
+#[test]
+fn an_orange_highlight_keeps_its_hue_under_the_views_where_a_clip_turns_it_yellow() {
+    use swatch::colour::view::Transform;
+    let orange = [1.0, 0.3, 0.05];
+    let base = hue(Transform::Standard.display(orange));
+    let drift = |view: Transform| {
+        (0..=5)
+            .map(|stop| {
+                let c = orange.map(|v| v * f64::exp2(f64::from(stop)));
+                (hue(view.display(c)) - base).abs()
+            })
+            .fold(0.0f32, f32::max)
+    };
+    let clip = drift(Transform::Standard);
+    println!("orange [1, 0.3, 0.05] over 0..5 stops, hue from {base:.1}°: worst drift, per-channel clip {clip:.1}°");
+    for (name, view) in view_transforms().into_iter().skip(1).take(4) {
+        let d = drift(view);
+        println!("  {name}: {d:.1}°");
+        assert!(d < clip / 2.0, "{name}: {d} vs {clip}");
+    }
+    assert!(clip > 20.0, "{clip}");
 }

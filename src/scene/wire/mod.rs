@@ -251,6 +251,12 @@ enum WireSpace {
     Rec2100Pq,
 }
 
+/// How scene-linear colour becomes display colour in a PNG (contract 7.1):
+/// `standard` clips (the default), `pbr-neutral` is Khronos PBR Neutral,
+/// `aces-2.0` the ACES 2.0 Output Transform of the space (SDR 100 nit Rec.709,
+/// SDR 100 nit P3-D65, HDR 1000 nit Rec.2020 PQ) as OpenColorIO 2.6 computes
+/// it, `false-colour` exposure bands of the luminance (srgb only). No effect
+/// on an EXR.
 #[derive(Deserialize, Clone, Copy, JsonSchema)]
 #[schemars(rename = "View")]
 enum WireView {

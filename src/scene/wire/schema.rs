@@ -235,6 +235,11 @@ pub fn output_rules(schema: &mut Schema) {
                     "bits": { "enum": [16, null] }
                 } }
             }),
+            // Contract 7.1: false colour is written as sRGB codes.
+            json!({
+                "if": is_one_of("view", json!(["false-colour"])),
+                "then": { "properties": { "space": { "enum": ["srgb", null] } } }
+            }),
         ],
     );
 }
