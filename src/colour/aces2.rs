@@ -43,7 +43,8 @@ const CAM16: Primaries = Primaries {
     white: [0.333, 0.333],
 };
 
-const PI: f32 = 3.141_592_653_589_79;
+/// OCIO's `3.14159265358979f`, which rounds to the f32 nearest π.
+const PI: f32 = std::f32::consts::PI;
 const HUE_LIMIT: f32 = 360.0;
 
 const REFERENCE_LUMINANCE: f32 = 100.0;

@@ -260,7 +260,9 @@ impl Quantiser {
     #[inline]
     pub fn linear_code(&self, a: f64) -> u16 {
         let a = if a > 0.0 { a.min(1.0) } else { 0.0 };
-        (a * f64::from(self.max) + 0.5).floor() as u16
+        // floor(a max + 0.5): the sum is at least 0.5, where truncation is
+        // floor (and, without SSE4.1, `floor` is a libm call per pixel).
+        (a * f64::from(self.max) + 0.5) as u16
     }
 }
 

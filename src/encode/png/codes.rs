@@ -40,6 +40,24 @@ impl Coder {
         }
     }
 
+    /// Straight exposed colour through PBR Neutral (or none), then into the
+    /// space's primaries and, for PQ, its scale: what the quantiser takes.
+    #[inline]
+    fn neutral_in_space(&self, straight: [f64; 3]) -> [f64; 3] {
+        let mut c = if self.transform == Transform::PbrNeutral {
+            view::pbr_neutral(straight)
+        } else {
+            straight
+        };
+        if let Some(m) = &self.matrix {
+            c = spaces::apply(m, c);
+        }
+        if self.pq {
+            c = c.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
+        }
+        c
+    }
+
     /// The four codes of one premultiplied pixel under a view other than
     /// `standard`: straight colour, exposure, the view, then the space.
     fn view_codes(&self, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
@@ -53,20 +71,7 @@ impl Coder {
         };
         let alpha = self.q.linear_code(a);
         let rgb = match self.transform {
-            Transform::Standard | Transform::PbrNeutral => {
-                let mut c = if self.transform == Transform::PbrNeutral {
-                    view::pbr_neutral(straight)
-                } else {
-                    straight
-                };
-                if let Some(m) = &self.matrix {
-                    c = spaces::apply(m, c);
-                }
-                if self.pq {
-                    c = c.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
-                }
-                c
-            }
+            Transform::Standard | Transform::PbrNeutral => self.neutral_in_space(straight),
             Transform::Aces2(preset) => {
                 // Encoded by OCIO's display transform itself (contract
                 // 7.1): the code is section 5's rounding of that value.
@@ -195,10 +200,62 @@ pub(super) fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
     let coder = Coder::of(options);
     let (q, scale) = (coder.q, coder.scale);
-    if coder.transform != Transform::Standard && options.depth() == Bits::Eight {
-        // A view couples the channels: each pixel through it, one by one.
+    if let (Transform::PbrNeutral, Some(eight)) = (coder.transform, coder.eight) {
+        // 8-bit PBR Neutral: each pixel through the view (it couples the
+        // channels) and into the space, then the row through the 8-bit
+        // table on vector lanes at once, alpha too, as the standard view's
+        // common case: exact where alpha is 1 (its OETF code, 255, is its
+        // linear code); other pixels are then coded again one by one.
+        let opaque = pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0));
+        let matrix = coder.matrix;
+        if !opaque
+            && pixels
+                .iter()
+                .fold(true, |clear, p| clear & ((p[3] <= 0.0) | p[3].is_nan()))
+        {
+            out[..pixels.len() * 4].fill(0);
+            return;
+        }
+        let mut shown = vec![[0.0f64; 4]; pixels.len()];
+        for (o, &[r, g, b, a]) in shown.iter_mut().zip(pixels) {
+            if a.is_nan() || a <= 0.0 {
+                continue; // coded again below
+            }
+            // `c / a * scale` in the contract's order; where a = 1 the
+            // division is exact, so skipping it changes nothing.
+            let straight = if a == 1.0 {
+                [r * scale, g * scale, b * scale]
+            } else {
+                [r / a * scale, g / a * scale, b / a * scale]
+            };
+            let mut c = view::pbr_neutral(straight);
+            if let Some(m) = &matrix {
+                c = spaces::apply(m, c);
+            }
+            *o = [c[0], c[1], c[2], a];
+        }
+        eight.codes(shown.as_flattened(), &mut out[..pixels.len() * 4]);
+        if !opaque {
+            for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+                if pixel[3] != 1.0 {
+                    for (slot, code) in o.iter_mut().zip(coder.view_codes(pixel)) {
+                        *slot = code as u8;
+                    }
+                }
+            }
+        }
+    } else if coder.transform != Transform::Standard && options.depth() == Bits::Eight {
+        // A view couples the channels: each pixel through it, one by one;
+        // a run of equal pixels (a background, an unlit side's ambient)
+        // takes the codes of the first, which are the same.
+        let mut last: Option<([f64; 4], [u16; 4])> = None;
         for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
-            for (slot, code) in o.iter_mut().zip(coder.view_codes(pixel)) {
+            let codes = match last {
+                Some((p, codes)) if p == pixel => codes,
+                _ => coder.view_codes(pixel),
+            };
+            last = Some((pixel, codes));
+            for (slot, code) in o.iter_mut().zip(codes) {
                 *slot = code as u8;
             }
         }
