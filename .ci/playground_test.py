@@ -156,6 +156,30 @@ def main():
         assert shown_image(page)[0] == by_name, "studio written out renders differently"
         print("rig selector: studio by name and written out, the same image")
 
+        # Display views (contract 7.1): the selector writes output.view, the
+        # preview is the POST of the request, and a view changes the picture;
+        # a P3 and a PQ answer are still shown (they decode in the <img>).
+        standard_image, _ = shown_image(page)
+        for view in ["aces-2.0", "pbr-neutral"]:
+            page.select_option("#c-view", view)
+            src = wait_for_new_image(page, src)
+            assert json.loads(page.input_value("#request"))["output"]["view"] == view
+            shown, body = shown_image(page)
+            assert shown == post(body), f"the {view} preview is not the POST of #request"
+            assert shown != standard_image, f"{view} looks like standard"
+        for space in ["display-p3", "rec2100-pq"]:
+            page.select_option("#c-space", space)
+            src = wait_for_new_image(page, src)
+            page.wait_for_function("() => { const i = document.getElementById('preview'); return i.complete && i.naturalWidth > 0; }", timeout=15000)
+            assert json.loads(page.input_value("#request"))["output"]["space"] == space
+        page.select_option("#c-space", "srgb")
+        src = wait_for_new_image(page, src)
+        page.select_option("#c-view", "standard")
+        src = wait_for_new_image(page, src)
+        assert "output" not in json.loads(page.input_value("#request")), "the defaults stayed in the request"
+        assert shown_image(page)[0] == standard_image, "back to standard renders differently"
+        print("view selector: aces-2.0 and pbr-neutral are their POSTs and differ from standard; P3 and PQ shown")
+
         # A turntable: the POST of the request with frames, and the browser
         # plays it (two snapshots of the <img> drawn to a canvas differ).
         page.click("#make-turntable")

@@ -58,6 +58,8 @@ function syncControls() {
     else if (name === "material.ns") el.value = nsToSlider(typeof v === "number" ? v : 64);
     else if (el.type === "color") el.value = hexOf(v);
     else if (name === "samples") el.value = v === "auto" ? "auto" : "1";
+    else if (name === "output.view") el.value = v || "standard";
+    else if (name === "output.space") el.value = v || "srgb";
     else if (name.endsWith(".kind")) el.value = v || "point";
     else if (name.endsWith(".cutoff_deg")) el.value = typeof v === "number" ? v : 30;
     else if (name.endsWith(".intensity")) el.value = typeof v === "number" ? v : 1;
@@ -78,6 +80,12 @@ function readControl(el) {
   if (el.type === "checkbox") v = el.checked;
   else if (name === "material.ns") v = sliderToNs(Number(el.value));
   else if (name === "samples") v = el.value === "auto" ? "auto" : 1;
+  else if (name === "output.view" || name === "output.space") {
+    // The defaults leave the field out: the request stays the one it was.
+    const dflt = name === "output.view" ? "standard" : "srgb";
+    if (el.value === dflt) { if (state.output) delete state.output[name.slice(7)]; if (state.output && !Object.keys(state.output).length) delete state.output; showOutput(el); changed(); return; }
+    v = el.value;
+  }
   else if (el.type === "range" || el.type === "number") v = Number(el.value);
   else v = el.value;
   if (name.endsWith(".kind")) {
