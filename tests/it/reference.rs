@@ -11,21 +11,7 @@ use swatch::render::shading::Shader;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
 use swatch::scene::{self, Refinement, Samples, Scene};
 
-use crate::support::{fixtures, json, read, read_exr, valid_fixtures as valid_scenes};
-
-fn f64s(bytes: &[u8]) -> Vec<f64> {
-    bytes
-        .chunks_exact(8)
-        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-        .collect()
-}
-
-fn u16s(bytes: &[u8]) -> Vec<u16> {
-    bytes
-        .chunks_exact(2)
-        .map(|c| u16::from_le_bytes([c[0], c[1]]))
-        .collect()
-}
+use crate::support::{f64s, fixtures, json, read, read_exr, u16s, valid_fixtures as valid_scenes};
 
 /// The contract's render metric: absolute below 1, relative above.
 fn linear_error(ours: f64, reference: f64) -> f64 {

@@ -92,3 +92,19 @@ pub fn status_of_kind(name: &str) -> u16 {
         .map(|(_, _, status)| *status)
         .unwrap_or_else(|| panic!("unknown kind {name}"))
 }
+
+/// Little-endian f64s of a reference file.
+pub fn f64s(bytes: &[u8]) -> Vec<f64> {
+    bytes
+        .chunks_exact(8)
+        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+        .collect()
+}
+
+/// Little-endian u16s (codes) of a reference file.
+pub fn u16s(bytes: &[u8]) -> Vec<u16> {
+    bytes
+        .chunks_exact(2)
+        .map(|c| u16::from_le_bytes([c[0], c[1]]))
+        .collect()
+}

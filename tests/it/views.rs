@@ -4,19 +4,12 @@
 //! formula in numpy, ACES 2.0 through OpenColorIO 2.6's built-in transforms,
 //! and the false-colour table.
 
-use crate::support::{fixtures, json_files, read};
+use crate::support::{f64s, fixtures, json_files, read, u16s};
 
 use swatch::colour::aces2::Aces2Preset;
 use swatch::colour::view::{self, View};
 use swatch::encode::{Encoding, Format, PngSpace};
 use swatch::scene;
-
-fn f64s(bytes: &[u8]) -> Vec<f64> {
-    bytes
-        .chunks_exact(8)
-        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-        .collect()
-}
 
 fn f32s(bytes: &[u8]) -> Vec<f32> {
     bytes
@@ -98,10 +91,9 @@ fn view_codes_agree_with_the_references_within_the_contracts_bounds() {
         let film = swatch::render::render(&scene).expect("film");
         let bytes = swatch::encode::encode(&film, &Encoding::Png(options)).expect("png");
         let ours = decode_png(&bytes);
-        let reference: Vec<u16> = read(&fixtures().join(format!("reference/{name}.codes.u16")))
-            .chunks_exact(2)
-            .map(|c| u16::from_le_bytes([c[0], c[1]]))
-            .collect();
+        let reference = u16s(&read(
+            &fixtures().join(format!("reference/{name}.codes.u16")),
+        ));
         assert_eq!(ours.len(), reference.len(), "{name}");
         let (mut identical, mut within_one, mut worst) = (0usize, 0usize, 0i32);
         let pixels = ours.len() / 4;

@@ -195,6 +195,23 @@ pub(super) fn codes(q: &Quantiser, scale: f64, [r, g, b, a]: [f64; 4]) -> [u16; 
     ]
 }
 
+/// Whether every pixel of the row is opaque, or `None` where none can be
+/// seen (every alpha 0 or NaN), having written the row's zeros into `out`.
+/// Branch-free scans (they vectorise): most rows are opaque, and a row of
+/// background with alpha 0 has nothing to look up.
+fn scan_alpha(pixels: &[[f64; 4]], out: &mut [u8]) -> Option<bool> {
+    let opaque = pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0));
+    if !opaque
+        && pixels
+            .iter()
+            .fold(true, |clear, p| clear & ((p[3] <= 0.0) | p[3].is_nan()))
+    {
+        out[..pixels.len() * 4].fill(0);
+        return None;
+    }
+    Some(opaque)
+}
+
 /// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
 /// code, two (big-endian) per 16-bit code.
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
@@ -206,16 +223,10 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
         // table on vector lanes at once, alpha too, as the standard view's
         // common case: exact where alpha is 1 (its OETF code, 255, is its
         // linear code); other pixels are then coded again one by one.
-        let opaque = pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0));
-        let matrix = coder.matrix;
-        if !opaque
-            && pixels
-                .iter()
-                .fold(true, |clear, p| clear & ((p[3] <= 0.0) | p[3].is_nan()))
-        {
-            out[..pixels.len() * 4].fill(0);
+        let Some(opaque) = scan_alpha(pixels, out) else {
             return;
-        }
+        };
+        let matrix = coder.matrix;
         let mut shown = vec![[0.0f64; 4]; pixels.len()];
         for (o, &[r, g, b, a]) in shown.iter_mut().zip(pixels) {
             if a.is_nan() || a <= 0.0 {
@@ -294,17 +305,9 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
         // 8-bit table on vector lanes, alpha too, which is exact where alpha
         // is 1 (its OETF code, 255, is its linear code); other pixels are
         // then coded again one by one.
-        // A branch-free scan first (it vectorises): most rows are opaque,
-        // and a row of background with alpha 0 has nothing to look up.
-        let opaque = pixels.iter().fold(true, |opaque, p| opaque & (p[3] == 1.0));
-        if !opaque
-            && pixels
-                .iter()
-                .fold(true, |clear, p| clear & ((p[3] <= 0.0) | p[3].is_nan()))
-        {
-            out[..pixels.len() * 4].fill(0);
+        let Some(opaque) = scan_alpha(pixels, out) else {
             return;
-        }
+        };
         eight.codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
         if !opaque {
             for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
