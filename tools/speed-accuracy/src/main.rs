@@ -112,6 +112,7 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
         exposure: 0.0,
         bits: swatch::encode::Bits::Eight,
         space: swatch::encode::PngSpace::Srgb,
+        ..PngOptions::default()
     };
     match encoder {
         Encoder::Exact => quantise(film, &options),
