@@ -1302,9 +1302,16 @@ fn e_exp2(x: f32) -> f32 {
 pub fn ocio_srgb_encode(v: f32) -> f32 {
     const GAMMA: f64 = 2.4;
     const OFFSET: f64 = 0.055;
-    let break_point = (OFFSET * GAMMA / ((GAMMA - 1.0) * (1.0 + OFFSET))).powf(GAMMA) as f32;
-    let slope =
-        (((GAMMA - 1.0) / OFFSET).powf(GAMMA - 1.0) * ((1.0 + OFFSET) / GAMMA).powf(GAMMA)) as f32;
+    // The break point and slope (ComputeParamsRev, in f64 then f32), once
+    // per process rather than two `pow`s each per channel.
+    static PARAMETERS: OnceLock<(f32, f32)> = OnceLock::new();
+    let &(break_point, slope) = PARAMETERS.get_or_init(|| {
+        (
+            (OFFSET * GAMMA / ((GAMMA - 1.0) * (1.0 + OFFSET))).powf(GAMMA) as f32,
+            (((GAMMA - 1.0) / OFFSET).powf(GAMMA - 1.0) * ((1.0 + OFFSET) / GAMMA).powf(GAMMA))
+                as f32,
+        )
+    });
     if v > break_point {
         ocio_power(v, (1.0 / GAMMA) as f32) * (1.0 + OFFSET) as f32 - OFFSET as f32
     } else {

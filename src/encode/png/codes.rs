@@ -74,10 +74,11 @@ impl Coder {
             Transform::Standard | Transform::PbrNeutral => self.neutral_in_space(straight),
             Transform::Aces2(preset) => {
                 // Encoded by OCIO's display transform itself (contract
-                // 7.1): the code is section 5's rounding of that value.
+                // 7.1): the code is section 5's rounding of that value
+                // (e in [0, 1], so truncating e max + 0.5 is its floor).
                 let max = f64::from(self.q.max());
                 let [r, g, b] =
-                    view::aces2_encoded(preset, straight).map(|e| (e * max + 0.5).floor() as u16);
+                    view::aces2_encoded(preset, straight).map(|e| (e * max + 0.5) as u16);
                 return [r, g, b, alpha];
             }
             Transform::FalseColour => {
