@@ -161,6 +161,13 @@ pub trait Vector: Simd<Scalar = f64> {
     fn widen(narrow: Self::Narrow) -> Self;
     /// The same lane conditions for [`Vector::Narrow`].
     fn narrow_mask(mask: Self::Mask) -> <Self::Narrow as Simd>::Mask;
+    /// `(m, e)` with `self = m 2^e`, `m` in [1, 2) and `e` an integer, for
+    /// positive normal lanes (read from the bits: exact); other lanes get
+    /// values without meaning.
+    fn split_exponent(self) -> (Self, Self);
+    /// `2^n` for lanes holding an integer `n` in [-1022, 1023] (built from
+    /// the bits: exact); other lanes get values without meaning.
+    fn exp2_int(self) -> Self;
 }
 
 impl<const N: usize> Vector for Lanes<f64, N> {
@@ -177,7 +184,29 @@ impl<const N: usize> Vector for Lanes<f64, N> {
     fn narrow_mask(mask: Mask<N>) -> Mask<N> {
         mask
     }
+    #[inline(always)]
+    fn split_exponent(self) -> (Self, Self) {
+        let m = self
+            .0
+            .map(|x| f64::from_bits((x.to_bits() & MANTISSA) | ONE));
+        let e = self
+            .0
+            .map(|x| ((x.to_bits() >> 52) & 0x7FF) as f64 - 1023.0);
+        (Lanes(m), Lanes(e))
+    }
+    #[inline(always)]
+    fn exp2_int(self) -> Self {
+        Lanes(self.0.map(|n| f64::from_bits(((n + 1023.0) as u64) << 52)))
+    }
 }
+
+/// An f64's mantissa bits.
+const MANTISSA: u64 = 0x000F_FFFF_FFFF_FFFF;
+/// The bits of 1.0 (its exponent field).
+const ONE: u64 = 0x3FF0_0000_0000_0000;
+/// `2^52`: an f64 whose last mantissa bit is 1, so that adding a small
+/// integer to it writes that integer into the low mantissa bits.
+const TWO_52: f64 = 4_503_599_627_370_496.0;
 
 /// Lane conditions of a [`Simd`].
 pub trait VectorMask:
@@ -346,6 +375,7 @@ mod x86;
 mod step;
 pub use step::{StepTable, StepTableError};
 mod lerp;
+pub mod math;
 pub use lerp::{lerp_bits, lerp_bits_with, LerpError};
 
 /// Work that runs on vector lanes, for [`dispatch`] to pick the vector type

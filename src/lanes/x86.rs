@@ -12,7 +12,7 @@ use std::arch::x86_64::*;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
 use super::step::{BUCKETS, CODE_SHIFT, OFFSET};
-use super::{LaneKernel, Simd, StepTable, Vector, VectorMask, MAX_LANES};
+use super::{LaneKernel, Simd, StepTable, Vector, VectorMask, MANTISSA, MAX_LANES, ONE, TWO_52};
 
 /// 4 f64 lanes in an AVX register.
 #[derive(Clone, Copy, Debug)]
@@ -542,6 +542,37 @@ impl Vector for F64x4 {
             _mm_castsi128_ps(_mm_cmpeq_epi32(_mm_and_si128(bits, lane), lane))
         })
     }
+    #[inline(always)]
+    fn split_exponent(self) -> (Self, Self) {
+        // SAFETY: see the module comment (AVX2's 64-bit integer lanes).
+        unsafe {
+            let bits = _mm256_castpd_si256(self.0);
+            let m = _mm256_or_si256(
+                _mm256_and_si256(bits, _mm256_set1_epi64x(MANTISSA as i64)),
+                _mm256_set1_epi64x(ONE as i64),
+            );
+            // The biased exponent into 2^52's low mantissa bits: 2^52 + e
+            // exactly (AVX2 has no i64 to f64 conversion).
+            let biased = _mm256_or_si256(
+                _mm256_srli_epi64::<52>(bits),
+                _mm256_castpd_si256(_mm256_set1_pd(TWO_52)),
+            );
+            let e = _mm256_sub_pd(_mm256_castsi256_pd(biased), _mm256_set1_pd(TWO_52 + 1023.0));
+            (F64x4(_mm256_castsi256_pd(m)), F64x4(e))
+        }
+    }
+    #[inline(always)]
+    fn exp2_int(self) -> Self {
+        // SAFETY: see the module comment.
+        unsafe {
+            // n + 1023 lands in 2^52's low mantissa bits; shifted up by 52
+            // it is the exponent field, 2^52's own bits shifted out.
+            let biased = _mm256_add_pd(self.0, _mm256_set1_pd(TWO_52 + 1023.0));
+            F64x4(_mm256_castsi256_pd(_mm256_slli_epi64::<52>(
+                _mm256_castpd_si256(biased),
+            )))
+        }
+    }
 }
 
 impl Vector for F64x8 {
@@ -565,6 +596,33 @@ impl Vector for F64x8 {
             let lane = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
             _mm256_castsi256_ps(_mm256_cmpeq_epi32(_mm256_and_si256(bits, lane), lane))
         })
+    }
+    #[inline(always)]
+    fn split_exponent(self) -> (Self, Self) {
+        // SAFETY: see the module comment; as F64x4's, 8 lanes wide.
+        unsafe {
+            let bits = _mm512_castpd_si512(self.0);
+            let m = _mm512_or_si512(
+                _mm512_and_si512(bits, _mm512_set1_epi64(MANTISSA as i64)),
+                _mm512_set1_epi64(ONE as i64),
+            );
+            let biased = _mm512_or_si512(
+                _mm512_srli_epi64::<52>(bits),
+                _mm512_castpd_si512(_mm512_set1_pd(TWO_52)),
+            );
+            let e = _mm512_sub_pd(_mm512_castsi512_pd(biased), _mm512_set1_pd(TWO_52 + 1023.0));
+            (F64x8(_mm512_castsi512_pd(m)), F64x8(e))
+        }
+    }
+    #[inline(always)]
+    fn exp2_int(self) -> Self {
+        // SAFETY: see the module comment.
+        unsafe {
+            let biased = _mm512_add_pd(self.0, _mm512_set1_pd(TWO_52 + 1023.0));
+            F64x8(_mm512_castsi512_pd(_mm512_slli_epi64::<52>(
+                _mm512_castpd_si512(biased),
+            )))
+        }
     }
 }
 

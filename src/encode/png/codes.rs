@@ -5,11 +5,13 @@
 use rayon::prelude::*;
 
 use super::{Bits, PngOptions, PngSpace};
+use crate::colour::aces2::{self, Aces2Preset};
 use crate::colour::spaces::{self, Matrix3};
 use crate::colour::view::{self, Transform};
 use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
 use crate::encode::quantise::{EightBit, Quantiser};
 use crate::film::Film;
+use crate::lanes::Isa;
 
 /// Everything per pixel that a PNG's options decide, resolved once.
 pub(super) struct Coder {
@@ -58,17 +60,65 @@ impl Coder {
         c
     }
 
-    /// The four codes of one premultiplied pixel under a view other than
-    /// `standard`: straight colour, exposure, the view, then the space.
-    fn view_codes(&self, [r, g, b, a]: [f64; 4]) -> [u16; 4] {
+    /// A premultiplied pixel's straight colour times `2^exposure`, what a
+    /// view takes; `None` where alpha is 0 or NaN (every code 0).
+    #[inline]
+    fn straight(&self, [r, g, b, a]: [f64; 4]) -> Option<[f64; 3]> {
         if a.is_nan() || a <= 0.0 {
-            return [0; 4];
+            return None;
         }
-        let straight = if a == 1.0 && self.scale == 1.0 {
+        Some(if a == 1.0 && self.scale == 1.0 {
             [r, g, b]
         } else {
             [r / a * self.scale, g / a * self.scale, b / a * self.scale]
+        })
+    }
+
+    /// The codes of a row of premultiplied pixels under ACES 2.0, into `out`
+    /// as `per_code` bytes per code: the row's colours through the lane
+    /// transform at once ([`aces2::encode_batch`]), then section 5's
+    /// rounding of each encoded value, as [`Coder::view_codes`] does one by
+    /// one with the scalar transform.
+    fn aces2_rows(&self, preset: Aces2Preset, pixels: &[[f64; 4]], out: &mut [u8]) {
+        let ap0: Vec<[f32; 3]> = pixels
+            .iter()
+            .map(|&p| {
+                // Alpha 0 or NaN: coded as zeros below, whatever this is.
+                let straight = self.straight(p).unwrap_or([0.0; 3]);
+                spaces::apply(view::rec709_to_ap0(), straight).map(|v| v as f32)
+            })
+            .collect();
+        let mut encoded = vec![[0.0f32; 3]; pixels.len()];
+        aces2::encode_batch(preset, Isa::detect(), &ap0, &mut encoded);
+        let max = f64::from(self.q.max());
+        let wide = self.q.max() > 255;
+        let per_pixel = if wide { 8 } else { 4 };
+        for ((o, e), &pixel) in out.chunks_exact_mut(per_pixel).zip(&encoded).zip(pixels) {
+            let codes = if self.straight(pixel).is_none() {
+                [0; 4]
+            } else {
+                let [r, g, b] = e.map(|v| (f64::from(v).clamp(0.0, 1.0) * max + 0.5) as u16);
+                [r, g, b, self.q.linear_code(pixel[3])]
+            };
+            if wide {
+                for (slot, code) in o.chunks_exact_mut(2).zip(codes) {
+                    slot.copy_from_slice(&code.to_be_bytes());
+                }
+            } else {
+                for (slot, code) in o.iter_mut().zip(codes) {
+                    *slot = code as u8;
+                }
+            }
+        }
+    }
+
+    /// The four codes of one premultiplied pixel under a view other than
+    /// `standard`: straight colour, exposure, the view, then the space.
+    fn view_codes(&self, pixel: [f64; 4]) -> [u16; 4] {
+        let Some(straight) = self.straight(pixel) else {
+            return [0; 4];
         };
+        let a = pixel[3];
         let alpha = self.q.linear_code(a);
         let rgb = match self.transform {
             Transform::Standard | Transform::PbrNeutral => self.neutral_in_space(straight),
@@ -218,7 +268,9 @@ fn scan_alpha(pixels: &[[f64; 4]], out: &mut [u8]) -> Option<bool> {
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
     let coder = Coder::of(options);
     let (q, scale) = (coder.q, coder.scale);
-    if let (Transform::PbrNeutral, Some(eight)) = (coder.transform, coder.eight) {
+    if let Transform::Aces2(preset) = coder.transform {
+        coder.aces2_rows(preset, pixels, out);
+    } else if let (Transform::PbrNeutral, Some(eight)) = (coder.transform, coder.eight) {
         // 8-bit PBR Neutral: each pixel through the view (it couples the
         // channels) and into the space, then the row through the 8-bit
         // table on vector lanes at once, alpha too, as the standard view's

@@ -7,6 +7,11 @@
 //! the premultiplied film, and the fraction of 8-bit PNG codes that differ from
 //! the exactly quantised reference. Time is the median of repeated runs of render
 //! plus 8-bit PNG encode.
+//!
+//! The `aces-2.0` variants are judged against the same view: the reference
+//! film's codes through the scalar transform. "lanes" is the service's path,
+//! "scalar" the transform one pixel at a time (its definition); both time
+//! render plus codes (no deflate), so they compare with each other.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -15,6 +20,8 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use plotters::prelude::*;
 
+use swatch::colour::aces2::Aces2Preset;
+use swatch::colour::view::{self, View};
 use swatch::encode::png::{quantise, PngOptions};
 use swatch::film::Film;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
@@ -30,6 +37,23 @@ enum Encoder {
     PaletteLut,
     /// A 4096-entry table indexed by round(L * 4095): a common shortcut.
     Table4096,
+    /// `output.view = "aces-2.0"` as the service codes it: the transform on
+    /// vector lanes, a row at a time.
+    Aces2Lanes,
+    /// The same view one pixel at a time through the scalar transform
+    /// (`view::aces2_encoded`, libm's f32 functions): its definition.
+    Aces2Scalar,
+}
+
+impl Encoder {
+    /// What this encoder's codes are judged against: the exact quantiser of
+    /// the same view.
+    fn reference(self) -> Encoder {
+        match self {
+            Encoder::Aces2Lanes | Encoder::Aces2Scalar => Encoder::Aces2Scalar,
+            _ => Encoder::Exact,
+        }
+    }
 }
 
 struct Variant {
@@ -102,13 +126,27 @@ fn variants() -> Vec<Variant> {
             false,
             Table4096,
         ),
+        v(
+            "1 spp aces-2.0 lanes",
+            Samples::Fixed(1),
+            Double,
+            false,
+            Aces2Lanes,
+        ),
+        v(
+            "1 spp aces-2.0 scalar",
+            Samples::Fixed(1),
+            Double,
+            false,
+            Aces2Scalar,
+        ),
         shadowed("1 spp shadows", Samples::Fixed(1)),
         shadowed("16 spp shadows", Samples::Fixed(16)),
     ]
 }
 
 fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
-    let options = PngOptions {
+    let mut options = PngOptions {
         exposure: 0.0,
         bits: swatch::encode::Bits::Eight,
         space: swatch::encode::PngSpace::Srgb,
@@ -116,6 +154,28 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
     };
     match encoder {
         Encoder::Exact => quantise(film, &options),
+        Encoder::Aces2Lanes => {
+            options.view = View::Aces2;
+            quantise(film, &options)
+        }
+        Encoder::Aces2Scalar => {
+            let mut out = Vec::with_capacity(film.pixels.len() * 4);
+            for &[r, g, b, a] in &film.pixels {
+                if a.is_nan() || a <= 0.0 {
+                    out.extend([0; 4]);
+                    continue;
+                }
+                let straight = if a == 1.0 {
+                    [r, g, b]
+                } else {
+                    [r / a, g / a, b / a]
+                };
+                let e = view::aces2_encoded(Aces2Preset::Sdr100Rec709, straight);
+                out.extend(e.map(|e| (e * 255.0 + 0.5) as u16));
+                out.push((a.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u16);
+            }
+            out
+        }
         Encoder::PaletteLut | Encoder::Table4096 => {
             use palette::encoding::{FromLinear, Srgb};
             let table: Vec<u8> = (0..4096)
@@ -230,15 +290,14 @@ fn main() -> anyhow::Result<()> {
             let mut s = base.clone();
             s.samples = Samples::Fixed(64);
             s.shadows = shadows;
-            render_with(&s, &RenderOptions::default()).map(|f| encode_codes(&f, Encoder::Exact))
+            render_with(&s, &RenderOptions::default())
         };
         let sixty_four = [sixty_four(false)?, sixty_four(true)?];
-        let reference_codes = references
-            .each_ref()
-            .map(|r| encode_codes(r, Encoder::Exact));
         for v in variants() {
             let reference = &references[usize::from(v.shadows)];
-            let reference_codes = &reference_codes[usize::from(v.shadows)];
+            let reference_codes = &encode_codes(reference, v.encoder.reference());
+            let sixty_four_codes =
+                encode_codes(&sixty_four[usize::from(v.shadows)], v.encoder.reference());
             let mut scene = base.clone();
             scene.samples = v.samples;
             scene.shadows = v.shadows;
@@ -274,9 +333,9 @@ fn main() -> anyhow::Result<()> {
                 code_fraction: fraction_differing(&codes, reference_codes),
                 encoder_code_fraction: fraction_differing(
                     &codes,
-                    &encode_codes(&film, Encoder::Exact),
+                    &encode_codes(&film, v.encoder.reference()),
                 ),
-                within_one_of_64: share_within_one(&codes, &sixty_four[usize::from(v.shadows)]),
+                within_one_of_64: share_within_one(&codes, &sixty_four_codes),
             });
             eprintln!(
                 "{name:30} {:22} {:8.2} ms  max {max_abs:.2e}  mean {mean_abs:.2e}",

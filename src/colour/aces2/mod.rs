@@ -23,6 +23,9 @@ use std::sync::OnceLock;
 
 use super::spaces::{self, Primaries};
 
+mod lanes;
+pub use lanes::encode_batch;
+
 type F3 = [f32; 3];
 /// Row-major: `out[i] = sum_j m[3 i + j] * v[j]`.
 type M33 = [f32; 9];
@@ -1300,23 +1303,32 @@ fn e_exp2(x: f32) -> f32 {
 /// `DISPLAY - CIE-XYZ-D65_to_sRGB` and `…_to_DisplayP3`'s curve: the inverse
 /// moncurve of gamma 2.4, offset 0.055, with OCIO's f32 parameters.
 pub fn ocio_srgb_encode(v: f32) -> f32 {
+    let (break_point, slope) = srgb_parameters();
+    if v > break_point {
+        ocio_power(v, SRGB_INVERSE_GAMMA) * SRGB_SCALE - SRGB_OFFSET
+    } else {
+        v * slope
+    }
+}
+
+/// The sRGB curve's constants as OCIO's f32 code holds them.
+const SRGB_INVERSE_GAMMA: f32 = (1.0 / 2.4f64) as f32;
+const SRGB_SCALE: f32 = (1.0 + 0.055f64) as f32;
+const SRGB_OFFSET: f32 = 0.055f64 as f32;
+
+/// The inverse moncurve's break point and slope (ComputeParamsRev, in f64
+/// then f32), once per process rather than two `pow`s each per channel.
+fn srgb_parameters() -> (f32, f32) {
     const GAMMA: f64 = 2.4;
     const OFFSET: f64 = 0.055;
-    // The break point and slope (ComputeParamsRev, in f64 then f32), once
-    // per process rather than two `pow`s each per channel.
     static PARAMETERS: OnceLock<(f32, f32)> = OnceLock::new();
-    let &(break_point, slope) = PARAMETERS.get_or_init(|| {
+    *PARAMETERS.get_or_init(|| {
         (
             (OFFSET * GAMMA / ((GAMMA - 1.0) * (1.0 + OFFSET))).powf(GAMMA) as f32,
             (((GAMMA - 1.0) / OFFSET).powf(GAMMA - 1.0) * ((1.0 + OFFSET) / GAMMA).powf(GAMMA))
                 as f32,
         )
-    });
-    if v > break_point {
-        ocio_power(v, (1.0 / GAMMA) as f32) * (1.0 + OFFSET) as f32 - OFFSET as f32
-    } else {
-        v * slope
-    }
+    })
 }
 
 /// `DISPLAY - CIE-XYZ-D65_to_REC.2100-PQ`'s curve as OCIO's packages build

@@ -1,0 +1,608 @@
+//! The ACES 2.0 output transform and its display encoding on vector lanes:
+//! [`Aces2::apply`] and `ocio_srgb_encode` rewritten with masks instead of
+//! branches, `V::Narrow` pixels at a time (4 on AVX2, 8 on AVX-512).
+//!
+//! The same f32 operations in the same order as the scalar code, so the
+//! same roundings, with two differences in kind:
+//!
+//! - `powf`, `atan2f`, `sinf`/`cosf` and `log10f` are `crate::lanes::math`'s
+//!   f64 functions narrowed to f32: the correctly rounded f32, as libm's
+//!   almost always is too; where the two differ, by one f32 ulp.
+//! - every branch is evaluated and selected by mask; lanes a branch does not
+//!   select may compute NaN there, which the select drops.
+//!
+//! The hue-table searches (a binary search over a few entries) stay scalar
+//! per lane, the very functions the scalar transform calls.
+//!
+//! So the lanes give the scalar transform's bits except where a narrowed
+//! f64 function and libm round differently (`tests`: agreement measured).
+
+use super::{
+    hue_params, reach_m_from_table, srgb_parameters, Aces2, Aces2Preset, ChromaCompress,
+    GamutCompress, JMhParams, ToneScale, CAM_NL_OFFSET, COMPRESSION_THRESHOLD, J_SCALE, M33, PI,
+    SMOOTH_CUSPS, SRGB_INVERSE_GAMMA, SRGB_OFFSET, SRGB_SCALE,
+};
+use crate::lanes::{self, math, Isa, LaneKernel, Simd, Vector, MAX_LANES};
+
+type L3<S> = [S; 3];
+
+#[inline(always)]
+fn sp<S: Simd<Scalar = f32>>(x: f32) -> S {
+    S::splat(x)
+}
+
+#[inline(always)]
+fn min<S: Simd<Scalar = f32>>(a: S, b: S) -> S {
+    // As f32::min where `b` is not NaN (every use: a constant or a limit).
+    S::select(a.lt(b), a, b)
+}
+
+#[inline(always)]
+fn max<S: Simd<Scalar = f32>>(a: S, b: S) -> S {
+    S::select(a.gt(b), a, b)
+}
+
+#[inline(always)]
+fn abs<S: Simd<Scalar = f32>>(a: S) -> S {
+    a.copysign(S::splat(1.0))
+}
+
+/// `x.powf(e)` for `e > 0`: correctly rounded (see the module comment).
+#[inline(always)]
+fn powf<V: Vector>(x: V::Narrow, e: V::Narrow) -> V::Narrow {
+    math::pow(V::widen(x), V::widen(e)).narrow()
+}
+
+#[inline(always)]
+fn powf_c<V: Vector>(x: V::Narrow, e: f32) -> V::Narrow {
+    powf::<V>(x, sp(e))
+}
+
+#[inline(always)]
+fn mul_v<S: Simd<Scalar = f32>>(v: L3<S>, m: &M33) -> L3<S> {
+    [
+        v[0] * sp(m[0]) + v[1] * sp(m[1]) + v[2] * sp(m[2]),
+        v[0] * sp(m[3]) + v[1] * sp(m[4]) + v[2] * sp(m[5]),
+        v[0] * sp(m[6]) + v[1] * sp(m[7]) + v[2] * sp(m[8]),
+    ]
+}
+
+/// OCIO's range op: NaN to `lo`.
+#[inline(always)]
+fn clamp<S: Simd<Scalar = f32>>(v: S, lo: f32, hi: f32) -> S {
+    S::select(v.gt(sp(lo)), min(v, sp(hi)), sp(lo))
+}
+
+#[inline(always)]
+fn compress_cone<V: Vector>(rc: V::Narrow) -> V::Narrow {
+    let f_l_y = powf_c::<V>(rc, 0.42);
+    f_l_y / (sp::<V::Narrow>(CAM_NL_OFFSET) + f_l_y)
+}
+
+#[inline(always)]
+fn decompress_cone<V: Vector>(ra: V::Narrow) -> V::Narrow {
+    let ra_lim = min(ra, sp(0.99));
+    let f_l_y = (sp::<V::Narrow>(CAM_NL_OFFSET) * ra_lim) / (sp::<V::Narrow>(1.0) - ra_lim);
+    powf_c::<V>(f_l_y, 1.0 / 0.42)
+}
+
+#[inline(always)]
+fn rgb_to_aab<V: Vector>(rgb: L3<V::Narrow>, p: &JMhParams) -> L3<V::Narrow> {
+    let m = mul_v(rgb, &p.rgb_to_cam16_c);
+    let a = [
+        compress_cone::<V>(abs(m[0])).copysign(m[0]),
+        compress_cone::<V>(abs(m[1])).copysign(m[1]),
+        compress_cone::<V>(abs(m[2])).copysign(m[2]),
+    ];
+    mul_v(a, &p.cone_response_to_aab)
+}
+
+#[inline(always)]
+fn aab_to_rgb<V: Vector>(aab: L3<V::Narrow>, p: &JMhParams) -> L3<V::Narrow> {
+    let a = mul_v(aab, &p.aab_to_cone_response);
+    let m = [
+        decompress_cone::<V>(abs(a[0])).copysign(a[0]),
+        decompress_cone::<V>(abs(a[1])).copysign(a[1]),
+        decompress_cone::<V>(abs(a[2])).copysign(a[2]),
+    ];
+    mul_v(m, &p.cam16_c_to_rgb)
+}
+
+#[inline(always)]
+fn achromatic_to_j<V: Vector>(a: V::Narrow, cz: f32) -> V::Narrow {
+    sp::<V::Narrow>(J_SCALE) * powf_c::<V>(a, cz)
+}
+
+#[inline(always)]
+fn tonescale_a_to_j<V: Vector>(a: V::Narrow, p: &JMhParams, t: &ToneScale) -> V::Narrow {
+    let y = decompress_cone::<V>(sp::<V::Narrow>(p.a_w_j) * a) / sp(p.f_l_n);
+    let f = sp::<V::Narrow>(t.m_2) * powf_c::<V>(y / (y + sp(t.s_2)), t.g);
+    let y_out = max(f * f / (f + sp(t.t_1)), sp(0.0)) * sp(t.n_r);
+    let ra = compress_cone::<V>(y_out * sp(p.f_l_n));
+    achromatic_to_j::<V>(ra * sp(p.inv_a_w_j), p.cz).copysign(a)
+}
+
+#[inline(always)]
+fn toe_fwd<S: Simd<Scalar = f32>>(x: S, limit: S, k1_in: S, k2_in: S) -> S {
+    let k2 = max(k2_in, sp(0.001));
+    let k1 = (k1_in * k1_in + k2 * k2).sqrt();
+    let k3 = (limit + k1) / (limit + k2);
+    let minus_b = k3 * x - k1;
+    let minus_ac = k2 * k3 * x;
+    let toe = sp::<S>(0.5) * (minus_b + (minus_b * minus_b + sp::<S>(4.0) * minus_ac).sqrt());
+    S::select(x.gt(limit), x, toe)
+}
+
+#[inline(always)]
+fn chroma_compress_norm<S: Simd<Scalar = f32>>(cos_hr1: S, sin_hr1: S, scale: f32) -> S {
+    let cos_hr2 = sp::<S>(2.0) * cos_hr1 * cos_hr1 - sp(1.0);
+    let sin_hr2 = sp::<S>(2.0) * cos_hr1 * sin_hr1;
+    let cos_hr3 = sp::<S>(4.0) * cos_hr1 * cos_hr1 * cos_hr1 - sp::<S>(3.0) * cos_hr1;
+    let sin_hr3 = sp::<S>(3.0) * sin_hr1 - sp::<S>(4.0) * sin_hr1 * sin_hr1 * sin_hr1;
+    let m = sp::<S>(11.34072) * cos_hr1
+        + sp::<S>(16.46899) * cos_hr2
+        + sp::<S>(7.88380) * cos_hr3
+        + sp::<S>(14.66441) * sin_hr1
+        + sp::<S>(-6.37224) * sin_hr2
+        + sp::<S>(9.19364) * sin_hr3
+        + sp(77.12896);
+    m * sp(scale)
+}
+
+/// `chroma_compress_fwd`'s M (its J is `j_ts`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn chroma_compress_m<V: Vector>(
+    j: V::Narrow,
+    m: V::Narrow,
+    j_ts: V::Narrow,
+    m_norm: V::Narrow,
+    reach_max_m: V::Narrow,
+    limit_j_max: f32,
+    model_gamma_inv: f32,
+    c: &ChromaCompress,
+) -> V::Narrow {
+    let nj = j_ts / sp(limit_j_max);
+    let snj = max(sp::<V::Narrow>(1.0) - nj, sp(0.0));
+    let limit = powf_c::<V>(nj, model_gamma_inv) * reach_max_m / m_norm;
+    let mut m_cp = m * powf_c::<V>(j_ts / j, model_gamma_inv);
+    m_cp = m_cp / m_norm;
+    m_cp = limit
+        - toe_fwd(
+            limit - m_cp,
+            limit - sp(0.001),
+            snj * sp(c.sat),
+            (nj * nj + sp(c.sat_thr)).sqrt(),
+        );
+    m_cp = toe_fwd(m_cp, limit, nj * sp(c.compr), snj);
+    m_cp = m_cp * m_norm;
+    V::Narrow::select(m.equals(sp(0.0)), m, m_cp)
+}
+
+#[inline(always)]
+fn solve_j_intersect<S: Simd<Scalar = f32>>(
+    j: S,
+    m: S,
+    focus_j: S,
+    max_j: f32,
+    slope_gain: S,
+) -> S {
+    let m_scaled = m / slope_gain;
+    let a = m_scaled / focus_j;
+    let max_j = sp::<S>(max_j);
+    // j < focus_j:
+    let b = sp::<S>(1.0) - m_scaled;
+    let c = -j;
+    let det = b * b - sp::<S>(4.0) * a * c;
+    let below = sp::<S>(-2.0) * c / (b + det.sqrt());
+    // otherwise:
+    let b = -(sp::<S>(1.0) + m_scaled + max_j * a);
+    let c = max_j * m_scaled + j;
+    let det = b * b - sp::<S>(4.0) * a * c;
+    let above = sp::<S>(-2.0) * c / (b - det.sqrt());
+    S::select(j.lt(focus_j), below, above)
+}
+
+#[inline(always)]
+fn line_boundary_intersection_m<V: Vector>(
+    j_axis_intersect: V::Narrow,
+    slope: V::Narrow,
+    inv_gamma: V::Narrow,
+    j_max: V::Narrow,
+    m_max: V::Narrow,
+    j_reference: V::Narrow,
+) -> V::Narrow {
+    let normalised = j_axis_intersect / j_reference;
+    let shifted = j_reference * powf::<V>(normalised, inv_gamma);
+    shifted * m_max / (j_max - slope * m_max)
+}
+
+#[inline(always)]
+fn smin_scaled<S: Simd<Scalar = f32>>(a: S, b: S, scale_reference: S) -> S {
+    let s = sp::<S>(SMOOTH_CUSPS) * scale_reference;
+    let h = max(s - abs(a - b), sp(0.0)) / s;
+    min(a, b) - h * h * h * s * sp(1.0 / 6.0)
+}
+
+#[inline(always)]
+fn remap_m<S: Simd<Scalar = f32>>(m: S, gamut_boundary_m: S, reach_boundary_m: S) -> S {
+    let proportion = max(
+        gamut_boundary_m / reach_boundary_m,
+        sp(COMPRESSION_THRESHOLD),
+    );
+    let threshold = proportion * gamut_boundary_m;
+    let m_offset = m - threshold;
+    let gamut_offset = gamut_boundary_m - threshold;
+    let reach_offset = reach_boundary_m - threshold;
+    let scale = reach_offset / ((reach_offset / gamut_offset) - sp(1.0));
+    let nd = m_offset / scale;
+    let remapped = threshold + scale * nd / (sp::<S>(1.0) + nd);
+    S::select(m.le(threshold) | proportion.ge(sp(1.0)), m, remapped)
+}
+
+/// The per-hue parameters of [`hue_params`], lane by lane.
+struct HueLanes<S> {
+    cusp_j: S,
+    cusp_m: S,
+    gamma_top_inv: S,
+    focus_j: S,
+    analytical_threshold: S,
+}
+
+#[inline(always)]
+fn hue_lanes<S: Simd<Scalar = f32>>(
+    h: S,
+    limit_j_max: f32,
+    model_gamma_inv: f32,
+    g: &GamutCompress,
+) -> HueLanes<S> {
+    let hs = h.to_array();
+    let mut out = [[0.0f32; MAX_LANES]; 5];
+    let r = super::Resolved {
+        limit_j_max,
+        model_gamma_inv,
+        reach_max_m: 0.0, // not read by hue_params
+    };
+    for i in 0..S::N {
+        let p = hue_params(hs[i], &r, g);
+        out[0][i] = p.jm_cusp[0];
+        out[1][i] = p.jm_cusp[1];
+        out[2][i] = p.gamma_top_inv;
+        out[3][i] = p.focus_j;
+        out[4][i] = p.analytical_threshold;
+    }
+    HueLanes {
+        cusp_j: S::from_fn(|i| out[0][i]),
+        cusp_m: S::from_fn(|i| out[1][i]),
+        gamma_top_inv: S::from_fn(|i| out[2][i]),
+        focus_j: S::from_fn(|i| out[3][i]),
+        analytical_threshold: S::from_fn(|i| out[4][i]),
+    }
+}
+
+/// `gamut_compress_fwd` of `(j, m, h)`: the new (J, M).
+#[inline(always)]
+fn gamut_compress<V: Vector>(
+    t: &Aces2,
+    j: V::Narrow,
+    m: V::Narrow,
+    h: V::Narrow,
+    reach_max_m: V::Narrow,
+) -> (V::Narrow, V::Narrow) {
+    type S<V> = <V as Vector>::Narrow;
+    let g = &t.gamut;
+    let limit = t.limit_j_max;
+    let zero = sp::<S<V>>(0.0);
+    let hp = hue_lanes::<S<V>>(h, limit, t.model_gamma_inv, g);
+
+    let mut slope_gain = sp::<S<V>>(limit * g.focus_dist);
+    let ratio = sp::<S<V>>(limit) - hp.analytical_threshold;
+    let ratio = ratio / max(sp::<S<V>>(limit) - j, sp(0.0001));
+    let adjustment = math::log10(V::widen(ratio)).narrow();
+    let adjustment = adjustment * adjustment + sp(1.0);
+    slope_gain = S::<V>::select(
+        j.gt(hp.analytical_threshold),
+        slope_gain * adjustment,
+        slope_gain,
+    );
+
+    let j_intersect_source = solve_j_intersect(j, m, hp.focus_j, limit, slope_gain);
+    let direction = S::<V>::select(
+        j_intersect_source.lt(hp.focus_j),
+        j_intersect_source,
+        sp::<S<V>>(limit) - j_intersect_source,
+    );
+    let gamut_slope = direction * (j_intersect_source - hp.focus_j) / (hp.focus_j * slope_gain);
+    let j_intersect_cusp = solve_j_intersect(hp.cusp_j, hp.cusp_m, hp.focus_j, limit, slope_gain);
+    let limit_v = sp::<S<V>>(limit);
+    let lower = line_boundary_intersection_m::<V>(
+        j_intersect_source,
+        gamut_slope,
+        sp(g.lower_hull_gamma_inv),
+        hp.cusp_j,
+        hp.cusp_m,
+        j_intersect_cusp,
+    );
+    let upper = line_boundary_intersection_m::<V>(
+        limit_v - j_intersect_source,
+        -gamut_slope,
+        hp.gamma_top_inv,
+        limit_v - hp.cusp_j,
+        hp.cusp_m,
+        limit_v - j_intersect_cusp,
+    );
+    let gamut_boundary_m = smin_scaled(lower, upper, hp.cusp_m);
+    let reach_boundary_m = line_boundary_intersection_m::<V>(
+        j_intersect_source,
+        gamut_slope,
+        sp(t.model_gamma_inv),
+        limit_v,
+        reach_max_m,
+        limit_v,
+    );
+    let remapped = remap_m(m, gamut_boundary_m, reach_boundary_m);
+    let compressed_j = j_intersect_source + remapped * gamut_slope;
+
+    // The guards, innermost first: no boundary (M to 0), no chroma or above
+    // the limit (M to 0), no lightness (both to 0).
+    let no_boundary = gamut_boundary_m.le(zero);
+    let (mut out_j, mut out_m) = (
+        S::<V>::select(no_boundary, j, compressed_j),
+        S::<V>::select(no_boundary, zero, remapped),
+    );
+    let pass = m.le(zero) | j.gt(limit_v);
+    out_j = S::<V>::select(pass, j, out_j);
+    out_m = S::<V>::select(pass, zero, out_m);
+    let dark = j.le(zero);
+    (
+        S::<V>::select(dark, zero, out_j),
+        S::<V>::select(dark, zero, out_m),
+    )
+}
+
+impl Aces2 {
+    /// [`Aces2::apply`] of `V::Narrow::N` colours at once.
+    #[inline(always)]
+    fn apply_lanes<V: Vector>(&self, ap0: L3<V::Narrow>) -> L3<V::Narrow> {
+        type S<V> = <V as Vector>::Narrow;
+        let ap1 = mul_v(ap0, &self.ap0_to_ap1);
+        let ap1 = [
+            clamp(ap1[0], 0.0, self.upper_bound),
+            clamp(ap1[1], 0.0, self.upper_bound),
+            clamp(ap1[2], 0.0, self.upper_bound),
+        ];
+        let rgb_in = mul_v(ap1, &self.ap1_to_ap0);
+        let p = &self.p_in;
+        let aab = rgb_to_aab::<V>(rgb_in, p);
+
+        // aab_to_jmh, A <= 0 to (0, 0, 0).
+        let lit = aab[0].gt(sp(0.0));
+        let zero = sp::<S<V>>(0.0);
+        let j = S::<V>::select(lit, achromatic_to_j::<V>(aab[0], p.cz), zero);
+        let m = S::<V>::select(lit, (aab[1] * aab[1] + aab[2] * aab[2]).sqrt(), zero);
+        let radians = math::atan2(V::widen(aab[2]), V::widen(aab[1])).narrow();
+        let degrees = sp::<S<V>>(180.0) * radians / sp(PI);
+        let degrees = S::<V>::select(degrees.lt(zero), degrees + sp(super::HUE_LIMIT), degrees);
+        let h = S::<V>::select(lit, degrees, zero);
+
+        let hs = h.to_array();
+        let reach_max_m = S::<V>::from_fn(|i| reach_m_from_table(hs[i], &self.reach_m_table));
+        let h_rad = sp::<S<V>>(PI) * h / sp(180.0);
+        let (sin_hr, cos_hr) = math::sin_cos(V::widen(h_rad));
+        let (cos_hr, sin_hr) = (cos_hr.narrow(), sin_hr.narrow());
+        let m_norm = chroma_compress_norm(cos_hr, sin_hr, self.chroma.scale);
+        let j_ts = tonescale_a_to_j::<V>(aab[0], p, &self.tonescale);
+        let m_cp = chroma_compress_m::<V>(
+            j,
+            m,
+            j_ts,
+            m_norm,
+            reach_max_m,
+            self.limit_j_max,
+            self.model_gamma_inv,
+            &self.chroma,
+        );
+        let (j_out, m_out) = gamut_compress::<V>(self, j_ts, m_cp, h, reach_max_m);
+
+        let q = &self.p_out;
+        let aab_out = [
+            powf_c::<V>(j_out * sp(1.0 / J_SCALE), q.inv_cz),
+            m_out * cos_hr,
+            m_out * sin_hr,
+        ];
+        let rgb = aab_to_rgb::<V>(aab_out, q);
+        [
+            clamp(rgb[0], 0.0, self.peak_norm),
+            clamp(rgb[1], 0.0, self.peak_norm),
+            clamp(rgb[2], 0.0, self.peak_norm),
+        ]
+    }
+}
+
+/// `ocio_srgb_encode` of lanes: OCIO's `ssePower` polynomials in f32, the
+/// exponent split and 2^n built through f64 (exact for these values).
+#[allow(clippy::excessive_precision, clippy::unreadable_literal)]
+#[inline(always)]
+fn srgb_encode<V: Vector>(v: V::Narrow) -> V::Narrow {
+    type S<V> = <V as Vector>::Narrow;
+    let (break_point, slope) = srgb_parameters();
+    let positive = v.gt(sp(0.0));
+    let x = S::<V>::select(positive, v, sp(1.0));
+    // e_log2: the f32's mantissa in [1, 2) and exponent, read through its
+    // exact f64 widening (the same split for every normal f32, which every
+    // value past the break point is).
+    let (mantissa, exponent) = V::widen(x).split_exponent();
+    let (mantissa, exponent) = (mantissa.narrow(), exponent.narrow());
+    let mut l = sp::<S<V>>(4.487361286440374006195e-2_f64 as f32) * mantissa
+        + sp(-4.165637071209677112635e-1_f64 as f32);
+    l = l * mantissa + sp(1.631148826119436277100_f64 as f32);
+    l = l * mantissa + sp(-3.550793018041176193407_f64 as f32);
+    l = l * mantissa + sp(5.091710879305474367557_f64 as f32);
+    l = l * mantissa + sp(-2.800364054395965731506_f64 as f32);
+    let y = sp::<S<V>>(SRGB_INVERSE_GAMMA) * (l + exponent);
+    // e_exp2: "floor" as OCIO's truncation minus one for negatives.
+    let wide = V::widen(y);
+    let truncated = math::floor(wide.copysign(V::splat(1.0))).copysign(wide);
+    let floor = truncated - V::select(wide.lt(V::splat(0.0)), V::splat(1.0), V::splat(0.0));
+    let zf = S::<V>::select(y.lt(sp(-126.0)), sp(0.0), floor.exp2_int().narrow());
+    let fraction = y - floor.narrow();
+    let mut m = sp::<S<V>>(1.353416792833547468620e-2_f64 as f32) * fraction
+        + sp(5.201146058412685018921e-2_f64 as f32);
+    m = m * fraction + sp(2.414427569091865207710e-1_f64 as f32);
+    m = m * fraction + sp(6.930038344665415134202e-1_f64 as f32);
+    m = m * fraction + sp(1.000002593370603213644_f64 as f32);
+    let power = S::<V>::select(positive, zf * m, sp(0.0));
+    let curve = power * sp(SRGB_SCALE) - sp(SRGB_OFFSET);
+    S::<V>::select(v.gt(sp(break_point)), curve, v * sp(slope))
+}
+
+struct Encode<'a> {
+    transform: &'a Aces2,
+    preset: Aces2Preset,
+    ap0: &'a [[f32; 3]],
+    out: &'a mut [[f32; 3]],
+}
+
+impl LaneKernel for Encode<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        type S<V> = <V as Vector>::Narrow;
+        let n = S::<V>::N;
+        for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
+            // No closure returns a vector (see crate::lanes): loads and
+            // stores go through arrays.
+            let mut planes = [[0.0f32; MAX_LANES]; 3];
+            for (i, p) in ap0.iter().enumerate() {
+                for c in 0..3 {
+                    planes[c][i] = p[c];
+                }
+            }
+            let input = [
+                S::<V>::from_fn(|i| planes[0][i]),
+                S::<V>::from_fn(|i| planes[1][i]),
+                S::<V>::from_fn(|i| planes[2][i]),
+            ];
+            let display = self.transform.apply_lanes::<V>(input);
+            let encoded = match self.preset {
+                Aces2Preset::Hdr1000Rec2020 => {
+                    // OCIO's half-float table: a lookup per value.
+                    let mut lanes = [
+                        display[0].to_array(),
+                        display[1].to_array(),
+                        display[2].to_array(),
+                    ];
+                    for plane in &mut lanes {
+                        for v in plane.iter_mut().take(n) {
+                            *v = super::ocio_pq_encode(*v);
+                        }
+                    }
+                    lanes
+                }
+                Aces2Preset::Sdr100Rec709 | Aces2Preset::Sdr100P3D65 => [
+                    srgb_encode::<V>(display[0]).to_array(),
+                    srgb_encode::<V>(display[1]).to_array(),
+                    srgb_encode::<V>(display[2]).to_array(),
+                ],
+            };
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = [encoded[0][i], encoded[1][i], encoded[2][i]];
+            }
+        }
+    }
+}
+
+/// ACES 2.0 of each ACES2065-1 colour of `ap0` through `preset`'s display
+/// encoding, into `out`: the value `aces2_encoded` gives before its clamp
+/// to [0, 1], on the widest lanes of `isa` (see the module comment for how
+/// it relates to the scalar transform).
+pub fn encode_batch(preset: Aces2Preset, isa: Isa, ap0: &[[f32; 3]], out: &mut [[f32; 3]]) {
+    assert_eq!(ap0.len(), out.len(), "one output per colour");
+    let transform = crate::colour::view::aces2(preset);
+    lanes::dispatch(
+        isa,
+        Encode {
+            transform,
+            preset,
+            ap0,
+            out,
+        },
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lanes::for_each_isa;
+    use crate::test_rng::XorShift;
+
+    /// Colours over 14 decades and every hue, negatives, the edges.
+    fn colours() -> Vec<[f32; 3]> {
+        let mut rng = XorShift::new(25);
+        let mut out: Vec<[f32; 3]> = (0..30_000)
+            .map(|_| {
+                let scale = 10f64.powf(rng.signed_unit() * 7.0);
+                [0, 1, 2].map(|_| ((rng.signed_unit() * 0.6 + 0.4) * scale) as f32)
+            })
+            .collect();
+        for v in [0.0, 1e-30, 0.18, 1.0, 100.0, 1e30, f32::MAX, -1.0, f32::NAN] {
+            out.push([v; 3]);
+            out.push([v, 0.0, 0.0]);
+            out.push([0.0, v, 1.0]);
+        }
+        out
+    }
+
+    #[test]
+    fn lanes_match_the_scalar_transform_and_encoding() {
+        let colours = colours();
+        for preset in [
+            Aces2Preset::Sdr100Rec709,
+            Aces2Preset::Sdr100P3D65,
+            Aces2Preset::Hdr1000Rec2020,
+        ] {
+            let scalar = crate::colour::view::aces2(preset);
+            let exact: Vec<[f32; 3]> = colours
+                .iter()
+                .map(|&c| {
+                    scalar.apply(c).map(|v| match preset {
+                        Aces2Preset::Hdr1000Rec2020 => super::super::ocio_pq_encode(v),
+                        _ => super::super::ocio_srgb_encode(v),
+                    })
+                })
+                .collect();
+            for (isa, fast) in for_each_isa(|isa| {
+                let mut out = vec![[0.0; 3]; colours.len()];
+                encode_batch(preset, isa, &colours, &mut out);
+                out
+            }) {
+                let (mut same, mut worst, mut codes_off) = (0usize, 0.0f32, 0usize);
+                for (e, f) in exact.iter().zip(&fast) {
+                    for (a, b) in e.iter().zip(f) {
+                        assert!(b.is_finite(), "{isa:?} {preset:?}");
+                        same += usize::from(a.to_bits() == b.to_bits());
+                        worst = worst.max((a - b).abs());
+                        let code = |v: f32| (f64::from(v).clamp(0.0, 1.0) * 255.0 + 0.5) as u16;
+                        codes_off += usize::from(code(*a) != code(*b));
+                    }
+                }
+                let total = exact.len() * 3;
+                eprintln!(
+                    "{isa:?} {preset:?}: {same} of {total} bit-identical, worst {worst:e}, {codes_off} 8-bit codes differ"
+                );
+                // libm's f32 functions are within 0.82 ulp, not always
+                // correctly rounded: a few per cent of values differ by
+                // an ulp carried through.
+                assert!(
+                    same as f64 >= 0.95 * total as f64,
+                    "{isa:?} {preset:?}: {same}/{total}"
+                );
+                assert!(worst <= 1e-5, "{isa:?} {preset:?}: {worst:e}");
+                assert!(
+                    codes_off <= total / 10_000,
+                    "{isa:?} {preset:?}: {codes_off}"
+                );
+            }
+        }
+    }
+}
