@@ -6,6 +6,7 @@ use std::sync::OnceLock;
 
 use super::aces2::{ocio_pq_encode, ocio_srgb_encode, Aces2, Aces2Preset, ACES_AP0};
 use super::spaces::{self, Matrix3};
+use crate::lanes::{Vector, VectorMask};
 
 /// `output.view`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
@@ -97,6 +98,45 @@ pub fn pbr_neutral([r, g, b]: [f64; 3]) -> [f64; 3] {
     c.map(|v| v * (new_peak / peak) * g + new_peak * (1.0 - g))
 }
 
+/// [`pbr_neutral`] of `V::N` colours at once: the same IEEE operations in
+/// the same order, the branches as selects, so each lane is the scalar
+/// result bit for bit (up to the sign of a zero, which no code sees).
+#[inline(always)]
+pub fn pbr_neutral_lanes<V: Vector>([r, g, b]: [V; 3]) -> [V; 3] {
+    #[inline(always)]
+    fn min<V: Vector>(a: V, b: V) -> V {
+        V::select(b.lt(a), b, a)
+    }
+    #[inline(always)]
+    fn max<V: Vector>(a: V, b: V) -> V {
+        V::select(b.gt(a), b, a)
+    }
+    let x = min(min(r, g), b);
+    let offset = V::select(
+        x.lt(V::splat(0.08)),
+        x - V::splat(6.25) * x * x,
+        V::splat(0.04),
+    );
+    let c = [r - offset, g - offset, b - offset];
+    let peak = max(max(c[0], c[1]), c[2]);
+    let keep = peak.lt(V::splat(START_COMPRESSION));
+    if keep.all() {
+        // Nothing to compress in these lanes (most of a preview's pixels).
+        return c;
+    }
+    let d = V::splat(1.0 - START_COMPRESSION);
+    let one = V::splat(1.0);
+    let new_peak = one - d * d / (peak + d - V::splat(START_COMPRESSION));
+    let g = one / (V::splat(DESATURATION) * (peak - new_peak) + one);
+    let ratio = new_peak / peak;
+    let lift = new_peak * (one - g);
+    [
+        V::select(keep, c[0], c[0] * ratio * g + lift),
+        V::select(keep, c[1], c[1] * ratio * g + lift),
+        V::select(keep, c[2], c[2] * ratio * g + lift),
+    ]
+}
+
 /// The false-colour bands: lower edge in stops about 18 % grey (s =
 /// log2(Y / 0.18), the edge included), and the band's sRGB codes.
 pub const FALSE_COLOUR_BANDS: [(f64, [u8; 3]); 8] = [
@@ -175,6 +215,49 @@ mod tests {
             assert_eq!(View::from_name(v.name()), Some(v));
         }
         assert_eq!(View::from_name("aces"), None);
+    }
+
+    struct PbrLanes<'a>(&'a [[f64; 3]]);
+
+    impl crate::lanes::LaneKernel for PbrLanes<'_> {
+        type Output = Vec<[f64; 3]>;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> Vec<[f64; 3]> {
+            let mut out = Vec::new();
+            for chunk in self.0.chunks(V::N) {
+                let c = [0, 1, 2].map(|k| V::from_fn(|i| chunk.get(i).map_or(0.0, |p| p[k])));
+                let r = pbr_neutral_lanes(c).map(|v| v.to_array());
+                out.extend((0..chunk.len()).map(|i| [r[0][i], r[1][i], r[2][i]]));
+            }
+            out
+        }
+    }
+
+    #[test]
+    fn pbr_neutral_lanes_are_the_scalar_view_bit_for_bit() {
+        let mut rng = crate::test_rng::XorShift::new(71);
+        let mut colours: Vec<[f64; 3]> = (0..50_000)
+            .map(|_| {
+                let scale = 10f64.powf(rng.signed_unit() * 4.0);
+                [0, 1, 2].map(|_| (rng.signed_unit() * 0.5 + 0.5) * scale)
+            })
+            .collect();
+        // Both sides of the toe (0.08) and of the compression start (0.76).
+        for v in [0.0, 0.08, 0.0799, 0.76, 0.8, 0.8001, 1.0, 1e30] {
+            colours.push([v; 3]);
+            colours.push([v, 0.5, 0.9]);
+        }
+        for (isa, lanes) in
+            crate::lanes::for_each_isa(|isa| crate::lanes::dispatch(isa, PbrLanes(&colours)))
+        {
+            for (c, l) in colours.iter().zip(&lanes) {
+                let want = pbr_neutral(*c);
+                assert!(
+                    want.iter().zip(l).all(|(a, b)| a.to_bits() == b.to_bits()),
+                    "{isa:?} {c:?}: {want:?} vs {l:?}"
+                );
+            }
+        }
     }
 
     #[test]

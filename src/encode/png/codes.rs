@@ -11,7 +11,7 @@ use crate::colour::view::{self, Transform};
 use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
 use crate::encode::quantise::{EightBit, Quantiser};
 use crate::film::Film;
-use crate::lanes::Isa;
+use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask, MAX_LANES};
 
 /// Everything per pixel that a PNG's options decide, resolved once.
 pub(super) struct Coder {
@@ -263,6 +263,72 @@ fn scan_alpha(pixels: &[[f64; 4]], out: &mut [u8]) -> Option<bool> {
     Some(opaque)
 }
 
+/// A row's premultiplied pixels through PBR Neutral into the space's
+/// primaries, `V::N` at a time ([`view::pbr_neutral_lanes`]): `c / a * scale`
+/// in the contract's order (exact where a = 1), the view, the matrix as
+/// [`spaces::apply`] computes it; alpha as it is. Pixels with alpha 0 or NaN
+/// get zeros (they are coded again by the caller).
+struct PbrNeutralRow<'a> {
+    pixels: &'a [[f64; 4]],
+    scale: f64,
+    matrix: Option<&'a Matrix3>,
+    out: &'a mut [[f64; 4]],
+}
+
+impl LaneKernel for PbrNeutralRow<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        let scale = V::splat(self.scale);
+        let zero = V::splat(0.0);
+        for (pixels, out) in self.pixels.chunks(V::N).zip(self.out.chunks_mut(V::N)) {
+            let load = |c: usize| -> [f64; MAX_LANES] {
+                let mut lane = [0.0; MAX_LANES];
+                for (l, p) in lane.iter_mut().zip(pixels) {
+                    *l = p[c];
+                }
+                lane
+            };
+            let planes = [load(0), load(1), load(2), load(3)];
+            let a = V::from_fn(|i| planes[3][i]);
+            let lit = a.gt(zero);
+            let mut straight = [
+                V::from_fn(|i| planes[0][i]),
+                V::from_fn(|i| planes[1][i]),
+                V::from_fn(|i| planes[2][i]),
+            ];
+            // c / a is c where a = 1 (exactly), as is c * 1.
+            if !a.equals(V::splat(1.0)).all() {
+                straight = [straight[0] / a, straight[1] / a, straight[2] / a];
+            }
+            if self.scale != 1.0 {
+                straight = [
+                    straight[0] * scale,
+                    straight[1] * scale,
+                    straight[2] * scale,
+                ];
+            }
+            let mut c = view::pbr_neutral_lanes(straight);
+            if let Some(m) = self.matrix {
+                c = [
+                    V::splat(m[0][0]) * c[0] + V::splat(m[0][1]) * c[1] + V::splat(m[0][2]) * c[2],
+                    V::splat(m[1][0]) * c[0] + V::splat(m[1][1]) * c[1] + V::splat(m[1][2]) * c[2],
+                    V::splat(m[2][0]) * c[0] + V::splat(m[2][1]) * c[1] + V::splat(m[2][2]) * c[2],
+                ];
+            }
+            let c = [
+                V::select(lit, c[0], zero).to_array(),
+                V::select(lit, c[1], zero).to_array(),
+                V::select(lit, c[2], zero).to_array(),
+            ];
+            for (i, o) in out.iter_mut().enumerate() {
+                let a = planes[3][i];
+                *o = [c[0][i], c[1][i], c[2][i], if a > 0.0 { a } else { 0.0 }];
+            }
+        }
+    }
+}
+
 /// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
 /// code, two (big-endian) per 16-bit code.
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
@@ -279,26 +345,23 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
         let Some(opaque) = scan_alpha(pixels, out) else {
             return;
         };
-        let matrix = coder.matrix;
-        let mut shown = vec![[0.0f64; 4]; pixels.len()];
-        for (o, &[r, g, b, a]) in shown.iter_mut().zip(pixels) {
-            if a.is_nan() || a <= 0.0 {
-                continue; // coded again below
-            }
-            // `c / a * scale` in the contract's order; where a = 1 the
-            // division is exact, so skipping it changes nothing.
-            let straight = if a == 1.0 {
-                [r * scale, g * scale, b * scale]
-            } else {
-                [r / a * scale, g / a * scale, b / a * scale]
-            };
-            let mut c = view::pbr_neutral(straight);
-            if let Some(m) = &matrix {
-                c = spaces::apply(m, c);
-            }
-            *o = [c[0], c[1], c[2], a];
+        // The row's view values, in a buffer each thread keeps.
+        thread_local! {
+            static SHOWN: std::cell::RefCell<Vec<[f64; 4]>> = const { std::cell::RefCell::new(Vec::new()) };
         }
-        eight.codes(shown.as_flattened(), &mut out[..pixels.len() * 4]);
+        SHOWN.with_borrow_mut(|shown| {
+            shown.resize(pixels.len(), [0.0; 4]);
+            lanes::dispatch(
+                Isa::detect(),
+                PbrNeutralRow {
+                    pixels,
+                    scale,
+                    matrix: coder.matrix.as_ref(),
+                    out: shown,
+                },
+            );
+            eight.codes(shown.as_flattened(), &mut out[..pixels.len() * 4]);
+        });
         if !opaque {
             for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
                 if pixel[3] != 1.0 {
