@@ -159,21 +159,29 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
             quantise(film, &options)
         }
         Encoder::Aces2Scalar => {
-            let mut out = Vec::with_capacity(film.pixels.len() * 4);
-            for &[r, g, b, a] in &film.pixels {
-                if a.is_nan() || a <= 0.0 {
-                    out.extend([0; 4]);
-                    continue;
-                }
-                let straight = if a == 1.0 {
-                    [r, g, b]
-                } else {
-                    [r / a, g / a, b / a]
-                };
-                let e = view::aces2_encoded(Aces2Preset::Sdr100Rec709, straight);
-                out.extend(e.map(|e| (e * 255.0 + 0.5) as u16));
-                out.push((a.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u16);
-            }
+            // Rows over the same threads as `quantise`'s, so the two
+            // variants differ only in how a pixel is evaluated.
+            use rayon::prelude::*;
+            let mut out = vec![0u16; film.pixels.len() * 4];
+            out.par_chunks_mut(4 * film.width as usize)
+                .zip(film.pixels.par_chunks(film.width as usize))
+                .for_each(|(out, row)| {
+                    for (o, &[r, g, b, a]) in out.chunks_exact_mut(4).zip(row) {
+                        if a.is_nan() || a <= 0.0 {
+                            o.fill(0);
+                            continue;
+                        }
+                        let straight = if a == 1.0 {
+                            [r, g, b]
+                        } else {
+                            [r / a, g / a, b / a]
+                        };
+                        let e = view::aces2_encoded(Aces2Preset::Sdr100Rec709, straight);
+                        let [cr, cg, cb] = e.map(|e| (e * 255.0 + 0.5) as u16);
+                        let ca = (a.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u16;
+                        o.copy_from_slice(&[cr, cg, cb, ca]);
+                    }
+                });
             out
         }
         Encoder::PaletteLut | Encoder::Table4096 => {
