@@ -34,10 +34,13 @@
 //!                                  requests, shapes or lights)
 //! geometry -> lanes               (presets and their facts, shapes, intersections)
 //! film     -> nothing             (premultiplied linear RGBA, f64)
-//! colour   -> nothing             (transfer functions, primaries and matrices,
-//!                                  the CIE observer and black bodies)
+//! colour   -> lanes               (transfer functions, primaries and matrices,
+//!                                  the CIE observer and black bodies, the
+//!                                  display views; ACES 2.0 and PBR Neutral
+//!                                  also on lanes)
 //! lanes    -> nothing             (N floats at once; run-time SIMD dispatch;
-//!                                  step-table lookups for the quantiser)
+//!                                  step-table lookups for the quantiser; f64
+//!                                  elementary functions on lanes)
 //! test_rng -> nothing             (test builds only: the unit tests' one random
 //!                                  generator, which every module's tests may use)
 //! ```
