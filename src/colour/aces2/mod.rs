@@ -23,6 +23,7 @@ use std::sync::OnceLock;
 
 use super::spaces::{self, Primaries};
 
+mod baked;
 mod lanes;
 pub use lanes::encode_batch;
 
@@ -1137,6 +1138,85 @@ fn make_upper_hull_gamma(
     cusp_table[UPPER_WRAP_INDEX + 1][2] = cusp_table[FIRST_NOMINAL_INDEX + 1][2];
 }
 
+// ---------------------------------------------------------------- the tables
+
+/// The tables a preset's searches find: the hue samples, the limiting
+/// gamut's cusp (J, M) and upper-hull gamma per hue, the reach gamut's M at
+/// the limit J per degree, the hue search's window.
+#[derive(Clone, Debug)]
+struct Tables {
+    hue_table: Table1,
+    cusp_table: Table3,
+    reach_m_table: Table1,
+    search_range: [i32; 2],
+}
+
+impl Tables {
+    /// Every value's bits, in a fixed order (what `baked.rs` stores).
+    #[cfg(test)]
+    fn to_bits(&self) -> (Vec<u32>, [i32; 2]) {
+        let mut bits: Vec<u32> = self.hue_table.iter().map(|v| v.to_bits()).collect();
+        bits.extend(self.cusp_table.iter().flatten().map(|v| v.to_bits()));
+        bits.extend(self.reach_m_table.iter().map(|v| v.to_bits()));
+        (bits, self.search_range)
+    }
+
+    /// [`Tables::to_bits`] undone.
+    fn from_bits(bits: &[u32; BAKED_LEN], search_range: [i32; 2]) -> Tables {
+        let f = |i: usize| f32::from_bits(bits[i]);
+        Tables {
+            hue_table: std::array::from_fn(f),
+            cusp_table: std::array::from_fn(|i| std::array::from_fn(|c| f(TOTAL_SIZE + 3 * i + c))),
+            reach_m_table: std::array::from_fn(|i| f(4 * TOTAL_SIZE + i)),
+            search_range,
+        }
+    }
+}
+
+/// How many f32 a preset's [`Tables`] hold.
+const BAKED_LEN: usize = 5 * TOTAL_SIZE;
+
+/// What the searches of a preset's tables take.
+struct TableSetup<'a> {
+    peak: f32,
+    p_out: &'a JMhParams,
+    tonescale: &'a ToneScale,
+    limit_j_max: f32,
+    mid_j: f32,
+    focus_dist: f32,
+    lower_hull_gamma_inv: f32,
+}
+
+impl TableSetup<'_> {
+    /// The searches, as OCIO runs them when it builds the processor.
+    fn search(&self) -> Tables {
+        let reach = init_jmh_params(&spaces::ACES_AP1);
+        let reach_m_table = make_reach_m_table(&reach, self.limit_j_max);
+        let reach_jmh = reach_corners(&reach, self.limit_j_max, self.tonescale.forward_limit);
+        let (limiting_rgb, limiting_jmh) = limiting_cusp_corners(self.p_out, self.peak);
+        let (sorted, unique) = sorted_cube_hues(&reach_jmh, &limiting_jmh);
+        let hue_table = build_hue_table(&sorted, unique);
+        let mut cusp_table = build_cusp_table(&hue_table, &limiting_rgb, &limiting_jmh, self.p_out);
+        let search_range = hue_search_range(&cusp_table);
+        make_upper_hull_gamma(
+            &hue_table,
+            &mut cusp_table,
+            self.peak,
+            self.limit_j_max,
+            self.mid_j,
+            self.focus_dist,
+            self.lower_hull_gamma_inv,
+            self.p_out,
+        );
+        Tables {
+            hue_table,
+            cusp_table,
+            reach_m_table,
+            search_range,
+        }
+    }
+}
+
 // ---------------------------------------------------------------- the transform
 
 /// The forward output transform of one preset, its tables built once.
@@ -1161,40 +1241,47 @@ pub struct Aces2 {
 }
 
 impl Aces2 {
-    /// Builds the tables of `preset` (a few milliseconds: bisections over
-    /// 360 hues).
+    /// The transform of `preset` with its tables as baked into the binary
+    /// (`baked.rs`, what [`Aces2::build`] finds, bit for bit: a test
+    /// rebuilds them). Microseconds, where the searches take milliseconds.
     pub fn new(preset: Aces2Preset) -> Aces2 {
+        Aces2::with_tables(preset, |_| baked::tables(preset))
+    }
+
+    /// The transform of `preset`, its tables found by their searches
+    /// (bisections over 360 hues: ~25 M instructions, some 8 ms, per preset).
+    pub fn build(preset: Aces2Preset) -> Aces2 {
+        Aces2::with_tables(preset, |setup| setup.search())
+    }
+
+    fn with_tables(preset: Aces2Preset, tables: impl FnOnce(&TableSetup) -> Tables) -> Aces2 {
         let peak = preset.peak_luminance();
         let limiting = through_f32(&preset.primaries());
         let p_in = init_jmh_params(&ACES_AP0);
         let p_out = init_jmh_params(&limiting);
         let tonescale = init_tonescale(peak);
-        let reach = init_jmh_params(&spaces::ACES_AP1);
         let limit_j_max = y_to_j(peak, &p_in);
         let model_gamma_inv = 1.0 / model_gamma();
-        let reach_m_table = make_reach_m_table(&reach, limit_j_max);
         let chroma = init_chroma_compress(peak, &tonescale);
 
         let mid_j = y_to_j(tonescale.c_t * REFERENCE_LUMINANCE, &p_in);
         let focus_dist =
             FOCUS_DISTANCE + FOCUS_DISTANCE * FOCUS_DISTANCE_SCALING * tonescale.log_peak;
         let lower_hull_gamma_inv = 1.0 / (1.14 + 0.07 * tonescale.log_peak);
-        let reach_jmh = reach_corners(&reach, limit_j_max, tonescale.forward_limit);
-        let (limiting_rgb, limiting_jmh) = limiting_cusp_corners(&p_out, peak);
-        let (sorted, unique) = sorted_cube_hues(&reach_jmh, &limiting_jmh);
-        let hue_table = build_hue_table(&sorted, unique);
-        let mut cusp_table = build_cusp_table(&hue_table, &limiting_rgb, &limiting_jmh, &p_out);
-        let search_range = hue_search_range(&cusp_table);
-        make_upper_hull_gamma(
-            &hue_table,
-            &mut cusp_table,
+        let Tables {
+            hue_table,
+            cusp_table,
+            reach_m_table,
+            search_range,
+        } = tables(&TableSetup {
             peak,
+            p_out: &p_out,
+            tonescale: &tonescale,
             limit_j_max,
             mid_j,
             focus_dist,
             lower_hull_gamma_inv,
-            &p_out,
-        );
+        });
         let ap0_to_ap1 = to_f32(&spaces::rgb_to_rgb(&ACES_AP0, &spaces::ACES_AP1));
         let ap1_to_ap0 = to_f32(&spaces::inverse(&spaces::rgb_to_rgb(
             &ACES_AP0,
@@ -1220,6 +1307,17 @@ impl Aces2 {
             ap1_to_ap0,
             upper_bound: 8.0 * (128.0 + 768.0 * ((peak / 100.0).ln() / 100.0f32.ln())),
             peak_norm: peak / 100.0,
+        }
+    }
+
+    /// The tables this transform holds.
+    #[cfg(test)]
+    fn tables(&self) -> Tables {
+        Tables {
+            hue_table: self.gamut.hue_table,
+            cusp_table: self.gamut.cusp_table,
+            reach_m_table: self.reach_m_table,
+            search_range: self.gamut.search_range,
         }
     }
 
@@ -1434,4 +1532,70 @@ mod tests {
             assert!(c <= 10.0 && c > 9.0, "{top:?}");
         }
     }
+
+    const PRESETS: [(Aces2Preset, &str); 3] = [
+        (Aces2Preset::Sdr100Rec709, "SDR_100_REC709"),
+        (Aces2Preset::Sdr100P3D65, "SDR_100_P3_D65"),
+        (Aces2Preset::Hdr1000Rec2020, "HDR_1000_REC2020"),
+    ];
+
+    #[test]
+    fn baked_tables_are_what_the_searches_find() {
+        for (preset, name) in PRESETS {
+            let found = Aces2::build(preset);
+            let baked = Aces2::new(preset);
+            assert!(
+                found.tables().to_bits() == baked.tables().to_bits(),
+                "{name}: baked.rs is stale; rewrite it with \
+                 `cargo test --lib write_baked_aces2_tables -- --ignored`"
+            );
+        }
+    }
+
+    /// Writes `baked.rs` from the searches.
+    #[test]
+    #[ignore = "writes src/colour/aces2/baked.rs"]
+    fn write_baked_aces2_tables() {
+        use std::fmt::Write;
+        let mut out = String::from(BAKED_HEADER);
+        for (preset, name) in PRESETS {
+            let (bits, range) = Aces2::build(preset).tables().to_bits();
+            writeln!(out, "\nconst {name}_RANGE: [i32; 2] = {range:?};").unwrap();
+            writeln!(
+                out,
+                "\n#[rustfmt::skip]\nconst {name}: [u32; BAKED_LEN] = ["
+            )
+            .unwrap();
+            for line in bits.chunks(8) {
+                let words: Vec<String> = line.iter().map(|b| format!("0x{b:08x},")).collect();
+                writeln!(out, "    {}", words.join(" ")).unwrap();
+            }
+            out.push_str("];\n");
+        }
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/src/colour/aces2/baked.rs");
+        std::fs::write(path, out).expect("write baked.rs");
+    }
+
+    const BAKED_HEADER: &str = "\
+//! The searched tables of each ACES 2.0 preset ([`super::Tables`]: hue
+//! samples, cusps and upper-hull gammas, reach M), bit for bit what
+//! [`super::Aces2::build`] finds, so that a process does not spend ~8 ms a
+//! preset searching. Generated; do not edit: after a change to the
+//! searches, `cargo test --lib write_baked_aces2_tables -- --ignored`
+//! rewrites it, and `baked_tables_are_what_the_searches_find` fails until
+//! then.
+
+use super::{Aces2Preset, Tables, BAKED_LEN};
+
+/// The baked tables of `preset`.
+pub(super) fn tables(preset: Aces2Preset) -> Tables {
+    match preset {
+        Aces2Preset::Sdr100Rec709 => Tables::from_bits(&SDR_100_REC709, SDR_100_REC709_RANGE),
+        Aces2Preset::Sdr100P3D65 => Tables::from_bits(&SDR_100_P3_D65, SDR_100_P3_D65_RANGE),
+        Aces2Preset::Hdr1000Rec2020 => {
+            Tables::from_bits(&HDR_1000_REC2020, HDR_1000_REC2020_RANGE)
+        }
+    }
+}
+";
 }
