@@ -75,41 +75,67 @@ impl Coder {
     }
 
     /// The codes of a row of premultiplied pixels under ACES 2.0, into `out`
-    /// as `per_code` bytes per code: the row's colours through the lane
-    /// transform at once ([`aces2::encode_batch`]), then section 5's
-    /// rounding of each encoded value, as [`Coder::view_codes`] does one by
-    /// one with the scalar transform.
+    /// (one byte per 8-bit code, two big-endian per 16-bit one): the row's
+    /// visible colours through the lane transform at once
+    /// ([`aces2::encode_batch`]), then section 5's rounding of each encoded
+    /// value, the codes [`Coder::view_codes`] gives one by one with the
+    /// scalar transform. Only colours a code depends on are transformed:
+    /// alpha 0 or NaN codes to zeros whatever the colour, and a run of equal
+    /// pixels (a background, an unlit side's ambient) shares its first
+    /// pixel's colour.
     fn aces2_rows(&self, preset: Aces2Preset, pixels: &[[f64; 4]], out: &mut [u8]) {
-        let ap0: Vec<[f32; 3]> = pixels
-            .iter()
-            .map(|&p| {
-                // Alpha 0 or NaN: coded as zeros below, whatever this is.
-                let straight = self.straight(p).unwrap_or([0.0; 3]);
-                spaces::apply(view::rec709_to_ap0(), straight).map(|v| v as f32)
-            })
-            .collect();
-        let mut encoded = vec![[0.0f32; 3]; pixels.len()];
-        aces2::encode_batch(preset, Isa::detect(), &ap0, &mut encoded);
-        let max = f64::from(self.q.max());
-        let wide = self.q.max() > 255;
-        let per_pixel = if wide { 8 } else { 4 };
-        for ((o, e), &pixel) in out.chunks_exact_mut(per_pixel).zip(&encoded).zip(pixels) {
-            let codes = if self.straight(pixel).is_none() {
-                [0; 4]
-            } else {
-                let [r, g, b] = e.map(|v| (f64::from(v).clamp(0.0, 1.0) * max + 0.5) as u16);
-                [r, g, b, self.q.linear_code(pixel[3])]
-            };
-            if wide {
-                for (slot, code) in o.chunks_exact_mut(2).zip(codes) {
-                    slot.copy_from_slice(&code.to_be_bytes());
+        /// A pixel that no colour codes.
+        const HIDDEN: u32 = u32::MAX;
+        #[derive(Default)]
+        struct Batch {
+            ap0: Vec<[f32; 3]>,
+            encoded: Vec<[f32; 3]>,
+            /// Per pixel, its colour's place in `ap0`, or [`HIDDEN`].
+            slot: Vec<u32>,
+        }
+        thread_local! {
+            static BATCH: std::cell::RefCell<Batch> = std::cell::RefCell::default();
+        }
+        BATCH.with_borrow_mut(|batch| {
+            let Batch { ap0, encoded, slot } = batch;
+            ap0.clear();
+            slot.clear();
+            let mut previous: Option<[f64; 4]> = None;
+            for &pixel in pixels {
+                let Some(straight) = self.straight(pixel) else {
+                    slot.push(HIDDEN);
+                    continue;
+                };
+                if previous != Some(pixel) {
+                    ap0.push(spaces::apply(view::rec709_to_ap0(), straight).map(|v| v as f32));
+                    previous = Some(pixel);
                 }
-            } else {
-                for (slot, code) in o.iter_mut().zip(codes) {
-                    *slot = code as u8;
+                slot.push(ap0.len() as u32 - 1);
+            }
+            encoded.resize(ap0.len(), [0.0; 3]);
+            aces2::encode_batch(preset, Isa::detect(), ap0, encoded);
+            let max = f64::from(self.q.max());
+            let wide = self.q.max() > 255;
+            let per_pixel = if wide { 8 } else { 4 };
+            for ((o, &at), pixel) in out.chunks_exact_mut(per_pixel).zip(&*slot).zip(pixels) {
+                let codes = if at == HIDDEN {
+                    [0; 4]
+                } else {
+                    let e = encoded[at as usize];
+                    let [r, g, b] = e.map(|v| (f64::from(v).clamp(0.0, 1.0) * max + 0.5) as u16);
+                    [r, g, b, self.q.linear_code(pixel[3])]
+                };
+                if wide {
+                    for (bytes, code) in o.chunks_exact_mut(2).zip(codes) {
+                        bytes.copy_from_slice(&code.to_be_bytes());
+                    }
+                } else {
+                    for (byte, code) in o.iter_mut().zip(codes) {
+                        *byte = code as u8;
+                    }
                 }
             }
-        }
+        });
     }
 
     /// The four codes of one premultiplied pixel under a view other than

@@ -393,4 +393,80 @@ mod tests {
         // The matrix was applied (P3 codes are not sRGB's).
         assert!(differing_from_srgb > 1000, "{differing_from_srgb}");
     }
+
+    #[test]
+    fn view_rows_give_each_pixels_codes() {
+        // The row paths of the views (ACES 2.0's batch of visible colours,
+        // PBR Neutral on lanes, runs of equal pixels) against the per-pixel
+        // coder, the scalar view one pixel at a time: HDR values, runs, every
+        // kind of alpha.
+        let mut pixels = Vec::new();
+        for (i, p) in awkward_pixels().into_iter().enumerate() {
+            let hdr = p.map(|v| v * 16.0);
+            pixels.push(p);
+            if i % 5 == 0 {
+                // A run: the same pixel again, and again after a hidden one.
+                pixels.extend([p, p, [0.0; 4], p]);
+            }
+            pixels.push([hdr[0], hdr[1], hdr[2], p[3]]);
+        }
+        for view in [View::PbrNeutral, View::Aces2, View::FalseColour] {
+            for space in [PngSpace::Srgb, PngSpace::DisplayP3, PngSpace::Rec2100Pq] {
+                if view == View::FalseColour && space != PngSpace::Srgb {
+                    continue;
+                }
+                for bits in [Bits::Eight, Bits::Sixteen] {
+                    for exposure in [0.0, 1.5, -3.0] {
+                        let options = PngOptions {
+                            exposure,
+                            bits,
+                            space,
+                            view,
+                        };
+                        let coder = Coder::of(&options);
+                        let wide = options.depth() == Bits::Sixteen;
+                        let (mut differ, mut worst, mut total) = (0usize, 0u16, 0usize);
+                        for width in [1, 7, pixels.len()] {
+                            for row in pixels.chunks(width) {
+                                let per_pixel = if wide { 8 } else { 4 };
+                                let mut out = vec![0xAA; row.len() * per_pixel];
+                                quantise_rows(row, &options, &mut out);
+                                for (o, &pixel) in out.chunks_exact(per_pixel).zip(row) {
+                                    let got: Vec<u16> = if wide {
+                                        o.chunks_exact(2)
+                                            .map(|b| u16::from_be_bytes([b[0], b[1]]))
+                                            .collect()
+                                    } else {
+                                        o.iter().map(|&b| u16::from(b)).collect()
+                                    };
+                                    let expected = coder.codes(pixel);
+                                    let off = got
+                                        .iter()
+                                        .zip(expected)
+                                        .map(|(&g, e)| g.abs_diff(e))
+                                        .max()
+                                        .unwrap_or(0);
+                                    assert_eq!(got[3], expected[3], "alpha of {pixel:?}");
+                                    differ += usize::from(off > 0);
+                                    total += 1;
+                                    worst = worst.max(off);
+                                }
+                            }
+                        }
+                        if view == View::Aces2 {
+                            // The lanes' transcendentals are correctly
+                            // rounded, libm's within 0.82 ulp: a value on a
+                            // rounding tie may take the other code.
+                            assert!(
+                                worst <= 1 && differ * 1000 <= total,
+                                "{options:?}: {differ} of {total} differ, worst {worst}"
+                            );
+                        } else {
+                            assert_eq!(differ, 0, "{options:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
 }
