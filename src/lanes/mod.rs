@@ -168,6 +168,21 @@ pub trait Vector: Simd<Scalar = f64> {
     /// `2^n` for lanes holding an integer `n` in [-1022, 1023] (built from
     /// the bits: exact); other lanes get values without meaning.
     fn exp2_int(self) -> Self;
+    /// The four channels of up to `N` RGBA pixels as four vectors, pixel
+    /// `i` in lane `i` (lanes past `pixels.len()` are 0): a transpose.
+    #[inline(always)]
+    fn load_pixels(pixels: &[[f64; 4]]) -> [Self; 4] {
+        std::array::from_fn(|c| Self::from_fn(|i| pixels.get(i).map_or(0.0, |p| p[c])))
+    }
+    /// [`Vector::load_pixels`] undone: lane `i` of each plane into pixel `i`
+    /// of `out` (at most `N` pixels).
+    #[inline(always)]
+    fn store_pixels(planes: [Self; 4], out: &mut [[f64; 4]]) {
+        let planes = planes.map(|p| p.to_array());
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = [planes[0][i], planes[1][i], planes[2][i], planes[3][i]];
+        }
+    }
 }
 
 impl<const N: usize> Vector for Lanes<f64, N> {
@@ -498,6 +513,42 @@ mod tests {
         }
         assert_eq!(Isa::Baseline.effective(), Isa::Baseline);
         assert_eq!(Isa::detect().effective(), Isa::detect());
+    }
+
+    /// Pixels through `load_pixels` and `store_pixels` on every ISA, every
+    /// count up to the lanes: the same pixels, and the planes hold them.
+    struct PixelsRoundTrip<'a>(&'a [[f64; 4]]);
+
+    impl LaneKernel for PixelsRoundTrip<'_> {
+        type Output = Vec<[f64; 4]>;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> Vec<[f64; 4]> {
+            let mut out = Vec::new();
+            for n in 0..=V::N {
+                let pixels = &self.0[..n];
+                let planes = V::load_pixels(pixels);
+                for (c, plane) in planes.iter().enumerate() {
+                    for i in 0..V::N {
+                        let expected = pixels.get(i).map_or(0.0, |p| p[c]);
+                        assert_eq!(plane.lane(i).to_bits(), expected.to_bits(), "{n} {c} {i}");
+                    }
+                }
+                let mut back = vec![[7.0; 4]; n];
+                V::store_pixels(planes, &mut back);
+                assert_eq!(back, pixels, "{n}");
+                out.extend(back);
+            }
+            out
+        }
+    }
+
+    #[test]
+    fn pixels_load_and_store_as_planes_on_every_isa() {
+        let pixels: Vec<[f64; 4]> = (0..MAX_LANES)
+            .map(|i| std::array::from_fn(|c| (10 * i + c) as f64 + 0.5))
+            .collect();
+        let runs = for_each_isa(|isa| dispatch(isa, PixelsRoundTrip(&pixels)));
+        assert!(runs.iter().all(|(_, r)| !r.is_empty()));
     }
 
     /// Every operation on awkward values, compared lane by lane with f64.

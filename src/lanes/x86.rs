@@ -573,6 +573,51 @@ impl Vector for F64x4 {
             )))
         }
     }
+    #[inline(always)]
+    fn load_pixels(pixels: &[[f64; 4]]) -> [Self; 4] {
+        let Ok(four) = <&[[f64; 4]; 4]>::try_from(pixels) else {
+            // A row's tail: lane by lane.
+            return std::array::from_fn(|c| Self::from_fn(|i| pixels.get(i).map_or(0.0, |p| p[c])));
+        };
+        // SAFETY: see the module comment; each load reads one pixel's four f64.
+        let rows = four
+            .each_ref()
+            .map(|p| F64x4(unsafe { _mm256_loadu_pd(p.as_ptr()) }));
+        transpose(rows)
+    }
+    #[inline(always)]
+    fn store_pixels(planes: [Self; 4], out: &mut [[f64; 4]]) {
+        let Ok(four) = <&mut [[f64; 4]; 4]>::try_from(&mut *out) else {
+            let planes = planes.map(|p| p.to_array());
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = [planes[0][i], planes[1][i], planes[2][i], planes[3][i]];
+            }
+            return;
+        };
+        for (o, row) in four.iter_mut().zip(transpose(planes)) {
+            // SAFETY: see the module comment; the store writes one pixel's four f64.
+            unsafe { _mm256_storeu_pd(o.as_mut_ptr(), row.0) };
+        }
+    }
+}
+
+/// The 4 x 4 transpose (its own inverse): rows of pixels to planes of
+/// channels and back, in eight shuffles.
+#[inline(always)]
+fn transpose([p0, p1, p2, p3]: [F64x4; 4]) -> [F64x4; 4] {
+    // SAFETY: see the module comment.
+    unsafe {
+        let t0 = _mm256_unpacklo_pd(p0.0, p1.0); // r0 r1 b0 b1
+        let t1 = _mm256_unpackhi_pd(p0.0, p1.0); // g0 g1 a0 a1
+        let t2 = _mm256_unpacklo_pd(p2.0, p3.0); // r2 r3 b2 b3
+        let t3 = _mm256_unpackhi_pd(p2.0, p3.0); // g2 g3 a2 a3
+        [
+            F64x4(_mm256_permute2f128_pd::<0x20>(t0, t2)),
+            F64x4(_mm256_permute2f128_pd::<0x20>(t1, t3)),
+            F64x4(_mm256_permute2f128_pd::<0x31>(t0, t2)),
+            F64x4(_mm256_permute2f128_pd::<0x31>(t1, t3)),
+        ]
+    }
 }
 
 impl Vector for F64x8 {

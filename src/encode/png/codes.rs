@@ -11,7 +11,7 @@ use crate::colour::view::{self, Transform};
 use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
 use crate::encode::quantise::{EightBit, Quantiser};
 use crate::film::Film;
-use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask, MAX_LANES};
+use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask};
 
 /// Everything per pixel that a PNG's options decide, resolved once.
 pub(super) struct Coder {
@@ -308,21 +308,9 @@ impl LaneKernel for PbrNeutralRow<'_> {
         let scale = V::splat(self.scale);
         let zero = V::splat(0.0);
         for (pixels, out) in self.pixels.chunks(V::N).zip(self.out.chunks_mut(V::N)) {
-            let load = |c: usize| -> [f64; MAX_LANES] {
-                let mut lane = [0.0; MAX_LANES];
-                for (l, p) in lane.iter_mut().zip(pixels) {
-                    *l = p[c];
-                }
-                lane
-            };
-            let planes = [load(0), load(1), load(2), load(3)];
-            let a = V::from_fn(|i| planes[3][i]);
+            let [r, g, b, a] = V::load_pixels(pixels);
             let lit = a.gt(zero);
-            let mut straight = [
-                V::from_fn(|i| planes[0][i]),
-                V::from_fn(|i| planes[1][i]),
-                V::from_fn(|i| planes[2][i]),
-            ];
+            let mut straight = [r, g, b];
             // c / a is c where a = 1 (exactly), as is c * 1.
             if !a.equals(V::splat(1.0)).all() {
                 straight = [straight[0] / a, straight[1] / a, straight[2] / a];
@@ -342,15 +330,15 @@ impl LaneKernel for PbrNeutralRow<'_> {
                     V::splat(m[2][0]) * c[0] + V::splat(m[2][1]) * c[1] + V::splat(m[2][2]) * c[2],
                 ];
             }
-            let c = [
-                V::select(lit, c[0], zero).to_array(),
-                V::select(lit, c[1], zero).to_array(),
-                V::select(lit, c[2], zero).to_array(),
-            ];
-            for (i, o) in out.iter_mut().enumerate() {
-                let a = planes[3][i];
-                *o = [c[0][i], c[1][i], c[2][i], if a > 0.0 { a } else { 0.0 }];
-            }
+            V::store_pixels(
+                [
+                    V::select(lit, c[0], zero),
+                    V::select(lit, c[1], zero),
+                    V::select(lit, c[2], zero),
+                    V::select(lit, a, zero),
+                ],
+                out,
+            );
         }
     }
 }
