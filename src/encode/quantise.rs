@@ -16,9 +16,10 @@
 
 use std::sync::OnceLock;
 
+#[cfg(test)]
 use rayon::prelude::*;
 
-use crate::colour::{pq_decode, pq_encode, srgb_decode, srgb_encode};
+use crate::colour::{pq_encode, srgb_encode};
 use crate::lanes::StepTable;
 
 /// The transfer function a quantiser encodes with.
@@ -40,10 +41,11 @@ impl Curve {
     }
 
     /// The inverse, a first guess for the thresholds.
+    #[cfg(test)]
     fn decode(self, v: f64) -> f64 {
         match self {
-            Curve::Srgb => srgb_decode(v),
-            Curve::Pq => pq_decode(v),
+            Curve::Srgb => crate::colour::srgb_decode(v),
+            Curve::Pq => crate::colour::pq_decode(v),
         }
     }
 }
@@ -76,6 +78,29 @@ const ONE_F64_BITS: u64 = 0x3FF0_0000_0000_0000;
 #[rustfmt::skip]
 const SRGB8_THRESHOLD_BITS: [u64; 255] = include!("srgb8_thresholds.in");
 
+/// The 16-bit thresholds as little-endian f64 bits, `threshold(k, 65535,
+/// curve)` for k = 1 ..= 65535: 512 KiB each, tabulated because computing
+/// them took a process ~20 ms (sRGB) and ~250 ms (PQ: near its steep end a
+/// third of the codes need a bisection of [0, 1] after the walk from the
+/// EOTF's guess), more than a CLI render. Baked bits also keep every
+/// machine's codes the same whatever its libm. `the_tabulated_sixteen_bit_
+/// thresholds_are_the_computed_ones` computes them again; its `--ignored`
+/// twin writes these files.
+static SRGB16_THRESHOLD_BYTES: &[u8] = include_bytes!("srgb16_thresholds.bin");
+static PQ16_THRESHOLD_BYTES: &[u8] = include_bytes!("pq16_thresholds.bin");
+
+/// The thresholds a `*_THRESHOLD_BYTES` file holds.
+fn tabulated(bytes: &[u8]) -> Vec<f64> {
+    bytes
+        .chunks_exact(8)
+        .map(|b| {
+            let mut bits = [0u8; 8];
+            bits.copy_from_slice(b);
+            f64::from_le_bytes(bits)
+        })
+        .collect()
+}
+
 /// 2^-30: every input below it has sRGB code 0 at both depths (the first
 /// 16-bit threshold is about 5.9e-7, near 2^-20.7), so the sRGB tables start here.
 const LOWEST_BITS: u64 = (1023 - 30) << 52;
@@ -94,7 +119,9 @@ pub fn reference_code_with(curve: Curve, x: f64, max: u32) -> u32 {
     (curve.encode(x) * f64::from(max) + 0.5).floor() as u32
 }
 
-/// Smallest f64 in [0, 1] whose reference code is >= `k`.
+/// Smallest f64 in [0, 1] whose reference code is >= `k`: the search that
+/// made the tabulated thresholds, which tests run again.
+#[cfg(test)]
 fn threshold(k: u32, max: u32, curve: Curve) -> f64 {
     let qualifies = |bits: u64| reference_code_with(curve, f64::from_bits(bits), max) >= k;
     let one = 1f64.to_bits();
@@ -140,6 +167,7 @@ fn threshold(k: u32, max: u32, curve: Curve) -> f64 {
 }
 
 /// `threshold(k)` of every code `k` above 0 at `bits` bits, in order.
+#[cfg(test)]
 fn thresholds(bits: u32, curve: Curve) -> Vec<f64> {
     let max = (1u32 << bits) - 1;
     // Independent per code: in parallel (65 535 of them at 16 bits).
@@ -166,7 +194,8 @@ fn built_once<T>(cell: &'static OnceLock<T>, build: impl FnOnce() -> T) -> &'sta
 
 impl Quantiser {
     /// Tables for `bits`-bit codes of `curve` with buckets of `2^shift` f64
-    /// bit patterns, from the input whose bits are `lowest_bits`.
+    /// bit patterns, from the input whose bits are `lowest_bits`, by search.
+    #[cfg(test)]
     fn build(bits: u32, shift: u32, curve: Curve, lowest_bits: u64) -> Quantiser {
         Quantiser::with_thresholds(shift, lowest_bits, thresholds(bits, curve))
     }
@@ -216,21 +245,23 @@ impl Quantiser {
         })
     }
 
-    /// The 16-bit quantiser (tables built on first use, ~1.1 MB).
+    /// The 16-bit quantiser (buckets built on first use from the tabulated
+    /// thresholds, ~1.1 MB).
     pub fn sixteen() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         // Buckets keep 13 mantissa bits: a few code steps each.
         built_once(&Q, || {
-            Quantiser::build(16, 52 - 13, Curve::Srgb, LOWEST_BITS)
+            Quantiser::with_thresholds(52 - 13, LOWEST_BITS, tabulated(SRGB16_THRESHOLD_BYTES))
         })
     }
 
-    /// The 16-bit PQ quantiser (HDR PNG), built on first use: its input is
+    /// The 16-bit PQ quantiser (HDR PNG), its buckets built on first use
+    /// from the tabulated thresholds: its input is
     /// `y = L / 10000 cd/m²`.
     pub fn pq16() -> &'static Quantiser {
         static Q: OnceLock<Quantiser> = OnceLock::new();
         built_once(&Q, || {
-            Quantiser::build(16, 52 - 13, Curve::Pq, PQ_LOWEST_BITS)
+            Quantiser::with_thresholds(52 - 13, PQ_LOWEST_BITS, tabulated(PQ16_THRESHOLD_BYTES))
         })
     }
 
@@ -393,6 +424,58 @@ mod tests {
             .iter()
             .zip(&q.thresholds)
             .all(|(a, b)| a.to_bits() == b.to_bits()));
+    }
+
+    const SIXTEEN_BIT_FILES: [(Curve, &str, u64); 2] = [
+        (Curve::Srgb, "srgb16_thresholds.bin", LOWEST_BITS),
+        (Curve::Pq, "pq16_thresholds.bin", PQ_LOWEST_BITS),
+    ];
+
+    #[test]
+    fn the_tabulated_sixteen_bit_thresholds_are_the_computed_ones() {
+        for ((curve, file, lowest), q) in SIXTEEN_BIT_FILES
+            .into_iter()
+            .zip([Quantiser::sixteen(), Quantiser::pq16()])
+        {
+            let computed = thresholds(16, curve);
+            let bytes = match curve {
+                Curve::Srgb => SRGB16_THRESHOLD_BYTES,
+                Curve::Pq => PQ16_THRESHOLD_BYTES,
+            };
+            let table = tabulated(bytes);
+            assert_eq!(table.len(), computed.len(), "{file}");
+            let differ = table
+                .iter()
+                .zip(&computed)
+                .filter(|(a, b)| a.to_bits() != b.to_bits())
+                .count();
+            assert_eq!(
+                differ, 0,
+                "{file}: {differ} thresholds differ from the computed ones (rewrite it \
+                 with `cargo test --lib write_the_sixteen_bit_thresholds -- --ignored`)"
+            );
+            // And the quantiser built from them is the one built by search.
+            let built = Quantiser::build(16, 52 - 13, curve, lowest);
+            assert_eq!(
+                (built.max, built.steps, built.shift, built.lowest_bits),
+                (q.max, q.steps, q.shift, q.lowest_bits),
+                "{file}"
+            );
+            assert!(built.buckets == q.buckets, "{file}");
+        }
+    }
+
+    #[test]
+    #[ignore = "writes src/encode/srgb16_thresholds.bin and pq16_thresholds.bin"]
+    fn write_the_sixteen_bit_thresholds() {
+        for (curve, file, _) in SIXTEEN_BIT_FILES {
+            let bytes: Vec<u8> = thresholds(16, curve)
+                .iter()
+                .flat_map(|t| t.to_le_bytes())
+                .collect();
+            let path = format!("{}/src/encode/{file}", env!("CARGO_MANIFEST_DIR"));
+            std::fs::write(path, bytes).expect("write the thresholds");
+        }
     }
 
     #[test]
