@@ -455,7 +455,7 @@ mod tests {
                  with `cargo test --lib write_the_sixteen_bit_thresholds -- --ignored`)"
             );
             // And the quantiser built from them is the one built by search.
-            let built = Quantiser::build(16, 52 - 13, curve, lowest);
+            let built = Quantiser::with_thresholds(52 - 13, lowest, computed);
             assert_eq!(
                 (built.max, built.steps, built.shift, built.lowest_bits),
                 (q.max, q.steps, q.shift, q.lowest_bits),

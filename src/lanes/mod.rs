@@ -172,16 +172,28 @@ pub trait Vector: Simd<Scalar = f64> {
     /// `i` in lane `i` (lanes past `pixels.len()` are 0): a transpose.
     #[inline(always)]
     fn load_pixels(pixels: &[[f64; 4]]) -> [Self; 4] {
-        std::array::from_fn(|c| Self::from_fn(|i| pixels.get(i).map_or(0.0, |p| p[c])))
+        load_pixels_lane_by_lane(pixels)
     }
     /// [`Vector::load_pixels`] undone: lane `i` of each plane into pixel `i`
     /// of `out` (at most `N` pixels).
     #[inline(always)]
     fn store_pixels(planes: [Self; 4], out: &mut [[f64; 4]]) {
-        let planes = planes.map(|p| p.to_array());
-        for (i, o) in out.iter_mut().enumerate() {
-            *o = [planes[0][i], planes[1][i], planes[2][i], planes[3][i]];
-        }
+        store_pixels_lane_by_lane(planes, out);
+    }
+}
+
+/// [`Vector::load_pixels`] one lane at a time: any ISA, any count.
+#[inline(always)]
+pub(crate) fn load_pixels_lane_by_lane<V: Vector>(pixels: &[[f64; 4]]) -> [V; 4] {
+    std::array::from_fn(|c| V::from_fn(|i| pixels.get(i).map_or(0.0, |p| p[c])))
+}
+
+/// [`Vector::store_pixels`] one lane at a time: any ISA, any count.
+#[inline(always)]
+pub(crate) fn store_pixels_lane_by_lane<V: Vector>(planes: [V; 4], out: &mut [[f64; 4]]) {
+    let planes = planes.map(|p| p.to_array());
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = [planes[0][i], planes[1][i], planes[2][i], planes[3][i]];
     }
 }
 

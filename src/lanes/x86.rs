@@ -577,7 +577,7 @@ impl Vector for F64x4 {
     fn load_pixels(pixels: &[[f64; 4]]) -> [Self; 4] {
         let Ok(four) = <&[[f64; 4]; 4]>::try_from(pixels) else {
             // A row's tail: lane by lane.
-            return std::array::from_fn(|c| Self::from_fn(|i| pixels.get(i).map_or(0.0, |p| p[c])));
+            return super::load_pixels_lane_by_lane(pixels);
         };
         // SAFETY: see the module comment; each load reads one pixel's four f64.
         let rows = four
@@ -588,11 +588,7 @@ impl Vector for F64x4 {
     #[inline(always)]
     fn store_pixels(planes: [Self; 4], out: &mut [[f64; 4]]) {
         let Ok(four) = <&mut [[f64; 4]; 4]>::try_from(&mut *out) else {
-            let planes = planes.map(|p| p.to_array());
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = [planes[0][i], planes[1][i], planes[2][i], planes[3][i]];
-            }
-            return;
+            return super::store_pixels_lane_by_lane(planes, out);
         };
         for (o, row) in four.iter_mut().zip(transpose(planes)) {
             // SAFETY: see the module comment; the store writes one pixel's four f64.

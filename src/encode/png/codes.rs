@@ -100,6 +100,7 @@ impl Coder {
             let Batch { ap0, encoded, slot } = batch;
             ap0.clear();
             slot.clear();
+            let to_ap0 = view::rec709_to_ap0();
             let mut previous: Option<[f64; 4]> = None;
             for &pixel in pixels {
                 let Some(straight) = self.straight(pixel) else {
@@ -107,7 +108,7 @@ impl Coder {
                     continue;
                 };
                 if previous != Some(pixel) {
-                    ap0.push(spaces::apply(view::rec709_to_ap0(), straight).map(|v| v as f32));
+                    ap0.push(spaces::apply(to_ap0, straight).map(|v| v as f32));
                     previous = Some(pixel);
                 }
                 slot.push(ap0.len() as u32 - 1);
