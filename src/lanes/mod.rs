@@ -154,7 +154,11 @@ pub trait Simd:
 /// f64 lanes: what the geometry, the camera and the pixel loops run on.
 pub trait Vector: Simd<Scalar = f64> {
     /// As many f32 lanes, in the same instruction set: the f32 shading variant.
-    type Narrow: Simd<Scalar = f32>;
+    type Narrow: Single;
+    /// The widest f32 lanes of the same instruction set (8 on AVX2 and on
+    /// AVX-512, as many as the f64 lanes in the portable fallback): for f32
+    /// kernels that never meet an f64.
+    type Single: Single;
     /// Each lane rounded to f32 (to nearest, ties to even: `as f32`).
     fn narrow(self) -> Self::Narrow;
     /// Each lane widened to f64 (exact).
@@ -182,6 +186,39 @@ pub trait Vector: Simd<Scalar = f64> {
     }
 }
 
+/// f32 lanes and the bit-level steps of f32 elementary functions
+/// ([`math32`]), each exact.
+pub trait Single: Simd<Scalar = f32> {
+    /// `(m, e)` with `self = m 2^e`, `m` in [1, 2) and `e` an integer, for
+    /// positive normal lanes (read from the bits: exact); other lanes get
+    /// values without meaning.
+    fn split_exponent(self) -> (Self, Self);
+    /// `2^n` for lanes holding an integer `n` in [-126, 127] (built from the
+    /// bits: exact), +infinity for 128; other lanes get values without
+    /// meaning.
+    fn exp2_int(self) -> Self;
+}
+
+/// An f32's mantissa bits.
+const MANTISSA32: u32 = 0x007F_FFFF;
+/// The bits of 1.0f32 (its exponent field).
+const ONE32: u32 = 0x3F80_0000;
+
+impl<const N: usize> Single for Lanes<f32, N> {
+    #[inline(always)]
+    fn split_exponent(self) -> (Self, Self) {
+        let m = self
+            .0
+            .map(|x| f32::from_bits((x.to_bits() & MANTISSA32) | ONE32));
+        let e = self.0.map(|x| ((x.to_bits() >> 23) & 0xFF) as f32 - 127.0);
+        (Lanes(m), Lanes(e))
+    }
+    #[inline(always)]
+    fn exp2_int(self) -> Self {
+        Lanes(self.0.map(|n| f32::from_bits(((n + 127.0) as u32) << 23)))
+    }
+}
+
 /// [`Vector::load_pixels`] one lane at a time: any ISA, any count.
 #[inline(always)]
 pub(crate) fn load_pixels_lane_by_lane<V: Vector>(pixels: &[[f64; 4]]) -> [V; 4] {
@@ -199,6 +236,7 @@ pub(crate) fn store_pixels_lane_by_lane<V: Vector>(planes: [V; 4], out: &mut [[f
 
 impl<const N: usize> Vector for Lanes<f64, N> {
     type Narrow = Lanes<f32, N>;
+    type Single = Lanes<f32, N>;
     #[inline(always)]
     fn narrow(self) -> Lanes<f32, N> {
         Lanes(self.0.map(|x| x as f32))
@@ -403,6 +441,7 @@ mod step;
 pub use step::{StepTable, StepTableError};
 mod lerp;
 pub mod math;
+pub mod math32;
 pub use lerp::{lerp_bits, lerp_bits_with, LerpError};
 
 /// Work that runs on vector lanes, for [`dispatch`] to pick the vector type

@@ -12,7 +12,10 @@ use std::arch::x86_64::*;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
 use super::step::{BUCKETS, CODE_SHIFT, OFFSET};
-use super::{LaneKernel, Simd, StepTable, Vector, VectorMask, MANTISSA, MAX_LANES, ONE, TWO_52};
+use super::{
+    LaneKernel, Simd, Single, StepTable, Vector, VectorMask, MANTISSA, MANTISSA32, MAX_LANES, ONE,
+    ONE32, TWO_52,
+};
 
 /// 4 f64 lanes in an AVX register.
 #[derive(Clone, Copy, Debug)]
@@ -518,8 +521,67 @@ f32_vector!(
     _mm256_castsi256_ps(_mm256_set1_epi32(-1))
 );
 
+macro_rules! single {
+    ($ty:ident, $int:ident, $cast_in:ident, $cast_out:ident, $set1:ident, $and:ident, $or:ident,
+     $srli:ident, $slli:ident, $add:ident, $sub:ident, $to_f32:ident, $to_i32:ident) => {
+        impl Single for $ty {
+            #[inline(always)]
+            fn split_exponent(self) -> (Self, Self) {
+                // SAFETY: see the module comment.
+                unsafe {
+                    let bits = $cast_in(self.0);
+                    let m = $or($and(bits, $set1(MANTISSA32 as i32)), $set1(ONE32 as i32));
+                    let e = $sub($and($srli::<23>(bits), $set1(0xFF)), $set1(127));
+                    ($ty($cast_out(m)), $ty($to_f32(e)))
+                }
+            }
+            #[inline(always)]
+            fn exp2_int(self) -> Self {
+                // SAFETY: see the module comment. The conversion of an
+                // integer-valued lane is exact in any rounding mode.
+                unsafe {
+                    let n = $add($to_i32(self.0), $set1(127));
+                    $ty($cast_out($slli::<23>(n)))
+                }
+            }
+        }
+    };
+}
+
+single!(
+    F32x4,
+    __m128i,
+    _mm_castps_si128,
+    _mm_castsi128_ps,
+    _mm_set1_epi32,
+    _mm_and_si128,
+    _mm_or_si128,
+    _mm_srli_epi32,
+    _mm_slli_epi32,
+    _mm_add_epi32,
+    _mm_sub_epi32,
+    _mm_cvtepi32_ps,
+    _mm_cvtps_epi32
+);
+single!(
+    F32x8,
+    __m256i,
+    _mm256_castps_si256,
+    _mm256_castsi256_ps,
+    _mm256_set1_epi32,
+    _mm256_and_si256,
+    _mm256_or_si256,
+    _mm256_srli_epi32,
+    _mm256_slli_epi32,
+    _mm256_add_epi32,
+    _mm256_sub_epi32,
+    _mm256_cvtepi32_ps,
+    _mm256_cvtps_epi32
+);
+
 impl Vector for F64x4 {
     type Narrow = F32x4;
+    type Single = F32x8;
     #[inline(always)]
     fn narrow(self) -> F32x4 {
         // Rounds to nearest, ties to even (the default MXCSR), as `as f32`.
@@ -618,6 +680,7 @@ fn transpose([p0, p1, p2, p3]: [F64x4; 4]) -> [F64x4; 4] {
 
 impl Vector for F64x8 {
     type Narrow = F32x8;
+    type Single = F32x8;
     #[inline(always)]
     fn narrow(self) -> F32x8 {
         // Rounds to nearest, ties to even (the default MXCSR), as `as f32`.

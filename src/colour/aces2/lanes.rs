@@ -1,28 +1,106 @@
 //! The ACES 2.0 output transform and its display encoding on vector lanes:
 //! [`Aces2::apply`] and `ocio_srgb_encode` rewritten with masks instead of
-//! branches, `V::Narrow` pixels at a time (4 on AVX2, 8 on AVX-512).
+//! branches, in one of two [`Precision`]s.
 //!
 //! The same f32 operations in the same order as the scalar code, so the
 //! same roundings, with two differences in kind:
 //!
-//! - `powf`, `atan2f`, `sinf`/`cosf` and `log10f` are `crate::lanes::math`'s
-//!   f64 functions narrowed to f32: the correctly rounded f32, as libm's
-//!   almost always is too; where the two differ, by one f32 ulp.
+//! - `powf`, `atan2f`, `sinf`/`cosf` and `log10f` are the precision's: for
+//!   [`Precision::Exact`], `crate::lanes::math`'s f64 functions narrowed to
+//!   f32 (the correctly rounded f32, as libm's almost always is too; where
+//!   the two differ, by one f32 ulp), `V::Narrow` pixels at a time (4 on
+//!   AVX2, 8 on AVX-512); for [`Precision::Fast`], `crate::lanes::math32`'s
+//!   f32 functions (a few ulps), `V::Single` pixels at a time (8 on both).
 //! - every branch is evaluated and selected by mask; lanes a branch does not
 //!   select may compute NaN there, which the select drops.
 //!
 //! The hue-table searches (a binary search over a few entries) stay scalar
 //! per lane, the very functions the scalar transform calls.
 //!
-//! So the lanes give the scalar transform's bits except where a narrowed
-//! f64 function and libm round differently (`tests`: agreement measured).
+//! So the exact lanes give the scalar transform's bits except where a
+//! narrowed f64 function and libm round differently, and the fast lanes a
+//! display value within about 1e-6 of it (`tests`: both measured).
 
 use super::{
     hue_params, reach_m_from_table, srgb_parameters, Aces2, Aces2Preset, ChromaCompress,
     GamutCompress, JMhParams, ToneScale, CAM_NL_OFFSET, COMPRESSION_THRESHOLD, J_SCALE, M33, PI,
     SMOOTH_CUSPS, SRGB_INVERSE_GAMMA, SRGB_OFFSET, SRGB_SCALE,
 };
-use crate::lanes::{self, math, Isa, LaneKernel, Simd, Vector, MAX_LANES};
+use std::marker::PhantomData;
+
+use crate::lanes::{self, math, math32, Isa, LaneKernel, Simd, Single, Vector, MAX_LANES};
+
+/// How the lanes evaluate `powf`, `atan2f`, `sinf`/`cosf` and `log10f`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Precision {
+    /// `crate::lanes::math`'s f64 functions narrowed to f32, on as many f32
+    /// lanes as the ISA has f64 ones: the correctly rounded f32, so the
+    /// scalar transform's bits almost everywhere (for 16-bit codes).
+    Exact,
+    /// `crate::lanes::math32`'s f32 functions, a few ulps each, on the
+    /// ISA's widest f32 lanes (8 on AVX2): a display value within about
+    /// 1e-6 of the exact lanes', for 8-bit codes (whose step is 4e-3).
+    Fast,
+}
+
+/// The elementary functions of a lane transform, and its lane type.
+trait LaneMath {
+    type S: Single;
+    fn pow(x: Self::S, e: Self::S) -> Self::S;
+    fn log10(x: Self::S) -> Self::S;
+    fn atan2(y: Self::S, x: Self::S) -> Self::S;
+    /// `(sin, cos)` of a hue in degrees.
+    fn sin_cos_degrees(h: Self::S) -> (Self::S, Self::S);
+}
+
+/// [`Precision::Exact`] on `V`'s ISA.
+struct Exact<V>(PhantomData<V>);
+
+impl<V: Vector> LaneMath for Exact<V> {
+    type S = V::Narrow;
+    #[inline(always)]
+    fn pow(x: V::Narrow, e: V::Narrow) -> V::Narrow {
+        math::pow(V::widen(x), V::widen(e)).narrow()
+    }
+    #[inline(always)]
+    fn log10(x: V::Narrow) -> V::Narrow {
+        math::log10(V::widen(x)).narrow()
+    }
+    #[inline(always)]
+    fn atan2(y: V::Narrow, x: V::Narrow) -> V::Narrow {
+        math::atan2(V::widen(y), V::widen(x)).narrow()
+    }
+    #[inline(always)]
+    fn sin_cos_degrees(h: V::Narrow) -> (V::Narrow, V::Narrow) {
+        // The scalar transform's radians (one f32 rounding), then sin, cos.
+        let h_rad = sp::<V::Narrow>(PI) * h / sp(180.0);
+        let (sin, cos) = math::sin_cos(V::widen(h_rad));
+        (sin.narrow(), cos.narrow())
+    }
+}
+
+/// [`Precision::Fast`] on lanes `S`.
+struct Fast<S>(PhantomData<S>);
+
+impl<S: Single> LaneMath for Fast<S> {
+    type S = S;
+    #[inline(always)]
+    fn pow(x: S, e: S) -> S {
+        math32::pow(x, e)
+    }
+    #[inline(always)]
+    fn log10(x: S) -> S {
+        math32::log10(x)
+    }
+    #[inline(always)]
+    fn atan2(y: S, x: S) -> S {
+        math32::atan2(y, x)
+    }
+    #[inline(always)]
+    fn sin_cos_degrees(h: S) -> (S, S) {
+        math32::sin_cos_degrees(h)
+    }
+}
 
 type L3<S> = [S; 3];
 
@@ -47,15 +125,15 @@ fn abs<S: Simd<Scalar = f32>>(a: S) -> S {
     a.copysign(S::splat(1.0))
 }
 
-/// `x.powf(e)` for `e > 0`: correctly rounded (see the module comment).
+/// `x.powf(e)` for `e > 0`, by `M`'s function.
 #[inline(always)]
-fn powf<V: Vector>(x: V::Narrow, e: V::Narrow) -> V::Narrow {
-    math::pow(V::widen(x), V::widen(e)).narrow()
+fn powf<M: LaneMath>(x: M::S, e: M::S) -> M::S {
+    M::pow(x, e)
 }
 
 #[inline(always)]
-fn powf_c<V: Vector>(x: V::Narrow, e: f32) -> V::Narrow {
-    powf::<V>(x, sp(e))
+fn powf_c<M: LaneMath>(x: M::S, e: f32) -> M::S {
+    powf::<M>(x, sp(e))
 }
 
 #[inline(always)]
@@ -74,52 +152,52 @@ fn clamp<S: Simd<Scalar = f32>>(v: S, lo: f32, hi: f32) -> S {
 }
 
 #[inline(always)]
-fn compress_cone<V: Vector>(rc: V::Narrow) -> V::Narrow {
-    let f_l_y = powf_c::<V>(rc, 0.42);
-    f_l_y / (sp::<V::Narrow>(CAM_NL_OFFSET) + f_l_y)
+fn compress_cone<M: LaneMath>(rc: M::S) -> M::S {
+    let f_l_y = powf_c::<M>(rc, 0.42);
+    f_l_y / (sp::<M::S>(CAM_NL_OFFSET) + f_l_y)
 }
 
 #[inline(always)]
-fn decompress_cone<V: Vector>(ra: V::Narrow) -> V::Narrow {
+fn decompress_cone<M: LaneMath>(ra: M::S) -> M::S {
     let ra_lim = min(ra, sp(0.99));
-    let f_l_y = (sp::<V::Narrow>(CAM_NL_OFFSET) * ra_lim) / (sp::<V::Narrow>(1.0) - ra_lim);
-    powf_c::<V>(f_l_y, 1.0 / 0.42)
+    let f_l_y = (sp::<M::S>(CAM_NL_OFFSET) * ra_lim) / (sp::<M::S>(1.0) - ra_lim);
+    powf_c::<M>(f_l_y, 1.0 / 0.42)
 }
 
 #[inline(always)]
-fn rgb_to_aab<V: Vector>(rgb: L3<V::Narrow>, p: &JMhParams) -> L3<V::Narrow> {
+fn rgb_to_aab<M: LaneMath>(rgb: L3<M::S>, p: &JMhParams) -> L3<M::S> {
     let m = mul_v(rgb, &p.rgb_to_cam16_c);
     let a = [
-        compress_cone::<V>(abs(m[0])).copysign(m[0]),
-        compress_cone::<V>(abs(m[1])).copysign(m[1]),
-        compress_cone::<V>(abs(m[2])).copysign(m[2]),
+        compress_cone::<M>(abs(m[0])).copysign(m[0]),
+        compress_cone::<M>(abs(m[1])).copysign(m[1]),
+        compress_cone::<M>(abs(m[2])).copysign(m[2]),
     ];
     mul_v(a, &p.cone_response_to_aab)
 }
 
 #[inline(always)]
-fn aab_to_rgb<V: Vector>(aab: L3<V::Narrow>, p: &JMhParams) -> L3<V::Narrow> {
+fn aab_to_rgb<M: LaneMath>(aab: L3<M::S>, p: &JMhParams) -> L3<M::S> {
     let a = mul_v(aab, &p.aab_to_cone_response);
     let m = [
-        decompress_cone::<V>(abs(a[0])).copysign(a[0]),
-        decompress_cone::<V>(abs(a[1])).copysign(a[1]),
-        decompress_cone::<V>(abs(a[2])).copysign(a[2]),
+        decompress_cone::<M>(abs(a[0])).copysign(a[0]),
+        decompress_cone::<M>(abs(a[1])).copysign(a[1]),
+        decompress_cone::<M>(abs(a[2])).copysign(a[2]),
     ];
     mul_v(m, &p.cam16_c_to_rgb)
 }
 
 #[inline(always)]
-fn achromatic_to_j<V: Vector>(a: V::Narrow, cz: f32) -> V::Narrow {
-    sp::<V::Narrow>(J_SCALE) * powf_c::<V>(a, cz)
+fn achromatic_to_j<M: LaneMath>(a: M::S, cz: f32) -> M::S {
+    sp::<M::S>(J_SCALE) * powf_c::<M>(a, cz)
 }
 
 #[inline(always)]
-fn tonescale_a_to_j<V: Vector>(a: V::Narrow, p: &JMhParams, t: &ToneScale) -> V::Narrow {
-    let y = decompress_cone::<V>(sp::<V::Narrow>(p.a_w_j) * a) / sp(p.f_l_n);
-    let f = sp::<V::Narrow>(t.m_2) * powf_c::<V>(y / (y + sp(t.s_2)), t.g);
+fn tonescale_a_to_j<M: LaneMath>(a: M::S, p: &JMhParams, t: &ToneScale) -> M::S {
+    let y = decompress_cone::<M>(sp::<M::S>(p.a_w_j) * a) / sp(p.f_l_n);
+    let f = sp::<M::S>(t.m_2) * powf_c::<M>(y / (y + sp(t.s_2)), t.g);
     let y_out = max(f * f / (f + sp(t.t_1)), sp(0.0)) * sp(t.n_r);
-    let ra = compress_cone::<V>(y_out * sp(p.f_l_n));
-    achromatic_to_j::<V>(ra * sp(p.inv_a_w_j), p.cz).copysign(a)
+    let ra = compress_cone::<M>(y_out * sp(p.f_l_n));
+    achromatic_to_j::<M>(ra * sp(p.inv_a_w_j), p.cz).copysign(a)
 }
 
 #[inline(always)]
@@ -152,20 +230,20 @@ fn chroma_compress_norm<S: Simd<Scalar = f32>>(cos_hr1: S, sin_hr1: S, scale: f3
 /// `chroma_compress_fwd`'s M (its J is `j_ts`).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn chroma_compress_m<V: Vector>(
-    j: V::Narrow,
-    m: V::Narrow,
-    j_ts: V::Narrow,
-    m_norm: V::Narrow,
-    reach_max_m: V::Narrow,
+fn chroma_compress_m<M: LaneMath>(
+    j: M::S,
+    m: M::S,
+    j_ts: M::S,
+    m_norm: M::S,
+    reach_max_m: M::S,
     limit_j_max: f32,
     model_gamma_inv: f32,
     c: &ChromaCompress,
-) -> V::Narrow {
+) -> M::S {
     let nj = j_ts / sp(limit_j_max);
-    let snj = max(sp::<V::Narrow>(1.0) - nj, sp(0.0));
-    let limit = powf_c::<V>(nj, model_gamma_inv) * reach_max_m / m_norm;
-    let mut m_cp = m * powf_c::<V>(j_ts / j, model_gamma_inv);
+    let snj = max(sp::<M::S>(1.0) - nj, sp(0.0));
+    let limit = powf_c::<M>(nj, model_gamma_inv) * reach_max_m / m_norm;
+    let mut m_cp = m * powf_c::<M>(j_ts / j, model_gamma_inv);
     m_cp = m_cp / m_norm;
     m_cp = limit
         - toe_fwd(
@@ -176,7 +254,7 @@ fn chroma_compress_m<V: Vector>(
         );
     m_cp = toe_fwd(m_cp, limit, nj * sp(c.compr), snj);
     m_cp = m_cp * m_norm;
-    V::Narrow::select(m.equals(sp(0.0)), m, m_cp)
+    M::S::select(m.equals(sp(0.0)), m, m_cp)
 }
 
 #[inline(always)]
@@ -204,16 +282,16 @@ fn solve_j_intersect<S: Simd<Scalar = f32>>(
 }
 
 #[inline(always)]
-fn line_boundary_intersection_m<V: Vector>(
-    j_axis_intersect: V::Narrow,
-    slope: V::Narrow,
-    inv_gamma: V::Narrow,
-    j_max: V::Narrow,
-    m_max: V::Narrow,
-    j_reference: V::Narrow,
-) -> V::Narrow {
+fn line_boundary_intersection_m<M: LaneMath>(
+    j_axis_intersect: M::S,
+    slope: M::S,
+    inv_gamma: M::S,
+    j_max: M::S,
+    m_max: M::S,
+    j_reference: M::S,
+) -> M::S {
     let normalised = j_axis_intersect / j_reference;
-    let shifted = j_reference * powf::<V>(normalised, inv_gamma);
+    let shifted = j_reference * powf::<M>(normalised, inv_gamma);
     shifted * m_max / (j_max - slope * m_max)
 }
 
@@ -282,40 +360,40 @@ fn hue_lanes<S: Simd<Scalar = f32>>(
 
 /// `gamut_compress_fwd` of `(j, m, h)`: the new (J, M).
 #[inline(always)]
-fn gamut_compress<V: Vector>(
+fn gamut_compress<M: LaneMath>(
     t: &Aces2,
-    j: V::Narrow,
-    m: V::Narrow,
-    h: V::Narrow,
-    reach_max_m: V::Narrow,
-) -> (V::Narrow, V::Narrow) {
-    type S<V> = <V as Vector>::Narrow;
+    j: M::S,
+    m: M::S,
+    h: M::S,
+    reach_max_m: M::S,
+) -> (M::S, M::S) {
+    type S<M> = <M as LaneMath>::S;
     let g = &t.gamut;
     let limit = t.limit_j_max;
-    let zero = sp::<S<V>>(0.0);
-    let hp = hue_lanes::<S<V>>(h, limit, t.model_gamma_inv, g);
+    let zero = sp::<S<M>>(0.0);
+    let hp = hue_lanes::<S<M>>(h, limit, t.model_gamma_inv, g);
 
-    let mut slope_gain = sp::<S<V>>(limit * g.focus_dist);
-    let ratio = sp::<S<V>>(limit) - hp.analytical_threshold;
-    let ratio = ratio / max(sp::<S<V>>(limit) - j, sp(0.0001));
-    let adjustment = math::log10(V::widen(ratio)).narrow();
+    let mut slope_gain = sp::<S<M>>(limit * g.focus_dist);
+    let ratio = sp::<S<M>>(limit) - hp.analytical_threshold;
+    let ratio = ratio / max(sp::<S<M>>(limit) - j, sp(0.0001));
+    let adjustment = M::log10(ratio);
     let adjustment = adjustment * adjustment + sp(1.0);
-    slope_gain = S::<V>::select(
+    slope_gain = S::<M>::select(
         j.gt(hp.analytical_threshold),
         slope_gain * adjustment,
         slope_gain,
     );
 
     let j_intersect_source = solve_j_intersect(j, m, hp.focus_j, limit, slope_gain);
-    let direction = S::<V>::select(
+    let direction = S::<M>::select(
         j_intersect_source.lt(hp.focus_j),
         j_intersect_source,
-        sp::<S<V>>(limit) - j_intersect_source,
+        sp::<S<M>>(limit) - j_intersect_source,
     );
     let gamut_slope = direction * (j_intersect_source - hp.focus_j) / (hp.focus_j * slope_gain);
     let j_intersect_cusp = solve_j_intersect(hp.cusp_j, hp.cusp_m, hp.focus_j, limit, slope_gain);
-    let limit_v = sp::<S<V>>(limit);
-    let lower = line_boundary_intersection_m::<V>(
+    let limit_v = sp::<S<M>>(limit);
+    let lower = line_boundary_intersection_m::<M>(
         j_intersect_source,
         gamut_slope,
         sp(g.lower_hull_gamma_inv),
@@ -323,7 +401,7 @@ fn gamut_compress<V: Vector>(
         hp.cusp_m,
         j_intersect_cusp,
     );
-    let upper = line_boundary_intersection_m::<V>(
+    let upper = line_boundary_intersection_m::<M>(
         limit_v - j_intersect_source,
         -gamut_slope,
         hp.gamma_top_inv,
@@ -332,7 +410,7 @@ fn gamut_compress<V: Vector>(
         limit_v - j_intersect_cusp,
     );
     let gamut_boundary_m = smin_scaled(lower, upper, hp.cusp_m);
-    let reach_boundary_m = line_boundary_intersection_m::<V>(
+    let reach_boundary_m = line_boundary_intersection_m::<M>(
         j_intersect_source,
         gamut_slope,
         sp(t.model_gamma_inv),
@@ -347,24 +425,24 @@ fn gamut_compress<V: Vector>(
     // the limit (M to 0), no lightness (both to 0).
     let no_boundary = gamut_boundary_m.le(zero);
     let (mut out_j, mut out_m) = (
-        S::<V>::select(no_boundary, j, compressed_j),
-        S::<V>::select(no_boundary, zero, remapped),
+        S::<M>::select(no_boundary, j, compressed_j),
+        S::<M>::select(no_boundary, zero, remapped),
     );
     let pass = m.le(zero) | j.gt(limit_v);
-    out_j = S::<V>::select(pass, j, out_j);
-    out_m = S::<V>::select(pass, zero, out_m);
+    out_j = S::<M>::select(pass, j, out_j);
+    out_m = S::<M>::select(pass, zero, out_m);
     let dark = j.le(zero);
     (
-        S::<V>::select(dark, zero, out_j),
-        S::<V>::select(dark, zero, out_m),
+        S::<M>::select(dark, zero, out_j),
+        S::<M>::select(dark, zero, out_m),
     )
 }
 
 impl Aces2 {
-    /// [`Aces2::apply`] of `V::Narrow::N` colours at once.
+    /// [`Aces2::apply`] of `M::S::N` colours at once.
     #[inline(always)]
-    fn apply_lanes<V: Vector>(&self, ap0: L3<V::Narrow>) -> L3<V::Narrow> {
-        type S<V> = <V as Vector>::Narrow;
+    fn apply_lanes<M: LaneMath>(&self, ap0: L3<M::S>) -> L3<M::S> {
+        type S<M> = <M as LaneMath>::S;
         let ap1 = mul_v(ap0, &self.ap0_to_ap1);
         let ap1 = [
             clamp(ap1[0], 0.0, self.upper_bound),
@@ -373,26 +451,24 @@ impl Aces2 {
         ];
         let rgb_in = mul_v(ap1, &self.ap1_to_ap0);
         let p = &self.p_in;
-        let aab = rgb_to_aab::<V>(rgb_in, p);
+        let aab = rgb_to_aab::<M>(rgb_in, p);
 
         // aab_to_jmh, A <= 0 to (0, 0, 0).
         let lit = aab[0].gt(sp(0.0));
-        let zero = sp::<S<V>>(0.0);
-        let j = S::<V>::select(lit, achromatic_to_j::<V>(aab[0], p.cz), zero);
-        let m = S::<V>::select(lit, (aab[1] * aab[1] + aab[2] * aab[2]).sqrt(), zero);
-        let radians = math::atan2(V::widen(aab[2]), V::widen(aab[1])).narrow();
-        let degrees = sp::<S<V>>(180.0) * radians / sp(PI);
-        let degrees = S::<V>::select(degrees.lt(zero), degrees + sp(super::HUE_LIMIT), degrees);
-        let h = S::<V>::select(lit, degrees, zero);
+        let zero = sp::<S<M>>(0.0);
+        let j = S::<M>::select(lit, achromatic_to_j::<M>(aab[0], p.cz), zero);
+        let m = S::<M>::select(lit, (aab[1] * aab[1] + aab[2] * aab[2]).sqrt(), zero);
+        let radians = M::atan2(aab[2], aab[1]);
+        let degrees = sp::<S<M>>(180.0) * radians / sp(PI);
+        let degrees = S::<M>::select(degrees.lt(zero), degrees + sp(super::HUE_LIMIT), degrees);
+        let h = S::<M>::select(lit, degrees, zero);
 
         let hs = h.to_array();
-        let reach_max_m = S::<V>::from_fn(|i| reach_m_from_table(hs[i], &self.reach_m_table));
-        let h_rad = sp::<S<V>>(PI) * h / sp(180.0);
-        let (sin_hr, cos_hr) = math::sin_cos(V::widen(h_rad));
-        let (cos_hr, sin_hr) = (cos_hr.narrow(), sin_hr.narrow());
+        let reach_max_m = S::<M>::from_fn(|i| reach_m_from_table(hs[i], &self.reach_m_table));
+        let (sin_hr, cos_hr) = M::sin_cos_degrees(h);
         let m_norm = chroma_compress_norm(cos_hr, sin_hr, self.chroma.scale);
-        let j_ts = tonescale_a_to_j::<V>(aab[0], p, &self.tonescale);
-        let m_cp = chroma_compress_m::<V>(
+        let j_ts = tonescale_a_to_j::<M>(aab[0], p, &self.tonescale);
+        let m_cp = chroma_compress_m::<M>(
             j,
             m,
             j_ts,
@@ -402,15 +478,15 @@ impl Aces2 {
             self.model_gamma_inv,
             &self.chroma,
         );
-        let (j_out, m_out) = gamut_compress::<V>(self, j_ts, m_cp, h, reach_max_m);
+        let (j_out, m_out) = gamut_compress::<M>(self, j_ts, m_cp, h, reach_max_m);
 
         let q = &self.p_out;
         let aab_out = [
-            powf_c::<V>(j_out * sp(1.0 / J_SCALE), q.inv_cz),
+            powf_c::<M>(j_out * sp(1.0 / J_SCALE), q.inv_cz),
             m_out * cos_hr,
             m_out * sin_hr,
         ];
-        let rgb = aab_to_rgb::<V>(aab_out, q);
+        let rgb = aab_to_rgb::<M>(aab_out, q);
         [
             clamp(rgb[0], 0.0, self.peak_norm),
             clamp(rgb[1], 0.0, self.peak_norm),
@@ -420,55 +496,51 @@ impl Aces2 {
 }
 
 /// `ocio_srgb_encode` of lanes: OCIO's `ssePower` polynomials in f32, the
-/// exponent split and 2^n built through f64 (exact for these values).
+/// exponent split and 2^n read and built from the bits (exact).
 #[allow(clippy::excessive_precision, clippy::unreadable_literal)]
 #[inline(always)]
-fn srgb_encode<V: Vector>(v: V::Narrow) -> V::Narrow {
-    type S<V> = <V as Vector>::Narrow;
+fn srgb_encode<S: Single>(v: S) -> S {
     let (break_point, slope) = srgb_parameters();
     let positive = v.gt(sp(0.0));
-    let x = S::<V>::select(positive, v, sp(1.0));
-    // e_log2: the f32's mantissa in [1, 2) and exponent, read through its
-    // exact f64 widening (the same split for every normal f32, which every
-    // value past the break point is).
-    let (mantissa, exponent) = V::widen(x).split_exponent();
-    let (mantissa, exponent) = (mantissa.narrow(), exponent.narrow());
-    let mut l = sp::<S<V>>(4.487361286440374006195e-2_f64 as f32) * mantissa
+    let x = S::select(positive, v, sp(1.0));
+    // e_log2: the f32's mantissa in [1, 2) and exponent (the same split for
+    // every normal f32, which every value past the break point is).
+    let (mantissa, exponent) = x.split_exponent();
+    let mut l = sp::<S>(4.487361286440374006195e-2_f64 as f32) * mantissa
         + sp(-4.165637071209677112635e-1_f64 as f32);
     l = l * mantissa + sp(1.631148826119436277100_f64 as f32);
     l = l * mantissa + sp(-3.550793018041176193407_f64 as f32);
     l = l * mantissa + sp(5.091710879305474367557_f64 as f32);
     l = l * mantissa + sp(-2.800364054395965731506_f64 as f32);
-    let y = sp::<S<V>>(SRGB_INVERSE_GAMMA) * (l + exponent);
-    // e_exp2: "floor" as OCIO's truncation minus one for negatives.
-    let wide = V::widen(y);
-    let truncated = math::floor(wide.copysign(V::splat(1.0))).copysign(wide);
-    let floor = truncated - V::select(wide.lt(V::splat(0.0)), V::splat(1.0), V::splat(0.0));
-    let zf = S::<V>::select(y.lt(sp(-126.0)), sp(0.0), floor.exp2_int().narrow());
-    let fraction = y - floor.narrow();
-    let mut m = sp::<S<V>>(1.353416792833547468620e-2_f64 as f32) * fraction
+    let y = sp::<S>(SRGB_INVERSE_GAMMA) * (l + exponent);
+    // e_exp2: "floor" as OCIO's truncation minus one for negatives (so a
+    // negative integer takes one less), exact in f32 for |y| < 2^22.
+    let truncated = math32::floor(abs(y)).copysign(y);
+    let floor = truncated - S::select(y.lt(sp(0.0)), sp(1.0), sp(0.0));
+    let zf = S::select(y.lt(sp(-126.0)), sp(0.0), floor.exp2_int());
+    let fraction = y - floor;
+    let mut m = sp::<S>(1.353416792833547468620e-2_f64 as f32) * fraction
         + sp(5.201146058412685018921e-2_f64 as f32);
     m = m * fraction + sp(2.414427569091865207710e-1_f64 as f32);
     m = m * fraction + sp(6.930038344665415134202e-1_f64 as f32);
     m = m * fraction + sp(1.000002593370603213644_f64 as f32);
-    let power = S::<V>::select(positive, zf * m, sp(0.0));
+    let power = S::select(positive, zf * m, sp(0.0));
     let curve = power * sp(SRGB_SCALE) - sp(SRGB_OFFSET);
-    S::<V>::select(v.gt(sp(break_point)), curve, v * sp(slope))
+    S::select(v.gt(sp(break_point)), curve, v * sp(slope))
 }
 
 struct Encode<'a> {
     transform: &'a Aces2,
     preset: Aces2Preset,
+    precision: Precision,
     ap0: &'a [[f32; 3]],
     out: &'a mut [[f32; 3]],
 }
 
-impl LaneKernel for Encode<'_> {
-    type Output = ();
+impl Encode<'_> {
     #[inline(always)]
-    fn run<V: Vector>(self) {
-        type S<V> = <V as Vector>::Narrow;
-        let n = S::<V>::N;
+    fn encode<M: LaneMath>(self) {
+        let n = M::S::N;
         for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
             // No closure returns a vector (see crate::lanes): loads and
             // stores go through arrays.
@@ -479,11 +551,11 @@ impl LaneKernel for Encode<'_> {
                 }
             }
             let input = [
-                S::<V>::from_fn(|i| planes[0][i]),
-                S::<V>::from_fn(|i| planes[1][i]),
-                S::<V>::from_fn(|i| planes[2][i]),
+                M::S::from_fn(|i| planes[0][i]),
+                M::S::from_fn(|i| planes[1][i]),
+                M::S::from_fn(|i| planes[2][i]),
             ];
-            let display = self.transform.apply_lanes::<V>(input);
+            let display = self.transform.apply_lanes::<M>(input);
             let encoded = match self.preset {
                 Aces2Preset::Hdr1000Rec2020 => {
                     // OCIO's half-float table: a lookup per value.
@@ -500,9 +572,9 @@ impl LaneKernel for Encode<'_> {
                     lanes
                 }
                 Aces2Preset::Sdr100Rec709 | Aces2Preset::Sdr100P3D65 => [
-                    srgb_encode::<V>(display[0]).to_array(),
-                    srgb_encode::<V>(display[1]).to_array(),
-                    srgb_encode::<V>(display[2]).to_array(),
+                    srgb_encode(display[0]).to_array(),
+                    srgb_encode(display[1]).to_array(),
+                    srgb_encode(display[2]).to_array(),
                 ],
             };
             for (i, o) in out.iter_mut().enumerate() {
@@ -512,11 +584,28 @@ impl LaneKernel for Encode<'_> {
     }
 }
 
+impl LaneKernel for Encode<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        match self.precision {
+            Precision::Exact => self.encode::<Exact<V>>(),
+            Precision::Fast => self.encode::<Fast<V::Single>>(),
+        }
+    }
+}
+
 /// ACES 2.0 of each ACES2065-1 colour of `ap0` through `preset`'s display
 /// encoding, into `out`: the value `aces2_encoded` gives before its clamp
-/// to [0, 1], on the widest lanes of `isa` (see the module comment for how
-/// it relates to the scalar transform).
-pub fn encode_batch(preset: Aces2Preset, isa: Isa, ap0: &[[f32; 3]], out: &mut [[f32; 3]]) {
+/// to [0, 1], on the lanes of `isa` with the functions of `precision` (see
+/// the module comment for how it relates to the scalar transform).
+pub fn encode_batch(
+    preset: Aces2Preset,
+    isa: Isa,
+    precision: Precision,
+    ap0: &[[f32; 3]],
+    out: &mut [[f32; 3]],
+) {
     assert_eq!(ap0.len(), out.len(), "one output per colour");
     let transform = crate::colour::view::aces2(preset);
     lanes::dispatch(
@@ -524,6 +613,7 @@ pub fn encode_batch(preset: Aces2Preset, isa: Isa, ap0: &[[f32; 3]], out: &mut [
         Encode {
             transform,
             preset,
+            precision,
             ap0,
             out,
         },
@@ -573,7 +663,7 @@ mod tests {
                 .collect();
             for (isa, fast) in for_each_isa(|isa| {
                 let mut out = vec![[0.0; 3]; colours.len()];
-                encode_batch(preset, isa, &colours, &mut out);
+                encode_batch(preset, isa, Precision::Exact, &colours, &mut out);
                 out
             }) {
                 let (mut same, mut worst, mut codes_off) = (0usize, 0.0f32, 0usize);
@@ -600,6 +690,57 @@ mod tests {
                 assert!(worst <= 1e-5, "{isa:?} {preset:?}: {worst:e}");
                 assert!(
                     codes_off <= total / 10_000,
+                    "{isa:?} {preset:?}: {codes_off}"
+                );
+            }
+        }
+    }
+
+    /// The fast lanes against the exact ones: what an 8-bit code can see.
+    /// (PQ answers are 16-bit, so the HDR preset never takes the fast lanes.)
+    #[test]
+    fn fast_lanes_stay_within_a_code_of_the_exact_lanes() {
+        let colours = colours();
+        for preset in [Aces2Preset::Sdr100Rec709, Aces2Preset::Sdr100P3D65] {
+            let mut exact = vec![[0.0; 3]; colours.len()];
+            encode_batch(
+                preset,
+                Isa::detect(),
+                Precision::Exact,
+                &colours,
+                &mut exact,
+            );
+            let runs = for_each_isa(|isa| {
+                let mut out = vec![[0.0; 3]; colours.len()];
+                encode_batch(preset, isa, Precision::Fast, &colours, &mut out);
+                out
+            });
+            for (isa, fast) in &runs {
+                // Every ISA computes the fast lanes' bits alike.
+                let same_bits = fast
+                    .iter()
+                    .zip(&runs[0].1)
+                    .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
+                assert!(same_bits, "{isa:?} {preset:?}: bits differ between ISAs");
+                let (mut worst, mut codes_off, mut worst_code) = (0.0f32, 0usize, 0i32);
+                for (e, f) in exact.iter().zip(fast) {
+                    for (a, b) in e.iter().zip(f) {
+                        assert!(b.is_finite(), "{isa:?} {preset:?}");
+                        worst = worst.max((a - b).abs());
+                        let code = |v: f32| (f64::from(v).clamp(0.0, 1.0) * 255.0 + 0.5) as i32;
+                        let d = (code(*a) - code(*b)).abs();
+                        codes_off += usize::from(d != 0);
+                        worst_code = worst_code.max(d);
+                    }
+                }
+                let total = exact.len() * 3;
+                eprintln!(
+                    "{isa:?} {preset:?} fast: worst {worst:e}, {codes_off} of {total} 8-bit codes differ"
+                );
+                assert!(worst <= 2e-5, "{isa:?} {preset:?}: {worst:e}");
+                assert!(worst_code <= 1, "{isa:?} {preset:?}: {worst_code} codes");
+                assert!(
+                    codes_off <= total / 5_000,
                     "{isa:?} {preset:?}: {codes_off}"
                 );
             }

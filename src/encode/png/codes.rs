@@ -5,7 +5,7 @@
 use rayon::prelude::*;
 
 use super::{Bits, PngOptions, PngSpace};
-use crate::colour::aces2::{self, Aces2Preset};
+use crate::colour::aces2::{self, Aces2Preset, Precision};
 use crate::colour::spaces::{self, Matrix3};
 use crate::colour::view::{self, Transform};
 use crate::colour::{HDR_REFERENCE_WHITE_NITS, PQ_PEAK_NITS};
@@ -114,9 +114,16 @@ impl Coder {
                 slot.push(ap0.len() as u32 - 1);
             }
             encoded.resize(ap0.len(), [0.0; 3]);
-            aces2::encode_batch(preset, Isa::detect(), ap0, encoded);
-            let max = f64::from(self.q.max());
             let wide = self.q.max() > 255;
+            // An 8-bit code's step (4e-3) is thousands of times the fast
+            // functions' error (about 1e-6); a 16-bit one's is not.
+            let precision = if wide {
+                Precision::Exact
+            } else {
+                Precision::Fast
+            };
+            aces2::encode_batch(preset, Isa::detect(), precision, ap0, encoded);
+            let max = f64::from(self.q.max());
             let per_pixel = if wide { 8 } else { 4 };
             for ((o, &at), pixel) in out.chunks_exact_mut(per_pixel).zip(&*slot).zip(pixels) {
                 let codes = if at == HIDDEN {

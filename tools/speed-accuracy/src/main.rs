@@ -9,9 +9,11 @@
 //! plus 8-bit PNG encode.
 //!
 //! The `aces-2.0` variants are judged against the same view: the reference
-//! film's codes through the scalar transform. "lanes" is the service's path,
-//! "scalar" the transform one pixel at a time (its definition); both time
-//! render plus codes (no deflate), so they compare with each other.
+//! film's codes through the scalar transform. "fast lanes" is the service's
+//! path for 8-bit codes (f32 functions, 8 lanes on AVX2), "exact lanes" the
+//! lanes with correctly rounded functions (its path for 16-bit codes),
+//! "scalar" the transform one pixel at a time (its definition); all three
+//! time render plus codes (no deflate), so they compare with each other.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -20,7 +22,7 @@ use std::time::{Duration, Instant};
 use anyhow::Context;
 use plotters::prelude::*;
 
-use swatch::colour::aces2::Aces2Preset;
+use swatch::colour::aces2::{self, Aces2Preset};
 use swatch::colour::view::{self, View};
 use swatch::encode::png::{quantise, PngOptions};
 use swatch::film::Film;
@@ -37,9 +39,12 @@ enum Encoder {
     PaletteLut,
     /// A 4096-entry table indexed by round(L * 4095): a common shortcut.
     Table4096,
-    /// `output.view = "aces-2.0"` as the service codes it: the transform on
-    /// vector lanes, a row at a time.
+    /// `output.view = "aces-2.0"` as the service codes 8 bits: the transform
+    /// on vector lanes with f32 functions, a row at a time.
     Aces2Lanes,
+    /// The same lanes with the correctly rounded (f64-narrowed) functions,
+    /// as the service codes 16 bits.
+    Aces2ExactLanes,
     /// The same view one pixel at a time through the scalar transform
     /// (`view::aces2_encoded`, libm's f32 functions): its definition.
     Aces2Scalar,
@@ -50,7 +55,9 @@ impl Encoder {
     /// the same view.
     fn reference(self) -> Encoder {
         match self {
-            Encoder::Aces2Lanes | Encoder::Aces2Scalar => Encoder::Aces2Scalar,
+            Encoder::Aces2Lanes | Encoder::Aces2ExactLanes | Encoder::Aces2Scalar => {
+                Encoder::Aces2Scalar
+            }
             _ => Encoder::Exact,
         }
     }
@@ -127,11 +134,18 @@ fn variants() -> Vec<Variant> {
             Table4096,
         ),
         v(
-            "1 spp aces-2.0 lanes",
+            "1 spp aces-2.0 fast lanes",
             Samples::Fixed(1),
             Double,
             false,
             Aces2Lanes,
+        ),
+        v(
+            "1 spp aces-2.0 exact lanes",
+            Samples::Fixed(1),
+            Double,
+            false,
+            Aces2ExactLanes,
         ),
         v(
             "1 spp aces-2.0 scalar",
@@ -157,6 +171,47 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
         Encoder::Aces2Lanes => {
             options.view = View::Aces2;
             quantise(film, &options)
+        }
+        Encoder::Aces2ExactLanes => {
+            // Each row's visible colours through the exact lanes at once, as
+            // the service does for 16-bit codes, then section 5's rounding.
+            use rayon::prelude::*;
+            let to_ap0 = view::rec709_to_ap0();
+            let mut out = vec![0u16; film.pixels.len() * 4];
+            out.par_chunks_mut(4 * film.width as usize)
+                .zip(film.pixels.par_chunks(film.width as usize))
+                .for_each(|(out, row)| {
+                    let ap0: Vec<[f32; 3]> = row
+                        .iter()
+                        .map(|&[r, g, b, a]| {
+                            let straight = if a > 0.0 {
+                                [r / a, g / a, b / a]
+                            } else {
+                                [0.0; 3]
+                            };
+                            swatch::colour::spaces::apply(to_ap0, straight).map(|v| v as f32)
+                        })
+                        .collect();
+                    let mut encoded = vec![[0.0f32; 3]; ap0.len()];
+                    aces2::encode_batch(
+                        Aces2Preset::Sdr100Rec709,
+                        swatch::lanes::Isa::detect(),
+                        aces2::Precision::Exact,
+                        &ap0,
+                        &mut encoded,
+                    );
+                    for ((o, e), &[.., a]) in out.chunks_exact_mut(4).zip(&encoded).zip(row) {
+                        if a.is_nan() || a <= 0.0 {
+                            o.fill(0);
+                            continue;
+                        }
+                        let [cr, cg, cb] =
+                            e.map(|e| (f64::from(e).clamp(0.0, 1.0) * 255.0 + 0.5) as u16);
+                        let ca = (a.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u16;
+                        o.copy_from_slice(&[cr, cg, cb, ca]);
+                    }
+                });
+            out
         }
         Encoder::Aces2Scalar => {
             // Rows over the same threads as `quantise`'s, so the two
