@@ -71,6 +71,9 @@ pub fn log10<S: Single>(x: S) -> S {
     (e + l) * sp(std::f32::consts::LOG10_2)
 }
 
+/// `2^-100`, from its bits.
+const TWO_TO_MINUS_100: f32 = f32::from_bits(27 << 23);
+
 /// `2^(n + f)` for an integer `n` and `|f| < 2^22`, `f`'s integer part
 /// taken out again: 0 below the subnormals, +infinity above the f32 range.
 ///
@@ -86,15 +89,16 @@ fn exp2_split<S: Single>(n: S, f: S) -> S {
     let n = S::select(n.gt(sp(128.0)), sp(128.0), n);
     let low = n.lt(sp(-126.0));
     let scale = S::select(low, n + sp(100.0), n).exp2_int();
+    // ln2^i / i!, i = 7 down to 0, rounded once from f64.
     #[allow(clippy::excessive_precision)]
     const TAYLOR: [f32; 8] = [
-        1.525_273_4e-5,
-        1.540_353_1e-4,
-        1.333_355_8e-3,
-        9.618_129_1e-3,
-        5.550_410_9e-2,
-        2.402_265_1e-1,
-        6.931_471_8e-1,
+        1.525_273_380_405_983_8e-5_f64 as f32,
+        1.540_353_039_338_160_6e-4_f64 as f32,
+        1.333_355_814_642_844_1e-3_f64 as f32,
+        9.618_129_107_628_477e-3_f64 as f32,
+        5.550_410_866_482_157_6e-2_f64 as f32,
+        2.402_265_069_591_007e-1_f64 as f32,
+        std::f32::consts::LN_2,
         1.0,
     ];
     let mut p = sp::<S>(TAYLOR[0]);
@@ -102,7 +106,7 @@ fn exp2_split<S: Single>(n: S, f: S) -> S {
         p = p * g + sp(c);
     }
     let r = p * scale;
-    S::select(low, r * sp(7.888_609_1e-31), r)
+    S::select(low, r * sp(TWO_TO_MINUS_100), r)
 }
 
 /// `2^y`: within about 2 ulps for `|y| < 1`, and `|y| 2^-24` relative
