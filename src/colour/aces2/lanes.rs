@@ -18,8 +18,8 @@
 //! per lane, the very functions the scalar transform calls.
 //!
 //! So the exact lanes give the scalar transform's bits except where a
-//! narrowed f64 function and libm round differently, and the fast lanes a
-//! display value within about 1e-6 of it (`tests`: both measured).
+//! narrowed f64 function and libm round differently, and the fast lanes an
+//! encoded value within about 1e-5 of it (`tests`: both measured).
 
 use super::{
     hue_params, reach_m_from_table, srgb_parameters, Aces2, Aces2Preset, ChromaCompress,
@@ -38,8 +38,9 @@ pub enum Precision {
     /// scalar transform's bits almost everywhere (for 16-bit codes).
     Exact,
     /// `crate::lanes::math32`'s f32 functions, a few ulps each, on the
-    /// ISA's widest f32 lanes (8 on AVX2): a display value within about
-    /// 1e-6 of the exact lanes', for 8-bit codes (whose step is 4e-3).
+    /// ISA's widest f32 lanes (8 on AVX2): an encoded value within about
+    /// 1e-5 of the exact lanes' (`tests`), for 8-bit codes (whose step is
+    /// 3.9e-3).
     Fast,
 }
 

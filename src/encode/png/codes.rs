@@ -115,8 +115,9 @@ impl Coder {
             }
             encoded.resize(ap0.len(), [0.0; 3]);
             let wide = self.q.max() > 255;
-            // An 8-bit code's step (4e-3) is thousands of times the fast
-            // functions' error (about 1e-6); a 16-bit one's is not.
+            // An 8-bit code's step (3.9e-3) is hundreds of times the fast
+            // lanes' error (at most 1.1e-5 measured); a 16-bit one's
+            // (1.5e-5) is not.
             let precision = if wide {
                 Precision::Exact
             } else {

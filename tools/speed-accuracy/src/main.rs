@@ -9,11 +9,12 @@
 //! plus 8-bit PNG encode.
 //!
 //! The `aces-2.0` variants are judged against the same view: the reference
-//! film's codes through the scalar transform. "fast lanes" is the service's
-//! path for 8-bit codes (f32 functions, 8 lanes on AVX2), "exact lanes" the
-//! lanes with correctly rounded functions (its path for 16-bit codes),
-//! "scalar" the transform one pixel at a time (its definition); all three
-//! time render plus codes (no deflate), so they compare with each other.
+//! film's codes through the scalar transform. "fast lanes" are the lanes the
+//! service takes for 8-bit codes (f32 functions, 8 lanes on AVX2), "exact
+//! lanes" the ones with correctly rounded functions (its lanes for 16-bit
+//! codes), both a row at a time over every pixel; "scalar" is the transform
+//! one pixel at a time (its definition). All three time render plus codes
+//! (no deflate), so they compare with each other.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -23,7 +24,7 @@ use anyhow::Context;
 use plotters::prelude::*;
 
 use swatch::colour::aces2::{self, Aces2Preset};
-use swatch::colour::view::{self, View};
+use swatch::colour::view;
 use swatch::encode::png::{quantise, PngOptions};
 use swatch::film::Film;
 use swatch::render::{render_with, RenderOptions, ShadingPrecision};
@@ -40,7 +41,8 @@ enum Encoder {
     /// A 4096-entry table indexed by round(L * 4095): a common shortcut.
     Table4096,
     /// `output.view = "aces-2.0"` as the service codes 8 bits: the transform
-    /// on vector lanes with f32 functions, a row at a time.
+    /// on vector lanes with f32 functions (`aces2::Precision::Fast`), a row
+    /// at a time.
     Aces2Lanes,
     /// The same lanes with the correctly rounded (f64-narrowed) functions,
     /// as the service codes 16 bits.
@@ -160,7 +162,7 @@ fn variants() -> Vec<Variant> {
 }
 
 fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
-    let mut options = PngOptions {
+    let options = PngOptions {
         exposure: 0.0,
         bits: swatch::encode::Bits::Eight,
         space: swatch::encode::PngSpace::Srgb,
@@ -168,13 +170,14 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
     };
     match encoder {
         Encoder::Exact => quantise(film, &options),
-        Encoder::Aces2Lanes => {
-            options.view = View::Aces2;
-            quantise(film, &options)
-        }
-        Encoder::Aces2ExactLanes => {
-            // Each row's visible colours through the exact lanes at once, as
-            // the service does for 16-bit codes, then section 5's rounding.
+        Encoder::Aces2Lanes | Encoder::Aces2ExactLanes => {
+            let precision = match encoder {
+                Encoder::Aces2Lanes => aces2::Precision::Fast,
+                _ => aces2::Precision::Exact,
+            };
+            // Each row's colours through the lanes at once, then section 5's
+            // rounding: the service's row path without its skipping of
+            // hidden pixels and runs, so the two precisions do the same work.
             use rayon::prelude::*;
             let to_ap0 = view::rec709_to_ap0();
             let mut out = vec![0u16; film.pixels.len() * 4];
@@ -196,7 +199,7 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
                     aces2::encode_batch(
                         Aces2Preset::Sdr100Rec709,
                         swatch::lanes::Isa::detect(),
-                        aces2::Precision::Exact,
+                        precision,
                         &ap0,
                         &mut encoded,
                     );
