@@ -109,16 +109,6 @@ fn exp2_split<S: Single>(n: S, f: S) -> S {
     S::select(low, r * sp(TWO_TO_MINUS_100), r)
 }
 
-/// `2^y`: within about 2 ulps for `|y| < 1`, and `|y| 2^-24` relative
-/// beyond (the rounding of `y` itself).
-#[inline(always)]
-pub fn exp2<S: Single>(y: S) -> S {
-    let y = S::select(y.lt(sp(-300.0)), sp(-300.0), y);
-    let y = S::select(y.gt(sp(300.0)), sp(300.0), y);
-    let n = round(y);
-    exp2_split(n, y - n)
-}
-
 /// Splits `p` as `hi + lo` with `hi` holding the top 12 bits of the
 /// mantissa (Veltkamp), so that `hi e` is exact for an integer `|e| < 2^12`.
 #[inline(always)]
@@ -254,8 +244,7 @@ mod tests {
                     1 => log10(a),
                     2 => sin_cos_degrees(a).0,
                     3 => sin_cos_degrees(a).1,
-                    4 => atan2(a, b),
-                    _ => exp2(a),
+                    _ => atan2(a, b),
                 }
                 .to_array();
                 out.extend_from_slice(&r[..chunk.len()]);
@@ -343,7 +332,7 @@ mod tests {
     }
 
     #[test]
-    fn exp2_log10_sin_cos_and_atan2_are_within_their_bounds() {
+    fn log10_sin_cos_and_atan2_are_within_their_bounds() {
         let mut rng = XorShift::new(3233);
         // Every finite positive f32, subnormals included.
         let positive: Vec<[f32; 2]> = (0..200_000)
@@ -352,13 +341,6 @@ mod tests {
         let w = worst(1, &positive, |x, _| x.log10(), 2e-8);
         eprintln!("log10: worst {w:.2} ulps");
         assert!(w <= 4.0, "log10 {w}");
-
-        let exponents: Vec<[f32; 2]> = (0..200_000)
-            .map(|_| [(rng.signed_unit() * 30.0) as f32, 1.0])
-            .collect();
-        let w = worst(5, &exponents, |y, _| y.exp2(), 0.0);
-        eprintln!("exp2: worst {w:.2} ulps");
-        assert!(w <= 6.0, "exp2 {w}");
 
         let degrees: Vec<[f32; 2]> = (0..200_000)
             .map(|_| [(rng.signed_unit() * 400.0) as f32, 1.0])
