@@ -367,6 +367,16 @@ fn up_to_date(output: &Path, sum: &Path, request: &str) -> bool {
 /// per file (a tenth of a preview's budget) for durability across a power loss
 /// buys nothing a caller needs.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    replace_atomically(path, |file| file.write_all(bytes))
+}
+
+/// [`write_atomically`] for a file that `write` writes itself (from its
+/// start; it may seek): `path` is replaced by it only when `write` succeeds,
+/// and the temporary is removed otherwise, whatever `write` left in it.
+pub fn replace_atomically<E: From<std::io::Error>>(
+    path: &Path,
+    write: impl FnOnce(&mut std::fs::File) -> Result<(), E>,
+) -> Result<(), E> {
     let dir = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
@@ -387,8 +397,9 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     ));
     let result = (|| {
         let mut file = std::fs::File::create(&tmp)?;
-        file.write_all(bytes)?;
-        std::fs::rename(&tmp, path)
+        write(&mut file)?;
+        drop(file);
+        std::fs::rename(&tmp, path).map_err(E::from)
     })();
     if result.is_err() {
         let _ = std::fs::remove_file(&tmp);

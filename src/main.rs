@@ -258,10 +258,12 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     scene
         .check_encoding(&encoding)
         .map_err(|e| Failure::Invalid(e.to_string()))?;
-    let rendered = swatch::job::run(&scene, &encoding, &swatch::job::Options::default())
-        .map_err(|e| Failure::Other(e.into()))?;
-    swatch::batch::write_atomically(output, &rendered.bytes)
-        .with_context(|| format!("writing {}", output.display()))?;
+    // Straight into the temporary that replaces `output`: an EXR's blocks
+    // reach the file as they are encoded, never all held in memory.
+    swatch::batch::replace_atomically(output, |file| {
+        swatch::job::run_into_file(&scene, &encoding, &swatch::job::Options::default(), file)
+    })
+    .with_context(|| format!("rendering {}", output.display()))?;
     Ok(())
 }
 

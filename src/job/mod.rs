@@ -5,16 +5,18 @@
 //! takes beside others. A still is made here, a turntable's APNG in
 //! `turntable.rs`, a contact sheet in `sheet.rs`.
 
+mod file;
 mod sheet;
 mod turntable;
 
 pub use sheet::{estimated_sheet_peak_bytes, run_sheet, sheet_hash};
 
+use std::io::{BufWriter, Seek, Write};
 use std::num::NonZeroUsize;
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
+use crate::encode::exr::{lines_per_block, write_exr, write_exr_into, ExrOptions, ExrRows};
 use crate::encode::png::{bytes_per_pixel, quantise_rows, PngFinish, PngRows};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
 use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
@@ -45,6 +47,9 @@ pub enum JobError {
     /// The request cannot have this answer (a turntable as an EXR).
     #[error(transparent)]
     Refused(#[from] crate::scene::Error),
+    /// Writing the file failed ([`run_into_file`]).
+    #[error("writing the file: {0}")]
+    Write(#[from] std::io::Error),
 }
 
 /// What the caller of a job decides about its render; everything else of
@@ -182,13 +187,8 @@ pub(crate) fn stream_png_rows(
 fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
     let mut last_write = start;
-    let rows = band_rows(scene.width, exr);
     let bytes = write_exr(scene.width, scene.height, exr, |file| {
-        render_bands(scene, options, exr.layers.any(), rows, |band| {
-            last_write = Instant::now();
-            file.write_band(&band.film, band.layers.as_ref().map(|l| &l.pixels[..]))?;
-            Ok::<_, JobError>(())
-        })
+        exr_bands(scene, exr, options, file, &mut last_write)
     })?;
     Ok(Rendered {
         bytes,
@@ -196,6 +196,59 @@ fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<R
         render_time: last_write - start,
         encode_time: last_write.elapsed(),
     })
+}
+
+/// The bands of an EXR job into its open file, each written while the next
+/// renders; `last_write` is when the last band was handed over.
+fn exr_bands<W: Write + Seek + Send>(
+    scene: &Scene,
+    exr: &ExrOptions,
+    options: &RenderOptions,
+    file: &mut ExrRows<'_, W>,
+    last_write: &mut Instant,
+) -> Result<(), JobError> {
+    let rows = band_rows(scene.width, exr);
+    render_bands(scene, options, exr.layers.any(), rows, |band| {
+        *last_write = Instant::now();
+        file.write_band(&band.film, band.layers.as_ref().map(|l| &l.pixels[..]))?;
+        Ok::<_, JobError>(())
+    })
+}
+
+/// Bytes of the buffer between an EXR job and its file: a few blocks of a
+/// wide image per `write` call (a 1024-wide f32 scan line is 16 KiB).
+const FILE_BUFFER: usize = 256 * 1024;
+
+/// [`run`] into `file` (empty, at its start), with the same bytes. An EXR's
+/// blocks go to the file as each band is encoded ([`write_exr_into`]), so
+/// the file is never also built in memory; other answers are made as
+/// [`run`] makes them and written whole. An error leaves a partial file:
+/// the caller writes to a temporary and renames it only on success
+/// ([`crate::batch::replace_atomically`]).
+pub fn run_into_file(
+    scene: &Scene,
+    encoding: &Encoding,
+    options: &Options,
+    file: &mut std::fs::File,
+) -> Result<(), JobError> {
+    match (encoding, &scene.turntable) {
+        (Encoding::Exr(exr), None) => {
+            scene.check_encoding(encoding)?;
+            let options = &render_options(encoding, options);
+            let out = BufWriter::with_capacity(FILE_BUFFER, file::WritebackFile::new(file));
+            let mut last_write = Instant::now();
+            let mut out = write_exr_into(out, scene.width, scene.height, exr, |rows| {
+                exr_bands(scene, exr, options, rows, &mut last_write)
+            })?;
+            out.flush()?;
+            Ok(())
+        }
+        _ => {
+            let rendered = run(scene, encoding, options)?;
+            file.write_all(&rendered.bytes)?;
+            Ok(())
+        }
+    }
 }
 
 /// Rows per band of an EXR job: [`crate::render::band_rows`] rounded down to a whole number of
@@ -341,6 +394,59 @@ mod tests {
                 String::from_utf8_lossy(body)
             );
         }
+    }
+
+    #[test]
+    fn a_job_into_a_file_writes_the_bytes_of_its_answer() {
+        // EXRs stream into the file (raw blocks, ZIP, PIZ, half, layers, a
+        // space, "auto", a short last band); a PNG is written whole.
+        let dir = std::env::temp_dir().join(format!("swatch-job-file-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).expect("dir");
+        let cases = [
+            (r#"{"width":300,"height":71,"floor":true}"#, Format::Exr),
+            (
+                r#"{"width":300,"height":71,"floor":true,"output":{"compression":"zip","precision":"half"}}"#,
+                Format::Exr,
+            ),
+            (
+                r#"{"width":64,"height":40,"geometry":"torus","output":{"compression":"piz"}}"#,
+                Format::Exr,
+            ),
+            (
+                r#"{"width":96,"height":33,"samples":"auto","output":{"layers":["normal","depth","specular"],"space":"acescg"}}"#,
+                Format::Exr,
+            ),
+            (
+                r#"{"width":90,"height":30,"floor":true,"shadows":true}"#,
+                Format::Png,
+            ),
+        ];
+        for (k, (body, format)) in cases.into_iter().enumerate() {
+            let scene = crate::scene::parse(body.as_bytes()).expect("valid");
+            let encoding = scene.output.encoding(format).expect("has the format");
+            let answer = run(&scene, &encoding, &Options::default()).expect("renders");
+            let path = dir.join(format!("{k}.{}", format.name()));
+            let mut file = std::fs::File::create(&path).expect("create");
+            run_into_file(&scene, &encoding, &Options::default(), &mut file).expect("renders");
+            drop(file);
+            let written = std::fs::read(&path).expect("read");
+            assert!(
+                written == answer.bytes,
+                "{body}: {} bytes against {}",
+                written.len(),
+                answer.bytes.len()
+            );
+        }
+        // A turntable as an EXR is refused before anything is written.
+        let scene = crate::scene::parse(br#"{"width":16,"height":16,"output":{"frames":4}}"#)
+            .expect("valid");
+        let encoding = scene.output.encoding(Format::Exr).expect("srgb has an EXR");
+        let path = dir.join("turntable.exr");
+        let mut file = std::fs::File::create(&path).expect("create");
+        let refused = run_into_file(&scene, &encoding, &Options::default(), &mut file);
+        assert!(matches!(refused, Err(JobError::Refused(_))), "{refused:?}");
+        assert_eq!(std::fs::metadata(&path).expect("file").len(), 0);
+        std::fs::remove_dir_all(&dir).expect("clean up");
     }
 
     #[test]

@@ -3,7 +3,6 @@
 //! other methods by the exr crate's codecs).
 
 use std::borrow::Cow;
-use std::io::Cursor;
 
 use exr::prelude::*;
 use half::slice::HalfFloatSliceExt;
@@ -114,8 +113,11 @@ pub(super) fn in_space<'a>(
 pub(super) const HALF_MAX: f32 = 65504.0;
 
 /// The open file of [`write_exr`]: takes the image's rows in order.
-pub struct ExrRows<'a, 'w> {
-    pub(super) writer: &'a mut exr::block::writer::ChunkWriter<&'w mut Cursor<Vec<u8>>>,
+///
+/// `W` is where the file goes ([`super::write_exr`]: memory,
+/// [`super::write_exr_into`]: any seekable writer).
+pub struct ExrRows<'a, W> {
+    pub(super) writer: &'a mut exr::block::writer::ChunkWriter<W>,
     pub(super) headers: &'a [exr::meta::header::Header],
     pub(super) list: &'a [(&'static str, Source)],
     pub(super) options: &'a ExrOptions,
@@ -126,7 +128,7 @@ pub struct ExrRows<'a, 'w> {
     pub(super) next_row: usize,
 }
 
-impl ExrRows<'_, '_> {
+impl<W: std::io::Write + std::io::Seek> ExrRows<'_, W> {
     /// Encodes the next `film.height` rows of the image and appends their
     /// blocks to the file, with the same rows of the layers when the file
     /// has layer channels (`layers` is then `film.pixels.len()` long).
@@ -245,7 +247,7 @@ pub(super) fn raw_block(
         for &(_, source) in list {
             samples.fill(source, row, &mut line);
             match precision {
-                Precision::Float => raw.extend(line.iter().flat_map(|v| v.to_le_bytes())),
+                Precision::Float => append_le(&mut raw, &line, |v| v.to_le_bytes()),
                 Precision::Half => {
                     for v in line.iter_mut() {
                         *v = v.clamp(-HALF_MAX, HALF_MAX);
@@ -255,12 +257,28 @@ pub(super) fn raw_block(
                     // instruction; it rounds to nearest even, as
                     // `f16::from_f32` does, so the bits are the same.
                     half.convert_from_f32_slice(&line);
-                    raw.extend(half.iter().flat_map(|v| v.to_le_bytes()));
+                    append_le(&mut raw, &half, |v| v.to_le_bytes());
                 }
             }
         }
     }
     raw
+}
+
+/// Appends each value's `N` little-endian bytes to `raw`. The bytes go into
+/// a slice sized once, `N` at a time, which the compiler turns into plain
+/// vector stores; `extend` over a `flat_map` pushed them one byte at a time
+/// (measured: a tenth of a 1024² f32 EXR job).
+fn append_le<T: Copy, const N: usize>(
+    raw: &mut Vec<u8>,
+    values: &[T],
+    bytes: impl Fn(T) -> [u8; N],
+) {
+    let start = raw.len();
+    raw.resize(start + N * values.len(), 0);
+    for (out, &v) in raw[start..].chunks_exact_mut(N).zip(values) {
+        out.copy_from_slice(&bytes(v));
+    }
 }
 
 /// One ZIP block from its raw samples ([`raw_block`]): the bytes split into

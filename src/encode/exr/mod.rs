@@ -191,21 +191,51 @@ pub fn write_exr<E: From<EncodeError>>(
     width: u32,
     height: u32,
     options: &ExrOptions,
-    produce: impl FnOnce(&mut ExrRows<'_, '_>) -> std::result::Result<(), E>,
+    produce: impl FnOnce(&mut ExrRows<'_, &mut Cursor<Vec<u8>>>) -> std::result::Result<(), E>,
 ) -> std::result::Result<Vec<u8>, E> {
     let (w, h) = (width as usize, height as usize);
-    let list = channel_list(options.layers);
-    let headers = headers(w, h, &list, options);
-    let lines = lines_per_block(options.compression);
-    let blocks = h.div_ceil(lines);
+    let blocks = h.div_ceil(lines_per_block(options.compression));
     let sample = options.precision.bytes_per_sample();
+    let channels = channel_list(options.layers).len();
     // The file is the blocks, 16 bytes of offset and block header per block,
     // and a header of a few hundred bytes. Reserved once at its uncompressed
     // size (an upper bound: a block that does not shrink is stored raw)
     // instead of grown by doubling, which would copy it and hold up to twice
     // its size; pages a compressed file never reaches are never touched.
-    let capacity = w * h * list.len() * sample + 16 * blocks + 4096;
-    let mut out = Cursor::new(Vec::with_capacity(capacity));
+    let capacity = w * h * channels * sample + 16 * blocks + 4096;
+    let out = write_exr_into(
+        Cursor::new(Vec::with_capacity(capacity)),
+        width,
+        height,
+        options,
+        produce,
+    )?;
+    let mut bytes = out.into_inner();
+    bytes.shrink_to_fit();
+    Ok(bytes)
+}
+
+/// [`write_exr`] into `out` from its current position (a file through a
+/// `BufWriter`, or memory), which is returned at the end: each band's blocks
+/// reach `out` at their final offsets as the band is written, and the offset
+/// table, which only then is known, is written last over the zeros that held
+/// its place. The bytes are those [`write_exr`] returns.
+///
+/// A file written this way never holds the image in memory (16 MiB at 1024²
+/// in f32), so nothing is copied twice and no pages of a second copy are
+/// faulted in and freed. An error leaves `out` with a partial file: write to
+/// a temporary and rename it only on success.
+pub fn write_exr_into<W: std::io::Write + std::io::Seek, E: From<EncodeError>>(
+    mut out: W,
+    width: u32,
+    height: u32,
+    options: &ExrOptions,
+    produce: impl FnOnce(&mut ExrRows<'_, &mut W>) -> std::result::Result<(), E>,
+) -> std::result::Result<W, E> {
+    let (w, h) = (width as usize, height as usize);
+    let list = channel_list(options.layers);
+    let headers = headers(w, h, &list, options);
+    let lines = lines_per_block(options.compression);
     let mut failure = None;
     exr::block::write(&mut out, headers, true, |meta, writer| {
         let mut rows = ExrRows {
@@ -234,9 +264,7 @@ pub fn write_exr<E: From<EncodeError>>(
         Some(failure) => failure,
         None => E::from(EncodeError::from(error)),
     })?;
-    let mut bytes = out.into_inner();
-    bytes.shrink_to_fit();
-    Ok(bytes)
+    Ok(out)
 }
 
 #[cfg(test)]
