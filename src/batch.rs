@@ -276,19 +276,47 @@ pub fn render_one(item: &Item, out_dir: &Path, force: bool) -> Outcome {
     if !force && up_to_date(&output, &sum, &hash) {
         return Outcome::Skipped;
     }
-    let rendered = match request.run(&encoding) {
-        Ok(rendered) => rendered,
-        Err(e) => return Outcome::Failed(e.to_string()),
-    };
-    let record = format!("request {hash}\nfile {}\n", sha256_hex(&rendered.bytes));
-    let written = write_atomically(&output, &rendered.bytes).and_then(|()| {
-        std::fs::create_dir_all(out_dir.join(".swatch"))
-            .and_then(|()| write_atomically(&sum, record.as_bytes()))
+    // Straight into the temporary that replaces `output` (an EXR's blocks as
+    // they are encoded), hashed from the temporary before the rename.
+    let mut file_sum = String::new();
+    let written = replace_atomically(&output, |file| {
+        request.run_into_file(&encoding, file)?;
+        file_sum = sha256_of_file(file)?;
+        Ok::<_, job::JobError>(())
     });
     match written {
-        Ok(()) => Outcome::Rendered,
-        Err(e) => Outcome::Failed(format!("writing {}: {e}", output.display())),
+        Ok(()) => {}
+        Err(job::JobError::Write(e)) => {
+            return Outcome::Failed(format!("writing {}: {e}", output.display()))
+        }
+        Err(e) => return Outcome::Failed(e.to_string()),
     }
+    let record = format!("request {hash}\nfile {file_sum}\n");
+    let recorded = std::fs::create_dir_all(out_dir.join(".swatch"))
+        .and_then(|()| write_atomically(&sum, record.as_bytes()));
+    match recorded {
+        Ok(()) => Outcome::Rendered,
+        Err(e) => Outcome::Failed(format!("writing {}: {e}", sum.display())),
+    }
+}
+
+/// The SHA-256 of a file's bytes from its start, hex, read in pieces.
+fn sha256_of_file(file: &mut std::fs::File) -> std::io::Result<String> {
+    use std::io::{Read, Seek};
+    file.rewind()?;
+    let mut hasher = Sha256::new();
+    let mut buffer = vec![0; 1 << 20];
+    loop {
+        match file.read(&mut buffer)? {
+            0 => break,
+            n => hasher.update(&buffer[..n]),
+        }
+    }
+    Ok(hasher
+        .finalize()
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
 }
 
 /// A library entry: a render request (a still or a turntable) or a contact
@@ -333,11 +361,20 @@ impl Request {
         }
     }
 
-    fn run(&self, encoding: &crate::encode::Encoding) -> Result<job::Rendered, job::JobError> {
+    /// The request's file into `file` ([`job::run_into_file`] for a render).
+    fn run_into_file(
+        &self,
+        encoding: &crate::encode::Encoding,
+        file: &mut std::fs::File,
+    ) -> Result<(), job::JobError> {
         let options = job::Options::default();
         match self {
-            Request::Render(scene) => job::run(scene, encoding, &options),
-            Request::Sheet(sheet) => job::run_sheet(sheet, encoding, &options),
+            Request::Render(scene) => job::run_into_file(scene, encoding, &options, file),
+            Request::Sheet(sheet) => {
+                let rendered = job::run_sheet(sheet, encoding, &options)?;
+                file.write_all(&rendered.bytes)?;
+                Ok(())
+            }
         }
     }
 }
@@ -371,7 +408,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 /// [`write_atomically`] for a file that `write` writes itself (from its
-/// start; it may seek): `path` is replaced by it only when `write` succeeds,
+/// start; it may seek and read it back): `path` is replaced by it only when `write` succeeds,
 /// and the temporary is removed otherwise, whatever `write` left in it.
 pub fn replace_atomically<E: From<std::io::Error>>(
     path: &Path,
@@ -396,7 +433,13 @@ pub fn replace_atomically<E: From<std::io::Error>>(
         NEXT.fetch_add(1, Ordering::Relaxed)
     ));
     let result = (|| {
-        let mut file = std::fs::File::create(&tmp)?;
+        // Readable too: a writer may read back what it wrote (a hash).
+        let mut file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&tmp)?;
         write(&mut file)?;
         drop(file);
         std::fs::rename(&tmp, path).map_err(E::from)

@@ -254,11 +254,13 @@ fn a_sheet_of_256_cells_peaks_near_its_file_and_estimates_cover_the_peaks() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
-/// Issue 11's CLI bound: one 4096² f32 EXR (268 MB) is written a band at a
-/// time, so the process peaks under 1.15 x the file + 64 MiB (it was 3.4 x
-/// the file with a whole f64 film and a copy of the samples).
+/// The CLI's bound: one 4096² f32 EXR (268 MB) is rendered a band at a time
+/// and each band's blocks go straight into the output's temporary file, so
+/// the process holds two bands and never the file: it peaks under 64 MiB
+/// (about 24 MiB measured; 1.04 x the file when the file was built in
+/// memory first, 3.4 x with a whole f64 film and a copy of the samples).
 #[test]
-fn a_4096_square_exr_peaks_near_its_file_size() {
+fn a_4096_square_exr_never_holds_its_file() {
     let dir = std::env::temp_dir().join(format!("swatch-memory-big-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let request = dir.join("big.json");
@@ -267,7 +269,7 @@ fn a_4096_square_exr_peaks_near_its_file_size() {
     let peak = peak_rss(&request, &out);
     let file = std::fs::metadata(&out).expect("written").len();
     let _ = std::fs::remove_dir_all(&dir);
-    let bound = file as f64 * 1.15 + f64::from(64 << 20);
+    let bound = f64::from(64 << 20);
     let mib = |b: f64| b / f64::from(1 << 20);
     println!(
         "4096² f32 EXR: file {:.1} MiB, peak {:.1} MiB ({:.3} x the file), bound {:.1} MiB",
