@@ -361,7 +361,7 @@ impl Request {
         }
     }
 
-    /// The request's file into `file` ([`job::run_into_file`] for a render).
+    /// The request's file into `file` ([`job::run_into_file`], [`job::run_sheet_into_file`]).
     fn run_into_file(
         &self,
         encoding: &crate::encode::Encoding,
@@ -370,11 +370,7 @@ impl Request {
         let options = job::Options::default();
         match self {
             Request::Render(scene) => job::run_into_file(scene, encoding, &options, file),
-            Request::Sheet(sheet) => {
-                let rendered = job::run_sheet(sheet, encoding, &options)?;
-                file.write_all(&rendered.bytes)?;
-                Ok(())
-            }
+            Request::Sheet(sheet) => job::run_sheet_into_file(sheet, encoding, &options, file),
         }
     }
 }
@@ -407,9 +403,10 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     replace_atomically(path, |file| file.write_all(bytes))
 }
 
-/// [`write_atomically`] for a file that `write` writes itself (from its
-/// start; it may seek and read it back): `path` is replaced by it only when `write` succeeds,
-/// and the temporary is removed otherwise, whatever `write` left in it.
+/// [`write_atomically`] for a file that `write` writes itself, from its
+/// start (it may seek, and read back what it wrote): `path` is replaced by it
+/// only when `write` succeeds, and the temporary is removed otherwise,
+/// whatever `write` left in it.
 pub fn replace_atomically<E: From<std::io::Error>>(
     path: &Path,
     write: impl FnOnce(&mut std::fs::File) -> Result<(), E>,

@@ -244,10 +244,10 @@ fn render_sheet(request: &Path, output: &Path) -> Result<(), Failure> {
     let sheet = swatch::scene::parse_sheet(&body, &swatch::scene::Limits::default())
         .map_err(|e| Failure::Invalid(e.to_string()))?;
     let encoding = file_encoding(&sheet.first().output, output)?;
-    let rendered = swatch::job::run_sheet(&sheet, &encoding, &swatch::job::Options::default())
-        .map_err(|e| Failure::Other(e.into()))?;
-    swatch::batch::write_atomically(output, &rendered.bytes)
-        .with_context(|| format!("writing {}", output.display()))?;
+    swatch::batch::replace_atomically(output, |file| {
+        swatch::job::run_sheet_into_file(&sheet, &encoding, &swatch::job::Options::default(), file)
+    })
+    .with_context(|| format!("writing {}", output.display()))?;
     Ok(())
 }
 
@@ -263,7 +263,7 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     swatch::batch::replace_atomically(output, |file| {
         swatch::job::run_into_file(&scene, &encoding, &swatch::job::Options::default(), file)
     })
-    .with_context(|| format!("rendering {}", output.display()))?;
+    .with_context(|| format!("writing {}", output.display()))?;
     Ok(())
 }
 

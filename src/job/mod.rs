@@ -9,7 +9,7 @@ mod file;
 mod sheet;
 mod turntable;
 
-pub use sheet::{estimated_sheet_peak_bytes, run_sheet, sheet_hash};
+pub use sheet::{estimated_sheet_peak_bytes, run_sheet, run_sheet_into_file, sheet_hash};
 
 use std::io::{BufWriter, Seek, Write};
 use std::num::NonZeroUsize;
@@ -47,8 +47,8 @@ pub enum JobError {
     /// The request cannot have this answer (a turntable as an EXR).
     #[error(transparent)]
     Refused(#[from] crate::scene::Error),
-    /// Writing the file failed ([`run_into_file`]).
-    #[error("writing the file: {0}")]
+    /// Writing the file failed ([`run_into_file`]); the caller names the file.
+    #[error(transparent)]
     Write(#[from] std::io::Error),
 }
 
@@ -235,13 +235,10 @@ pub fn run_into_file(
         (Encoding::Exr(exr), None) => {
             scene.check_encoding(encoding)?;
             let options = &render_options(encoding, options);
-            let out = BufWriter::with_capacity(FILE_BUFFER, file::WritebackFile::new(file));
             let mut last_write = Instant::now();
-            let mut out = write_exr_into(out, scene.width, scene.height, exr, |rows| {
+            exr_into_file(file, scene.width, scene.height, exr, |rows| {
                 exr_bands(scene, exr, options, rows, &mut last_write)
-            })?;
-            out.flush()?;
-            Ok(())
+            })
         }
         _ => {
             let rendered = run(scene, encoding, options)?;
@@ -249,6 +246,24 @@ pub fn run_into_file(
             Ok(())
         }
     }
+}
+
+/// An EXR of `width` x `height` whose bands `produce` hands over, written
+/// into `file` ([`write_exr_into`] through a buffer, write-back started as
+/// it goes: `file.rs`).
+fn exr_into_file(
+    file: &mut std::fs::File,
+    width: u32,
+    height: u32,
+    exr: &ExrOptions,
+    produce: impl FnOnce(
+        &mut ExrRows<'_, &mut BufWriter<file::WritebackFile<'_>>>,
+    ) -> Result<(), JobError>,
+) -> Result<(), JobError> {
+    let out = BufWriter::with_capacity(FILE_BUFFER, file::WritebackFile::new(file));
+    let mut out = write_exr_into(out, width, height, exr, produce)?;
+    out.flush()?;
+    Ok(())
 }
 
 /// Rows per band of an EXR job: [`crate::render::band_rows`] rounded down to a whole number of
@@ -397,7 +412,7 @@ mod tests {
     }
 
     #[test]
-    fn a_job_into_a_file_writes_the_bytes_of_its_answer() {
+    fn a_job_or_sheet_into_a_file_writes_the_bytes_of_its_answer() {
         // EXRs stream into the file (raw blocks, ZIP, PIZ, half, layers, a
         // space, "auto", a short last band); a PNG is written whole.
         let dir = std::env::temp_dir().join(format!("swatch-job-file-{}", std::process::id()));
@@ -436,6 +451,26 @@ mod tests {
                 written.len(),
                 answer.bytes.len()
             );
+        }
+        // Sheets: an EXR (ZIP, layers, a gap, rows of cells in bands) streams
+        // in; a PNG is written whole.
+        for (k, (body, format)) in [
+            (r#"{"base":{"width":40,"height":30,"floor":true,"output":{"compression":"zip","layers":["depth","diffuse"]}},"sweep":{"field":"material.ns","values":[1,8,64]},"gap":3}"#, Format::Exr),
+            (r#"{"base":{"width":40,"height":30},"sweep":{"field":"material.ns","values":[1,8,64]}}"#, Format::Png),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let sheet = crate::scene::parse_sheet(body.as_bytes(), &crate::scene::Limits::default())
+                .expect("valid");
+            let encoding = sheet.first().output.encoding(format).expect("has the format");
+            let answer = run_sheet(&sheet, &encoding, &Options::default()).expect("renders");
+            let path = dir.join(format!("sheet{k}.{}", format.name()));
+            let mut file = std::fs::File::create(&path).expect("create");
+            run_sheet_into_file(&sheet, &encoding, &Options::default(), &mut file).expect("renders");
+            drop(file);
+            let written = std::fs::read(&path).expect("read");
+            assert!(written == answer.bytes, "{body}: {} bytes against {}", written.len(), answer.bytes.len());
         }
         // A turntable as an EXR is refused before anything is written.
         let scene = crate::scene::parse(br#"{"width":16,"height":16,"output":{"frames":4}}"#)

@@ -4,13 +4,14 @@
 //! same quantiser), so its pixels in the sheet are that render's codes or
 //! floats; only the cells of one row of the sheet are held at a time.
 
+use std::io::{Seek, Write};
 use std::time::Instant;
 
 use super::{
-    band_rows, banded, content_hash, png_render_bytes, render_options, stream_png_rows,
-    streamed_png, JobError, Options, Rendered, FILM_BYTES, LAYER_BYTES,
+    band_rows, banded, content_hash, exr_into_file, png_render_bytes, render_options,
+    stream_png_rows, streamed_png, JobError, Options, Rendered, FILM_BYTES, LAYER_BYTES,
 };
-use crate::encode::exr::{lines_per_block, write_exr, ExrOptions};
+use crate::encode::exr::{lines_per_block, write_exr, ExrOptions, ExrRows};
 use crate::encode::png::{bytes_per_pixel, quantise_rows};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
 use crate::film::{Film, LayerPixel};
@@ -28,6 +29,36 @@ pub fn run_sheet(
     match encoding {
         Encoding::Png(png) => run_png(sheet, png, options),
         Encoding::Exr(exr) => run_exr(sheet, exr, options),
+    }
+}
+
+/// [`run_sheet`] into `file` (empty, at its start), with the same bytes: an
+/// EXR sheet's blocks go to the file as each band is laid out, as
+/// [`super::run_into_file`] writes a still's.
+pub fn run_sheet_into_file(
+    sheet: &Sheet,
+    encoding: &Encoding,
+    options: &Options,
+    file: &mut std::fs::File,
+) -> Result<(), JobError> {
+    match encoding {
+        Encoding::Exr(exr) => {
+            let options = &render_options(encoding, options);
+            let layout = Layout::of(sheet);
+            let mut last_write = Instant::now();
+            exr_into_file(
+                file,
+                layout.width as u32,
+                layout.height as u32,
+                exr,
+                |rows| sheet_bands(sheet, &layout, exr, options, rows, &mut last_write),
+            )
+        }
+        Encoding::Png(_) => {
+            let rendered = run_sheet(sheet, encoding, options)?;
+            file.write_all(&rendered.bytes)?;
+            Ok(())
+        }
     }
 }
 
@@ -195,6 +226,28 @@ fn cell_samples(
 fn run_exr(sheet: &Sheet, exr: &ExrOptions, options: &RenderOptions) -> Result<Rendered, JobError> {
     let start = Instant::now();
     let layout = Layout::of(sheet);
+    let mut last_write = start;
+    let bytes = write_exr(layout.width as u32, layout.height as u32, exr, |file| {
+        sheet_bands(sheet, &layout, exr, options, file, &mut last_write)
+    })?;
+    Ok(Rendered {
+        bytes,
+        content_type: Format::Exr.media_type(),
+        render_time: last_write - start,
+        encode_time: last_write.elapsed(),
+    })
+}
+
+/// The sheet's bands into its open EXR file, a row of cells at a time;
+/// `last_write` is when the last band was handed over.
+fn sheet_bands<W: Write + Seek>(
+    sheet: &Sheet,
+    layout: &Layout,
+    exr: &ExrOptions,
+    options: &RenderOptions,
+    file: &mut ExrRows<'_, W>,
+    last_write: &mut Instant,
+) -> Result<(), JobError> {
     let with_layers = exr.layers.any();
     let lines = lines_per_block(exr.compression);
     // Flush in bands of about a still's band, whole blocks.
@@ -205,73 +258,64 @@ fn run_exr(sheet: &Sheet, exr: &ExrOptions, options: &RenderOptions) -> Result<R
         depth: f64::INFINITY,
         ..LayerPixel::default()
     };
-    let mut last_write = start;
-    let bytes = write_exr(layout.width as u32, layout.height as u32, exr, |file| {
-        let band_pixels = flush_rows * layout.width;
-        let mut band = Film {
-            width: layout.width as u32,
-            height: 0,
-            pixels: Vec::with_capacity(band_pixels),
-        };
-        let mut band_layers: Vec<LayerPixel> = Vec::new();
-        let mut line = Vec::with_capacity(layout.width);
-        let mut layer_line = Vec::with_capacity(layout.width);
-        let mut write = |band: &mut Film, band_layers: &mut Vec<LayerPixel>| {
-            file.write_band(band, with_layers.then_some(&band_layers[..]))?;
-            band.pixels.clear();
-            band.height = 0;
-            band_layers.clear();
-            last_write = Instant::now();
-            Ok::<_, JobError>(())
-        };
-        for r in 0..layout.rows {
-            let last = r + 1 == layout.rows;
-            let mut films = Vec::with_capacity(layout.columns);
-            for c in 0..layout.columns {
-                let Some(cell) = sheet.cells.get(r * layout.columns + c) else {
-                    films.push(None);
-                    continue;
-                };
-                films.push(Some(if with_layers {
-                    let (film, layers) = render_with_layers(cell, options)?;
-                    (film.pixels, layers.pixels)
-                } else {
-                    (render_with(cell, options)?.pixels, Vec::new())
-                }));
-            }
-            let pixels: Vec<Option<&[[f64; 4]]>> = films
-                .iter()
-                .map(|f| f.as_ref().map(|(p, _)| &p[..]))
-                .collect();
-            let layers: Vec<Option<&[LayerPixel]>> = films
-                .iter()
-                .map(|f| f.as_ref().map(|(_, l)| &l[..]))
-                .collect();
-            for y in 0..layout.rows_below(last) {
-                layout.fill_row(&pixels, &[background], y, &mut line);
-                band.pixels.extend_from_slice(&line);
-                if with_layers {
-                    layout.fill_row(&layers, &[no_hit], y, &mut layer_line);
-                    band_layers.extend_from_slice(&layer_line);
-                }
-                band.height += 1;
-                // A band of whole blocks, written as soon as it is full.
-                if band.height as usize == flush_rows {
-                    write(&mut band, &mut band_layers)?;
-                }
-            }
-        }
-        if band.height > 0 {
-            write(&mut band, &mut band_layers)?;
-        }
+    let band_pixels = flush_rows * layout.width;
+    let mut band = Film {
+        width: layout.width as u32,
+        height: 0,
+        pixels: Vec::with_capacity(band_pixels),
+    };
+    let mut band_layers: Vec<LayerPixel> = Vec::new();
+    let mut line = Vec::with_capacity(layout.width);
+    let mut layer_line = Vec::with_capacity(layout.width);
+    let mut write = |band: &mut Film, band_layers: &mut Vec<LayerPixel>| {
+        file.write_band(band, with_layers.then_some(&band_layers[..]))?;
+        band.pixels.clear();
+        band.height = 0;
+        band_layers.clear();
+        *last_write = Instant::now();
         Ok::<_, JobError>(())
-    })?;
-    Ok(Rendered {
-        bytes,
-        content_type: Format::Exr.media_type(),
-        render_time: last_write - start,
-        encode_time: last_write.elapsed(),
-    })
+    };
+    for r in 0..layout.rows {
+        let last = r + 1 == layout.rows;
+        let mut films = Vec::with_capacity(layout.columns);
+        for c in 0..layout.columns {
+            let Some(cell) = sheet.cells.get(r * layout.columns + c) else {
+                films.push(None);
+                continue;
+            };
+            films.push(Some(if with_layers {
+                let (film, layers) = render_with_layers(cell, options)?;
+                (film.pixels, layers.pixels)
+            } else {
+                (render_with(cell, options)?.pixels, Vec::new())
+            }));
+        }
+        let pixels: Vec<Option<&[[f64; 4]]>> = films
+            .iter()
+            .map(|f| f.as_ref().map(|(p, _)| &p[..]))
+            .collect();
+        let layers: Vec<Option<&[LayerPixel]>> = films
+            .iter()
+            .map(|f| f.as_ref().map(|(_, l)| &l[..]))
+            .collect();
+        for y in 0..layout.rows_below(last) {
+            layout.fill_row(&pixels, &[background], y, &mut line);
+            band.pixels.extend_from_slice(&line);
+            if with_layers {
+                layout.fill_row(&layers, &[no_hit], y, &mut layer_line);
+                band_layers.extend_from_slice(&layer_line);
+            }
+            band.height += 1;
+            // A band of whole blocks, written as soon as it is full.
+            if band.height as usize == flush_rows {
+                write(&mut band, &mut band_layers)?;
+            }
+        }
+    }
+    if band.height > 0 {
+        write(&mut band, &mut band_layers)?;
+    }
+    Ok(())
 }
 
 /// An honest upper estimate of a sheet job's peak memory, bytes, from the

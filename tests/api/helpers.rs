@@ -232,3 +232,21 @@ impl Drop for ServeProcess {
         let _ = self.child.wait();
     }
 }
+
+/// The value of the series `name` (with its labels exactly as written), or
+/// `None` when the exposition has no such line.
+pub fn series(text: &str, name: &str) -> Option<f64> {
+    text.lines()
+        .filter(|l| !l.starts_with('#'))
+        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.trim().parse().ok())
+}
+
+/// `/metrics`, checked to be OpenMetrics text.
+pub async fn scrape(addr: std::net::SocketAddr) -> String {
+    let reply = send(addr, "GET", "/metrics", &[], "").await;
+    assert_eq!(reply.status, 200);
+    assert!(reply
+        .header("content-type")
+        .is_some_and(|c| c.starts_with("application/openmetrics-text")));
+    String::from_utf8(reply.body.to_vec()).expect("utf-8")
+}

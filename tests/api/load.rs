@@ -2,7 +2,9 @@
 
 use std::time::{Duration, Instant};
 
-use crate::helpers::{config, render, saturated, send, spawn_app, HEAVY, SLOW_RENDER};
+use crate::helpers::{
+    config, render, saturated, scrape, send, series, spawn_app, HEAVY, SLOW_RENDER,
+};
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_full_queue_answers_503_with_retry_after_while_healthz_stays_fast() {
@@ -54,7 +56,18 @@ async fn a_render_over_its_time_limit_answers_503_and_frees_its_slot() {
         start.elapsed() < Duration::from_millis(1000),
         "answered at the limit, not at the end"
     );
-    // The cancelled render gives its slot back within a row or two.
+    // The cancelled render gives its slot back within a row or two: the
+    // gauge falls to 0 (polled, so that the next request does not race the
+    // render's last row, which on a loaded machine can outlast that
+    // request's own 150 ms), and the next render is served.
+    while series(&scrape(app.addr).await, "swatch_renders_in_flight") != Some(0.0) {
+        assert!(
+            start.elapsed() < Duration::from_millis(1000),
+            "slot still held after {:?}",
+            start.elapsed()
+        );
+        tokio::time::sleep(Duration::from_millis(2)).await;
+    }
     let quick = render(app.addr, r#"{"width": 16, "height": 16}"#, &[]).await;
     assert_eq!(quick.status, 200);
     assert!(

@@ -2,24 +2,9 @@
 
 use std::time::{Duration, Instant};
 
-use crate::helpers::{config, render, saturated, send, spawn_app, HEAVY, SLOW_RENDER};
-
-/// The value of the series `name` (with its labels exactly as written), or
-/// `None` when the exposition has no such line.
-fn series(text: &str, name: &str) -> Option<f64> {
-    text.lines()
-        .filter(|l| !l.starts_with('#'))
-        .find_map(|l| l.strip_prefix(name)?.strip_prefix(' ')?.trim().parse().ok())
-}
-
-async fn scrape(addr: std::net::SocketAddr) -> String {
-    let reply = send(addr, "GET", "/metrics", &[], "").await;
-    assert_eq!(reply.status, 200);
-    assert!(reply
-        .header("content-type")
-        .is_some_and(|c| c.starts_with("application/openmetrics-text")));
-    String::from_utf8(reply.body.to_vec()).expect("utf-8")
-}
+use crate::helpers::{
+    config, render, saturated, scrape, send, series, spawn_app, HEAVY, SLOW_RENDER,
+};
 
 #[tokio::test]
 async fn requests_and_renders_are_counted_by_route_status_and_format() {

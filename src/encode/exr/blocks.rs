@@ -267,8 +267,9 @@ pub(super) fn raw_block(
 
 /// Appends each value's `N` little-endian bytes to `raw`. The bytes go into
 /// a slice sized once, `N` at a time, which the compiler turns into plain
-/// vector stores; `extend` over a `flat_map` pushed them one byte at a time
-/// (measured: a tenth of a 1024² f32 EXR job).
+/// stores; `extend` over a `flat_map` pushed them one byte at a time, with a
+/// capacity check per byte (the block writer was 5 % of a 1024² f32 EXR
+/// render's CPU samples then).
 fn append_le<T: Copy, const N: usize>(
     raw: &mut Vec<u8>,
     values: &[T],
