@@ -22,7 +22,8 @@ fn peak_rss(request: &Path, out: &Path) -> u64 {
     peak_rss_of("render", request, out)
 }
 
-/// [`peak_rss`] of `swatch <command> request -o out` (`render` or `sheet`).
+/// [`peak_rss`] of `swatch <command> request -o out` (`render` or `sheet`),
+/// or with `job` of `job::run` in a fresh process (nothing written).
 fn peak_rss_of(command: &str, request: &Path, out: &Path) -> u64 {
     let exe = std::env::current_exe().expect("the test binary");
     let output = Command::new(exe)
@@ -59,10 +60,31 @@ fn peak_rss_of_one_render() {
     else {
         panic!("{PEAK_OF} must be the command, request and output, a line each");
     };
-    println!(
-        "peak_rss={}",
+    let peak = if command == "job" {
+        job_peak_rss(Path::new(request), Path::new(out))
+    } else {
         wait4_peak_rss(command, Path::new(request), Path::new(out))
-    );
+    };
+    println!("peak_rss={peak}");
+}
+
+/// Peak RSS in bytes of this (fresh) process after `job::run` of `request`
+/// as `out`'s format: the service's job, which answers with the file's
+/// bytes in memory (the CLI streams an EXR into its file instead).
+fn job_peak_rss(request: &Path, out: &Path) -> u64 {
+    let body = std::fs::read(request).expect("request");
+    let scene = swatch::scene::parse(&body).expect("valid");
+    let ext = out.extension().and_then(|e| e.to_str()).expect("extension");
+    let format = Format::from_extension(ext).expect("format");
+    let encoding = scene.output.encoding(format).expect("encoding");
+    let rendered =
+        swatch::job::run(&scene, &encoding, &swatch::job::Options::default()).expect("renders");
+    std::hint::black_box(&rendered.bytes);
+    // SAFETY: plain syscall with a valid out-pointer; `usage` is zeroable POD.
+    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
+    assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) }, 0);
+    // Linux reports ru_maxrss in KiB.
+    usage.ru_maxrss as u64 * 1024
 }
 
 /// Peak RSS in bytes of `swatch <command> request -o out`, a child of this process.
@@ -128,7 +150,8 @@ fn the_estimate_covers_the_measured_peak_and_does_not_overstate_it() {
         let format = Format::from_extension(ext).expect("format");
         let encoding = scene.output.encoding(format).expect("encoding");
         let estimate = swatch::job::estimated_peak_bytes(&scene, &encoding);
-        let peak = peak_rss(&path, &dir.join(format!("{i}.{ext}")));
+        // The service's job (the file in memory), as the estimate is for it.
+        let peak = peak_rss_of("job", &path, &dir.join(format!("{i}.{ext}")));
         let mib = |b: u64| b as f64 / f64::from(1 << 20);
         println!(
             "{ext:<4} {extra:<70} {:>10.1} {:>10.1} {:>6.2}",
