@@ -63,6 +63,10 @@ pub struct Options<'a> {
     /// [`RenderOptions::workers`]); `None`: every worker. The bytes are the
     /// same whatever it is.
     pub workers: Option<NonZeroUsize>,
+    /// Shade every pixel in f64, never in f32 rows with a bound
+    /// ([`RenderOptions::monotone_codes`]): the same bytes, slower; for the
+    /// tests that hold the f32 rows to the f64 path.
+    pub f64_shading: bool,
 }
 
 /// The workers a job takes while `running` jobs (this one included) render
@@ -96,6 +100,8 @@ fn render_options<'a>(encoding: &Encoding, options: &Options<'a>) -> RenderOptio
         workers: options.workers,
         display_exposure: encoding.display_exposure(),
         display_view: encoding.display_view(),
+        monotone_codes: !options.f64_shading
+            && matches!(encoding, Encoding::Png(png) if png.codes_are_monotone()),
         ..RenderOptions::default()
     }
 }

@@ -642,6 +642,7 @@ async fn run_job(
             let options = job::Options {
                 cancel: Some(&cancel),
                 workers: Some(workers),
+                ..job::Options::default()
             };
             (work(&options), room, reserved)
         });

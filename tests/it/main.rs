@@ -12,6 +12,7 @@ mod boundaries;
 mod bytes;
 mod cli;
 mod defaults;
+mod exact_f32;
 mod docs;
 mod memory;
 mod reference;

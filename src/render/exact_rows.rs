@@ -1,0 +1,345 @@
+//! Rows shaded in f32 whose codes are those of the f64 rows, bit for bit.
+//!
+//! Where the caller's codes are a non-decreasing function of each of a
+//! pixel's r, g and b ([`RenderOptions::monotone_codes`]), a pixel whose
+//! f32 value `x` has the bound `b` ([`super::bounded`]) has the f64 value
+//! in `[x - b, x + b]` (per channel; alpha is exact, the geometry is f64
+//! in both), so where the codes of `max(x - b, 0)` and of `x + b` agree,
+//! they are the f64 pixel's codes too. The row is shaded in f32 on the
+//! widest f32 lanes (two f64 geometry packets per f32 vector on AVX2),
+//! coded at both ends of its bounds, and every pixel whose ends disagree,
+//! or whose bound is uncertain, is traced again in f64 and coded alone.
+//!
+//! [`RenderOptions::monotone_codes`]: super::RenderOptions::monotone_codes
+
+use std::cell::RefCell;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+
+use super::bounded::{Bounded, BoundedShader};
+use super::tracer::{sample_lanes, Seen, Tracer};
+use super::{cancelled, RenderOptions};
+use crate::lanes::{self, LaneKernel, Simd, Vector, VectorMask};
+use crate::scene::Scene;
+
+/// A scene's f32 shaders beside the f64 tracer that gives its geometry and
+/// redoes the pixels the f32 bound cannot decide.
+pub(super) struct ExactRows<'a> {
+    tracer: &'a Tracer<f64>,
+    object: BoundedShader,
+    floor: Option<BoundedShader>,
+    /// Pixels traced again in f64.
+    pub(super) recomputed: AtomicUsize,
+}
+
+/// A worker's buffers for one row.
+#[derive(Default)]
+struct Scratch {
+    values: Vec<[f64; 4]>,
+    bounds: Vec<f64>,
+    uncertain: Vec<bool>,
+    high: Vec<[f64; 4]>,
+}
+
+thread_local! {
+    static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
+}
+
+impl<'a> ExactRows<'a> {
+    /// The f32 rows of `scene`, or `None` where they do not apply: shadow
+    /// rays (f64 geometry per light), `powf` for every power, or a scene
+    /// that f32 cannot carry with a relative error.
+    pub(super) fn new(
+        scene: &Scene,
+        tracer: &'a Tracer<f64>,
+        options: &RenderOptions,
+    ) -> Option<Self> {
+        if !options.monotone_codes
+            || options.exact_powers
+            || tracer.object_shadows.is_some()
+            || tracer.floor_shadows.is_some()
+        {
+            return None;
+        }
+        let floor = match &scene.floor {
+            None => None,
+            Some(m) => Some(BoundedShader::new(m, scene.ambient, &scene.lights)?),
+        };
+        Some(ExactRows {
+            tracer,
+            object: BoundedShader::new(&scene.material, scene.ambient, &scene.lights)?,
+            floor,
+            recomputed: AtomicUsize::new(0),
+        })
+    }
+
+    /// Row `y` at fixed sampling (rays at `offsets`) coded by `consume`
+    /// into `out`: the codes `consume` gives the f64 row. `pixels` is the
+    /// caller's buffer of the row's width (its values are left unspecified).
+    pub(super) fn coded_row<O: Copy + Default + PartialEq>(
+        &self,
+        y: usize,
+        offsets: &[[f64; 2]],
+        cancel: Option<&AtomicBool>,
+        pixels: &mut [[f64; 4]],
+        consume: &impl Fn(&[[f64; 4]], &mut [O]),
+        out: &mut [O],
+    ) {
+        if cancelled(cancel).is_err() {
+            return;
+        }
+        let width = pixels.len();
+        let per_pixel = out.len() / width.max(1);
+        SCRATCH.with_borrow_mut(|scratch| {
+            let Scratch {
+                values,
+                bounds,
+                uncertain,
+                high,
+            } = scratch;
+            values.resize(width, [0.0; 4]);
+            bounds.resize(width, 0.0);
+            uncertain.resize(width, false);
+            high.resize(width, [0.0; 4]);
+            lanes::dispatch(
+                self.tracer.isa,
+                BoundedRow {
+                    rows: self,
+                    y: y as u32,
+                    offsets,
+                    values,
+                    bounds,
+                    uncertain,
+                },
+            );
+            for (((low, high), value), &bound) in
+                pixels.iter_mut().zip(high.iter_mut()).zip(values.iter()).zip(bounds.iter())
+            {
+                let [r, g, b, a] = *value;
+                *low = [
+                    (r - bound).max(0.0),
+                    (g - bound).max(0.0),
+                    (b - bound).max(0.0),
+                    a,
+                ];
+                *high = [r + bound, g + bound, b + bound, a];
+            }
+            consume(pixels, out);
+            let mut high_codes = vec![O::default(); out.len()];
+            consume(high, &mut high_codes);
+            let mut redo = Vec::new();
+            for (x, (low, high)) in out
+                .chunks_exact(per_pixel)
+                .zip(high_codes.chunks_exact(per_pixel))
+                .enumerate()
+            {
+                if uncertain[x] || low != high {
+                    redo.push(x as u32);
+                }
+            }
+            if redo.is_empty() {
+                return;
+            }
+            self.recomputed.fetch_add(redo.len(), Ordering::Relaxed);
+            lanes::dispatch(
+                self.tracer.isa,
+                RedoPixels {
+                    tracer: self.tracer,
+                    y: y as u32,
+                    offsets,
+                    xs: &redo,
+                    out: &mut high[..redo.len()],
+                },
+            );
+            for (&x, pixel) in redo.iter().zip(high.iter()) {
+                let x = x as usize;
+                consume(
+                    std::slice::from_ref(pixel),
+                    &mut out[x * per_pixel..(x + 1) * per_pixel],
+                );
+            }
+        });
+    }
+}
+
+/// The f32 shading of one row with each pixel's bound and uncertainty.
+struct BoundedRow<'a, 'b> {
+    rows: &'a ExactRows<'b>,
+    y: u32,
+    offsets: &'a [[f64; 2]],
+    values: &'a mut [[f64; 4]],
+    bounds: &'a mut [f64],
+    uncertain: &'a mut [bool],
+}
+
+/// Two packets of f64 lanes rounded into one f32 vector, per component.
+#[inline(always)]
+fn narrow3<V: Vector>(a: [V; 3], b: [V; 3]) -> [V::Single; 3] {
+    [
+        V::narrow_packets([a[0], b[0]]),
+        V::narrow_packets([a[1], b[1]]),
+        V::narrow_packets([a[2], b[2]]),
+    ]
+}
+
+/// Two packets' masks as one mask of f32 lanes.
+#[inline(always)]
+fn narrow_masks<V: Vector>(a: V::Mask, b: V::Mask) -> <V::Single as Simd>::Mask {
+    let (one, zero) = (V::splat(1.0), V::splat(0.0));
+    V::narrow_packets([V::select(a, one, zero), V::select(b, one, zero)])
+        .gt(<V::Single as Simd>::splat(0.5))
+}
+
+/// Packet `k` of an f32 mask.
+#[inline(always)]
+fn widen_mask<V: Vector>(m: <V::Single as Simd>::Mask, k: usize) -> V::Mask {
+    let s = <V::Single as Simd>::splat;
+    V::widen_packet(<V::Single as Simd>::select(m, s(1.0), s(0.0)), k).gt(V::splat(0.5))
+}
+
+impl BoundedRow<'_, '_> {
+    /// The two packets' rays shaded in f32: per packet, the samples (as
+    /// `Tracer::trace_lanes` makes them), their bounds (0 off the
+    /// surfaces: the background is exact) and uncertain lanes.
+    #[inline(always)]
+    fn shade<V: Vector>(&self, seen: [&Seen<V>; 2]) -> [([V; 4], V, V::Mask); 2] {
+        let tracer = self.rows.tracer;
+        let to_eye = narrow3(V::neg3(seen[0].d), V::neg3(seen[1].d));
+        let mut rgb = [<V::Single as Simd>::splat(0.0); 3];
+        let mut bound = <V::Single as Simd>::splat(0.0);
+        let on_object = narrow_masks::<V>(seen[0].on_object, seen[1].on_object);
+        let mut uncertain = <<V::Single as Simd>::Mask as VectorMask>::splat(false);
+        if on_object.any() {
+            let Bounded {
+                rgb: lit,
+                bound: b,
+                uncertain: u,
+            } = self.rows.object.shade_lanes(
+                on_object,
+                narrow3(seen[0].object.point, seen[1].object.point),
+                narrow3(seen[0].object.normal, seen[1].object.normal),
+                to_eye,
+            );
+            rgb = lit;
+            bound = b;
+            uncertain = u & on_object;
+        }
+        if let Some(shader) = &self.rows.floor {
+            let on_floor = narrow_masks::<V>(seen[0].on_floor, seen[1].on_floor);
+            if on_floor.any() {
+                let Bounded {
+                    rgb: lit,
+                    bound: b,
+                    uncertain: u,
+                } = shader.shade_lanes(
+                    on_floor,
+                    narrow3(seen[0].floor.point, seen[1].floor.point),
+                    narrow3(seen[0].floor.normal, seen[1].floor.normal),
+                    to_eye,
+                );
+                rgb = <V::Single as Simd>::select3(on_floor, lit, rgb);
+                bound = <V::Single as Simd>::select(on_floor, b, bound);
+                uncertain = uncertain | (u & on_floor);
+            }
+        }
+        let packet = |k: usize| {
+            let hit = seen[k].on_object | seen[k].on_floor;
+            let rgb = [
+                V::widen_packet(rgb[0], k),
+                V::widen_packet(rgb[1], k),
+                V::widen_packet(rgb[2], k),
+            ];
+            (
+                sample_lanes(hit, rgb, tracer.background_premultiplied),
+                V::select(hit, V::widen_packet(bound, k), V::splat(0.0)),
+                widen_mask::<V>(uncertain, k),
+            )
+        };
+        [packet(0), packet(1)]
+    }
+}
+
+impl LaneKernel for BoundedRow<'_, '_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        let tracer = self.rows.tracer;
+        let packets = V::PER_SINGLE;
+        let step = V::N * packets;
+        let inv = 1.0 / self.offsets.len() as f64;
+        let py = f64::from(self.y);
+        let width = self.values.len();
+        for x0 in (0..width).step_by(step) {
+            let mut acc = [[V::splat(0.0); 4]; 2];
+            let mut bound = [V::splat(0.0); 2];
+            let mut uncertain = [V::Mask::splat(false); 2];
+            // Packet k's pixel columns, as FixedRow forms them.
+            let column = |k: usize| V::from_fn(|i| f64::from((x0 + k * V::N + i) as u32));
+            let (x_a, x_b) = (column(0), column(packets - 1));
+            for &[ox, oy] in self.offsets {
+                let y = V::splat(py + oy);
+                let seen_a = tracer.hits_lanes(x_a + V::splat(ox), y);
+                let seen_b = if packets == 2 {
+                    tracer.hits_lanes(x_b + V::splat(ox), y)
+                } else {
+                    seen_a
+                };
+                let shaded = self.shade([&seen_a, &seen_b]);
+                for k in 0..packets {
+                    let (s, b, u) = shaded[k];
+                    acc[k] = [
+                        acc[k][0] + s[0],
+                        acc[k][1] + s[1],
+                        acc[k][2] + s[2],
+                        acc[k][3] + s[3],
+                    ];
+                    bound[k] = bound[k] + b;
+                    uncertain[k] = uncertain[k] | u;
+                }
+            }
+            let inv = V::splat(inv);
+            for k in 0..packets {
+                let start = x0 + k * V::N;
+                if start >= width {
+                    break;
+                }
+                let mean = [
+                    (acc[k][0] * inv).to_array(),
+                    (acc[k][1] * inv).to_array(),
+                    (acc[k][2] * inv).to_array(),
+                    (acc[k][3] * inv).to_array(),
+                ];
+                let b = (bound[k] * inv).to_array();
+                for i in 0..V::N.min(width - start) {
+                    let pixel = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
+                    self.values[start + i] = pixel;
+                    // The mean of the bounds, and the two means' own
+                    // roundings (a few 2^-53 of the larger).
+                    let largest = pixel[0].max(pixel[1]).max(pixel[2]);
+                    self.bounds[start + i] = b[i] * (1.0 + 1e-9) + largest * 1e-12;
+                    self.uncertain[start + i] = uncertain[k].lane(i);
+                }
+            }
+        }
+    }
+}
+
+/// Pixels `xs` of row `y` traced in f64, into `out` (one per pixel).
+struct RedoPixels<'a> {
+    tracer: &'a Tracer<f64>,
+    y: u32,
+    offsets: &'a [[f64; 2]],
+    xs: &'a [u32],
+    out: &'a mut [[f64; 4]],
+}
+
+impl LaneKernel for RedoPixels<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        for (&x, o) in self.xs.iter().zip(self.out.iter_mut()) {
+            *o = self.tracer.pixel_lanes::<V>(x, self.y, self.offsets);
+        }
+    }
+}
