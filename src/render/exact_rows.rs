@@ -111,8 +111,11 @@ impl<'a> ExactRows<'a> {
                     uncertain,
                 },
             );
-            for (((low, high), value), &bound) in
-                pixels.iter_mut().zip(high.iter_mut()).zip(values.iter()).zip(bounds.iter())
+            for (((low, high), value), &bound) in pixels
+                .iter_mut()
+                .zip(high.iter_mut())
+                .zip(values.iter())
+                .zip(bounds.iter())
             {
                 let [r, g, b, a] = *value;
                 *low = [
@@ -132,7 +135,10 @@ impl<'a> ExactRows<'a> {
                 .zip(high_codes.chunks_exact(per_pixel))
                 .enumerate()
             {
-                if uncertain[x] || low != high {
+                // Element by element: a slice comparison is a call to
+                // memcmp per pixel (5 % of a 512² render's samples).
+                let differ = low.iter().zip(high).fold(false, |d, (l, h)| d | (l != h));
+                if uncertain[x] || differ {
                     redo.push(x as u32);
                 }
             }
@@ -241,21 +247,42 @@ impl BoundedRow<'_, '_> {
                 uncertain = uncertain | (u & on_floor);
             }
         }
-        let packet = |k: usize| {
-            let hit = seen[k].on_object | seen[k].on_floor;
-            let rgb = [
-                V::widen_packet(rgb[0], k),
-                V::widen_packet(rgb[1], k),
-                V::widen_packet(rgb[2], k),
-            ];
-            (
-                sample_lanes(hit, rgb, tracer.background_premultiplied),
-                V::select(hit, V::widen_packet(bound, k), V::splat(0.0)),
-                widen_mask::<V>(uncertain, k),
-            )
-        };
-        [packet(0), packet(1)]
+        let bg = tracer.background_premultiplied;
+        [
+            packet::<V>(seen[0], rgb, bound, uncertain, 0, bg),
+            packet::<V>(seen[1], rgb, bound, uncertain, 1, bg),
+        ]
     }
+}
+
+/// Packet `k` of the f32 lanes as samples, bounds and uncertain lanes
+/// (no closure: see `crate::lanes`).
+#[inline(always)]
+fn packet<V: Vector>(
+    seen: &Seen<V>,
+    rgb: [V::Single; 3],
+    bound: V::Single,
+    uncertain: <V::Single as Simd>::Mask,
+    k: usize,
+    background_premultiplied: [f64; 4],
+) -> ([V; 4], V, V::Mask) {
+    let hit = seen.on_object | seen.on_floor;
+    let rgb = [
+        V::widen_packet(rgb[0], k),
+        V::widen_packet(rgb[1], k),
+        V::widen_packet(rgb[2], k),
+    ];
+    (
+        sample_lanes(hit, rgb, background_premultiplied),
+        V::select(hit, V::widen_packet(bound, k), V::splat(0.0)),
+        widen_mask::<V>(uncertain, k),
+    )
+}
+
+/// Pixel columns `x0 ..` as f64 lanes, as `FixedRow` forms them.
+#[inline(always)]
+fn columns<V: Vector>(x0: usize) -> V {
+    V::from_fn(|i| f64::from((x0 + i) as u32))
 }
 
 impl LaneKernel for BoundedRow<'_, '_> {
@@ -273,9 +300,7 @@ impl LaneKernel for BoundedRow<'_, '_> {
             let mut acc = [[V::splat(0.0); 4]; 2];
             let mut bound = [V::splat(0.0); 2];
             let mut uncertain = [V::Mask::splat(false); 2];
-            // Packet k's pixel columns, as FixedRow forms them.
-            let column = |k: usize| V::from_fn(|i| f64::from((x0 + k * V::N + i) as u32));
-            let (x_a, x_b) = (column(0), column(packets - 1));
+            let (x_a, x_b) = (columns::<V>(x0), columns::<V>(x0 + (packets - 1) * V::N));
             for &[ox, oy] in self.offsets {
                 let y = V::splat(py + oy);
                 let seen_a = tracer.hits_lanes(x_a + V::splat(ox), y);
@@ -336,10 +361,15 @@ struct RedoPixels<'a> {
 impl LaneKernel for RedoPixels<'_> {
     type Output = ();
 
+    /// `V::N` pixels at a time, a pixel per lane, each lane's rays summed
+    /// in pattern order: lane `i` is what `FixedRow` gives pixel `xs[i]`,
+    /// bit for bit (lanes are independent).
     #[inline(always)]
     fn run<V: Vector>(self) {
-        for (&x, o) in self.xs.iter().zip(self.out.iter_mut()) {
-            *o = self.tracer.pixel_lanes::<V>(x, self.y, self.offsets);
+        for (xs, out) in self.xs.chunks(V::N).zip(self.out.chunks_mut(V::N)) {
+            // Spare lanes repeat the last pixel.
+            let x = V::from_fn(|i| f64::from(xs[i.min(xs.len() - 1)]));
+            self.tracer.pixel_means(x, self.y, self.offsets, out);
         }
     }
 }

@@ -76,7 +76,8 @@ pub struct RenderOptions<'a> {
     /// view's PNG codes. Rows at fixed sampling are then shaded in f32 with
     /// an error bound, and only pixels whose bound could change a code are
     /// traced again in f64: the same codes as f64 rows (`exact_rows.rs`).
-    /// False: f64 rows (the job's switch for the f64 path). Set by the job.
+    /// False (the default): f64 rows. Set by the job where
+    /// `job::Options::f32_bounded` asks for it.
     pub monotone_codes: bool,
 }
 

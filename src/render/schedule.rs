@@ -8,8 +8,8 @@ use std::sync::{Mutex, PoisonError};
 
 use rayon::prelude::*;
 
-use super::shading::Real;
 use super::exact_rows::ExactRows;
+use super::shading::Real;
 use super::tracer::Tracer;
 use super::{cancelled, layers, sample_pattern, Cancelled, RenderOptions, ShadingPrecision};
 use crate::film::{Film, LayerFilm, LayerPixel};

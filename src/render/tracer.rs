@@ -339,30 +339,47 @@ impl<T: Real> LaneKernel for FixedRow<'_, T> {
 
     #[inline(always)]
     fn run<V: Vector>(self) {
-        let inv = 1.0 / self.offsets.len() as f64;
-        let py = f64::from(self.y);
         for (x0, out) in (0u32..).step_by(V::N).zip(self.row.chunks_mut(V::N)) {
             let x = V::from_fn(|i| f64::from(x0 + i as u32));
-            let mut acc = [V::splat(0.0); 4];
-            for &[ox, oy] in self.offsets {
-                let s = self.tracer.trace_lanes(x + V::splat(ox), V::splat(py + oy));
-                acc = [
-                    acc[0] + s.rgba[0],
-                    acc[1] + s.rgba[1],
-                    acc[2] + s.rgba[2],
-                    acc[3] + s.rgba[3],
-                ];
-            }
-            let inv = V::splat(inv);
-            let mean = [
-                (acc[0] * inv).to_array(),
-                (acc[1] * inv).to_array(),
-                (acc[2] * inv).to_array(),
-                (acc[3] * inv).to_array(),
+            self.tracer.pixel_means(x, self.y, self.offsets, out);
+        }
+    }
+}
+
+impl<T: Real> Tracer<T> {
+    /// The pixels at columns `x` (a pixel per lane) of row `y`: the mean of
+    /// their rays at `offsets`, summed in pattern order, into `out` (at
+    /// most `V::N` pixels). Lanes are independent, so a pixel's value does
+    /// not depend on its neighbours in `x`: what lets a pixel be traced
+    /// again alone (`exact_rows.rs`) with the bits of its row.
+    #[inline(always)]
+    pub(super) fn pixel_means<V: Vector>(
+        &self,
+        x: V,
+        y: u32,
+        offsets: &[[f64; 2]],
+        out: &mut [[f64; 4]],
+    ) {
+        let py = f64::from(y);
+        let mut acc = [V::splat(0.0); 4];
+        for &[ox, oy] in offsets {
+            let s = self.trace_lanes(x + V::splat(ox), V::splat(py + oy));
+            acc = [
+                acc[0] + s.rgba[0],
+                acc[1] + s.rgba[1],
+                acc[2] + s.rgba[2],
+                acc[3] + s.rgba[3],
             ];
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
-            }
+        }
+        let inv = V::splat(1.0 / offsets.len() as f64);
+        let mean = [
+            (acc[0] * inv).to_array(),
+            (acc[1] * inv).to_array(),
+            (acc[2] * inv).to_array(),
+            (acc[3] * inv).to_array(),
+        ];
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
         }
     }
 }

@@ -1,9 +1,8 @@
 //! PNG rows shaded in f32 with an error bound carry the f64 path's bytes
 //! (`src/render/exact_rows.rs`): random requests over every shape, floors,
 //! shadows, spaces, 8 and 16 bits, exposures, views, sampling and light
-//! kinds, each rendered twice (the job's default and with
-//! `job::Options::f64_shading`, which shades every pixel in f64) and
-//! compared byte for byte.
+//! kinds, each rendered twice (the job's default, every pixel in f64, and
+//! with `job::Options::f32_bounded`) and compared byte for byte.
 
 use serde_json::{json, Value};
 use swatch::encode::Format;
@@ -34,7 +33,11 @@ impl Rng {
         self.unit() < p
     }
     fn colour(&mut self, hi: f64) -> Value {
-        json!([self.range(0.0, hi), self.range(0.0, hi), self.range(0.0, hi)])
+        json!([
+            self.range(0.0, hi),
+            self.range(0.0, hi),
+            self.range(0.0, hi)
+        ])
     }
     fn vector(&mut self, r: f64) -> Value {
         json!([self.range(-r, r), self.range(-r, r), self.range(-r, r)])
@@ -52,7 +55,11 @@ fn light(rng: &mut Rng) -> Value {
     let scale = *rng.pick(&[0.2, 1.0, 4.0, 50.0, 1e4]);
     let attenuation = match rng.next() % 4 {
         0 => json!([1, 0, 0]),
-        1 => json!([rng.range(0.0, 2.0), rng.range(0.0, 1.0), rng.range(0.0, 0.5)]),
+        1 => json!([
+            rng.range(0.0, 2.0),
+            rng.range(0.0, 1.0),
+            rng.range(0.0, 0.5)
+        ]),
         2 => json!([1e-6, 0, rng.range(0.01, 1.0)]),
         _ => json!([0.2, 0.3, 0.1]),
     };
@@ -132,9 +139,9 @@ fn f32_rows_give_the_f64_bytes_for_random_requests() {
             continue;
         };
         let encoding = scene.output.encoding(Format::Png).expect("png");
-        let run = |f64_shading| {
+        let run = |f32_bounded| {
             let options = swatch::job::Options {
-                f64_shading,
+                f32_bounded,
                 ..Default::default()
             };
             swatch::job::run(&scene, &encoding, &options)
