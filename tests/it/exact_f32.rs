@@ -128,11 +128,14 @@ fn request(rng: &mut Rng) -> Value {
     body
 }
 
-/// 2,000 random requests: the default job's PNG bytes are the f64 path's.
+/// 2,000 random requests: the f32 rows give the default (f64) job's PNG bytes.
 #[test]
 fn f32_rows_give_the_f64_bytes_for_random_requests() {
     let mut rng = Rng(0x5EED_F32E_0000_0001);
     let (mut compared, mut differing) = (0, Vec::new());
+    // Requests whose rows the f32 path took, their pixels and the pixels
+    // it traced again in f64: the comparison is not of two f64 renders.
+    let (mut engaged, mut pixels, mut redone) = (0, 0, 0);
     while compared < 2000 {
         let body = request(&mut rng);
         let Ok(scene) = swatch::scene::parse(body.to_string().as_bytes()) else {
@@ -152,7 +155,34 @@ fn f32_rows_give_the_f64_bytes_for_random_requests() {
             differing.push(body);
         }
         compared += 1;
+        if let swatch::encode::Encoding::Png(png) = &encoding {
+            let options = swatch::render::RenderOptions {
+                monotone_codes: png.codes_are_monotone(),
+                ..Default::default()
+            };
+            let per_row = scene.width as usize * swatch::encode::png::bytes_per_pixel(png);
+            let counted = swatch::render::render_rows_counted(
+                &scene,
+                &options,
+                per_row,
+                |row, out: &mut [u8]| swatch::encode::png::quantise_rows(row, png, out),
+                |_| {},
+            );
+            if let Ok(Some(n)) = counted {
+                engaged += 1;
+                pixels += scene.width as usize * scene.height as usize;
+                redone += n;
+            }
+        }
     }
+    eprintln!(
+        "{compared} requests, {engaged} of them shaded in f32 rows, {:.3} % of their pixels traced again",
+        100.0 * redone as f64 / pixels.max(1) as f64
+    );
+    assert!(
+        engaged * 2 >= compared,
+        "only {engaged} of {compared} requests took the f32 rows"
+    );
     assert!(
         differing.is_empty(),
         "{} of {compared} requests differ, the first: {}",
