@@ -352,6 +352,28 @@ impl LaneKernel for PbrNeutralRow<'_> {
     }
 }
 
+/// `use_values` of the row `pixels` through PBR Neutral into the space's
+/// primaries on vector lanes ([`PbrNeutralRow`]: zeros where alpha is 0 or
+/// NaN), in a buffer each thread keeps.
+fn pbr_neutral_row(coder: &Coder, pixels: &[[f64; 4]], use_values: impl FnOnce(&[[f64; 4]])) {
+    thread_local! {
+        static SHOWN: std::cell::RefCell<Vec<[f64; 4]>> = const { std::cell::RefCell::new(Vec::new()) };
+    }
+    SHOWN.with_borrow_mut(|shown| {
+        shown.resize(pixels.len(), [0.0; 4]);
+        lanes::dispatch(
+            Isa::detect(),
+            PbrNeutralRow {
+                pixels,
+                scale: coder.scale,
+                matrix: coder.matrix.as_ref(),
+                out: shown,
+            },
+        );
+        use_values(shown);
+    });
+}
+
 /// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
 /// code, two (big-endian) per 16-bit code.
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
@@ -368,21 +390,7 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
         let Some(opaque) = scan_alpha(pixels, out) else {
             return;
         };
-        // The row's view values, in a buffer each thread keeps.
-        thread_local! {
-            static SHOWN: std::cell::RefCell<Vec<[f64; 4]>> = const { std::cell::RefCell::new(Vec::new()) };
-        }
-        SHOWN.with_borrow_mut(|shown| {
-            shown.resize(pixels.len(), [0.0; 4]);
-            lanes::dispatch(
-                Isa::detect(),
-                PbrNeutralRow {
-                    pixels,
-                    scale,
-                    matrix: coder.matrix.as_ref(),
-                    out: shown,
-                },
-            );
+        pbr_neutral_row(&coder, pixels, |shown| {
             eight.codes(shown.as_flattened(), &mut out[..pixels.len() * 4]);
         });
         if !opaque {
@@ -394,6 +402,29 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
                 }
             }
         }
+    } else if coder.transform == Transform::PbrNeutral {
+        // 16-bit PBR Neutral: opaque finite pixels (a render's, but for its
+        // edges) through the view and into the space on lanes, as at 8
+        // bits, then each value through the quantiser (PQ's scale first, as
+        // `Coder::neutral_in_space` takes it); any other pixel one by one,
+        // where the scalar view's handling of NaN and infinities holds.
+        pbr_neutral_row(&coder, pixels, |shown| {
+            for ((o, v), &pixel) in out.chunks_exact_mut(8).zip(shown).zip(pixels) {
+                let codes = if pixel[3] == 1.0 && pixel.iter().all(|c| c.is_finite()) {
+                    let mut rgb = [v[0], v[1], v[2]];
+                    if coder.pq {
+                        rgb = rgb.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
+                    }
+                    let [r, g, b] = rgb.map(|v| q.code(v));
+                    [r, g, b, q.max() as u16]
+                } else {
+                    coder.view_codes(pixel)
+                };
+                for (slot, code) in o.chunks_exact_mut(2).zip(codes) {
+                    slot.copy_from_slice(&code.to_be_bytes());
+                }
+            }
+        });
     } else if coder.transform != Transform::Standard && options.depth() == Bits::Eight {
         // A view couples the channels: each pixel through it, one by one;
         // a run of equal pixels (a background, an unlit side's ambient)
