@@ -15,6 +15,14 @@
 //! codes), both a row at a time over every pixel; "scalar" is the transform
 //! one pixel at a time (its definition). All three time render plus codes
 //! (no deflate), so they compare with each other.
+//!
+//! The "job" variants time the service's own PNG path instead (`job::run`:
+//! rows rendered and coded as they come, deflated), once with its default
+//! f64 rows and once with f32 rows held to an error bound and traced again
+//! in f64 where the bound could change a code (`job::Options::f32_bounded`).
+//! The second's bytes are checked equal to the first's, so its codes and
+//! errors are the f64 rows': the point sits on the f64 accuracy line, and
+//! only its time can differ.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -73,6 +81,10 @@ struct Variant {
     encoder: Encoder,
     /// Shadows on (contract 6.1): compared with a reference with shadows.
     shadows: bool,
+    /// Through `job::run` to PNG bytes, with f32 rows held to a bound
+    /// (`Some(true)`) or the default f64 rows (`Some(false)`); `None`: the
+    /// film rendered whole, then coded by `encoder`.
+    job: Option<bool>,
 }
 
 fn variants() -> Vec<Variant> {
@@ -83,6 +95,7 @@ fn variants() -> Vec<Variant> {
         exact_powers,
         encoder,
         shadows: false,
+        job: None,
     };
     let shadowed = |name, samples| Variant {
         name,
@@ -91,6 +104,16 @@ fn variants() -> Vec<Variant> {
         exact_powers: false,
         encoder: Encoder::Exact,
         shadows: true,
+        job: None,
+    };
+    let job = |name, samples, f32_bounded| Variant {
+        name,
+        samples,
+        precision: ShadingPrecision::Double,
+        exact_powers: false,
+        encoder: Encoder::Exact,
+        shadows: false,
+        job: Some(f32_bounded),
     };
     use Encoder::*;
     use ShadingPrecision::*;
@@ -120,6 +143,10 @@ fn variants() -> Vec<Variant> {
         ),
         v("1 spp f32", Samples::Fixed(1), Single, false, Exact),
         v("16 spp f32", Samples::Fixed(16), Single, false, Exact),
+        job("1 spp job f64 rows", Samples::Fixed(1), false),
+        job("1 spp job f32 rows, bound", Samples::Fixed(1), true),
+        job("16 spp job f64 rows", Samples::Fixed(16), false),
+        job("16 spp job f32 rows, bound", Samples::Fixed(16), true),
         v("1 spp exact powf", Samples::Fixed(1), Double, true, Exact),
         v(
             "1 spp palette u8 LUT",
@@ -270,6 +297,27 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
     }
 }
 
+/// A PNG answer at 8 bits in sRGB with no exposure and the standard view:
+/// what `encode_codes` codes.
+fn png_8bit_srgb() -> swatch::encode::Encoding {
+    swatch::encode::Encoding::Png(PngOptions {
+        exposure: 0.0,
+        bits: swatch::encode::Bits::Eight,
+        space: swatch::encode::PngSpace::Srgb,
+        ..PngOptions::default()
+    })
+}
+
+/// The samples of an 8-bit PNG, read back by the png crate.
+fn decode_png_codes(bytes: &[u8]) -> anyhow::Result<Vec<u16>> {
+    let decoder = png::Decoder::new(std::io::Cursor::new(bytes));
+    let mut reader = decoder.read_info()?;
+    let mut buf = vec![0; reader.output_buffer_size().context("png size")?];
+    let frame = reader.next_frame(&mut buf)?;
+    anyhow::ensure!(frame.bit_depth == png::BitDepth::Eight, "8-bit PNG");
+    Ok(buf[..frame.buffer_size()].iter().map(|&b| u16::from(b)).collect())
+}
+
 fn median_time(mut f: impl FnMut()) -> Duration {
     f();
     let mut times: Vec<Duration> = (0..9)
@@ -373,22 +421,53 @@ fn main() -> anyhow::Result<()> {
                 ..RenderOptions::default()
             };
             let film = render_with(&scene, &options)?;
-            let codes = encode_codes(&film, v.encoder);
-            let time = median_time(|| {
-                if let Ok(f) = render_with(&scene, &options) {
-                    std::hint::black_box(encode_codes(&f, v.encoder));
-                    if matches!(v.encoder, Encoder::Exact) {
-                        // The real pipeline also deflates the codes.
-                        let _ = swatch::encode::encode(
-                            &f,
-                            &scene
-                                .output
-                                .encoding(swatch::encode::Format::Png)
-                                .expect("srgb"),
-                        );
-                    }
+            let (codes, time) = match v.job {
+                None => {
+                    let codes = encode_codes(&film, v.encoder);
+                    let time = median_time(|| {
+                        if let Ok(f) = render_with(&scene, &options) {
+                            std::hint::black_box(encode_codes(&f, v.encoder));
+                            if matches!(v.encoder, Encoder::Exact) {
+                                // The real pipeline also deflates the codes.
+                                let _ = swatch::encode::encode(
+                                    &f,
+                                    &scene
+                                        .output
+                                        .encoding(swatch::encode::Format::Png)
+                                        .expect("srgb"),
+                                );
+                            }
+                        }
+                    });
+                    (codes, time)
                 }
-            });
+                Some(f32_bounded) => {
+                    let encoding = png_8bit_srgb();
+                    let run = |f32_bounded| {
+                        let options = swatch::job::Options {
+                            f32_bounded,
+                            ..Default::default()
+                        };
+                        swatch::job::run(&scene, &encoding, &options).map(|r| r.bytes)
+                    };
+                    let bytes = run(f32_bounded)?;
+                    anyhow::ensure!(
+                        bytes == run(false)?,
+                        "{name} {}: the f32 rows' bytes are not the f64 rows'",
+                        v.name
+                    );
+                    let codes = decode_png_codes(&bytes)?;
+                    anyhow::ensure!(
+                        codes == encode_codes(&film, Encoder::Exact),
+                        "{name} {}: the job's codes are not the film's",
+                        v.name
+                    );
+                    let time = median_time(|| {
+                        std::hint::black_box(run(f32_bounded).ok());
+                    });
+                    (codes, time)
+                }
+            };
             let (max_abs, mean_abs) = errors(&film, reference);
             rows.push(Row {
                 scene: name.clone(),
