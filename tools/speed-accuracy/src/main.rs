@@ -315,7 +315,10 @@ fn decode_png_codes(bytes: &[u8]) -> anyhow::Result<Vec<u16>> {
     let mut buf = vec![0; reader.output_buffer_size().context("png size")?];
     let frame = reader.next_frame(&mut buf)?;
     anyhow::ensure!(frame.bit_depth == png::BitDepth::Eight, "8-bit PNG");
-    Ok(buf[..frame.buffer_size()].iter().map(|&b| u16::from(b)).collect())
+    Ok(buf[..frame.buffer_size()]
+        .iter()
+        .map(|&b| u16::from(b))
+        .collect())
 }
 
 fn median_time(mut f: impl FnMut()) -> Duration {
