@@ -54,10 +54,20 @@ impl Coder {
         if let Some(m) = &self.matrix {
             c = spaces::apply(m, c);
         }
+        self.pq_scaled(c)
+    }
+
+    /// A colour in the space's primaries as the quantiser takes it: for PQ,
+    /// cd/m² (scene 1.0 at 203), then the curve's input L / 10000 (clamped
+    /// to [0, 1] by the quantiser), in colour-science's order: multiplied,
+    /// then divided, the rounding every PQ code is defined with.
+    #[inline]
+    fn pq_scaled(&self, c: [f64; 3]) -> [f64; 3] {
         if self.pq {
-            c = c.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
+            c.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS)
+        } else {
+            c
         }
-        c
     }
 
     /// A premultiplied pixel's straight colour times `2^exposure`, what a
@@ -223,13 +233,7 @@ impl Coder {
         } else {
             [r / a * self.scale, g / a * self.scale, b / a * self.scale]
         };
-        let mut rgb = spaces::apply(m, straight);
-        if self.pq {
-            // cd/m², then the PQ input L / 10000 (clamped to [0, 1] by the
-            // quantiser: 0 to 10000 cd/m²), in colour-science's order.
-            rgb = rgb.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
-        }
-        Some(rgb)
+        Some(self.pq_scaled(spaces::apply(m, straight)))
     }
 }
 
@@ -411,11 +415,7 @@ pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) 
         pbr_neutral_row(&coder, pixels, |shown| {
             for ((o, v), &pixel) in out.chunks_exact_mut(8).zip(shown).zip(pixels) {
                 let codes = if pixel[3] == 1.0 && pixel.iter().all(|c| c.is_finite()) {
-                    let mut rgb = [v[0], v[1], v[2]];
-                    if coder.pq {
-                        rgb = rgb.map(|v| v * HDR_REFERENCE_WHITE_NITS / PQ_PEAK_NITS);
-                    }
-                    let [r, g, b] = rgb.map(|v| q.code(v));
+                    let [r, g, b] = coder.pq_scaled([v[0], v[1], v[2]]).map(|v| q.code(v));
                     [r, g, b, q.max() as u16]
                 } else {
                     coder.view_codes(pixel)
