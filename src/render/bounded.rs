@@ -23,9 +23,11 @@
 //!
 //! Per point or spot light at `P` (rounded: `u` per component):
 //!
-//! - `w = P - p`: `|dw_c| <= u |P_c| + u |p_c| + u |w_c|`, so in the
-//!   2-norm `|dw| <= u (|P| + |p|_1 + |w|) = u (M + d)` with
-//!   `M = |P| + |p|_1 >= d` (`k = M / d` below).
+//! - `w = P - p`: `|dw_c| <= |P~_c - P_c| + u |p_c| + u |w_c|`, so in the
+//!   2-norm `|dw| <= |P~ - P| + u (|p|_1 + |w|) = u (M + d)` with
+//!   `M = |P~ - P| / u + |p|_1` (`k = M / d` below). The light's own
+//!   rounding `|P~ - P| <= u |P|` is known when the shader is made (0 where
+//!   f32 holds the position).
 //! - `d = |w|`: `||w~| - |w|| <= |dw|`, and the dot product of three
 //!   squares and a square root add `2.5 u` relative, so
 //!   `rel(d) <= 1.01 u k + 3.5 u`.
@@ -33,31 +35,52 @@
 //!   `w`'s (the chord of two unit vectors is at most their angle, and
 //!   `sin(angle) <= |dw| / d`); the length of `w~ / d~` is within `6.5 u`
 //!   of 1 (`rel(d)`'s roundings and up to three more for `1 / d`, below),
-//!   and the products round `u` per component:
-//!   `|dL| <= dL := 1.01 u k + 8.5 u` (first order, `dL < 10^-3` held).
-//! - `N.L`: `|N| = 1` with `|dN| <= u`, and three products and two sums
-//!   add `gamma(3) sum_c |N_c L_c| <= 3.01 u |N| |L|` (Cauchy-Schwarz):
-//!   `|d(N.L)| <= dNL := dL + 4.1 u`. Diffuse `kd Is max(N.L, 0)` thus has
-//!   the absolute error `kd Is dNL` (times the attenuations); `max(., 0)` is
+//!   and the products round `u` per component (first order, `dL < 10^-3`
+//!   held).
+//! - The length and the direction: `d~` is the norm of `w~` itself, so
+//!   `L~` is the direction of `w~` scaled by `1 + lambda`,
+//!   `|lambda| <= 6.5 u` (no attenuation: fewer), plus `u` per component:
+//!   `L~ = (1 + lambda) L + a` with `|a| <= dLa := 1.01 u k + 2.1 u`. A scale
+//!   is a relative error of everything linear in `L` (`N.L`, `R`, `V.R`,
+//!   `cos(phi)`), which matters where those are small: the bound carries
+//!   `lambda` relative and the rest absolute; `dL := 1.01 u k + 8.5 u`
+//!   bounds the whole (the scale is at most `5.5 u` there), and is what
+//!   the decisions below use.
+//! - `N.L` (as `(N.w) / d`, the same scale): `|N| = 1` with `|dN| <= u`,
+//!   and three products and two sums add
+//!   `gamma(3) sum_c |N_c w_c| <= 3.01 u |N| |w|` (Cauchy-Schwarz), so
+//!   `N.L~ = (1 + lambda) (N.L + alpha)` with
+//!   `|alpha| <= dNLa := dLa + 4.1 u`, and `dNL := dL + 4.1 u` bounds the
+//!   whole error. Diffuse `kd Is max(N.L, 0)` thus has the error
+//!   `kd Is (dNLa + lambda N.L)` (times the attenuations); `max(., 0)` is
 //!   continuous, but the f64 kernel adds no specular where `N.L <= 0`, so a
 //!   lane with `|N.L| <= 2 dNL` is uncertain (twice: the f64 value itself
 //!   may be on either side of a point where the f32 one is barely past).
 //! - Radial `1 / (a0 + a1 d + a2 d^2)`: every term `>= 0`, so its relative
-//!   error is at most `2 rel(d) + 6 u` (the coefficients' rounding, three
-//!   products, two sums, the division).
-//! - Spot `cos(phi) = -L.A` (`A` the unit axis): `dcos := dL + 5 u`;
+//!   error is at most `s rel(d) + 9 u`, where
+//!   `s = (a1 d + 2 a2 d^2) / (a0 + a1 d + a2 d^2) <= 2` is the
+//!   polynomial's sensitivity to `d` (computed per lane, rounded up by 1 %),
+//!   and `9 u` the coefficients' rounding, three products, two sums and the
+//!   division (`1 / (d den)` times `d`).
+//! - Spot `cos(phi) = -L.A` (`A` the unit axis): relative `lambda`, and
+//!   absolute `dcosa := dLa + 5 u` (`dcos := dL + 5 u` in all);
 //!   `|cos - cos_cutoff| <= 2 dcos + u` is uncertain (the cone's edge is a
-//!   step). `cos^e` has relative error `e dcos / cos` from its input
-//!   (`(1 + x)^e - 1 <= 1.006 e x` for `e x <= 0.01`; a lane past that is
-//!   uncertain) plus the power's own (below).
-//! - Specular, `R = 2 (N.L) N - L`: `|dR| <= 2 dNL + 2 |dN| + dL + 3 u`
-//!   (the product and the difference round `u |2 (N.L) N_c| + u |R_c|` per
-//!   component), and `V.R` adds `|dV| <= u` and `3.01 u |R|`:
-//!   `dVR := 2 dNL + dL + 9.2 u`. The
-//!   f64 kernel adds `(V.R)^ns` only where `V.R > 0` and `V.R` is not below
-//!   the power's negligible cutoff: a lane within `2 dVR + u` of either is
-//!   uncertain (for `ns = 0` the first is a step from 0 to `ks Is`).
-//!   `(V.R)^ns` has relative error `1.006 ns dVR / V.R` from its input.
+//!   step). `cos^e` has relative error `e (dcosa / cos + lambda)` from its
+//!   input (`(1 + x)^e - 1 <= 1.006 e x` for `e x <= 0.01`; a lane past that
+//!   is uncertain) plus the power's own (below).
+//! - Specular, `R = 2 (N.L) N - L`: the same scale `1 + lambda` (to one
+//!   more rounding of `N.L`), and absolutely `2 (alpha + u N.L) N`,
+//!   `2 (N.L) dN`, `a`, and the product and the difference,
+//!   `u |2 (N.L) N_c| + u |R_c|` per component (`3 u`); `V.R` adds
+//!   `|dV| <= u` and `3.01 u |R|`, and the parts along `N` count `V.N`
+//!   times: `V.R~ = (1 + lambda) V.R + beta`,
+//!   `|beta| <= dVRa := (2 dNLa + 2 u) |V.N| + dLa + 9.2 u` (`|V.N|`
+//!   computed per lane and rounded up by `5.1 u`), and in all
+//!   `dVR := 2 dNL + dL + 9.2 u` (which is larger). The f64 kernel adds
+//!   `(V.R)^ns` only where `V.R > 0` and `V.R` is not below the power's
+//!   negligible cutoff: a lane within `2 dVR + u` of either is uncertain
+//!   (for `ns = 0` the first is a step from 0 to `ks Is`). `(V.R)^ns` has
+//!   relative error `1.006 ns (dVRa / V.R + lambda)` from its input.
 //! - A power's own relative error: binary exponentiation of a whole `n`
 //!   multiplies `n - 1` roundings together (squaring `x^(2^k)` doubles the
 //!   error it has and adds one), so `gamma(n - 1) = (n - 1) u / (1 - (n - 1) u)`;
@@ -69,7 +92,7 @@
 //! Per light `i`, with `F` its attenuations' product, `D` and `S` the
 //! largest channel of `kd Is` and `ks Is`:
 //!
-//! `e_i = F (D dNL + (D N.L + S H) (rel(F) + 5 u) + S H rel(H)) + 2^-100 (D + S) F`,
+//! `e_i = F (D dNLa + D N.L lambda + (D N.L + S H) (rel(F) + 5 u) + S H rel(H)) + 2^-100 (D + S) F`,
 //!
 //! the last term covering results below f32's normal range (a power that
 //! reaches 2^-64 of its light's scale, or less). The bound is
@@ -78,8 +101,9 @@
 //! these) and the bound's own rounding inside the factor 1.001. A lane
 //! whose colour or bound is not finite is uncertain.
 //!
-//! Directional lights have `dL = 2 u` (their direction rounded) and no
-//! radial term. The derivation is first order where stated: each first-order
+//! Directional lights have `dL = dLa = 2 u` (their direction rounded),
+//! `lambda = 0` and no radial term. The derivation is first order where
+//! stated: each first-order
 //! quantity is held below 0.01 (or the lane is uncertain), which is what
 //! the factors 1.006 and 1.01 cover.
 
@@ -180,10 +204,12 @@ fn powi<S: Simd<Scalar = f32>>(x: S, n: i32) -> S {
 
 #[derive(Clone, Copy, Debug)]
 enum Emitter {
-    /// A point or spot light at `position`, `norm` at least its length.
+    /// A point or spot light at `position`, `norm` at least its length,
+    /// `error` at least `|position - P| / u` for the scene's f64 `P`.
     Positioned {
         position: [f32; 3],
         norm: f32,
+        error: f32,
         spot: Option<Spot>,
     },
     Directional {
@@ -250,6 +276,13 @@ fn single(x: f64) -> Option<f32> {
     (y.is_finite() && (y == 0.0 || y.abs() >= f32::MIN_POSITIVE)).then_some(y)
 }
 
+/// `|v~ - v| / u` for `v` rounded to f32 per component, rounded up: the
+/// 2-norm of what the rounding moved it by (0 where f32 holds `v`).
+fn rounding_error(v: glam::DVec3) -> Option<f32> {
+    let rounded = glam::DVec3::from_array(single3(v.to_array())?.map(f64::from));
+    Some(((rounded - v).length() / f64::from(U) * 1.000_001) as f32)
+}
+
 fn single3(v: [f64; 3]) -> Option<[f32; 3]> {
     Some([single(v[0])?, single(v[1])?, single(v[2])?])
 }
@@ -281,6 +314,7 @@ impl BoundedShader {
                     Emitter::Positioned {
                         position: single3(position.to_array())?,
                         norm: (position.length() * 1.000_001) as f32,
+                        error: rounding_error(position)?,
                         spot: None,
                     },
                     Some(attenuation),
@@ -296,6 +330,7 @@ impl BoundedShader {
                     Emitter::Positioned {
                         position: single3(position.to_array())?,
                         norm: (position.length() * 1.000_001) as f32,
+                        error: rounding_error(position)?,
                         spot: Some({
                             let exponent = Exponent::of(exponent)?;
                             let cos_cutoff = cos_cutoff as f32;
@@ -358,67 +393,100 @@ impl BoundedShader {
         // |p|_1, for the error of w = P - p (the 1e-30: p's components
         // below f32's normal range, rounded absolutely).
         let point_norm = abs::<S>(point[0]) + abs::<S>(point[1]) + abs::<S>(point[2]) + s(1e-30);
+        // |V.N| rounded up (three products, two sums and the inputs'
+        // roundings: 5.1 u), at most 1: what the errors along N count for
+        // in V.R.
+        let v_dot_n = abs::<S>(S::dot(to_eye, normal)) + s(5.1 * U);
+        let v_dot_n = S::select(v_dot_n.lt(one), v_dot_n, one);
         for term in &self.terms {
-            let (to_light, n_dot_l, d_l, radial, rel_radial, lit) = match term.emitter {
-                Emitter::Positioned { position, norm, .. } => {
-                    let w = S::sub3(S::splat3(position), point);
-                    let n_dot_w = S::dot(normal, w);
-                    let m = s(norm) + point_norm;
-                    // A light clearly behind every lane is skipped before its
-                    // square root, as the f64 kernel skips it. "Clearly": a
-                    // lane is near its edge below |N.w| = 2 dNL d = 2.02 u M
-                    // + 29 u d <= 31.1 u M (d <= M), so
-                    // 48 u M leaves every near lane to the test below.
-                    if !(active & n_dot_w.gt(-(m * s(48.0 * U)))).any() {
-                        continue;
-                    }
-                    let d = S::dot(w, w).sqrt();
-                    // One division, as the f64 kernel: q = 1 / (d den),
-                    // 1 / d = q den and the radial factor q d = 1 / den
-                    // (2 and 3 more roundings than a division each).
-                    let (inv_d, radial, rel_radial, k) = match term.attenuation {
-                        None => {
-                            let inv_d = one / d;
-                            (inv_d, one, zero, m * inv_d)
+            let (to_light, n_dot_l, d_l, d_l_abs, lambda, radial, rel_radial, lit) =
+                match term.emitter {
+                    Emitter::Positioned {
+                        position,
+                        norm,
+                        error,
+                        ..
+                    } => {
+                        let w = S::sub3(S::splat3(position), point);
+                        let n_dot_w = S::dot(normal, w);
+                        // M for the skip below (>= d), and for the errors.
+                        let m = s(norm) + point_norm;
+                        let m_error = s(error) + point_norm;
+                        // A light clearly behind every lane is skipped before its
+                        // square root, as the f64 kernel skips it. "Clearly": a
+                        // lane is near its edge below |N.w| = 2 dNL d = 2.02 u M
+                        // + 29 u d <= 31.1 u M (d <= M), so
+                        // 48 u M leaves every near lane to the test below.
+                        if !(active & n_dot_w.gt(-(m * s(48.0 * U)))).any() {
+                            continue;
                         }
-                        Some([a0, a1, a2]) => {
-                            let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
-                            let q = one / (d * denominator);
-                            let inv_d = q * denominator;
-                            let k = m * inv_d;
-                            let rel_d = s(1.01 * U) * k + s(3.5 * U);
-                            (inv_d, q * d, rel_d + rel_d + s(9.0 * U), k)
+                        let d = S::dot(w, w).sqrt();
+                        // One division, as the f64 kernel: q = 1 / (d den),
+                        // 1 / d = q den and the radial factor q d = 1 / den
+                        // (2 and 3 more roundings than a division each).
+                        let (inv_d, radial, rel_radial, k) = match term.attenuation {
+                            None => {
+                                let inv_d = one / d;
+                                (inv_d, one, zero, m_error * inv_d)
+                            }
+                            Some([a0, a1, a2]) => {
+                                let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
+                                let q = one / (d * denominator);
+                                let inv_d = q * denominator;
+                                let k = m_error * inv_d;
+                                let rel_d = s(1.01 * U) * k + s(3.5 * U);
+                                let radial = q * d;
+                                // The polynomial's sensitivity to d, at most 2
+                                // (every term >= 0), rounded up by 1 %: its own
+                                // roundings and d's error move it by far less.
+                                let sensitivity = (s(a1) + s(2.0 * a2) * d) * d * radial * s(1.01);
+                                let sensitivity =
+                                    S::select(sensitivity.lt(s(2.0)), sensitivity, s(2.0));
+                                (inv_d, radial, sensitivity * rel_d + s(9.0 * U), k)
+                            }
+                        };
+                        let d_l = s(1.01 * U) * k + s(8.5 * U);
+                        // Beyond first order (a light closer than 1/4000 of the
+                        // scene's scale): uncertain.
+                        uncertain = uncertain | (active & !d_l.lt(s(1e-3)));
+                        let n_dot_l = n_dot_w * inv_d;
+                        let d_nl = d_l + s(4.1 * U);
+                        let near = active & !abs::<S>(n_dot_l).gt(d_nl + d_nl);
+                        uncertain = uncertain | near;
+                        let lit = active & !near & n_dot_l.gt(zero);
+                        if !lit.any() {
+                            continue;
                         }
-                    };
-                    let d_l = s(1.01 * U) * k + s(8.5 * U);
-                    // Beyond first order (a light closer than 1/4000 of the
-                    // scene's scale): uncertain.
-                    uncertain = uncertain | (active & !d_l.lt(s(1e-3)));
-                    let n_dot_l = n_dot_w * inv_d;
-                    let d_nl = d_l + s(4.1 * U);
-                    let near = active & !abs::<S>(n_dot_l).gt(d_nl + d_nl);
-                    uncertain = uncertain | near;
-                    let lit = active & !near & n_dot_l.gt(zero);
-                    if !lit.any() {
-                        continue;
+                        // The direction's share of d_l (the rest is the length's,
+                        // a scale of L by 1 + lambda: see the module comment).
+                        let d_l_abs = s(1.01 * U) * k + s(2.1 * U);
+                        (
+                            S::scale3(w, inv_d),
+                            n_dot_l,
+                            d_l,
+                            d_l_abs,
+                            s(6.5 * U),
+                            radial,
+                            rel_radial,
+                            lit,
+                        )
                     }
-                    (S::scale3(w, inv_d), n_dot_l, d_l, radial, rel_radial, lit)
-                }
-                Emitter::Directional { to_light } => {
-                    let l = S::splat3(to_light);
-                    let n_dot_l = S::dot(normal, l);
-                    let d_l = s(2.0 * U);
-                    let d_nl = d_l + s(4.1 * U);
-                    let near = active & abs::<S>(n_dot_l).le(d_nl + d_nl);
-                    uncertain = uncertain | near;
-                    let lit = active & !near & n_dot_l.gt(zero);
-                    if !lit.any() {
-                        continue;
+                    Emitter::Directional { to_light } => {
+                        let l = S::splat3(to_light);
+                        let n_dot_l = S::dot(normal, l);
+                        let d_l = s(2.0 * U);
+                        let d_nl = d_l + s(4.1 * U);
+                        let near = active & abs::<S>(n_dot_l).le(d_nl + d_nl);
+                        uncertain = uncertain | near;
+                        let lit = active & !near & n_dot_l.gt(zero);
+                        if !lit.any() {
+                            continue;
+                        }
+                        (l, n_dot_l, d_l, d_l, zero, one, zero, lit)
                     }
-                    (l, n_dot_l, d_l, one, zero, lit)
-                }
-            };
+                };
             let d_nl = d_l + s(4.1 * U);
+            let d_nl_abs = d_l_abs + s(4.1 * U);
             let mut lit = lit;
             let mut factor = radial;
             let mut rel_factor = rel_radial;
@@ -443,10 +511,12 @@ impl BoundedShader {
                 // The input's share, e dcos / cos (held below 0.01): lit
                 // lanes have cos >= the cone's floor, so where that is not
                 // small its inverse bounds 1 / cos without a division.
+                // Relative: lambda, and the absolute part over cos.
+                let d_cos_abs = d_l_abs + s(5.0 * U);
                 let input = if spot.inv_floor > 0.0 {
-                    s(e.e * spot.inv_floor) * d_cos
+                    s(e.e) * (s(spot.inv_floor) * d_cos_abs + lambda)
                 } else {
-                    s(e.e) * d_cos / cos_phi
+                    s(e.e) * (d_cos_abs / cos_phi + lambda)
                 };
                 let inexact = lit & input.gt(s(0.01));
                 uncertain = uncertain | inexact;
@@ -469,10 +539,13 @@ impl BoundedShader {
                 let shiny =
                     lit & !near & v_dot_r.gt(zero) & !v_dot_r.lt(s(self.ns.negligible_below));
                 if shiny.any() {
+                    // Relative: lambda, and the absolute part over V.R.
+                    let d_vr_abs =
+                        (d_nl_abs + d_nl_abs + s(2.0 * U)) * v_dot_n + d_l_abs + s(9.2 * U);
                     let input = if self.ns_inv_floor > 0.0 {
-                        s(self.ns.e * self.ns_inv_floor) * d_vr
+                        s(self.ns.e) * (s(self.ns_inv_floor) * d_vr_abs + lambda)
                     } else {
-                        s(self.ns.e) * d_vr / v_dot_r
+                        s(self.ns.e) * (d_vr_abs / v_dot_r + lambda)
                     };
                     uncertain = uncertain | (shiny & input.gt(s(0.01)));
                     let h = self.ns.pow(shiny, v_dot_r);
@@ -489,7 +562,8 @@ impl BoundedShader {
             let (dmax, smax) = (s(term.diffuse_max), s(term.specular_max));
             let spec = smax * highlight;
             let e = factor
-                * (dmax * d_nl
+                * (dmax * d_nl_abs
+                    + dmax * n_dot_l * lambda
                     + (dmax * n_dot_l + spec) * (rel_factor * s(1.01) + s(5.0 * U))
                     + spec * rel_highlight * s(1.01)
                     + s(TINY) * (dmax + smax));
@@ -582,7 +656,7 @@ mod tests {
     /// intensities up to 10^6, a0 near 0, points near and far, grazing
     /// normals), `|I_f32 - I_f64|` never exceeds the bound where the lane
     /// is certain, few lanes are uncertain, and the bound is not vacuous:
-    /// its geometric mean ratio to the error is within 24 (measured 19.5).
+    /// its geometric mean ratio to the error is within 20 (measured 17.7).
     #[test]
     fn the_bound_holds_and_is_not_vacuous() {
         let mut rng = XorShift::new(0xB0_0D);
@@ -658,14 +732,14 @@ mod tests {
             samples - uncertain - ratios.len() as u64,
         );
         // Worst-case constants against errors that mostly cancel: the
-        // geometric mean is 19.5, the ratio of sums 34.6 (the issue's
+        // geometric mean is 17.7, the ratio of sums 24.6 (the issue's
         // target of 16 is not reached); these guard against a looser bound.
         assert!(
-            geometric <= 24.0,
+            geometric <= 20.0,
             "the bound is {geometric:.1} times the error (geometric mean)"
         );
         assert!(
-            ratio <= 40.0,
+            ratio <= 28.0,
             "the bound is {ratio:.1} times the error (sum over sum)"
         );
         assert!(
