@@ -34,11 +34,13 @@ pub(super) struct ExactRows<'a> {
 /// A worker's buffers for one row.
 #[derive(Default)]
 struct Scratch {
-    values: Vec<[f64; 4]>,
-    bounds: Vec<f64>,
     uncertain: Vec<bool>,
     high: Vec<[f64; 4]>,
 }
+
+/// Pixels per run whose codes are compared at once (one `memcmp`), before
+/// the pixels of a run that differs are looked at one by one.
+const RUN: usize = 16;
 
 thread_local! {
     static SCRATCH: RefCell<Scratch> = RefCell::new(Scratch::default());
@@ -90,14 +92,7 @@ impl<'a> ExactRows<'a> {
         let width = pixels.len();
         let per_pixel = out.len() / width.max(1);
         SCRATCH.with_borrow_mut(|scratch| {
-            let Scratch {
-                values,
-                bounds,
-                uncertain,
-                high,
-            } = scratch;
-            values.resize(width, [0.0; 4]);
-            bounds.resize(width, 0.0);
+            let Scratch { uncertain, high } = scratch;
             uncertain.resize(width, false);
             high.resize(width, [0.0; 4]);
             lanes::dispatch(
@@ -106,40 +101,33 @@ impl<'a> ExactRows<'a> {
                     rows: self,
                     y: y as u32,
                     offsets,
-                    values,
-                    bounds,
+                    low: pixels,
+                    high,
                     uncertain,
                 },
             );
-            for (((low, high), value), &bound) in pixels
-                .iter_mut()
-                .zip(high.iter_mut())
-                .zip(values.iter())
-                .zip(bounds.iter())
-            {
-                let [r, g, b, a] = *value;
-                *low = [
-                    (r - bound).max(0.0),
-                    (g - bound).max(0.0),
-                    (b - bound).max(0.0),
-                    a,
-                ];
-                *high = [r + bound, g + bound, b + bound, a];
-            }
             consume(pixels, out);
             let mut high_codes = vec![O::default(); out.len()];
             consume(high, &mut high_codes);
             let mut redo = Vec::new();
-            for (x, (low, high)) in out
-                .chunks_exact(per_pixel)
-                .zip(high_codes.chunks_exact(per_pixel))
-                .enumerate()
-            {
-                // Element by element: a slice comparison is a call to
-                // memcmp per pixel (5 % of a 512² render's samples).
-                let differ = low.iter().zip(high).fold(false, |d, (l, h)| d | (l != h));
-                if uncertain[x] || differ {
-                    redo.push(x as u32);
+            let run = RUN * per_pixel;
+            for (i, (low, high)) in out.chunks(run).zip(high_codes.chunks(run)).enumerate() {
+                let x0 = i * RUN;
+                let unsure = &uncertain[x0..(x0 + RUN).min(width)];
+                if low == high && !unsure.contains(&true) {
+                    continue;
+                }
+                for (x, (low, high)) in low
+                    .chunks_exact(per_pixel)
+                    .zip(high.chunks_exact(per_pixel))
+                    .enumerate()
+                {
+                    // Element by element: a slice comparison is a call to
+                    // memcmp per pixel.
+                    let differ = low.iter().zip(high).fold(false, |d, (l, h)| d | (l != h));
+                    if unsure[x] || differ {
+                        redo.push((x0 + x) as u32);
+                    }
                 }
             }
             if redo.is_empty() {
@@ -167,13 +155,14 @@ impl<'a> ExactRows<'a> {
     }
 }
 
-/// The f32 shading of one row with each pixel's bound and uncertainty.
+/// The f32 shading of one row: each pixel's colour less its bound (at
+/// least 0) and plus it, alpha exact, and whether it is uncertain.
 struct BoundedRow<'a, 'b> {
     rows: &'a ExactRows<'b>,
     y: u32,
     offsets: &'a [[f64; 2]],
-    values: &'a mut [[f64; 4]],
-    bounds: &'a mut [f64],
+    low: &'a mut [[f64; 4]],
+    high: &'a mut [[f64; 4]],
     uncertain: &'a mut [bool],
 }
 
@@ -295,7 +284,7 @@ impl LaneKernel for BoundedRow<'_, '_> {
         let step = V::N * packets;
         let inv = 1.0 / self.offsets.len() as f64;
         let py = f64::from(self.y);
-        let width = self.values.len();
+        let width = self.low.len();
         for x0 in (0..width).step_by(step) {
             let mut acc = [[V::splat(0.0); 4]; 2];
             let mut bound = [V::splat(0.0); 2];
@@ -323,30 +312,55 @@ impl LaneKernel for BoundedRow<'_, '_> {
                 }
             }
             let inv = V::splat(inv);
+            let above = V::splat(1.0 + 1e-9);
             for k in 0..packets {
                 let start = x0 + k * V::N;
                 if start >= width {
                     break;
                 }
+                let n = V::N.min(width - start);
                 let mean = [
-                    (acc[k][0] * inv).to_array(),
-                    (acc[k][1] * inv).to_array(),
-                    (acc[k][2] * inv).to_array(),
-                    (acc[k][3] * inv).to_array(),
+                    acc[k][0] * inv,
+                    acc[k][1] * inv,
+                    acc[k][2] * inv,
+                    acc[k][3] * inv,
                 ];
-                let b = (bound[k] * inv).to_array();
-                for i in 0..V::N.min(width - start) {
-                    let pixel = [mean[0][i], mean[1][i], mean[2][i], mean[3][i]];
-                    self.values[start + i] = pixel;
-                    // The mean of the bounds, and the two means' own
-                    // roundings (a few 2^-53 of the larger).
-                    let largest = pixel[0].max(pixel[1]).max(pixel[2]);
-                    self.bounds[start + i] = b[i] * (1.0 + 1e-9) + largest * 1e-12;
-                    self.uncertain[start + i] = uncertain[k].lane(i);
+                let largest = V::select(mean[0].gt(mean[1]), mean[0], mean[1]);
+                let largest = V::select(largest.gt(mean[2]), largest, mean[2]);
+                // The mean of the bounds, and the two means' own roundings
+                // (a few 2^-53 of the larger).
+                let b = bound[k] * inv * above + largest * V::splat(1e-12);
+                V::store_pixels(
+                    [
+                        less_at_least_0(mean[0], b),
+                        less_at_least_0(mean[1], b),
+                        less_at_least_0(mean[2], b),
+                        mean[3],
+                    ],
+                    &mut self.low[start..start + n],
+                );
+                V::store_pixels(
+                    [mean[0] + b, mean[1] + b, mean[2] + b, mean[3]],
+                    &mut self.high[start..start + n],
+                );
+                let unsure = &mut self.uncertain[start..start + n];
+                if uncertain[k].any() {
+                    for (i, u) in unsure.iter_mut().enumerate() {
+                        *u = uncertain[k].lane(i);
+                    }
+                } else {
+                    unsure.fill(false);
                 }
             }
         }
     }
+}
+
+/// `max(c - b, 0)` (no closure: see `crate::lanes`).
+#[inline(always)]
+fn less_at_least_0<V: Vector>(c: V, b: V) -> V {
+    let l = c - b;
+    V::select(l.gt(V::splat(0.0)), l, V::splat(0.0))
 }
 
 /// Pixels `xs` of row `y` traced in f64, into `out` (one per pixel).
