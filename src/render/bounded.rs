@@ -24,8 +24,9 @@
 //! Per point or spot light at `P` (rounded: `u` per component):
 //!
 //! - `w = P - p`: `|dw_c| <= |P~_c - P_c| + u |p_c| + u |w_c|`, so in the
-//!   2-norm `|dw| <= |P~ - P| + u (|p|_1 + |w|) = u (M + d)` with
-//!   `M = |P~ - P| / u + |p|_1` (`k = M / d` below). The light's own
+//!   2-norm `|dw| <= |P~ - P| + u (|p| + |w|) = u (M + d)` with
+//!   `M = |P~ - P| / u + |p|` (`k = M / d` below; `|p|` taken as the
+//!   largest component plus half the others, which is at least it). The light's own
 //!   rounding `|P~ - P| <= u |P|` is known when the shader is made (0 where
 //!   f32 holds the position).
 //! - `d = |w|`: `||w~| - |w|| <= |dw|`, and the dot product of three
@@ -39,29 +40,35 @@
 //!   held).
 //! - The length and the direction: `d~` is the norm of `w~` itself, so
 //!   `L~` is the direction of `w~` scaled by `1 + lambda`,
-//!   `|lambda| <= 6.5 u` (no attenuation: fewer), plus `u` per component:
+//!   `|lambda| <= 5.5 u` (`d~`'s `2.5 u`, `1 / d`'s `3 u` below; `3.5 u`
+//!   in all without attenuation, one division), plus `u` per component:
 //!   `L~ = (1 + lambda) L + a` with `|a| <= dLa := 1.01 u k + 2.1 u`. A scale
 //!   is a relative error of everything linear in `L` (`N.L`, `R`, `V.R`,
 //!   `cos(phi)`), which matters where those are small: the bound carries
 //!   `lambda` relative and the rest absolute; `dL := 1.01 u k + 8.5 u`
-//!   bounds the whole (the scale is at most `5.5 u` there), and is what
-//!   the decisions below use.
-//! - `N.L` (as `(N.w) / d`, the same scale): `|N| = 1` with `|dN| <= u`,
-//!   and three products and two sums add
-//!   `gamma(3) sum_c |N_c w_c| <= 3.01 u |N| |w|` (Cauchy-Schwarz), so
-//!   `N.L~ = (1 + lambda) (N.L + alpha)` with
-//!   `|alpha| <= dNLa := dLa + 4.1 u`, and `dNL := dL + 4.1 u` bounds the
-//!   whole error. Diffuse `kd Is max(N.L, 0)` thus has the error
-//!   `kd Is (dNLa + lambda N.L)` (times the attenuations); `max(., 0)` is
+//!   bounds the whole, and is what the decisions below use.
+//! - `N.L` (as `(N.w) / d`, the same scale and one more rounding:
+//!   `lambda + u`): `|N| = 1` with `|dN| <= u`, and three products and two
+//!   sums add `gamma(3) sum_c |N_c w_c| <= 3.01 u |N| |w|`
+//!   (Cauchy-Schwarz); the direction's error (an angle `theta`, from `w`
+//!   to `w~`) moves `N.L` by at most `theta sqrt(1 - N.L^2) + theta^2 / 2`
+//!   (only its part along `N` counts), and `sqrt(1 - x^2) <= 1 - x^2 / 2`
+//!   with `x` the lane's `|N.L|` less `dNL`. So
+//!   `N.L~ = (1 + lambda + u) (N.L + alpha)` with
+//!   `|alpha| <= dNLa := 1.01 u (k + 1) (1 - x^2 / 2) + 4.2 u`, and
+//!   `dNL := dL + 4.1 u` bounds the whole error. Diffuse `kd Is max(N.L, 0)`
+//!   thus has the error `kd Is (dNLa + (lambda + u) N.L)` (times the
+//!   attenuations); `max(., 0)` is
 //!   continuous, but the f64 kernel adds no specular where `N.L <= 0`, so a
 //!   lane with `|N.L| <= 2 dNL` is uncertain (twice: the f64 value itself
 //!   may be on either side of a point where the f32 one is barely past).
 //! - Radial `1 / (a0 + a1 d + a2 d^2)`: every term `>= 0`, so its relative
-//!   error is at most `s rel(d) + 9 u`, where
+//!   error is at most `s rel(d) + 7.2 u`, where
 //!   `s = (a1 d + 2 a2 d^2) / (a0 + a1 d + a2 d^2) <= 2` is the
 //!   polynomial's sensitivity to `d` (computed per lane, rounded up by 1 %),
-//!   and `9 u` the coefficients' rounding, three products, two sums and the
-//!   division (`1 / (d den)` times `d`).
+//!   and `7.2 u` the polynomial's own `4 u` (its `a2` term: the
+//!   coefficient's rounding, two products and the one sum it goes through;
+//!   `(a0 + a1 d) + (a2 d) d`) and `3 u` for `1 / (d den)` times `d`.
 //! - Spot `cos(phi) = -L.A` (`A` the unit axis): relative `lambda`, and
 //!   absolute `dcosa := dLa + 5 u` (`dcos := dL + 5 u` in all);
 //!   `|cos - cos_cutoff| <= 2 dcos + u` is uncertain (the cone's edge is a
@@ -92,7 +99,7 @@
 //! Per light `i`, with `F` its attenuations' product, `D` and `S` the
 //! largest channel of `kd Is` and `ks Is`:
 //!
-//! `e_i = F (D dNLa + D N.L lambda + (D N.L + S H) (rel(F) + 5 u) + S H rel(H)) + 2^-100 (D + S) F`,
+//! `e_i = F (D dNLa + D N.L (lambda + u) + (D N.L + S H) (rel(F) + 5 u) + S H rel(H)) + 2^-100 (D + S) F`,
 //!
 //! the last term covering results below f32's normal range (a power that
 //! reaches 2^-64 of its light's scale, or less). The bound is
@@ -102,7 +109,8 @@
 //! whose colour or bound is not finite is uncertain.
 //!
 //! Directional lights have `dL = dLa = 2 u` (their direction rounded),
-//! `lambda = 0` and no radial term. The derivation is first order where
+//! `dNLa = dNL`, no scale (`lambda` and `lambda + u` are 0) and no radial
+//! term. The derivation is first order where
 //! stated: each first-order
 //! quantity is held below 0.01 (or the lane is uncertain), which is what
 //! the factors 1.006 and 1.01 cover.
@@ -390,103 +398,136 @@ impl BoundedShader {
         let mut sum = S::splat3(self.ambient);
         let mut bound = zero;
         let mut uncertain = S::Mask::splat(false);
-        // |p|_1, for the error of w = P - p (the 1e-30: p's components
-        // below f32's normal range, rounded absolutely).
-        let point_norm = abs::<S>(point[0]) + abs::<S>(point[1]) + abs::<S>(point[2]) + s(1e-30);
+        // At least |p|_2, for the error of w = P - p: the largest component
+        // and half the others (squared, a^2 + a (b + c) + ... >= a^2 + b^2
+        // + c^2 where a is the largest); the 1e-30: p's components below
+        // f32's normal range, rounded absolutely.
+        let (px, py, pz) = (abs::<S>(point[0]), abs::<S>(point[1]), abs::<S>(point[2]));
+        let largest = S::select(px.gt(py), px, py);
+        let largest = S::select(largest.gt(pz), largest, pz);
+        let point_norm = (px + py + pz + largest) * s(0.5) + s(1e-30);
         // |V.N| rounded up (three products, two sums and the inputs'
         // roundings: 5.1 u), at most 1: what the errors along N count for
         // in V.R.
         let v_dot_n = abs::<S>(S::dot(to_eye, normal)) + s(5.1 * U);
         let v_dot_n = S::select(v_dot_n.lt(one), v_dot_n, one);
         for term in &self.terms {
-            let (to_light, n_dot_l, d_l, d_l_abs, lambda, radial, rel_radial, lit) =
-                match term.emitter {
-                    Emitter::Positioned {
-                        position,
-                        norm,
-                        error,
-                        ..
-                    } => {
-                        let w = S::sub3(S::splat3(position), point);
-                        let n_dot_w = S::dot(normal, w);
-                        // M for the skip below (>= d), and for the errors.
-                        let m = s(norm) + point_norm;
-                        let m_error = s(error) + point_norm;
-                        // A light clearly behind every lane is skipped before its
-                        // square root, as the f64 kernel skips it. "Clearly": a
-                        // lane is near its edge below |N.w| = 2 dNL d = 2.02 u M
-                        // + 29 u d <= 31.1 u M (d <= M), so
-                        // 48 u M leaves every near lane to the test below.
-                        if !(active & n_dot_w.gt(-(m * s(48.0 * U)))).any() {
-                            continue;
-                        }
-                        let d = S::dot(w, w).sqrt();
-                        // One division, as the f64 kernel: q = 1 / (d den),
-                        // 1 / d = q den and the radial factor q d = 1 / den
-                        // (2 and 3 more roundings than a division each).
-                        let (inv_d, radial, rel_radial, k) = match term.attenuation {
-                            None => {
-                                let inv_d = one / d;
-                                (inv_d, one, zero, m_error * inv_d)
-                            }
-                            Some([a0, a1, a2]) => {
-                                let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
-                                let q = one / (d * denominator);
-                                let inv_d = q * denominator;
-                                let k = m_error * inv_d;
-                                let rel_d = s(1.01 * U) * k + s(3.5 * U);
-                                let radial = q * d;
-                                // The polynomial's sensitivity to d, at most 2
-                                // (every term >= 0), rounded up by 1 %: its own
-                                // roundings and d's error move it by far less.
-                                let sensitivity = (s(a1) + s(2.0 * a2) * d) * d * radial * s(1.01);
-                                let sensitivity =
-                                    S::select(sensitivity.lt(s(2.0)), sensitivity, s(2.0));
-                                (inv_d, radial, sensitivity * rel_d + s(9.0 * U), k)
-                            }
-                        };
-                        let d_l = s(1.01 * U) * k + s(8.5 * U);
-                        // Beyond first order (a light closer than 1/4000 of the
-                        // scene's scale): uncertain.
-                        uncertain = uncertain | (active & !d_l.lt(s(1e-3)));
-                        let n_dot_l = n_dot_w * inv_d;
-                        let d_nl = d_l + s(4.1 * U);
-                        let near = active & !abs::<S>(n_dot_l).gt(d_nl + d_nl);
-                        uncertain = uncertain | near;
-                        let lit = active & !near & n_dot_l.gt(zero);
-                        if !lit.any() {
-                            continue;
-                        }
-                        // The direction's share of d_l (the rest is the length's,
-                        // a scale of L by 1 + lambda: see the module comment).
-                        let d_l_abs = s(1.01 * U) * k + s(2.1 * U);
-                        (
-                            S::scale3(w, inv_d),
-                            n_dot_l,
-                            d_l,
-                            d_l_abs,
-                            s(6.5 * U),
-                            radial,
-                            rel_radial,
-                            lit,
-                        )
+            let (
+                to_light,
+                n_dot_l,
+                d_l,
+                d_l_abs,
+                d_nl_abs,
+                lambda,
+                lambda_nl,
+                radial,
+                rel_radial,
+                lit,
+            ) = match term.emitter {
+                Emitter::Positioned {
+                    position,
+                    norm,
+                    error,
+                    ..
+                } => {
+                    let w = S::sub3(S::splat3(position), point);
+                    let n_dot_w = S::dot(normal, w);
+                    // M for the skip below (>= d), and for the errors.
+                    let m = s(norm) + point_norm;
+                    let m_error = s(error) + point_norm;
+                    // A light clearly behind every lane is skipped before its
+                    // square root, as the f64 kernel skips it. "Clearly": a
+                    // lane is near its edge below |N.w| = 2 dNL d = 2.02 u M
+                    // + 29 u d <= 31.1 u M (d <= M), so
+                    // 48 u M leaves every near lane to the test below.
+                    if !(active & n_dot_w.gt(-(m * s(48.0 * U)))).any() {
+                        continue;
                     }
-                    Emitter::Directional { to_light } => {
-                        let l = S::splat3(to_light);
-                        let n_dot_l = S::dot(normal, l);
-                        let d_l = s(2.0 * U);
-                        let d_nl = d_l + s(4.1 * U);
-                        let near = active & abs::<S>(n_dot_l).le(d_nl + d_nl);
-                        uncertain = uncertain | near;
-                        let lit = active & !near & n_dot_l.gt(zero);
-                        if !lit.any() {
-                            continue;
+                    let d = S::dot(w, w).sqrt();
+                    // One division, as the f64 kernel: q = 1 / (d den),
+                    // 1 / d = q den and the radial factor q d = 1 / den
+                    // (2 and 3 more roundings than a division each).
+                    // lambda: L's scale, d's 2.5 u and 1 / d's (1 or 3 u).
+                    let (inv_d, radial, rel_radial, k, lambda) = match term.attenuation {
+                        None => {
+                            let inv_d = one / d;
+                            (inv_d, one, zero, m_error * inv_d, s(3.5 * U))
                         }
-                        (l, n_dot_l, d_l, d_l, zero, one, zero, lit)
+                        Some([a0, a1, a2]) => {
+                            let denominator = s(a0) + s(a1) * d + s(a2) * d * d;
+                            let q = one / (d * denominator);
+                            let inv_d = q * denominator;
+                            let k = m_error * inv_d;
+                            let rel_d = s(1.01 * U) * k + s(3.5 * U);
+                            let radial = q * d;
+                            // The polynomial's sensitivity to d, at most 2
+                            // (every term >= 0), rounded up by 1 %: its own
+                            // roundings and d's error move it by far less.
+                            let sensitivity = (s(a1) + s(2.0 * a2) * d) * d * radial * s(1.01);
+                            let sensitivity =
+                                S::select(sensitivity.lt(s(2.0)), sensitivity, s(2.0));
+                            // 4 u for the polynomial (its a2 term: the
+                            // coefficient, two products, one sum), 3 u
+                            // for q d.
+                            (
+                                inv_d,
+                                radial,
+                                sensitivity * rel_d + s(7.2 * U),
+                                k,
+                                s(5.5 * U),
+                            )
+                        }
+                    };
+                    let d_l = s(1.01 * U) * k + s(8.5 * U);
+                    // Beyond first order (a light closer than 1/4000 of the
+                    // scene's scale): uncertain.
+                    uncertain = uncertain | (active & !d_l.lt(s(1e-3)));
+                    let n_dot_l = n_dot_w * inv_d;
+                    let d_nl = d_l + s(4.1 * U);
+                    let near = active & !abs::<S>(n_dot_l).gt(d_nl + d_nl);
+                    uncertain = uncertain | near;
+                    let lit = active & !near & n_dot_l.gt(zero);
+                    if !lit.any() {
+                        continue;
                     }
-                };
+                    // The direction's share of d_l (the rest is the length's,
+                    // a scale of L by 1 + lambda: see the module comment).
+                    let d_l_abs = s(1.01 * U) * k + s(2.1 * U);
+                    // N.L's: the direction's error counts sqrt(1 - N.L^2)
+                    // times (its part along N), which is at most
+                    // 1 - x^2 / 2 for x <= |N.L|.
+                    let x = abs::<S>(n_dot_l) - d_nl;
+                    let x = S::select(x.gt(zero), x, zero);
+                    let across = one - x * x * s(0.5);
+                    let d_nl_abs = s(1.01 * U) * (k + one) * across + s(4.2 * U);
+                    (
+                        S::scale3(w, inv_d),
+                        n_dot_l,
+                        d_l,
+                        d_l_abs,
+                        d_nl_abs,
+                        lambda,
+                        lambda + s(U),
+                        radial,
+                        rel_radial,
+                        lit,
+                    )
+                }
+                Emitter::Directional { to_light } => {
+                    let l = S::splat3(to_light);
+                    let n_dot_l = S::dot(normal, l);
+                    let d_l = s(2.0 * U);
+                    let d_nl = d_l + s(4.1 * U);
+                    let near = active & abs::<S>(n_dot_l).le(d_nl + d_nl);
+                    uncertain = uncertain | near;
+                    let lit = active & !near & n_dot_l.gt(zero);
+                    if !lit.any() {
+                        continue;
+                    }
+                    (l, n_dot_l, d_l, d_l, d_nl, zero, zero, one, zero, lit)
+                }
+            };
             let d_nl = d_l + s(4.1 * U);
-            let d_nl_abs = d_l_abs + s(4.1 * U);
             let mut lit = lit;
             let mut factor = radial;
             let mut rel_factor = rel_radial;
@@ -563,7 +604,7 @@ impl BoundedShader {
             let spec = smax * highlight;
             let e = factor
                 * (dmax * d_nl_abs
-                    + dmax * n_dot_l * lambda
+                    + dmax * n_dot_l * lambda_nl
                     + (dmax * n_dot_l + spec) * (rel_factor * s(1.01) + s(5.0 * U))
                     + spec * rel_highlight * s(1.01)
                     + s(TINY) * (dmax + smax));
@@ -656,7 +697,7 @@ mod tests {
     /// intensities up to 10^6, a0 near 0, points near and far, grazing
     /// normals), `|I_f32 - I_f64|` never exceeds the bound where the lane
     /// is certain, few lanes are uncertain, and the bound is not vacuous:
-    /// its geometric mean ratio to the error is within 20 (measured 17.7).
+    /// its geometric mean ratio to the error is within 19 (measured 17.0).
     #[test]
     fn the_bound_holds_and_is_not_vacuous() {
         let mut rng = XorShift::new(0xB0_0D);
@@ -732,14 +773,14 @@ mod tests {
             samples - uncertain - ratios.len() as u64,
         );
         // Worst-case constants against errors that mostly cancel: the
-        // geometric mean is 17.7, the ratio of sums 24.6 (the issue's
+        // geometric mean is 17.0, the ratio of sums 22.3 (the issue's
         // target of 16 is not reached); these guard against a looser bound.
         assert!(
-            geometric <= 20.0,
+            geometric <= 19.0,
             "the bound is {geometric:.1} times the error (geometric mean)"
         );
         assert!(
-            ratio <= 28.0,
+            ratio <= 26.0,
             "the bound is {ratio:.1} times the error (sum over sum)"
         );
         assert!(
