@@ -269,6 +269,30 @@ pub(super) struct BoundedShader {
 }
 
 /// What [`BoundedShader::shade_lanes`] gives.
+/// One light's incidence at a vector of points: `L`, `N.L` and their
+/// errors (the module comment's names), its radial factor, and the lanes it
+/// lights.
+struct Incidence<S: Simd> {
+    /// `L`, unit to within its errors.
+    to_light: [S; 3],
+    n_dot_l: S,
+    /// `|L~ - L|` bound, all of it (for decisions).
+    d_l: S,
+    /// The absolute part of `L`'s error, once its scale is taken apart.
+    d_l_abs: S,
+    /// The absolute part of `N.L`'s error (only along `N`).
+    d_nl_abs: S,
+    /// `L`'s relative scale error `|lambda|`.
+    lambda: S,
+    /// `N.L`'s relative error: `lambda` and its own rounding.
+    lambda_nl: S,
+    /// `1 / (a0 + a1 d + a2 d^2)` (1 without attenuation).
+    radial: S,
+    /// `radial`'s relative error.
+    rel_radial: S,
+    lit: S::Mask,
+}
+
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Bounded<S: Simd> {
     pub(super) rgb: [S; 3],
@@ -406,13 +430,10 @@ impl BoundedShader {
         let largest = S::select(px.gt(py), px, py);
         let largest = S::select(largest.gt(pz), largest, pz);
         let point_norm = (px + py + pz + largest) * s(0.5) + s(1e-30);
-        // |V.N| rounded up (three products, two sums and the inputs'
-        // roundings: 5.1 u), at most 1: what the errors along N count for
-        // in V.R.
-        let v_dot_n = abs::<S>(S::dot(to_eye, normal)) + s(5.1 * U);
-        let v_dot_n = S::select(v_dot_n.lt(one), v_dot_n, one);
+        // |V.N|, for the first highlight (a matte material never needs it).
+        let mut v_dot_n = None;
         for term in &self.terms {
-            let (
+            let Incidence {
                 to_light,
                 n_dot_l,
                 d_l,
@@ -423,7 +444,7 @@ impl BoundedShader {
                 radial,
                 rel_radial,
                 lit,
-            ) = match term.emitter {
+            } = match term.emitter {
                 Emitter::Positioned {
                     position,
                     norm,
@@ -500,18 +521,19 @@ impl BoundedShader {
                     let x = S::select(x.gt(zero), x, zero);
                     let across = one - x * x * s(0.5);
                     let d_nl_abs = s(1.01 * U) * (k + one) * across + s(4.2 * U);
-                    (
-                        S::scale3(w, inv_d),
+                    Incidence {
+                        to_light: S::scale3(w, inv_d),
                         n_dot_l,
                         d_l,
                         d_l_abs,
                         d_nl_abs,
                         lambda,
-                        lambda + s(U),
+                        // N.L = (N.w) (1 / d): one more rounding.
+                        lambda_nl: lambda + s(U),
                         radial,
                         rel_radial,
                         lit,
-                    )
+                    }
                 }
                 Emitter::Directional { to_light } => {
                     let l = S::splat3(to_light);
@@ -524,7 +546,20 @@ impl BoundedShader {
                     if !lit.any() {
                         continue;
                     }
-                    (l, n_dot_l, d_l, d_l, d_nl, zero, zero, one, zero, lit)
+                    // A unit direction known to 2 u: no scale, no
+                    // attenuation.
+                    Incidence {
+                        to_light: l,
+                        n_dot_l,
+                        d_l,
+                        d_l_abs: d_l,
+                        d_nl_abs: d_nl,
+                        lambda: zero,
+                        lambda_nl: zero,
+                        radial: one,
+                        rel_radial: zero,
+                        lit,
+                    }
                 }
             };
             let d_nl = d_l + s(4.1 * U);
@@ -580,6 +615,13 @@ impl BoundedShader {
                 let shiny =
                     lit & !near & v_dot_r.gt(zero) & !v_dot_r.lt(s(self.ns.negligible_below));
                 if shiny.any() {
+                    // |V.N| rounded up (three products, two sums and the
+                    // inputs' roundings: 5.1 u), at most 1: what the errors
+                    // along N count for in V.R.
+                    let v_dot_n = *v_dot_n.get_or_insert_with(|| {
+                        let v_dot_n = abs::<S>(S::dot(to_eye, normal)) + s(5.1 * U);
+                        S::select(v_dot_n.lt(one), v_dot_n, one)
+                    });
                     // Relative: lambda, and the absolute part over V.R.
                     let d_vr_abs =
                         (d_nl_abs + d_nl_abs + s(2.0 * U)) * v_dot_n + d_l_abs + s(9.2 * U);
