@@ -6,7 +6,7 @@
 //! are over every channel of every pixel: max and mean absolute linear error of
 //! the premultiplied film, and the fraction of 8-bit PNG codes that differ from
 //! the exactly quantised reference. Time is the median of repeated runs of render
-//! plus 8-bit PNG encode.
+//! plus 8-bit PNG encode, the variants alternated round by round per scene.
 //!
 //! The `aces-2.0` variants are judged against the same view: the reference
 //! film's codes through the scalar transform. "fast lanes" are the lanes the
@@ -321,17 +321,31 @@ fn decode_png_codes(bytes: &[u8]) -> anyhow::Result<Vec<u16>> {
         .collect())
 }
 
-fn median_time(mut f: impl FnMut()) -> Duration {
-    f();
-    let mut times: Vec<Duration> = (0..9)
-        .map(|_| {
+/// Timed rounds per scene: each round runs every variant once, in turn.
+const ROUNDS: usize = 21;
+
+/// Median times of `runs`, alternated: a warm-up of each, then [`ROUNDS`]
+/// rounds that each run every one once, in turn, so that a drift of the
+/// machine's speed falls on every variant alike.
+fn alternated_medians(runs: &mut [Box<dyn FnMut() + '_>]) -> Vec<Duration> {
+    for run in runs.iter_mut() {
+        run();
+    }
+    let mut times = vec![Vec::with_capacity(ROUNDS); runs.len()];
+    for _ in 0..ROUNDS {
+        for (run, times) in runs.iter_mut().zip(&mut times) {
             let t = Instant::now();
-            f();
-            t.elapsed()
+            run();
+            times.push(t.elapsed());
+        }
+    }
+    times
+        .into_iter()
+        .map(|mut t| {
+            t.sort();
+            t[t.len() / 2]
         })
-        .collect();
-    times.sort();
-    times[times.len() / 2]
+        .collect()
 }
 
 struct Row {
@@ -410,7 +424,11 @@ fn main() -> anyhow::Result<()> {
             render_with(&s, &RenderOptions::default())
         };
         let sixty_four = [sixty_four(false)?, sixty_four(true)?];
-        for v in variants() {
+        // First every variant's codes and errors, then their times, alternated.
+        let variants = variants();
+        let mut runs: Vec<Box<dyn FnMut() + '_>> = Vec::new();
+        let first_row = rows.len();
+        for v in &variants {
             let reference = &references[usize::from(v.shadows)];
             let reference_codes = &encode_codes(reference, v.encoder.reference());
             let sixty_four_codes =
@@ -424,13 +442,14 @@ fn main() -> anyhow::Result<()> {
                 ..RenderOptions::default()
             };
             let film = render_with(&scene, &options)?;
-            let (codes, time) = match v.job {
+            let encoder = v.encoder;
+            let codes = match v.job {
                 None => {
-                    let codes = encode_codes(&film, v.encoder);
-                    let time = median_time(|| {
+                    let codes = encode_codes(&film, encoder);
+                    runs.push(Box::new(move || {
                         if let Ok(f) = render_with(&scene, &options) {
-                            std::hint::black_box(encode_codes(&f, v.encoder));
-                            if matches!(v.encoder, Encoder::Exact) {
+                            std::hint::black_box(encode_codes(&f, encoder));
+                            if matches!(encoder, Encoder::Exact) {
                                 // The real pipeline also deflates the codes.
                                 let _ = swatch::encode::encode(
                                     &f,
@@ -441,21 +460,21 @@ fn main() -> anyhow::Result<()> {
                                 );
                             }
                         }
-                    });
-                    (codes, time)
+                    }));
+                    codes
                 }
                 Some(f32_bounded) => {
                     let encoding = png_8bit_srgb();
-                    let run = |f32_bounded| {
+                    let run = move |scene: &Scene, f32_bounded| {
                         let options = swatch::job::Options {
                             f32_bounded,
                             ..Default::default()
                         };
-                        swatch::job::run(&scene, &encoding, &options).map(|r| r.bytes)
+                        swatch::job::run(scene, &encoding, &options).map(|r| r.bytes)
                     };
-                    let bytes = run(f32_bounded)?;
+                    let bytes = run(&scene, f32_bounded)?;
                     anyhow::ensure!(
-                        bytes == run(false)?,
+                        bytes == run(&scene, false)?,
                         "{name} {}: the f32 rows' bytes are not the f64 rows'",
                         v.name
                     );
@@ -465,30 +484,33 @@ fn main() -> anyhow::Result<()> {
                         "{name} {}: the job's codes are not the film's",
                         v.name
                     );
-                    let time = median_time(|| {
-                        std::hint::black_box(run(f32_bounded).ok());
-                    });
-                    (codes, time)
+                    runs.push(Box::new(move || {
+                        std::hint::black_box(run(&scene, f32_bounded).ok());
+                    }));
+                    codes
                 }
             };
             let (max_abs, mean_abs) = errors(&film, reference);
             rows.push(Row {
                 scene: name.clone(),
                 variant: v.name,
-                time_ms: time.as_secs_f64() * 1e3,
+                time_ms: f64::NAN,
                 max_abs,
                 mean_abs,
                 code_fraction: fraction_differing(&codes, reference_codes),
                 encoder_code_fraction: fraction_differing(
                     &codes,
-                    &encode_codes(&film, v.encoder.reference()),
+                    &encode_codes(&film, encoder.reference()),
                 ),
                 within_one_of_64: share_within_one(&codes, &sixty_four_codes),
             });
+        }
+        let times = alternated_medians(&mut runs);
+        for (row, time) in rows[first_row..].iter_mut().zip(times) {
+            row.time_ms = time.as_secs_f64() * 1e3;
             eprintln!(
-                "{name:30} {:22} {:8.2} ms  max {max_abs:.2e}  mean {mean_abs:.2e}",
-                v.name,
-                time.as_secs_f64() * 1e3
+                "{name:30} {:22} {:8.2} ms  max {:.2e}  mean {:.2e}",
+                row.variant, row.time_ms, row.max_abs, row.mean_abs
             );
         }
     }
@@ -543,12 +565,14 @@ type Point<'a> = (&'a str, f64, f64, f64);
 fn plot(path: &Path, summary: &[Point]) -> anyhow::Result<()> {
     plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
         .map_err(|_| anyhow::anyhow!("the embedded font did not load"))?;
-    let (w, h) = (1400u32, 620u32);
+    let (w, h) = (1640u32, 620u32);
     let mut buffer = vec![0u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buffer, (w, h)).into_drawing_area();
         root.fill(&WHITE)?;
-        let panels = root.split_evenly((1, 2));
+        // The legend in a column of its own: inside a panel it hid points.
+        let (charts, legend) = root.split_horizontally(w - 240);
+        let panels = charts.split_evenly((1, 2));
         let floor = 1e-7;
         let t_min = summary.iter().map(|s| s.1).fold(f64::MAX, f64::min) * 0.7;
         let t_max = summary.iter().map(|s| s.1).fold(0.0, f64::max) * 1.5;
@@ -584,18 +608,14 @@ fn plot(path: &Path, summary: &[Point]) -> anyhow::Result<()> {
                 .draw()?;
             for (k, (s, &y)) in summary.iter().zip(&values).enumerate() {
                 let colour = Palette99::pick(k).mix(0.95);
-                chart
-                    .draw_series(std::iter::once(Circle::new((s.1, y), 7, colour.filled())))?
-                    .label(s.0)
-                    .legend(move |(x, y)| Circle::new((x, y), 6, colour.filled()));
+                chart.draw_series(std::iter::once(Circle::new((s.1, y), 7, colour.filled())))?;
             }
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::UpperRight)
-                .background_style(WHITE.mix(0.9))
-                .border_style(BLACK.mix(0.3))
-                .label_font(("sans-serif", 14))
-                .draw()?;
+        }
+        for (k, s) in summary.iter().enumerate() {
+            let colour = Palette99::pick(k).mix(0.95);
+            let y = 60 + 24 * k as i32;
+            legend.draw(&Circle::new((16, y), 6, colour.filled()))?;
+            legend.draw(&Text::new(s.0, (30, y - 8), ("sans-serif", 14)))?;
         }
         root.present()?;
     }
