@@ -268,7 +268,6 @@ pub(super) struct BoundedShader {
     sum_roundoff: f32,
 }
 
-/// What [`BoundedShader::shade_lanes`] gives.
 /// One light's incidence at a vector of points: `L`, `N.L` and their
 /// errors (the module comment's names), its radial factor, and the lanes it
 /// lights.
@@ -293,6 +292,7 @@ struct Incidence<S: Simd> {
     lit: S::Mask,
 }
 
+/// What [`BoundedShader::shade_lanes`] gives.
 #[derive(Clone, Copy, Debug)]
 pub(super) struct Bounded<S: Simd> {
     pub(super) rgb: [S; 3],
