@@ -101,7 +101,7 @@ pub struct ServeConfig {
     pub presets: Option<PathBuf>,
     /// Presets need a key (or a signature) too; by default they are public
     /// even when keys are set.
-    #[arg(long, env = "SWATCH_PRESETS_PRIVATE")]
+    #[arg(long, env = "SWATCH_PRESETS_PRIVATE", value_parser = clap::builder::BoolishValueParser::new())]
     pub presets_private: bool,
     /// A second address for `/healthz`, `/readyz` and `/metrics`, which the
     /// public address then no longer serves: a saturated public listener
@@ -112,6 +112,12 @@ pub struct ServeConfig {
     /// from `--max-connections`).
     #[arg(long, env = "SWATCH_ADMIN_MAX_CONNECTIONS", default_value_t = 16)]
     pub admin_max_connections: usize,
+    /// Shade standard-view PNG rows in f32 with an error bound, redoing in
+    /// f64 the pixels whose code the bound leaves open
+    /// (`job::Options::f32_bounded`): the same bytes, today slower than the
+    /// default f64 rows (docs/performance.md), so off unless asked for.
+    #[arg(long, env = "SWATCH_F32_ROWS", value_parser = clap::builder::BoolishValueParser::new())]
+    pub f32_rows: bool,
 }
 
 /// A key's text: never written by `Debug` (so a logged configuration or a

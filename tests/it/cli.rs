@@ -84,6 +84,31 @@ fn render_writes_a_readable_file_for_every_fixture_in_both_formats() {
 }
 
 #[test]
+fn render_with_f32_rows_writes_the_bytes_of_the_default_rows() {
+    let out = temp_dir("f32-rows");
+    let glossy = support::fixtures()
+        .join("bench")
+        .join("glossy_sphere_floor_4_lights.json");
+    let scenes = [
+        glossy,
+        fixture_dir().join("valid").join("torus_three_lights.json"),
+    ];
+    for scene in scenes {
+        let mut files = Vec::new();
+        for flag in [None, Some("--f32-rows")] {
+            let target = out.join(format!("{}.png", flag.unwrap_or("default")));
+            let mut command = swatch();
+            command.arg("render").arg(&scene).arg("-o").arg(&target);
+            command.args(flag).env_remove("SWATCH_F32_ROWS");
+            let status = command.status().expect("run");
+            assert!(status.success(), "{}: {status}", scene.display());
+            files.push(std::fs::read(&target).expect("written"));
+        }
+        assert!(files[0] == files[1], "{}: bytes differ", scene.display());
+    }
+}
+
+#[test]
 fn render_reads_the_request_from_stdin() {
     let out = temp_dir("stdin").join("stdin.png");
     let mut child = swatch()
