@@ -621,6 +621,106 @@ pub fn encode_batch(
     );
 }
 
+/// The elementary functions [`encode_batch`] calls per colour, alone: 17
+/// `powf`, one `atan2f`, one `sinf`/`cosf`, one `log10f` and three sRGB
+/// encodes of `precision`, chained as the transform chains them (three
+/// independent per channel, the tonescale's four in sequence) on inputs
+/// taken from each colour, with none of the transform's other arithmetic,
+/// its hue-table lookups or its loads and stores. `benches/views` times it
+/// beside the whole transform: a floor under any evaluation that computes
+/// these functions per colour. `out` gets a value per colour that depends
+/// on every call (so none can be left out); it means nothing else.
+pub fn elementary_functions_batch(
+    isa: Isa,
+    precision: Precision,
+    ap0: &[[f32; 3]],
+    out: &mut [[f32; 3]],
+) {
+    assert_eq!(ap0.len(), out.len(), "one output per colour");
+    lanes::dispatch(
+        isa,
+        Elementary {
+            precision,
+            ap0,
+            out,
+        },
+    );
+}
+
+struct Elementary<'a> {
+    precision: Precision,
+    ap0: &'a [[f32; 3]],
+    out: &'a mut [[f32; 3]],
+}
+
+impl Elementary<'_> {
+    #[inline(always)]
+    fn calls<M: LaneMath>(self) {
+        let n = M::S::N;
+        for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
+            let mut planes = [[0.0f32; MAX_LANES]; 3];
+            for (i, p) in ap0.iter().enumerate() {
+                for c in 0..3 {
+                    planes[c][i] = p[c].abs() + 1e-3;
+                }
+            }
+            let c = [
+                M::S::from_fn(|i| planes[0][i]),
+                M::S::from_fn(|i| planes[1][i]),
+                M::S::from_fn(|i| planes[2][i]),
+            ];
+            // The cone compression's three, then J from their sum.
+            let a = [
+                powf_c::<M>(c[0], 0.42),
+                powf_c::<M>(c[1], 0.42),
+                powf_c::<M>(c[2], 0.42),
+            ];
+            let hue = M::atan2(a[1] - a[2], a[0] - a[1]);
+            let j = powf_c::<M>(a[0] + a[1] + a[2], 1.14);
+            // The tonescale's four in sequence.
+            let mut t = powf_c::<M>(j, 0.9);
+            t = powf_c::<M>(t + sp(0.5), 1.15);
+            t = powf_c::<M>(t + sp(0.5), 0.87);
+            t = powf_c::<M>(t + sp(0.5), 1.05);
+            // The chroma compression's two and the limit's logarithm.
+            let m = powf_c::<M>(t, 0.88) * powf_c::<M>(j + sp(1.0), 1.2);
+            let limit = M::log10(max(t + m, sp(1e-4)));
+            let (sin, cos) = M::sin_cos_degrees(hue);
+            // The gamut boundary's three, then the cone decompression's.
+            let b = [
+                powf_c::<M>(abs(sin) + limit, 0.6),
+                powf_c::<M>(abs(cos) + limit, 0.7),
+                powf_c::<M>(m + limit, 1.3),
+            ];
+            let d = [
+                powf_c::<M>(b[0] + c[0], 2.38),
+                powf_c::<M>(b[1] + c[1], 2.38),
+                powf_c::<M>(b[2] + c[2], 2.38),
+            ];
+            let scale = sp::<M::S>(1e-3);
+            let encoded = [
+                srgb_encode(min(d[0] * scale, sp(1.0))).to_array(),
+                srgb_encode(min(d[1] * scale, sp(1.0))).to_array(),
+                srgb_encode(min(d[2] * scale, sp(1.0))).to_array(),
+            ];
+            for (i, o) in out.iter_mut().enumerate() {
+                *o = [encoded[0][i], encoded[1][i], encoded[2][i]];
+            }
+        }
+    }
+}
+
+impl LaneKernel for Elementary<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        match self.precision {
+            Precision::Exact => self.calls::<Exact<V>>(),
+            Precision::Fast => self.calls::<Fast<V::Single>>(),
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

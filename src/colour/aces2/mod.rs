@@ -25,7 +25,7 @@ use super::spaces::{self, Primaries};
 
 mod baked;
 mod lanes;
-pub use lanes::{encode_batch, Precision};
+pub use lanes::{elementary_functions_batch, encode_batch, Precision};
 
 type F3 = [f32; 3];
 /// Row-major: `out[i] = sum_j m[3 i + j] * v[j]`.
