@@ -86,13 +86,7 @@ fn film_colours(film: &swatch::film::Film) -> Vec<[f32; 3]> {
 /// The whole ACES 2.0 lane transform against its elementary functions
 /// alone, one core, alternated rounds.
 fn aces_floor(rounds: usize) {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("fixtures/bench/glossy_sphere_floor_4_lights.json");
-    let mut request: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(path).expect("bench fixture")).expect("json");
-    request["width"] = 512.into();
-    request["height"] = 512.into();
-    let body = serde_json::to_vec(&request).expect("json");
+    let body = serde_json::to_vec(&request("standard", "srgb")).expect("json");
     let scene = swatch::scene::parse(&body).expect("valid");
     let film = swatch::render::render(&scene).expect("film");
     let colours = film_colours(&film);

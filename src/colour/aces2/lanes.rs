@@ -530,6 +530,32 @@ fn srgb_encode<S: Single>(v: S) -> S {
     S::select(v.gt(sp(break_point)), curve, v * sp(slope))
 }
 
+/// Up to `S::N` colours as three planes of lanes, lanes past the colours
+/// 0. No closure returns a vector (see crate::lanes): loads go through
+/// arrays.
+#[inline(always)]
+fn load_colours<S: Single>(colours: &[[f32; 3]]) -> L3<S> {
+    let mut planes = [[0.0f32; MAX_LANES]; 3];
+    for (i, p) in colours.iter().enumerate() {
+        for c in 0..3 {
+            planes[c][i] = p[c];
+        }
+    }
+    [
+        S::from_fn(|i| planes[0][i]),
+        S::from_fn(|i| planes[1][i]),
+        S::from_fn(|i| planes[2][i]),
+    ]
+}
+
+/// The first `out.len()` lanes of three planes, as colours.
+#[inline(always)]
+fn store_colours(planes: &[[f32; MAX_LANES]; 3], out: &mut [[f32; 3]]) {
+    for (i, o) in out.iter_mut().enumerate() {
+        *o = [planes[0][i], planes[1][i], planes[2][i]];
+    }
+}
+
 struct Encode<'a> {
     transform: &'a Aces2,
     preset: Aces2Preset,
@@ -543,19 +569,7 @@ impl Encode<'_> {
     fn encode<M: LaneMath>(self) {
         let n = M::S::N;
         for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
-            // No closure returns a vector (see crate::lanes): loads and
-            // stores go through arrays.
-            let mut planes = [[0.0f32; MAX_LANES]; 3];
-            for (i, p) in ap0.iter().enumerate() {
-                for c in 0..3 {
-                    planes[c][i] = p[c];
-                }
-            }
-            let input = [
-                M::S::from_fn(|i| planes[0][i]),
-                M::S::from_fn(|i| planes[1][i]),
-                M::S::from_fn(|i| planes[2][i]),
-            ];
+            let input = load_colours::<M::S>(ap0);
             let display = self.transform.apply_lanes::<M>(input);
             let encoded = match self.preset {
                 Aces2Preset::Hdr1000Rec2020 => {
@@ -578,9 +592,7 @@ impl Encode<'_> {
                     srgb_encode(display[2]).to_array(),
                 ],
             };
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = [encoded[0][i], encoded[1][i], encoded[2][i]];
-            }
+            store_colours(&encoded, out);
         }
     }
 }
@@ -658,16 +670,11 @@ impl Elementary<'_> {
     fn calls<M: LaneMath>(self) {
         let n = M::S::N;
         for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
-            let mut planes = [[0.0f32; MAX_LANES]; 3];
-            for (i, p) in ap0.iter().enumerate() {
-                for c in 0..3 {
-                    planes[c][i] = p[c].abs() + 1e-3;
-                }
-            }
+            let loaded = load_colours::<M::S>(ap0);
             let c = [
-                M::S::from_fn(|i| planes[0][i]),
-                M::S::from_fn(|i| planes[1][i]),
-                M::S::from_fn(|i| planes[2][i]),
+                abs(loaded[0]) + sp(1e-3),
+                abs(loaded[1]) + sp(1e-3),
+                abs(loaded[2]) + sp(1e-3),
             ];
             // The cone compression's three, then J from their sum.
             let a = [
@@ -703,9 +710,7 @@ impl Elementary<'_> {
                 srgb_encode(min(d[1] * scale, sp(1.0))).to_array(),
                 srgb_encode(min(d[2] * scale, sp(1.0))).to_array(),
             ];
-            for (i, o) in out.iter_mut().enumerate() {
-                *o = [encoded[0][i], encoded[1][i], encoded[2][i]];
-            }
+            store_colours(&encoded, out);
         }
     }
 }
