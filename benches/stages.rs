@@ -297,6 +297,25 @@ fn main() {
         ms(with),
         with.as_secs_f64() / plain.as_secs_f64()
     );
+    // What the lights cost: the same scene without them (camera rays,
+    // intersection, ambient and the film are left). f32 lanes can only
+    // speed up the lights' share, so it bounds what f32 shading can gain.
+    let mut dark = request.clone();
+    dark["lights"] = serde_json::json!([]);
+    let dark = swatch::scene::parse(&serde_json::to_vec(&dark).expect("json")).expect("valid");
+    let (lit, unlit) = alternated(
+        41,
+        || drop(black_box(swatch::render::render(black_box(&scene)))),
+        || drop(black_box(swatch::render::render(black_box(&dark)))),
+    );
+    let rest = unlit.as_secs_f64() / lit.as_secs_f64();
+    println!(
+        "\nglossy_sphere_floor_4_lights 512² render: four lights {:.2} ms, none {:.2} ms ({rest:.3} of it); \
+         shading twice as fast would leave {:.3}x",
+        ms(lit),
+        ms(unlit),
+        rest + (1.0 - rest) / 2.0
+    );
 
     // What AOV layers cost (contract 6.3): all five, f32, no compression.
     let options = RenderOptions::default();
