@@ -35,8 +35,8 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
         /// Shade a standard-view PNG's rows in f32 with an error bound, in
-        /// f64 only where a code could differ: the same bytes, today slower
-        /// (docs/performance.md); for measuring it.
+        /// f64 only where a code could differ: the same bytes, slower where
+        /// measured (docs/performance.md); for measuring it.
         #[arg(long, env = "SWATCH_F32_ROWS", value_parser = clap::builder::BoolishValueParser::new())]
         f32_rows: bool,
     },

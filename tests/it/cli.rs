@@ -93,18 +93,36 @@ fn render_with_f32_rows_writes_the_bytes_of_the_default_rows() {
         glossy,
         fixture_dir().join("valid").join("torus_three_lights.json"),
     ];
+    // The flag, and the environment variable with the values people write.
+    let ways: [(&str, Option<&str>, Option<&str>); 5] = [
+        ("default", None, None),
+        ("flag", Some("--f32-rows"), None),
+        ("env-1", None, Some("1")),
+        ("env-yes", None, Some("yes")),
+        ("env-0", None, Some("0")),
+    ];
     for scene in scenes {
         let mut files = Vec::new();
-        for flag in [None, Some("--f32-rows")] {
-            let target = out.join(format!("{}.png", flag.unwrap_or("default")));
+        for (name, flag, env) in ways {
+            let target = out.join(format!("{name}.png"));
             let mut command = swatch();
             command.arg("render").arg(&scene).arg("-o").arg(&target);
             command.args(flag).env_remove("SWATCH_F32_ROWS");
-            let status = command.status().expect("run");
-            assert!(status.success(), "{}: {status}", scene.display());
+            if let Some(value) = env {
+                command.env("SWATCH_F32_ROWS", value);
+            }
+            let run = command.output().expect("run");
+            let stderr = String::from_utf8_lossy(&run.stderr);
+            assert!(run.status.success(), "{name} {}: {stderr}", scene.display());
             files.push(std::fs::read(&target).expect("written"));
         }
-        assert!(files[0] == files[1], "{}: bytes differ", scene.display());
+        for (file, (name, ..)) in files.iter().zip(ways) {
+            assert!(
+                *file == files[0],
+                "{name} {}: bytes differ",
+                scene.display()
+            );
+        }
     }
 }
 
