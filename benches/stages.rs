@@ -61,27 +61,6 @@ fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
 }
 
-/// The percentage of a PNG job's pixels traced again in f64 because their
-/// f32 bound could change a code ("-" where the rows are not shaded in f32).
-fn recomputed_percent(scene: &swatch::scene::Scene, png: &PngOptions, pixels: f64) -> String {
-    let options = swatch::render::RenderOptions {
-        monotone_codes: png.codes_are_monotone(),
-        ..Default::default()
-    };
-    let per_row = scene.width as usize * swatch::encode::png::bytes_per_pixel(png);
-    let counted = swatch::render::render_rows_counted(
-        scene,
-        &options,
-        per_row,
-        |row, out: &mut [u8]| swatch::encode::png::quantise_rows(row, png, out),
-        |_| {},
-    );
-    match counted {
-        Ok(Some(n)) => format!("{:.3}", 100.0 * n as f64 / pixels),
-        _ => "-".to_string(),
-    }
-}
-
 fn main() {
     let sizes: Vec<u32> = std::env::args()
         .skip(1)
@@ -100,7 +79,7 @@ fn main() {
     names.sort();
 
     println!(
-        "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9} {:>9} {:>11} {:>11} {:>7}",
+        "{:<30} {:>5} {:>9} {:>9} {:>8} {:>11} {:>9} {:>9} {:>9} {:>9} {:>11}",
         "scene",
         "size",
         "parse µs",
@@ -112,8 +91,6 @@ fn main() {
         "exr32 ms",
         "exr16z ms",
         "job png8 ms",
-        "job f32b ms",
-        "redo %"
     );
     for size in sizes {
         for path in &names {
@@ -168,19 +145,10 @@ fn main() {
                     swatch::job::run(&scene, &encoding, &swatch::job::Options::default()).ok(),
                 );
             });
-            // The same job with its rows shaded in f32 with the bound.
-            let f32_bounded = swatch::job::Options {
-                f32_bounded: true,
-                ..Default::default()
-            };
-            let job_f32 = median(|| {
-                black_box(swatch::job::run(&scene, &encoding, &f32_bounded).ok());
-            });
             let pixels = f64::from(size) * f64::from(size);
-            let recomputed = recomputed_percent(&scene, &png_options, pixels);
             let lights = scene.lights.len().max(1) as f64;
             println!(
-                "{:<30} {:>5} {:>9.1} {:>9.2} {:>8.1} {:>11.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>11.2} {:>11.2} {:>7}",
+                "{:<30} {:>5} {:>9.1} {:>9.2} {:>8.1} {:>11.2} {:>9.2} {:>9.2} {:>9.2} {:>9.2} {:>11.2}",
                 path.file_stem().expect("stem").to_string_lossy(),
                 size,
                 parse.as_secs_f64() * 1e6,
@@ -192,8 +160,6 @@ fn main() {
                 ms(exr32),
                 ms(exr16),
                 ms(job),
-                ms(job_f32),
-                recomputed,
             );
         }
     }
@@ -233,52 +199,6 @@ fn main() {
             "{:<30} {:>9.2} {:>9.2} {:>9.2}",
             stem, times[0], times[1], times[2]
         );
-    }
-    // PNG rows (render and 8-bit sRGB codes, no deflate) shaded in f64 and
-    // in f32 with the bound (render/exact_rows.rs), alternated, per ISA.
-    println!(
-        "\n512² PNG rows (render + 8-bit codes) ms: f64 vs f32 with bound, 41 alternated rounds"
-    );
-    println!(
-        "{:<30} {:>8} {:>9} {:>9} {:>7}",
-        "scene", "isa", "f64", "f32-exact", "ratio"
-    );
-    let png = PngOptions::default();
-    for name in &names {
-        let each = scene_at_512(name);
-        let per_row = 512 * swatch::encode::png::bytes_per_pixel(&png);
-        let stem = name.file_stem().and_then(|s| s.to_str()).unwrap_or("?");
-        for isa in [Isa::Avx512, Isa::Avx2] {
-            if isa.effective() != isa {
-                continue;
-            }
-            let rows = |monotone_codes: bool| {
-                let options = RenderOptions {
-                    isa: Some(isa),
-                    monotone_codes,
-                    ..RenderOptions::default()
-                };
-                black_box(
-                    swatch::render::render_rows_counted(
-                        black_box(&each),
-                        &options,
-                        per_row,
-                        |row, out: &mut [u8]| swatch::encode::png::quantise_rows(row, &png, out),
-                        |_| {},
-                    )
-                    .ok(),
-                );
-            };
-            let (f64_rows, f32_rows) = alternated(41, || rows(false), || rows(true));
-            println!(
-                "{:<30} {:>8} {:>9.2} {:>9.2} {:>7.2}",
-                stem,
-                format!("{isa:?}"),
-                ms(f64_rows),
-                ms(f32_rows),
-                ms(f32_rows) / ms(f64_rows)
-            );
-        }
     }
     // What shadows cost (contract 6.1): the same scene with "shadows": true.
     let mut shadowed = request.clone();

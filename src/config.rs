@@ -112,13 +112,6 @@ pub struct ServeConfig {
     /// from `--max-connections`).
     #[arg(long, env = "SWATCH_ADMIN_MAX_CONNECTIONS", default_value_t = 16)]
     pub admin_max_connections: usize,
-    /// Shade standard-view PNG rows in f32 with an error bound, redoing in
-    /// f64 the pixels whose code the bound leaves open
-    /// (`job::Options::f32_bounded`): the same bytes, slower than the default
-    /// f64 rows where measured (docs/performance.md), so off unless asked
-    /// for.
-    #[arg(long, env = "SWATCH_F32_ROWS", value_parser = clap::builder::BoolishValueParser::new())]
-    pub f32_rows: bool,
 }
 
 /// A key's text: never written by `Debug` (so a logged configuration or a

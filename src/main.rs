@@ -34,11 +34,6 @@ enum Command {
         /// the request's `output.format` names one.
         #[arg(short, long)]
         output: PathBuf,
-        /// Shade a standard-view PNG's rows in f32 with an error bound, in
-        /// f64 only where a code could differ: the same bytes, slower where
-        /// measured (docs/performance.md); for measuring it.
-        #[arg(long, env = "SWATCH_F32_ROWS", value_parser = clap::builder::BoolishValueParser::new())]
-        f32_rows: bool,
     },
     /// Render a contact sheet (contract 7.3) to a file: the cells of a
     /// sheet request (`base` and `cells` merge patches, or `sweep`) in one
@@ -142,11 +137,7 @@ fn main() -> ExitCode {
                 }
             }
         }
-        Some(Command::Render {
-            request,
-            output,
-            f32_rows,
-        }) => finish(render(&request, &output, f32_rows)),
+        Some(Command::Render { request, output }) => finish(render(&request, &output)),
         Some(Command::Sheet { sheet, output }) => finish(render_sheet(&sheet, &output)),
     }
 }
@@ -260,7 +251,7 @@ fn render_sheet(request: &Path, output: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
-fn render(request: &Path, output: &Path, f32_rows: bool) -> Result<(), Failure> {
+fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     let body = read_request(request)?;
     let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
     let encoding = file_encoding(&scene.output, output)?;
@@ -269,12 +260,8 @@ fn render(request: &Path, output: &Path, f32_rows: bool) -> Result<(), Failure> 
         .map_err(|e| Failure::Invalid(e.to_string()))?;
     // Straight into the temporary that replaces `output`: an EXR's blocks
     // reach the file as they are encoded, never all held in memory.
-    let options = swatch::job::Options {
-        f32_bounded: f32_rows,
-        ..swatch::job::Options::default()
-    };
     swatch::batch::replace_atomically(output, |file| {
-        swatch::job::run_into_file(&scene, &encoding, &options, file)
+        swatch::job::run_into_file(&scene, &encoding, &swatch::job::Options::default(), file)
     })
     .with_context(|| format!("writing {}", output.display()))?;
     Ok(())

@@ -63,12 +63,6 @@ pub struct Options<'a> {
     /// [`RenderOptions::workers`]); `None`: every worker. The bytes are the
     /// same whatever it is.
     pub workers: Option<NonZeroUsize>,
-    /// Shade a standard-view PNG's rows in f32 with an error bound
-    /// ([`RenderOptions::monotone_codes`]): the same bytes as the default
-    /// f64 rows, but today slower than them on AVX2 and on AVX-512
-    /// (docs/performance.md), so off unless asked for (the tests that hold
-    /// the f32 rows to the f64 bytes, the benches).
-    pub f32_bounded: bool,
 }
 
 /// The workers a job takes while `running` jobs (this one included) render
@@ -102,8 +96,6 @@ fn render_options<'a>(encoding: &Encoding, options: &Options<'a>) -> RenderOptio
         workers: options.workers,
         display_exposure: encoding.display_exposure(),
         display_view: encoding.display_view(),
-        monotone_codes: options.f32_bounded
-            && matches!(encoding, Encoding::Png(png) if png.codes_are_monotone()),
         ..RenderOptions::default()
     }
 }

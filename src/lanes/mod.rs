@@ -76,6 +76,25 @@ pub trait Simd:
     /// `yes` where `mask` holds, `no` elsewhere.
     fn select(mask: Self::Mask, yes: Self, no: Self) -> Self;
 
+    /// `self` where `self < other`, else `other`: `f64::min` where `other`
+    /// is not NaN (a NaN `self` gives `other`, a NaN `other` itself).
+    #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        Self::select(self.lt(other), self, other)
+    }
+
+    /// `self` where `self > other`, else `other` (NaN as in [`Simd::min`]).
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        Self::select(self.gt(other), self, other)
+    }
+
+    /// `|self|`: the sign bit cleared (NaN stays NaN).
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.copysign(Self::splat(<Self::Scalar as num_traits::One>::one()))
+    }
+
     /// Neither infinite nor NaN.
     #[inline(always)]
     fn is_finite(self) -> Self::Mask {
@@ -159,22 +178,6 @@ pub trait Vector: Simd<Scalar = f64> {
     /// AVX-512, as many as the f64 lanes in the portable fallback): for f32
     /// kernels that never meet an f64.
     type Single: Single;
-    /// Packets of these lanes per [`Vector::Single`] (`Single::N / N`: 2 on
-    /// AVX2, 1 on AVX-512 and in the portable fallback), for f32 kernels
-    /// fed by f64 geometry ([`Vector::narrow_packets`]).
-    const PER_SINGLE: usize = <Self::Single as Simd>::N / Self::N;
-    /// The first [`Vector::PER_SINGLE`] of `packets` rounded to f32 (as `as
-    /// f32`) into one vector of the widest f32 lanes, packet `k` in lanes
-    /// `k N ..`; the other packets are not read.
-    #[inline(always)]
-    fn narrow_packets(packets: [Self; 2]) -> Self::Single {
-        Self::Single::from_fn(|i| packets[i / Self::N].lane(i % Self::N) as f32)
-    }
-    /// Packet `k` of [`Vector::narrow_packets`] widened back (exactly).
-    #[inline(always)]
-    fn widen_packet(single: Self::Single, k: usize) -> Self {
-        Self::from_fn(|i| f64::from(single.lane(k * Self::N + i)))
-    }
     /// Each lane rounded to f32 (to nearest, ties to even: `as f32`).
     fn narrow(self) -> Self::Narrow;
     /// Each lane widened to f64 (exact).
@@ -253,14 +256,6 @@ pub(crate) fn store_pixels_lane_by_lane<V: Vector>(planes: [V; 4], out: &mut [[f
 impl<const N: usize> Vector for Lanes<f64, N> {
     type Narrow = Lanes<f32, N>;
     type Single = Lanes<f32, N>;
-    #[inline(always)]
-    fn narrow_packets([packet, _]: [Self; 2]) -> Lanes<f32, N> {
-        packet.narrow()
-    }
-    #[inline(always)]
-    fn widen_packet(single: Lanes<f32, N>, _: usize) -> Self {
-        Self::widen(single)
-    }
     #[inline(always)]
     fn narrow(self) -> Lanes<f32, N> {
         Lanes(self.0.map(|x| x as f32))

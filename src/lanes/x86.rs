@@ -583,22 +583,6 @@ impl Vector for F64x4 {
     type Narrow = F32x4;
     type Single = F32x8;
     #[inline(always)]
-    fn narrow_packets([low, high]: [Self; 2]) -> F32x8 {
-        // SAFETY: see the module comment.
-        F32x8(unsafe { _mm256_set_m128(_mm256_cvtpd_ps(high.0), _mm256_cvtpd_ps(low.0)) })
-    }
-    #[inline(always)]
-    fn widen_packet(single: F32x8, k: usize) -> Self {
-        // SAFETY: see the module comment.
-        F64x4(unsafe {
-            if k == 0 {
-                _mm256_cvtps_pd(_mm256_castps256_ps128(single.0))
-            } else {
-                _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(single.0))
-            }
-        })
-    }
-    #[inline(always)]
     fn narrow(self) -> F32x4 {
         // Rounds to nearest, ties to even (the default MXCSR), as `as f32`.
         // SAFETY: see the module comment.
@@ -697,14 +681,6 @@ fn transpose([p0, p1, p2, p3]: [F64x4; 4]) -> [F64x4; 4] {
 impl Vector for F64x8 {
     type Narrow = F32x8;
     type Single = F32x8;
-    #[inline(always)]
-    fn narrow_packets([packet, _]: [Self; 2]) -> F32x8 {
-        packet.narrow()
-    }
-    #[inline(always)]
-    fn widen_packet(single: F32x8, _: usize) -> Self {
-        Self::widen(single)
-    }
     #[inline(always)]
     fn narrow(self) -> F32x8 {
         // Rounds to nearest, ties to even (the default MXCSR), as `as f32`.

@@ -7,9 +7,7 @@
 //! which rows render when, `tracer.rs` traces them.
 
 mod adaptive;
-mod bounded;
 pub mod camera;
-mod exact_rows;
 mod layers;
 mod schedule;
 pub mod shading;
@@ -17,10 +15,7 @@ mod shadows;
 mod tracer;
 
 pub use layers::render_with_layers;
-pub use schedule::{
-    band_rows, render_bands, render_rows_counted, render_rows_into, Band, BAND_PIXELS,
-    MIN_BAND_ROWS,
-};
+pub use schedule::{band_rows, render_bands, render_rows_into, Band, BAND_PIXELS, MIN_BAND_ROWS};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -71,14 +66,6 @@ pub struct RenderOptions<'a> {
     /// per second).
     /// Banded renders (EXR, adaptive sampling) use the whole pool.
     pub workers: Option<std::num::NonZeroUsize>,
-    /// The rows' consumer codes each pixel by a non-decreasing function of
-    /// each of its r, g and b (alpha fixed), pixel by pixel: the standard
-    /// view's PNG codes. Rows at fixed sampling are then shaded in f32 with
-    /// an error bound, and only pixels whose bound could change a code are
-    /// traced again in f64: the same codes as f64 rows (`exact_rows.rs`).
-    /// False (the default): f64 rows. Set by the job where
-    /// `job::Options::f32_bounded` asks for it.
-    pub monotone_codes: bool,
 }
 
 /// The render was stopped through [`RenderOptions::cancel`].

@@ -8,7 +8,6 @@ use std::sync::{Mutex, PoisonError};
 
 use rayon::prelude::*;
 
-use super::exact_rows::ExactRows;
 use super::shading::Real;
 use super::tracer::Tracer;
 use super::{cancelled, layers, sample_pattern, Cancelled, RenderOptions, ShadingPrecision};
@@ -148,7 +147,7 @@ type BandPixels = (Vec<[f64; 4]>, Option<Vec<LayerPixel>>);
 /// [`BAND_PIXELS`] ([`render_bands`]) and hands each band's rows over, then
 /// emits it, beside the next band's render: two bands' films and one's
 /// output are held, not the image's.
-pub fn render_rows_into<O: Copy + Default + Send + Sync + PartialEq>(
+pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     scene: &Scene,
     options: &RenderOptions,
     per_row: usize,
@@ -180,38 +179,31 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync + PartialEq>(
         cancel: options.cancel,
         workers: options.workers.map_or(pool, |w| w.get().min(pool)),
     };
-    queue_rows(scene, options, &queue, &consume, &mut emit).map(|_| ())
+    queue_rows(scene, options, &queue, &consume, &mut emit)
 }
 
-/// [`render_rows_into`] at fixed sampling through `queue`: the pixels traced
-/// again in f64 where the rows were shaded in f32 ([`ExactRows`]), `None`
-/// where they were not.
-fn queue_rows<O: Copy + Default + Send + Sync + PartialEq>(
+/// [`render_rows_into`] at fixed sampling through `queue`, in the shading
+/// precision `options` asks for.
+fn queue_rows<O: Copy + Default + Send + Sync>(
     scene: &Scene,
     options: &RenderOptions,
     queue: &RowQueue,
     consume: &(impl Fn(&[[f64; 4]], &mut [O]) + Sync),
     emit: &mut (impl FnMut(&[O]) + Send),
-) -> Result<Option<usize>, Cancelled> {
+) -> Result<(), Cancelled> {
     let (offsets, cancel) = (queue.offsets, queue.cancel);
     match options.precision {
         ShadingPrecision::Double => {
             let tracer = Tracer::<f64>::new(scene, options);
-            if let Some(exact) = ExactRows::new(scene, &tracer, options) {
-                let row = |y, pixels: &mut [[f64; 4]], out: &mut [O]| {
-                    exact.coded_row(y, offsets, cancel, pixels, consume, out);
-                };
-                queue.render(&row, emit)?;
-                return Ok(Some(exact.recomputed.into_inner()));
-            }
-            queue.render(&traced(&tracer, offsets, cancel, consume), emit)?;
+            let row = traced(&tracer, offsets, cancel, consume);
+            queue.render(&row, emit)
         }
         ShadingPrecision::Single => {
             let tracer = Tracer::<f32>::new(scene, options);
-            queue.render(&traced(&tracer, offsets, cancel, consume), emit)?;
+            let row = traced(&tracer, offsets, cancel, consume);
+            queue.render(&row, emit)
         }
     }
-    Ok(None)
 }
 
 /// A row of `tracer` coded by `consume`.
@@ -225,34 +217,6 @@ fn traced<'a, T: Real, O>(
         tracer.fixed_row(y, offsets, cancel, pixels);
         consume(pixels, out);
     }
-}
-
-/// [`render_rows_into`] at fixed sampling, and the pixels it traced again in
-/// f64 because their f32 bound could change a code: `None` where the rows
-/// were not shaded in f32 (see [`RenderOptions::monotone_codes`]), or the
-/// scene is not at fixed sampling. For tests and benches.
-pub fn render_rows_counted<O: Copy + Default + Send + Sync + PartialEq>(
-    scene: &Scene,
-    options: &RenderOptions,
-    per_row: usize,
-    consume: impl Fn(&[[f64; 4]], &mut [O]) + Sync,
-    mut emit: impl FnMut(&[O]) + Send,
-) -> Result<Option<usize>, Cancelled> {
-    let Samples::Fixed(n) = scene.samples else {
-        render_rows_into(scene, options, per_row, consume, emit)?;
-        return Ok(None);
-    };
-    let offsets = sample_pattern(n);
-    let pool = rayon::current_num_threads();
-    let queue = RowQueue {
-        width: scene.width as usize,
-        height: scene.height as usize,
-        per_row: per_row.max(1),
-        offsets: &offsets,
-        cancel: options.cancel,
-        workers: options.workers.map_or(pool, |w| w.get().min(pool)),
-    };
-    queue_rows(scene, options, &queue, &consume, &mut emit)
 }
 
 /// How [`render_rows_into`] renders at fixed sampling and emits in order:

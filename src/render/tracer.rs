@@ -350,8 +350,7 @@ impl<T: Real> Tracer<T> {
     /// The pixels at columns `x` (a pixel per lane) of row `y`: the mean of
     /// their rays at `offsets`, summed in pattern order, into `out` (at
     /// most `V::N` pixels). Lanes are independent, so a pixel's value does
-    /// not depend on its neighbours in `x`: what lets a pixel be traced
-    /// again alone (`exact_rows.rs`) with the bits of its row.
+    /// not depend on its neighbours in `x`.
     #[inline(always)]
     pub(super) fn pixel_means<V: Vector>(
         &self,

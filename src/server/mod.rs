@@ -62,8 +62,6 @@ pub struct AppState {
     presets_private: bool,
     /// `--admin-addr` is set: health and metrics are served there only.
     admin_apart: bool,
-    /// `--f32-rows`: PNG rows shaded in f32 with a bound (same bytes).
-    f32_rows: bool,
 }
 
 /// Why the service could not start with its configuration.
@@ -102,7 +100,6 @@ impl AppState {
             presets: Arc::new(presets),
             presets_private: config.presets_private,
             admin_apart: config.admin_addr.is_some(),
-            f32_rows: config.f32_rows,
         })
     }
 

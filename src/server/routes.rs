@@ -615,7 +615,6 @@ async fn run_job(
     let _stop = CancelOnDrop(cancel.clone());
     let slots = state.slots.clone();
     let concurrency = state.concurrency;
-    let f32_bounded = state.f32_rows;
     let work = async move {
         let waiting = GaugeGuard::add(&metrics.waiting, 1);
         // Memory first, then a slot: a slot is only taken by a render that
@@ -643,7 +642,6 @@ async fn run_job(
             let options = job::Options {
                 cancel: Some(&cancel),
                 workers: Some(workers),
-                f32_bounded,
             };
             (work(&options), room, reserved)
         });

@@ -43,40 +43,6 @@ async fn every_fixture_renders_over_http_to_the_same_bytes_as_the_library() {
 }
 
 #[tokio::test]
-async fn with_f32_rows_every_png_fixture_keeps_the_bytes_of_the_f64_rows() {
-    // `--f32-rows` may change how a PNG's rows are shaded, never their
-    // codes: each answer is compared with the library's default (f64) rows.
-    let _serial = HEAVY.lock().await;
-    let mut f32_rows = config();
-    f32_rows.f32_rows = true;
-    let app = spawn_app(f32_rows).await;
-    let mut compared = 0;
-    for (name, body) in valid_fixtures() {
-        let scene = swatch::scene::parse(&body).expect("valid");
-        if scene.output.format == Some(Format::Exr) || !scene.output.space.has(Format::Png) {
-            continue;
-        }
-        let reply = render(app.addr, body.clone(), &[("accept", "image/png")]).await;
-        assert_eq!(reply.status, 200, "{name}: {:?}", reply.body);
-        let f64_rows = swatch::job::run(
-            &scene,
-            &scene
-                .output
-                .encoding(Format::Png)
-                .expect("the space has it"),
-            &swatch::job::Options::default(),
-        )
-        .expect("render");
-        assert!(
-            reply.body == f64_rows.bytes,
-            "{name}: the f32 rows' bytes differ from the f64 rows'"
-        );
-        compared += 1;
-    }
-    assert!(compared >= 20, "only {compared} PNG fixtures");
-}
-
-#[tokio::test]
 async fn the_format_comes_from_output_then_accept_then_png() {
     let app = spawn_app(config()).await;
     let small = r#"{"width": 8, "height": 8}"#;

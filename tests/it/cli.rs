@@ -84,49 +84,6 @@ fn render_writes_a_readable_file_for_every_fixture_in_both_formats() {
 }
 
 #[test]
-fn render_with_f32_rows_writes_the_bytes_of_the_default_rows() {
-    let out = temp_dir("f32-rows");
-    let glossy = support::fixtures()
-        .join("bench")
-        .join("glossy_sphere_floor_4_lights.json");
-    let scenes = [
-        glossy,
-        fixture_dir().join("valid").join("torus_three_lights.json"),
-    ];
-    // The flag, and the environment variable with the values people write.
-    let ways: [(&str, Option<&str>, Option<&str>); 5] = [
-        ("default", None, None),
-        ("flag", Some("--f32-rows"), None),
-        ("env-1", None, Some("1")),
-        ("env-yes", None, Some("yes")),
-        ("env-0", None, Some("0")),
-    ];
-    for scene in scenes {
-        let mut files = Vec::new();
-        for (name, flag, env) in ways {
-            let target = out.join(format!("{name}.png"));
-            let mut command = swatch();
-            command.arg("render").arg(&scene).arg("-o").arg(&target);
-            command.args(flag).env_remove("SWATCH_F32_ROWS");
-            if let Some(value) = env {
-                command.env("SWATCH_F32_ROWS", value);
-            }
-            let run = command.output().expect("run");
-            let stderr = String::from_utf8_lossy(&run.stderr);
-            assert!(run.status.success(), "{name} {}: {stderr}", scene.display());
-            files.push(std::fs::read(&target).expect("written"));
-        }
-        for (file, (name, ..)) in files.iter().zip(ways) {
-            assert!(
-                *file == files[0],
-                "{name} {}: bytes differ",
-                scene.display()
-            );
-        }
-    }
-}
-
-#[test]
 fn render_reads_the_request_from_stdin() {
     let out = temp_dir("stdin").join("stdin.png");
     let mut child = swatch()

@@ -13,7 +13,6 @@ mod bytes;
 mod cli;
 mod defaults;
 mod docs;
-mod exact_f32;
 mod memory;
 mod reference;
 mod render_many;

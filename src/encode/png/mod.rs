@@ -109,22 +109,6 @@ impl PngOptions {
         }
     }
 
-    /// Whether each pixel's codes are a non-decreasing function of each of
-    /// its r, g and b (alpha fixed): the standard view through a space
-    /// matrix with no negative coefficient. Every step then rounds
-    /// monotonically (the division by alpha > 0, the scale by
-    /// `2^exposure`, sums of non-negative multiples, the PQ scale, the
-    /// quantiser's thresholds), which lets the renderer shade in f32 with
-    /// an error bound ([`crate::render::RenderOptions::monotone_codes`]).
-    /// The other views couple the channels.
-    pub fn codes_are_monotone(&self) -> bool {
-        self.view == View::Standard
-            && self
-                .space
-                .matrix()
-                .is_none_or(|m| m.iter().flatten().all(|&c| c >= 0.0))
-    }
-
     /// The file's bit depth: `bits`, except that PQ is always 16.
     pub fn depth(&self) -> Bits {
         match self.space {

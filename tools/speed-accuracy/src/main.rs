@@ -17,12 +17,8 @@
 //! (no deflate), so they compare with each other.
 //!
 //! The "job" variants time the service's own PNG path instead (`job::run`:
-//! rows rendered and coded as they come, deflated), once with its default
-//! f64 rows and once with f32 rows held to an error bound and traced again
-//! in f64 where the bound could change a code (`job::Options::f32_bounded`).
-//! The second's bytes are checked equal to the first's, so its codes and
-//! errors are the f64 rows': the point sits on the f64 accuracy line, and
-//! only its time can differ.
+//! rows rendered and coded as they come, deflated); its codes are checked
+//! equal to the film's, so the point sits on the f64 accuracy line.
 
 use std::fmt::Write as _;
 use std::path::Path;
@@ -81,10 +77,9 @@ struct Variant {
     encoder: Encoder,
     /// Shadows on (contract 6.1): compared with a reference with shadows.
     shadows: bool,
-    /// Through `job::run` to PNG bytes, with f32 rows held to a bound
-    /// (`Some(true)`) or the default f64 rows (`Some(false)`); `None`: the
-    /// film rendered whole, then coded by `encoder`.
-    job: Option<bool>,
+    /// Through `job::run` to PNG bytes; false: the film rendered whole,
+    /// then coded by `encoder`.
+    job: bool,
 }
 
 fn variants() -> Vec<Variant> {
@@ -95,7 +90,7 @@ fn variants() -> Vec<Variant> {
         exact_powers,
         encoder,
         shadows: false,
-        job: None,
+        job: false,
     };
     let shadowed = |name, samples| Variant {
         name,
@@ -104,16 +99,16 @@ fn variants() -> Vec<Variant> {
         exact_powers: false,
         encoder: Encoder::Exact,
         shadows: true,
-        job: None,
+        job: false,
     };
-    let job = |name, samples, f32_bounded| Variant {
+    let job = |name, samples| Variant {
         name,
         samples,
         precision: ShadingPrecision::Double,
         exact_powers: false,
         encoder: Encoder::Exact,
         shadows: false,
-        job: Some(f32_bounded),
+        job: true,
     };
     use Encoder::*;
     use ShadingPrecision::*;
@@ -143,10 +138,8 @@ fn variants() -> Vec<Variant> {
         ),
         v("1 spp f32", Samples::Fixed(1), Single, false, Exact),
         v("16 spp f32", Samples::Fixed(16), Single, false, Exact),
-        job("1 spp job f64 rows", Samples::Fixed(1), false),
-        job("1 spp job f32 rows, bound", Samples::Fixed(1), true),
-        job("16 spp job f64 rows", Samples::Fixed(16), false),
-        job("16 spp job f32 rows, bound", Samples::Fixed(16), true),
+        job("1 spp job", Samples::Fixed(1)),
+        job("16 spp job", Samples::Fixed(16)),
         v("1 spp exact powf", Samples::Fixed(1), Double, true, Exact),
         v(
             "1 spp palette u8 LUT",
@@ -444,7 +437,7 @@ fn main() -> anyhow::Result<()> {
             let film = render_with(&scene, &options)?;
             let encoder = v.encoder;
             let codes = match v.job {
-                None => {
+                false => {
                     let codes = encode_codes(&film, encoder);
                     runs.push(Box::new(move || {
                         if let Ok(f) = render_with(&scene, &options) {
@@ -463,21 +456,13 @@ fn main() -> anyhow::Result<()> {
                     }));
                     codes
                 }
-                Some(f32_bounded) => {
+                true => {
                     let encoding = png_8bit_srgb();
-                    let run = move |scene: &Scene, f32_bounded| {
-                        let options = swatch::job::Options {
-                            f32_bounded,
-                            ..Default::default()
-                        };
-                        swatch::job::run(scene, &encoding, &options).map(|r| r.bytes)
+                    let run = move |scene: &Scene| {
+                        swatch::job::run(scene, &encoding, &swatch::job::Options::default())
+                            .map(|r| r.bytes)
                     };
-                    let bytes = run(&scene, f32_bounded)?;
-                    anyhow::ensure!(
-                        bytes == run(&scene, false)?,
-                        "{name} {}: the f32 rows' bytes are not the f64 rows'",
-                        v.name
-                    );
+                    let bytes = run(&scene)?;
                     let codes = decode_png_codes(&bytes)?;
                     anyhow::ensure!(
                         codes == encode_codes(&film, Encoder::Exact),
@@ -485,7 +470,7 @@ fn main() -> anyhow::Result<()> {
                         v.name
                     );
                     runs.push(Box::new(move || {
-                        std::hint::black_box(run(&scene, f32_bounded).ok());
+                        std::hint::black_box(run(&scene).ok());
                     }));
                     codes
                 }
