@@ -8,11 +8,7 @@
 //! - the whole CLI: `target/release/swatch render` of the request to a file,
 //!   a process per run (skipped when the release binary is not built);
 //! - the job in this process (`job::run`: render and encode to PNG bytes);
-//! - the encode alone, the film already rendered (`encode_png`);
-//! - the ACES 2.0 transform of the film's colours on one core
-//!   (`aces2::encode_batch`, 8-bit precision) beside its elementary
-//!   functions alone (`aces2::elementary_functions_batch`): how much of the
-//!   view's cost no other arrangement of the same functions can remove.
+//! - the encode alone, the film already rendered (`encode_png`).
 //!
 //! `cargo bench --bench views -- ROUNDS` sets the rounds (default 31).
 
@@ -20,9 +16,7 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use swatch::colour::aces2::{self, Aces2Preset, Precision};
 use swatch::encode::{encode_png, Encoding, Format};
-use swatch::lanes::Isa;
 
 const VIEWS: [&str; 4] = ["standard", "pbr-neutral", "aces-2.0", "false-colour"];
 
@@ -60,68 +54,6 @@ fn table(title: &str, names: &[String], times: &[Vec<Duration>]) {
     for (name, t) in names.iter().zip(times) {
         let m = ms(median(t.clone()));
         println!("| {name} | {m:.2} | {:.3} |", m / base);
-    }
-}
-
-/// The film's distinct colours in ACES2065-1, as the PNG encoder batches
-/// them (straight colour, a run of equal pixels once, transparent ones out).
-fn film_colours(film: &swatch::film::Film) -> Vec<[f32; 3]> {
-    let to_ap0 = swatch::colour::view::rec709_to_ap0();
-    let mut out = Vec::new();
-    let mut previous = None;
-    for y in 0..film.height {
-        for x in 0..film.width {
-            let pixel = film.pixel(x, y).expect("inside");
-            if pixel[3] <= 0.0 || previous == Some(pixel) {
-                continue;
-            }
-            previous = Some(pixel);
-            let straight = [0, 1, 2].map(|c| pixel[c] / pixel[3]);
-            out.push(swatch::colour::spaces::apply(to_ap0, straight).map(|v| v as f32));
-        }
-    }
-    out
-}
-
-/// The whole ACES 2.0 lane transform against its elementary functions
-/// alone, one core, alternated rounds.
-fn aces_floor(rounds: usize) {
-    let body = serde_json::to_vec(&request("standard", "srgb")).expect("json");
-    let scene = swatch::scene::parse(&body).expect("valid");
-    let film = swatch::render::render(&scene).expect("film");
-    let colours = film_colours(&film);
-    let mut out = vec![[0.0f32; 3]; colours.len()];
-    let isa = Isa::detect();
-    let names = ["transform + sRGB encode", "its elementary functions alone"];
-    let run = |variant: usize, out: &mut [[f32; 3]]| match variant {
-        0 => aces2::encode_batch(
-            Aces2Preset::Sdr100Rec709,
-            isa,
-            Precision::Fast,
-            &colours,
-            out,
-        ),
-        _ => aces2::elementary_functions_batch(isa, Precision::Fast, &colours, out),
-    };
-    let mut times = vec![Vec::new(); names.len()];
-    for _ in 0..rounds {
-        for (variant, t) in times.iter_mut().enumerate() {
-            t.push(timed(|| run(variant, black_box(&mut out))));
-        }
-    }
-    println!(
-        "\nACES 2.0 SDR Rec.709 (8-bit precision, {isa:?}) of the 512² glossy film's {} colours, one core ({rounds} alternated rounds)",
-        colours.len()
-    );
-    println!("| variant | median ms | ns per colour |");
-    println!("|---|---|---|");
-    for (name, t) in names.iter().zip(times) {
-        let m = median(t);
-        println!(
-            "| {name} | {:.2} | {:.1} |",
-            ms(m),
-            m.as_secs_f64() * 1e9 / colours.len() as f64
-        );
     }
 }
 
@@ -228,5 +160,4 @@ fn main() {
             &times,
         );
     }
-    aces_floor(rounds);
 }

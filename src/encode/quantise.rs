@@ -16,7 +16,6 @@
 
 use std::sync::OnceLock;
 
-#[cfg(test)]
 use rayon::prelude::*;
 
 use crate::colour::{pq_encode, srgb_encode};
@@ -41,7 +40,6 @@ impl Curve {
     }
 
     /// The inverse, a first guess for the thresholds.
-    #[cfg(test)]
     fn decode(self, v: f64) -> f64 {
         match self {
             Curve::Srgb => crate::colour::srgb_decode(v),
@@ -73,8 +71,9 @@ const ONE_F64_BITS: u64 = 0x3FF0_0000_0000_0000;
 /// for k = 1 ..= 255, tabulated because computing them was most of a
 /// process's first PNG row (0.13 ms: some 1,500 `powf`s, a rayon fan-out,
 /// and the CPU-feature probe of the first `fma`, 3.7 µs per CPUID in a VM).
+/// Written by `cargo run -p bake`;
 /// `the_tabulated_eight_bit_thresholds_are_the_computed_ones` computes them
-/// again; its `--ignored` twin prints this table.
+/// again.
 #[rustfmt::skip]
 const SRGB8_THRESHOLD_BITS: [u64; 255] = include!("srgb8_thresholds.in");
 
@@ -83,9 +82,9 @@ const SRGB8_THRESHOLD_BITS: [u64; 255] = include!("srgb8_thresholds.in");
 /// them took a process ~20 ms (sRGB) and ~250 ms (PQ: near its steep end a
 /// third of the codes need a bisection of [0, 1] after the walk from the
 /// EOTF's guess), more than a CLI render. Baked bits also keep every
-/// machine's codes the same whatever its libm. `the_tabulated_sixteen_bit_
-/// thresholds_are_the_computed_ones` computes them again; its `--ignored`
-/// twin writes these files.
+/// machine's codes the same whatever its libm. Written by `cargo run -p
+/// bake`; `the_tabulated_sixteen_bit_thresholds_are_the_computed_ones`
+/// computes them again.
 static SRGB16_THRESHOLD_BYTES: &[u8] = include_bytes!("srgb16_thresholds.bin");
 static PQ16_THRESHOLD_BYTES: &[u8] = include_bytes!("pq16_thresholds.bin");
 
@@ -120,8 +119,8 @@ pub fn reference_code_with(curve: Curve, x: f64, max: u32) -> u32 {
 }
 
 /// Smallest f64 in [0, 1] whose reference code is >= `k`: the search that
-/// made the tabulated thresholds, which tests run again.
-#[cfg(test)]
+/// makes the tabulated thresholds (`cargo run -p bake`), which tests run
+/// again.
 fn threshold(k: u32, max: u32, curve: Curve) -> f64 {
     let qualifies = |bits: u64| reference_code_with(curve, f64::from_bits(bits), max) >= k;
     let one = 1f64.to_bits();
@@ -166,9 +165,9 @@ fn threshold(k: u32, max: u32, curve: Curve) -> f64 {
     f64::from_bits(lo)
 }
 
-/// `threshold(k)` of every code `k` above 0 at `bits` bits, in order.
-#[cfg(test)]
-fn thresholds(bits: u32, curve: Curve) -> Vec<f64> {
+/// The smallest f64 of each code `k` above 0 at `bits` bits, in order, by
+/// search: what `cargo run -p bake` writes into the tabulated thresholds.
+pub fn searched_thresholds(bits: u32, curve: Curve) -> Vec<f64> {
     let max = (1u32 << bits) - 1;
     // Independent per code: in parallel (65 535 of them at 16 bits).
     (1..=max)
@@ -197,7 +196,7 @@ impl Quantiser {
     /// bit patterns, from the input whose bits are `lowest_bits`, by search.
     #[cfg(test)]
     fn build(bits: u32, shift: u32, curve: Curve, lowest_bits: u64) -> Quantiser {
-        Quantiser::with_thresholds(shift, lowest_bits, thresholds(bits, curve))
+        Quantiser::with_thresholds(shift, lowest_bits, searched_thresholds(bits, curve))
     }
 
     /// The tables around `thresholds` (of every code above 0, in order).
@@ -399,13 +398,13 @@ mod tests {
 
     #[test]
     fn the_tabulated_eight_bit_thresholds_are_the_computed_ones() {
-        let computed = thresholds(8, Curve::Srgb);
+        let computed = searched_thresholds(8, Curve::Srgb);
         for (k, (&tabulated, &computed)) in SRGB8_THRESHOLD_BITS.iter().zip(&computed).enumerate() {
             assert_eq!(
                 tabulated,
                 computed.to_bits(),
                 "code {}: tabulated {:e}, computed {computed:e} (regenerate with \
-                 `cargo test --lib print_the_eight_bit_thresholds -- --ignored --nocapture`)",
+                 `cargo run -p bake`)",
                 k + 1,
                 f64::from_bits(tabulated)
             );
@@ -437,7 +436,7 @@ mod tests {
             .into_iter()
             .zip([Quantiser::sixteen(), Quantiser::pq16()])
         {
-            let computed = thresholds(16, curve);
+            let computed = searched_thresholds(16, curve);
             let bytes = match curve {
                 Curve::Srgb => SRGB16_THRESHOLD_BYTES,
                 Curve::Pq => PQ16_THRESHOLD_BYTES,
@@ -452,7 +451,7 @@ mod tests {
             assert_eq!(
                 differ, 0,
                 "{file}: {differ} thresholds differ from the computed ones (rewrite it \
-                 with `cargo test --lib write_the_sixteen_bit_thresholds -- --ignored`)"
+                 with `cargo run -p bake`)"
             );
             // And the quantiser built from them is the one built by search.
             let built = Quantiser::with_thresholds(52 - 13, lowest, computed);
@@ -463,34 +462,6 @@ mod tests {
             );
             assert!(built.buckets == q.buckets, "{file}");
         }
-    }
-
-    #[test]
-    #[ignore = "writes src/encode/srgb16_thresholds.bin and pq16_thresholds.bin"]
-    fn write_the_sixteen_bit_thresholds() {
-        for (curve, file, _) in SIXTEEN_BIT_FILES {
-            let bytes: Vec<u8> = thresholds(16, curve)
-                .iter()
-                .flat_map(|t| t.to_le_bytes())
-                .collect();
-            let path = format!("{}/src/encode/{file}", env!("CARGO_MANIFEST_DIR"));
-            std::fs::write(path, bytes).expect("write the thresholds");
-        }
-    }
-
-    #[test]
-    #[ignore = "prints src/encode/srgb8_thresholds.in"]
-    fn print_the_eight_bit_thresholds() {
-        println!("// threshold(k, 255, Curve::Srgb).to_bits() for k = 1 ..= 255 (src/encode/quantise.rs)");
-        println!("[");
-        for row in thresholds(8, Curve::Srgb).chunks(4) {
-            let row: Vec<String> = row
-                .iter()
-                .map(|t| format!("0x{:016X},", t.to_bits()))
-                .collect();
-            println!("    {}", row.join(" "));
-        }
-        println!("]");
     }
 
     #[test]

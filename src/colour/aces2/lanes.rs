@@ -21,14 +21,17 @@
 //! narrowed f64 function and libm round differently, and the fast lanes an
 //! encoded value within about 1e-5 of it (`tests`: both measured).
 
-use super::{
-    hue_params, reach_m_from_table, srgb_parameters, Aces2, Aces2Preset, ChromaCompress,
-    GamutCompress, JMhParams, ToneScale, CAM_NL_OFFSET, COMPRESSION_THRESHOLD, J_SCALE, M33, PI,
-    SMOOTH_CUSPS, SRGB_INVERSE_GAMMA, SRGB_OFFSET, SRGB_SCALE,
-};
 use std::marker::PhantomData;
 
-use crate::lanes::{self, math, math32, Isa, LaneKernel, Simd, Single, Vector, MAX_LANES};
+use super::cam::JMhParams;
+use super::chroma::{ChromaCompress, Resolved};
+use super::gamut::{hue_params, reach_m_from_table, GamutCompress};
+use super::tonescale::ToneScale;
+use super::{
+    Aces2, CAM_NL_OFFSET, COMPRESSION_THRESHOLD, HUE_LIMIT, J_SCALE, M33, PI, SMOOTH_CUSPS,
+};
+
+use crate::lanes::{math, math32, Simd, Single, Vector, MAX_LANES};
 
 /// How the lanes evaluate `powf`, `atan2f`, `sinf`/`cosf` and `log10f`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -45,7 +48,7 @@ pub enum Precision {
 }
 
 /// The elementary functions of a lane transform, and its lane type.
-trait LaneMath {
+pub(super) trait LaneMath {
     type S: Single;
     fn pow(x: Self::S, e: Self::S) -> Self::S;
     fn log10(x: Self::S) -> Self::S;
@@ -55,7 +58,7 @@ trait LaneMath {
 }
 
 /// [`Precision::Exact`] on `V`'s ISA.
-struct Exact<V>(PhantomData<V>);
+pub(super) struct Exact<V>(PhantomData<V>);
 
 impl<V: Vector> LaneMath for Exact<V> {
     type S = V::Narrow;
@@ -81,7 +84,7 @@ impl<V: Vector> LaneMath for Exact<V> {
 }
 
 /// [`Precision::Fast`] on lanes `S`.
-struct Fast<S>(PhantomData<S>);
+pub(super) struct Fast<S>(PhantomData<S>);
 
 impl<S: Single> LaneMath for Fast<S> {
     type S = S;
@@ -103,27 +106,11 @@ impl<S: Single> LaneMath for Fast<S> {
     }
 }
 
-type L3<S> = [S; 3];
+pub(super) type L3<S> = [S; 3];
 
 #[inline(always)]
-fn sp<S: Simd<Scalar = f32>>(x: f32) -> S {
+pub(super) fn sp<S: Simd<Scalar = f32>>(x: f32) -> S {
     S::splat(x)
-}
-
-#[inline(always)]
-fn min<S: Simd<Scalar = f32>>(a: S, b: S) -> S {
-    // As f32::min where `b` is not NaN (every use: a constant or a limit).
-    S::select(a.lt(b), a, b)
-}
-
-#[inline(always)]
-fn max<S: Simd<Scalar = f32>>(a: S, b: S) -> S {
-    S::select(a.gt(b), a, b)
-}
-
-#[inline(always)]
-fn abs<S: Simd<Scalar = f32>>(a: S) -> S {
-    a.copysign(S::splat(1.0))
 }
 
 /// `x.powf(e)` for `e > 0`, by `M`'s function.
@@ -149,7 +136,7 @@ fn mul_v<S: Simd<Scalar = f32>>(v: L3<S>, m: &M33) -> L3<S> {
 /// OCIO's range op: NaN to `lo`.
 #[inline(always)]
 fn clamp<S: Simd<Scalar = f32>>(v: S, lo: f32, hi: f32) -> S {
-    S::select(v.gt(sp(lo)), min(v, sp(hi)), sp(lo))
+    S::select(v.gt(sp(lo)), v.min(sp(hi)), sp(lo))
 }
 
 #[inline(always)]
@@ -160,7 +147,7 @@ fn compress_cone<M: LaneMath>(rc: M::S) -> M::S {
 
 #[inline(always)]
 fn decompress_cone<M: LaneMath>(ra: M::S) -> M::S {
-    let ra_lim = min(ra, sp(0.99));
+    let ra_lim = ra.min(sp(0.99));
     let f_l_y = (sp::<M::S>(CAM_NL_OFFSET) * ra_lim) / (sp::<M::S>(1.0) - ra_lim);
     powf_c::<M>(f_l_y, 1.0 / 0.42)
 }
@@ -169,9 +156,9 @@ fn decompress_cone<M: LaneMath>(ra: M::S) -> M::S {
 fn rgb_to_aab<M: LaneMath>(rgb: L3<M::S>, p: &JMhParams) -> L3<M::S> {
     let m = mul_v(rgb, &p.rgb_to_cam16_c);
     let a = [
-        compress_cone::<M>(abs(m[0])).copysign(m[0]),
-        compress_cone::<M>(abs(m[1])).copysign(m[1]),
-        compress_cone::<M>(abs(m[2])).copysign(m[2]),
+        compress_cone::<M>(m[0].abs()).copysign(m[0]),
+        compress_cone::<M>(m[1].abs()).copysign(m[1]),
+        compress_cone::<M>(m[2].abs()).copysign(m[2]),
     ];
     mul_v(a, &p.cone_response_to_aab)
 }
@@ -180,9 +167,9 @@ fn rgb_to_aab<M: LaneMath>(rgb: L3<M::S>, p: &JMhParams) -> L3<M::S> {
 fn aab_to_rgb<M: LaneMath>(aab: L3<M::S>, p: &JMhParams) -> L3<M::S> {
     let a = mul_v(aab, &p.aab_to_cone_response);
     let m = [
-        decompress_cone::<M>(abs(a[0])).copysign(a[0]),
-        decompress_cone::<M>(abs(a[1])).copysign(a[1]),
-        decompress_cone::<M>(abs(a[2])).copysign(a[2]),
+        decompress_cone::<M>(a[0].abs()).copysign(a[0]),
+        decompress_cone::<M>(a[1].abs()).copysign(a[1]),
+        decompress_cone::<M>(a[2].abs()).copysign(a[2]),
     ];
     mul_v(m, &p.cam16_c_to_rgb)
 }
@@ -196,14 +183,14 @@ fn achromatic_to_j<M: LaneMath>(a: M::S, cz: f32) -> M::S {
 fn tonescale_a_to_j<M: LaneMath>(a: M::S, p: &JMhParams, t: &ToneScale) -> M::S {
     let y = decompress_cone::<M>(sp::<M::S>(p.a_w_j) * a) / sp(p.f_l_n);
     let f = sp::<M::S>(t.m_2) * powf_c::<M>(y / (y + sp(t.s_2)), t.g);
-    let y_out = max(f * f / (f + sp(t.t_1)), sp(0.0)) * sp(t.n_r);
+    let y_out = (f * f / (f + sp(t.t_1))).max(sp(0.0)) * sp(t.n_r);
     let ra = compress_cone::<M>(y_out * sp(p.f_l_n));
     achromatic_to_j::<M>(ra * sp(p.inv_a_w_j), p.cz).copysign(a)
 }
 
 #[inline(always)]
 fn toe_fwd<S: Simd<Scalar = f32>>(x: S, limit: S, k1_in: S, k2_in: S) -> S {
-    let k2 = max(k2_in, sp(0.001));
+    let k2 = k2_in.max(sp(0.001));
     let k1 = (k1_in * k1_in + k2 * k2).sqrt();
     let k3 = (limit + k1) / (limit + k2);
     let minus_b = k3 * x - k1;
@@ -242,7 +229,7 @@ fn chroma_compress_m<M: LaneMath>(
     c: &ChromaCompress,
 ) -> M::S {
     let nj = j_ts / sp(limit_j_max);
-    let snj = max(sp::<M::S>(1.0) - nj, sp(0.0));
+    let snj = (sp::<M::S>(1.0) - nj).max(sp(0.0));
     let limit = powf_c::<M>(nj, model_gamma_inv) * reach_max_m / m_norm;
     let mut m_cp = m * powf_c::<M>(j_ts / j, model_gamma_inv);
     m_cp = m_cp / m_norm;
@@ -299,16 +286,13 @@ fn line_boundary_intersection_m<M: LaneMath>(
 #[inline(always)]
 fn smin_scaled<S: Simd<Scalar = f32>>(a: S, b: S, scale_reference: S) -> S {
     let s = sp::<S>(SMOOTH_CUSPS) * scale_reference;
-    let h = max(s - abs(a - b), sp(0.0)) / s;
-    min(a, b) - h * h * h * s * sp(1.0 / 6.0)
+    let h = (s - (a - b).abs()).max(sp(0.0)) / s;
+    a.min(b) - h * h * h * s * sp(1.0 / 6.0)
 }
 
 #[inline(always)]
 fn remap_m<S: Simd<Scalar = f32>>(m: S, gamut_boundary_m: S, reach_boundary_m: S) -> S {
-    let proportion = max(
-        gamut_boundary_m / reach_boundary_m,
-        sp(COMPRESSION_THRESHOLD),
-    );
+    let proportion = (gamut_boundary_m / reach_boundary_m).max(sp(COMPRESSION_THRESHOLD));
     let threshold = proportion * gamut_boundary_m;
     let m_offset = m - threshold;
     let gamut_offset = gamut_boundary_m - threshold;
@@ -337,7 +321,7 @@ fn hue_lanes<S: Simd<Scalar = f32>>(
 ) -> HueLanes<S> {
     let hs = h.to_array();
     let mut out = [[0.0f32; MAX_LANES]; 5];
-    let r = super::Resolved {
+    let r = Resolved {
         limit_j_max,
         model_gamma_inv,
         reach_max_m: 0.0, // not read by hue_params
@@ -376,7 +360,7 @@ fn gamut_compress<M: LaneMath>(
 
     let mut slope_gain = sp::<S<M>>(limit * g.focus_dist);
     let ratio = sp::<S<M>>(limit) - hp.analytical_threshold;
-    let ratio = ratio / max(sp::<S<M>>(limit) - j, sp(0.0001));
+    let ratio = ratio / (sp::<S<M>>(limit) - j).max(sp(0.0001));
     let adjustment = M::log10(ratio);
     let adjustment = adjustment * adjustment + sp(1.0);
     slope_gain = S::<M>::select(
@@ -442,7 +426,7 @@ fn gamut_compress<M: LaneMath>(
 impl Aces2 {
     /// [`Aces2::apply`] of `M::S::N` colours at once.
     #[inline(always)]
-    fn apply_lanes<M: LaneMath>(&self, ap0: L3<M::S>) -> L3<M::S> {
+    pub(super) fn apply_lanes<M: LaneMath>(&self, ap0: L3<M::S>) -> L3<M::S> {
         type S<M> = <M as LaneMath>::S;
         let ap1 = mul_v(ap0, &self.ap0_to_ap1);
         let ap1 = [
@@ -461,7 +445,7 @@ impl Aces2 {
         let m = S::<M>::select(lit, (aab[1] * aab[1] + aab[2] * aab[2]).sqrt(), zero);
         let radians = M::atan2(aab[2], aab[1]);
         let degrees = sp::<S<M>>(180.0) * radians / sp(PI);
-        let degrees = S::<M>::select(degrees.lt(zero), degrees + sp(super::HUE_LIMIT), degrees);
+        let degrees = S::<M>::select(degrees.lt(zero), degrees + sp(HUE_LIMIT), degrees);
         let h = S::<M>::select(lit, degrees, zero);
 
         let hs = h.to_array();
@@ -496,240 +480,13 @@ impl Aces2 {
     }
 }
 
-/// `ocio_srgb_encode` of lanes: OCIO's `ssePower` polynomials in f32, the
-/// exponent split and 2^n read and built from the bits (exact).
-#[allow(clippy::excessive_precision, clippy::unreadable_literal)]
-#[inline(always)]
-fn srgb_encode<S: Single>(v: S) -> S {
-    let (break_point, slope) = srgb_parameters();
-    let positive = v.gt(sp(0.0));
-    let x = S::select(positive, v, sp(1.0));
-    // e_log2: the f32's mantissa in [1, 2) and exponent (the same split for
-    // every normal f32, which every value past the break point is).
-    let (mantissa, exponent) = x.split_exponent();
-    let mut l = sp::<S>(4.487361286440374006195e-2_f64 as f32) * mantissa
-        + sp(-4.165637071209677112635e-1_f64 as f32);
-    l = l * mantissa + sp(1.631148826119436277100_f64 as f32);
-    l = l * mantissa + sp(-3.550793018041176193407_f64 as f32);
-    l = l * mantissa + sp(5.091710879305474367557_f64 as f32);
-    l = l * mantissa + sp(-2.800364054395965731506_f64 as f32);
-    let y = sp::<S>(SRGB_INVERSE_GAMMA) * (l + exponent);
-    // e_exp2: "floor" as OCIO's truncation minus one for negatives (so a
-    // negative integer takes one less), exact in f32 for |y| < 2^22.
-    let truncated = math32::floor(abs(y)).copysign(y);
-    let floor = truncated - S::select(y.lt(sp(0.0)), sp(1.0), sp(0.0));
-    let zf = S::select(y.lt(sp(-126.0)), sp(0.0), floor.exp2_int());
-    let fraction = y - floor;
-    let mut m = sp::<S>(1.353416792833547468620e-2_f64 as f32) * fraction
-        + sp(5.201146058412685018921e-2_f64 as f32);
-    m = m * fraction + sp(2.414427569091865207710e-1_f64 as f32);
-    m = m * fraction + sp(6.930038344665415134202e-1_f64 as f32);
-    m = m * fraction + sp(1.000002593370603213644_f64 as f32);
-    let power = S::select(positive, zf * m, sp(0.0));
-    let curve = power * sp(SRGB_SCALE) - sp(SRGB_OFFSET);
-    S::select(v.gt(sp(break_point)), curve, v * sp(slope))
-}
-
-/// Up to `S::N` colours as three planes of lanes, lanes past the colours
-/// 0. No closure returns a vector (see crate::lanes): loads go through
-/// arrays.
-#[inline(always)]
-fn load_colours<S: Single>(colours: &[[f32; 3]]) -> L3<S> {
-    let mut planes = [[0.0f32; MAX_LANES]; 3];
-    for (i, p) in colours.iter().enumerate() {
-        for c in 0..3 {
-            planes[c][i] = p[c];
-        }
-    }
-    [
-        S::from_fn(|i| planes[0][i]),
-        S::from_fn(|i| planes[1][i]),
-        S::from_fn(|i| planes[2][i]),
-    ]
-}
-
-/// The first `out.len()` lanes of three planes, as colours.
-#[inline(always)]
-fn store_colours(planes: &[[f32; MAX_LANES]; 3], out: &mut [[f32; 3]]) {
-    for (i, o) in out.iter_mut().enumerate() {
-        *o = [planes[0][i], planes[1][i], planes[2][i]];
-    }
-}
-
-struct Encode<'a> {
-    transform: &'a Aces2,
-    preset: Aces2Preset,
-    precision: Precision,
-    ap0: &'a [[f32; 3]],
-    out: &'a mut [[f32; 3]],
-}
-
-impl Encode<'_> {
-    #[inline(always)]
-    fn encode<M: LaneMath>(self) {
-        let n = M::S::N;
-        for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
-            let input = load_colours::<M::S>(ap0);
-            let display = self.transform.apply_lanes::<M>(input);
-            let encoded = match self.preset {
-                Aces2Preset::Hdr1000Rec2020 => {
-                    // OCIO's half-float table: a lookup per value.
-                    let mut lanes = [
-                        display[0].to_array(),
-                        display[1].to_array(),
-                        display[2].to_array(),
-                    ];
-                    for plane in &mut lanes {
-                        for v in plane.iter_mut().take(n) {
-                            *v = super::ocio_pq_encode(*v);
-                        }
-                    }
-                    lanes
-                }
-                Aces2Preset::Sdr100Rec709 | Aces2Preset::Sdr100P3D65 => [
-                    srgb_encode(display[0]).to_array(),
-                    srgb_encode(display[1]).to_array(),
-                    srgb_encode(display[2]).to_array(),
-                ],
-            };
-            store_colours(&encoded, out);
-        }
-    }
-}
-
-impl LaneKernel for Encode<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn run<V: Vector>(self) {
-        match self.precision {
-            Precision::Exact => self.encode::<Exact<V>>(),
-            Precision::Fast => self.encode::<Fast<V::Single>>(),
-        }
-    }
-}
-
-/// ACES 2.0 of each ACES2065-1 colour of `ap0` through `preset`'s display
-/// encoding, into `out`: the value `aces2_encoded` gives before its clamp
-/// to [0, 1], on the lanes of `isa` with the functions of `precision` (see
-/// the module comment for how it relates to the scalar transform).
-pub fn encode_batch(
-    preset: Aces2Preset,
-    isa: Isa,
-    precision: Precision,
-    ap0: &[[f32; 3]],
-    out: &mut [[f32; 3]],
-) {
-    assert_eq!(ap0.len(), out.len(), "one output per colour");
-    let transform = crate::colour::view::aces2(preset);
-    lanes::dispatch(
-        isa,
-        Encode {
-            transform,
-            preset,
-            precision,
-            ap0,
-            out,
-        },
-    );
-}
-
-/// The elementary functions [`encode_batch`] calls per colour, alone: 17
-/// `powf`, one `atan2f`, one `sinf`/`cosf`, one `log10f` and three sRGB
-/// encodes of `precision`, chained as the transform chains them (three
-/// independent per channel, the tonescale's four in sequence) on inputs
-/// taken from each colour, with none of the transform's other arithmetic,
-/// its hue-table lookups or its loads and stores. `benches/views` times it
-/// beside the whole transform: a floor under any evaluation that computes
-/// these functions per colour. `out` gets a value per colour that depends
-/// on every call (so none can be left out); it means nothing else.
-pub fn elementary_functions_batch(
-    isa: Isa,
-    precision: Precision,
-    ap0: &[[f32; 3]],
-    out: &mut [[f32; 3]],
-) {
-    assert_eq!(ap0.len(), out.len(), "one output per colour");
-    lanes::dispatch(
-        isa,
-        Elementary {
-            precision,
-            ap0,
-            out,
-        },
-    );
-}
-
-struct Elementary<'a> {
-    precision: Precision,
-    ap0: &'a [[f32; 3]],
-    out: &'a mut [[f32; 3]],
-}
-
-impl Elementary<'_> {
-    #[inline(always)]
-    fn calls<M: LaneMath>(self) {
-        let n = M::S::N;
-        for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
-            let loaded = load_colours::<M::S>(ap0);
-            let c = [
-                abs(loaded[0]) + sp(1e-3),
-                abs(loaded[1]) + sp(1e-3),
-                abs(loaded[2]) + sp(1e-3),
-            ];
-            // The cone compression's three, then J from their sum.
-            let a = [
-                powf_c::<M>(c[0], 0.42),
-                powf_c::<M>(c[1], 0.42),
-                powf_c::<M>(c[2], 0.42),
-            ];
-            let hue = M::atan2(a[1] - a[2], a[0] - a[1]);
-            let j = powf_c::<M>(a[0] + a[1] + a[2], 1.14);
-            // The tonescale's four in sequence.
-            let mut t = powf_c::<M>(j, 0.9);
-            t = powf_c::<M>(t + sp(0.5), 1.15);
-            t = powf_c::<M>(t + sp(0.5), 0.87);
-            t = powf_c::<M>(t + sp(0.5), 1.05);
-            // The chroma compression's two and the limit's logarithm.
-            let m = powf_c::<M>(t, 0.88) * powf_c::<M>(j + sp(1.0), 1.2);
-            let limit = M::log10(max(t + m, sp(1e-4)));
-            let (sin, cos) = M::sin_cos_degrees(hue);
-            // The gamut boundary's three, then the cone decompression's.
-            let b = [
-                powf_c::<M>(abs(sin) + limit, 0.6),
-                powf_c::<M>(abs(cos) + limit, 0.7),
-                powf_c::<M>(m + limit, 1.3),
-            ];
-            let d = [
-                powf_c::<M>(b[0] + c[0], 2.38),
-                powf_c::<M>(b[1] + c[1], 2.38),
-                powf_c::<M>(b[2] + c[2], 2.38),
-            ];
-            let scale = sp::<M::S>(1e-3);
-            let encoded = [
-                srgb_encode(min(d[0] * scale, sp(1.0))).to_array(),
-                srgb_encode(min(d[1] * scale, sp(1.0))).to_array(),
-                srgb_encode(min(d[2] * scale, sp(1.0))).to_array(),
-            ];
-            store_colours(&encoded, out);
-        }
-    }
-}
-
-impl LaneKernel for Elementary<'_> {
-    type Output = ();
-    #[inline(always)]
-    fn run<V: Vector>(self) {
-        match self.precision {
-            Precision::Exact => self.calls::<Exact<V>>(),
-            Precision::Fast => self.calls::<Fast<V::Single>>(),
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::batch::encode_batch;
+    use super::super::display::{ocio_pq_encode, ocio_srgb_encode};
+    use super::super::Aces2Preset;
     use super::*;
-    use crate::lanes::for_each_isa;
+    use crate::lanes::{for_each_isa, Isa};
     use crate::test_rng::XorShift;
 
     /// Colours over 14 decades and every hue, negatives, the edges.
@@ -762,8 +519,8 @@ mod tests {
                 .iter()
                 .map(|&c| {
                     scalar.apply(c).map(|v| match preset {
-                        Aces2Preset::Hdr1000Rec2020 => super::super::ocio_pq_encode(v),
-                        _ => super::super::ocio_srgb_encode(v),
+                        Aces2Preset::Hdr1000Rec2020 => ocio_pq_encode(v),
+                        _ => ocio_srgb_encode(v),
                     })
                 })
                 .collect();
