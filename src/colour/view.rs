@@ -103,22 +103,14 @@ pub fn pbr_neutral([r, g, b]: [f64; 3]) -> [f64; 3] {
 /// result bit for bit (up to the sign of a zero, which no code sees).
 #[inline(always)]
 pub fn pbr_neutral_lanes<V: Vector>([r, g, b]: [V; 3]) -> [V; 3] {
-    #[inline(always)]
-    fn min<V: Vector>(a: V, b: V) -> V {
-        V::select(b.lt(a), b, a)
-    }
-    #[inline(always)]
-    fn max<V: Vector>(a: V, b: V) -> V {
-        V::select(b.gt(a), b, a)
-    }
-    let x = min(min(r, g), b);
+    let x = b.min(g.min(r));
     let offset = V::select(
         x.lt(V::splat(0.08)),
         x - V::splat(6.25) * x * x,
         V::splat(0.04),
     );
     let c = [r - offset, g - offset, b - offset];
-    let peak = max(max(c[0], c[1]), c[2]);
+    let peak = c[2].max(c[1].max(c[0]));
     let keep = peak.lt(V::splat(START_COMPRESSION));
     if keep.all() {
         // Nothing to compress in these lanes (most of a preview's pixels).

@@ -94,9 +94,9 @@ impl Cylinder {
             V::add_scaled3(splat_o, lo, d),
             V::add_scaled3(splat_o, hi, d),
         );
-        let (one, height) = (V::splat(1.0), V::splat(h));
-        let first = lo.gt(zero) & p_lo[1].copysign(one).le(height);
-        let second = hi.gt(zero) & p_hi[1].copysign(one).le(height);
+        let height = V::splat(h);
+        let first = lo.gt(zero) & p_lo[1].abs().le(height);
+        let second = hi.gt(zero) & p_hi[1].abs().le(height);
         let side = real & (first | second);
         let mut t = V::select(first, lo, hi);
         let p = V::select3(first, p_lo, p_hi);

@@ -345,7 +345,7 @@ fn eval_lanes<V: Vector>(c: &[V], x: V) -> V {
 /// scalar loop would (the others' values are unspecified).
 #[inline(always)]
 fn refine_lanes<V: Vector>(c: &[V], mut lo: V, mut hi: V, f_lo: V, mut active: V::Mask) -> V {
-    let (zero, half, one) = (V::splat(0.0), V::splat(0.5), V::splat(1.0));
+    let (zero, half) = (V::splat(0.0), V::splat(0.5));
     let (ulps, floor) = (V::splat(4.0 * f64::EPSILON), V::splat(f64::MIN_POSITIVE));
     if !active.any() {
         return lo;
@@ -374,10 +374,10 @@ fn refine_lanes<V: Vector>(c: &[V], mut lo: V, mut hi: V, f_lo: V, mut active: V
         let inside = newton.gt(lo) & newton.lt(hi);
         let next = V::select(inside, newton, half * (lo + hi));
         // `(next - x).abs() <= 4 ε · max(|x|, MIN_POSITIVE)`.
-        let scale = x.copysign(one);
-        let scale = V::select(scale.gt(floor), scale, floor);
-        let step = (next - x).copysign(one);
-        let close = step.le(ulps * scale) | (hi - lo).le(V::splat(f64::EPSILON) * hi.copysign(one));
+        let scale = x.abs();
+        let scale = scale.max(floor);
+        let step = (next - x).abs();
+        let close = step.le(ulps * scale) | (hi - lo).le(V::splat(f64::EPSILON) * hi.abs());
         let done = active & close;
         result = V::select(done, next, result);
         active = active & !done;

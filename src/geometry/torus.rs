@@ -99,7 +99,7 @@ impl Torus {
     /// quartic would hit is rejected; a few the quartic would miss are kept.
     #[inline(always)]
     pub fn may_hit_lanes<V: Vector>(&self, o: [V; 3], d: [V; 3]) -> V::Mask {
-        let (zero, one) = (V::splat(0.0), V::splat(1.0));
+        let zero = V::splat(0.0);
         // The bounding sphere's chord.
         let outer = (self.major + self.minor) * (1.0 + WIDEN);
         let b = V::dot(o, d);
@@ -113,9 +113,9 @@ impl Torus {
             (V::splat(-tube) - o[1]) / d[1],
             (V::splat(tube) - o[1]) / d[1],
         );
-        let (s_in, s_out) = (V::select(a.lt(c), a, c), V::select(a.lt(c), c, a));
-        let lo = max(max(t_in - widen(t_in, one), s_in - widen(s_in, one)), zero);
-        let hi = min(t_out + widen(t_out, one), s_out + widen(s_out, one));
+        let (s_in, s_out) = (a.min(c), c.max(a));
+        let lo = ((t_in - widen(t_in)).max(s_in - widen(s_in))).max(zero);
+        let hi = (t_out + widen(t_out)).min(s_out + widen(s_out));
         // Squared distance from the axis at the segment's ends.
         let hole = (self.major - self.minor) * (1.0 - WIDEN);
         let hole2 = V::splat(hole * hole);
@@ -157,7 +157,7 @@ impl Torus {
         let margin = V::splat(0.01 * self.minor);
         // `(t_in - margin).max(0.0)`: NaN gives 0, as `f64::max` does.
         let entry = t_in - margin;
-        let start = V::select(entry.gt(zero), entry, zero);
+        let start = entry.max(zero);
         let o = V::add_scaled3(splat_o, start, d);
         let (rr, big) = (self.minor * self.minor, self.major * self.major);
         let k = V::dot(o, d);
@@ -203,18 +203,8 @@ const WIDEN: f64 = 1e-6;
 /// How far a ray parameter `t` is widened: 1e-6 plus 1e-9 of `|t|`.
 /// (Helpers are functions, not closures: see `crate::lanes`.)
 #[inline(always)]
-fn widen<V: Vector>(t: V, one: V) -> V {
-    V::splat(WIDEN) + V::splat(1e-9) * t.copysign(one)
-}
-
-#[inline(always)]
-fn max<V: Vector>(x: V, y: V) -> V {
-    V::select(x.gt(y), x, y)
-}
-
-#[inline(always)]
-fn min<V: Vector>(x: V, y: V) -> V {
-    V::select(x.lt(y), x, y)
+fn widen<V: Vector>(t: V) -> V {
+    V::splat(WIDEN) + V::splat(1e-9) * t.abs()
 }
 
 /// `x² + z²` of the points at `t` along the rays.
