@@ -25,7 +25,7 @@ fn pages() -> Vec<std::path::PathBuf> {
 /// `docs/contract.md` is byte for byte the contract it copies, wherever the
 /// original (`../shared/spec/render-api.md` beside the repository) is
 /// present; a clone without it still has the copy, which must be the whole
-/// contract (its title and every section through the v1.2 additions).
+/// contract (its title and every section through the v1.3 additions).
 #[test]
 fn the_contract_copy_is_the_contract() {
     let copy = text("docs/contract.md");
@@ -33,7 +33,7 @@ fn the_contract_copy_is_the_contract() {
         copy.starts_with("# swatch render contract"),
         "not the contract"
     );
-    for section in ["\n## 1.", "\n## 4.", "\n## 6.", "\n## 7."] {
+    for section in ["\n## 1.", "\n## 4.", "\n## 6.", "\n## 7.", "\n## 8."] {
         assert!(copy.contains(section), "the copy lacks section {section:?}");
     }
     let path = support::root().join("../shared/spec/render-api.md");

@@ -80,11 +80,18 @@ fn job_peak_rss(request: &Path, out: &Path) -> u64 {
     let rendered =
         swatch::job::run(&scene, &encoding, &swatch::job::Options::default()).expect("renders");
     std::hint::black_box(&rendered.bytes);
-    // SAFETY: plain syscall with a valid out-pointer; `usage` is zeroable POD.
-    let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
-    assert_eq!(unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut usage) }, 0);
-    // Linux reports ru_maxrss in KiB.
-    usage.ru_maxrss as u64 * 1024
+    // VmHWM, not getrusage's ru_maxrss: a process spawned with vfork (as
+    // posix_spawn does) inherits at exec the high-water mark of its
+    // parent's memory, and the parent is this test binary running the
+    // other tests (seen as 163 MiB for a default PNG in a full run).
+    // VmHWM belongs to the address space exec made. Linux gives it in kB.
+    let status = std::fs::read_to_string("/proc/self/status").expect("/proc/self/status");
+    let kib: u64 = status
+        .lines()
+        .find_map(|line| line.strip_prefix("VmHWM:"))
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .expect("a VmHWM line");
+    kib * 1024
 }
 
 /// Peak RSS in bytes of `swatch <command> request -o out`, a child of this process.

@@ -54,7 +54,10 @@ fn baked_source() -> String {
         let (bits, range) = aces2::searched_tables(preset);
         // Writing into a String cannot fail.
         let _ = writeln!(out, "\nconst {name}_RANGE: [i32; 2] = {range:?};");
-        let _ = writeln!(out, "\n#[rustfmt::skip]\nconst {name}: [u32; BAKED_LEN] = [");
+        let _ = writeln!(
+            out,
+            "\n#[rustfmt::skip]\nconst {name}: [u32; BAKED_LEN] = ["
+        );
         for line in bits.chunks(8) {
             let words: Vec<String> = line.iter().map(|b| format!("0x{b:08x},")).collect();
             let _ = writeln!(out, "    {}", words.join(" "));
@@ -106,11 +109,17 @@ fn main() -> anyhow::Result<()> {
         .context("running rustfmt")?;
     anyhow::ensure!(status.success(), "rustfmt failed on {}", baked.display());
     let encode = root.join("src/encode");
-    write(&encode.join("srgb8_thresholds.in"), srgb8_source().as_bytes())?;
+    write(
+        &encode.join("srgb8_thresholds.in"),
+        srgb8_source().as_bytes(),
+    )?;
     write(
         &encode.join("srgb16_thresholds.bin"),
         &sixteen_bit_bytes(Curve::Srgb),
     )?;
-    write(&encode.join("pq16_thresholds.bin"), &sixteen_bit_bytes(Curve::Pq))?;
+    write(
+        &encode.join("pq16_thresholds.bin"),
+        &sixteen_bit_bytes(Curve::Pq),
+    )?;
     Ok(())
 }
