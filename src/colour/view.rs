@@ -158,17 +158,6 @@ pub fn false_colour([r, g, b]: [f64; 3]) -> [u8; 3] {
         .map_or([0; 3], |&(_, codes)| codes)
 }
 
-/// The ACES 2.0 transform of `preset`, its tables built on first use.
-pub fn aces2(preset: Aces2Preset) -> &'static Aces2 {
-    static TABLES: [OnceLock<Aces2>; 3] = [OnceLock::new(), OnceLock::new(), OnceLock::new()];
-    let slot = match preset {
-        Aces2Preset::Sdr100Rec709 => 0,
-        Aces2Preset::Sdr100P3D65 => 1,
-        Aces2Preset::Hdr1000Rec2020 => 2,
-    };
-    TABLES[slot].get_or_init(|| Aces2::new(preset))
-}
-
 /// Linear Rec.709 to ACES2065-1 (Bradford from D65 to the ACES white).
 pub fn rec709_to_ap0() -> &'static Matrix3 {
     static M: OnceLock<Matrix3> = OnceLock::new();
@@ -179,7 +168,7 @@ pub fn rec709_to_ap0() -> &'static Matrix3 {
 /// primaries, 1.0 = 100 cd/m², in [0, peak / 100].
 pub fn aces2_display(preset: Aces2Preset, c: [f64; 3]) -> [f32; 3] {
     let ap0 = spaces::apply(rec709_to_ap0(), c).map(|v| v as f32);
-    aces2(preset).apply(ap0)
+    Aces2::shared(preset).apply(ap0)
 }
 
 /// ACES 2.0 of exposed linear Rec.709 `c` through the preset's display

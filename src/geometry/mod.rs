@@ -14,6 +14,7 @@ mod torus;
 
 use glam::DVec3;
 
+use crate::lanes::float::{gamma, step_towards};
 use crate::lanes::{Vector, VectorMask, MAX_LANES};
 
 pub use cube::Cube;
@@ -217,13 +218,6 @@ impl Shape {
     }
 }
 
-/// `gamma(n) = n u / (1 - n u)` with `u = 2^-53`, the unit roundoff: a bound
-/// on the relative error of `n` chained f64 operations (pbrt-v4's `gamma`).
-pub fn gamma(n: u32) -> f64 {
-    let nu = f64::from(n) * (f64::EPSILON * 0.5);
-    nu / (1.0 - nu)
-}
-
 /// The origin of a ray that leaves `point` (with per-coordinate error bound
 /// `error`) through the side of the surface that `towards` points to, past
 /// every position the true surface point could have (pbrt-v4's
@@ -242,19 +236,10 @@ pub fn offset_origin(point: DVec3, error: DVec3, normal: DVec3, towards: DVec3) 
         offset = -offset;
     }
     let moved = point + offset;
-    let away = |p: f64, o: f64| {
-        if o > 0.0 {
-            p.next_up()
-        } else if o < 0.0 {
-            p.next_down()
-        } else {
-            p
-        }
-    };
     DVec3::new(
-        away(moved.x, offset.x),
-        away(moved.y, offset.y),
-        away(moved.z, offset.z),
+        step_towards(moved.x, offset.x),
+        step_towards(moved.y, offset.y),
+        step_towards(moved.z, offset.z),
     )
 }
 

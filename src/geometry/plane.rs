@@ -3,6 +3,7 @@
 use glam::DVec3;
 
 use super::{Hit, LaneHits, Ray};
+use crate::lanes::float::gamma;
 use crate::lanes::Vector;
 
 /// The square `|x|, |y| <= half` at `z = 0`; its normal faces the ray's origin.
@@ -48,7 +49,7 @@ impl Floor {
     /// plane and needs no offset (they are bounded here by their magnitude
     /// only so the vector is the same kind as [`super::Shape::point_error`]).
     pub fn point_error(&self, point: DVec3) -> DVec3 {
-        DVec3::new(point.x.abs(), 0.0, point.z.abs()) * super::gamma(8)
+        DVec3::new(point.x.abs(), 0.0, point.z.abs()) * gamma(8)
     }
 
     /// The hit with `t > 0`, if the ray crosses the plane.

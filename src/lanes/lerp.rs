@@ -9,7 +9,7 @@
 //! Rust does not contract the scalar one either), so every lane gives the
 //! scalar value bit for bit, which is the definition.
 
-use super::Isa;
+use super::{Isa, LaneKernel, Vector};
 
 /// `table[i] + (table[i + 1] - table[i]) * f`, where `i` is `|x|`'s bits
 /// shifted right by 16 (at most `table.len() - 2`) and `f` its low 16 bits
@@ -59,24 +59,24 @@ pub fn lerp_bits_with(
             room: out.len(),
         });
     }
-    #[cfg(target_arch = "x86_64")]
-    {
-        if isa == Isa::Avx512 {
-            if let Some(avx512) = super::x86::Avx512::detect() {
-                avx512.lerp_bits(table, xs, out);
-                return Ok(());
-            }
-        }
-        if isa != Isa::Baseline {
-            if let Some(avx2) = super::x86::Avx2::detect() {
-                avx2.lerp_bits(table, xs, out);
-                return Ok(());
-            }
-        }
-    }
-    let _ = isa;
-    lerp_bits_scalar(table, xs, out);
+    super::dispatch(isa, LerpBits { table, xs, out });
     Ok(())
+}
+
+/// [`lerp_bits_with`] as lane work: [`Vector::lerp_bits`] of the
+/// dispatched instruction set.
+struct LerpBits<'a> {
+    table: &'a [f32],
+    xs: &'a [f32],
+    out: &'a mut [f32],
+}
+
+impl LaneKernel for LerpBits<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        V::lerp_bits(self.table, self.xs, self.out);
+    }
 }
 
 /// The scalar loop: the portable path and the vector kernels' tails.

@@ -191,6 +191,19 @@ pub trait Vector: Simd<Scalar = f64> {
     /// `2^n` for lanes holding an integer `n` in [-1022, 1023] (built from
     /// the bits: exact); other lanes get values without meaning.
     fn exp2_int(self) -> Self;
+    /// [`StepTable::code`] of each of `xs` into `out` (as long), on this
+    /// instruction set's lanes: [`StepTable::codes_with`]'s kernel.
+    #[inline(always)]
+    fn step_codes(table: &StepTable, xs: &[f64], out: &mut [u8]) {
+        table.codes_scalar(xs, out);
+    }
+    /// [`lerp_bits`] of each of `xs` into `out` on this instruction set's
+    /// widest f32 lanes, for a table of 2 ..= 2^31 entries:
+    /// [`lerp_bits_with`]'s kernel.
+    #[inline(always)]
+    fn lerp_bits(table: &[f32], xs: &[f32], out: &mut [f32]) {
+        lerp::lerp_bits_scalar(table, xs, out);
+    }
     /// The four channels of up to `N` RGBA pixels as four vectors, pixel
     /// `i` in lane `i` (lanes past `pixels.len()` are 0): a transpose.
     #[inline(always)]
@@ -456,6 +469,7 @@ impl<const N: usize> VectorMask for Mask<N> {
 #[cfg(target_arch = "x86_64")]
 mod x86;
 
+pub mod float;
 mod step;
 pub use step::{StepTable, StepTableError};
 mod lerp;

@@ -11,7 +11,7 @@
 //! a second, dependent gather, and measured 1.5 × slower); every lane gives
 //! the scalar [`StepTable::code`], which is the definition.
 
-use super::Isa;
+use super::{Isa, LaneKernel, Vector};
 
 /// Buckets in a table (masking a bucket index with `BUCKETS - 1` proves it in
 /// range, so the scalar lookup has no bounds check).
@@ -153,21 +153,14 @@ impl StepTable {
     /// below it that this CPU has).
     pub fn codes_with(&self, isa: Isa, xs: &[f64], out: &mut [u8]) {
         assert_eq!(xs.len(), out.len(), "one code per value");
-        #[cfg(target_arch = "x86_64")]
-        {
-            if isa == Isa::Avx512 {
-                if let Some(avx512) = super::x86::Avx512::detect() {
-                    return avx512.step_codes(self, xs, out);
-                }
-            }
-            if isa != Isa::Baseline {
-                if let Some(avx2) = super::x86::Avx2::detect() {
-                    return avx2.step_codes(self, xs, out);
-                }
-            }
-        }
-        let _ = isa;
-        self.codes_scalar(xs, out);
+        super::dispatch(
+            isa,
+            StepCodes {
+                table: self,
+                xs,
+                out,
+            },
+        );
     }
 
     /// [`StepTable::codes_with`] on the best vectors this CPU has.
@@ -185,6 +178,22 @@ impl StepTable {
     /// The table, for the vector kernels: entries, first bucket, shift.
     pub(super) fn parts(&self) -> (&[u64; BUCKETS], u64, u32) {
         (&self.entries, self.first, self.shift)
+    }
+}
+
+/// [`StepTable::codes_with`] as lane work: [`Vector::step_codes`] of the
+/// dispatched instruction set.
+struct StepCodes<'a> {
+    table: &'a StepTable,
+    xs: &'a [f64],
+    out: &'a mut [u8],
+}
+
+impl LaneKernel for StepCodes<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn run<V: Vector>(self) {
+        V::step_codes(self.table, self.xs, self.out);
     }
 }
 

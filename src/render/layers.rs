@@ -13,6 +13,7 @@ use std::sync::atomic::AtomicBool;
 use glam::DVec3;
 
 use super::adaptive::{Taken, MIDDLE_RAYS};
+use super::sampling;
 use super::shading::{to_film, NoShadows, Terms};
 use super::{cancelled, sample_pattern, Cancelled, RenderOptions, Seen, Tracer};
 use crate::film::{par_rows, par_rows_beside, Film, LayerFilm, LayerPixel, RowWriter};
@@ -43,7 +44,7 @@ pub(super) fn band(
         return fixed(tracer, scene, rows, &sample_pattern(n), cancel);
     }
     let first = rows.start;
-    let (beauty, taken) = tracer.run_rows(scene, rows.clone(), cancel)?;
+    let (beauty, taken) = sampling::band_rows(tracer, scene, rows.clone(), cancel)?;
     let max = scene.samples.max_per_pixel();
     let patterns = Patterns {
         coarse: sample_pattern(4),

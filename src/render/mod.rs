@@ -9,6 +9,7 @@
 mod adaptive;
 pub mod camera;
 mod layers;
+mod sampling;
 mod schedule;
 pub mod shading;
 mod shadows;
@@ -269,8 +270,7 @@ mod tests {
         let mut tracer = Tracer::<T>::new(scene, &RenderOptions::default());
         lanes::for_each_isa(|isa| {
             tracer.isa = isa;
-            let (pixels, _) = tracer
-                .run_rows(scene, 0..scene.height as usize, None)
+            let (pixels, _) = sampling::band_rows(&tracer, scene, 0..scene.height as usize, None)
                 .expect("not cancelled");
             let film = Film {
                 width: scene.width,

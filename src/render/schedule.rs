@@ -8,6 +8,7 @@ use std::sync::{Mutex, PoisonError};
 
 use rayon::prelude::*;
 
+use super::sampling;
 use super::shading::Real;
 use super::tracer::Tracer;
 use super::{cancelled, layers, sample_pattern, Cancelled, RenderOptions, ShadingPrecision};
@@ -117,11 +118,21 @@ pub fn render_bands<E: From<Cancelled> + Send>(
     match options.precision {
         ShadingPrecision::Double => {
             let tracer = Tracer::<f64>::new(scene, options);
-            each(&|range| Ok((tracer.run_rows(scene, range, options.cancel)?.0, None)))
+            each(&|range| {
+                Ok((
+                    sampling::band_rows(&tracer, scene, range, options.cancel)?.0,
+                    None,
+                ))
+            })
         }
         ShadingPrecision::Single => {
             let tracer = Tracer::<f32>::new(scene, options);
-            each(&|range| Ok((tracer.run_rows(scene, range, options.cancel)?.0, None)))
+            each(&|range| {
+                Ok((
+                    sampling::band_rows(&tracer, scene, range, options.cancel)?.0,
+                    None,
+                ))
+            })
         }
     }
 }

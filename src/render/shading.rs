@@ -25,6 +25,7 @@
 
 use glam::DVec3;
 
+use crate::lanes::float::{UNIT_ROUNDOFF, UNIT_ROUNDOFF_F32};
 use crate::lanes::{Lanes, Mask, Scalar, Simd, Vector, VectorMask};
 use crate::scene::{Light, Material, Rgb};
 
@@ -49,7 +50,7 @@ pub trait Real: Scalar {
 }
 
 impl Real for f32 {
-    const ROUNDOFF: f64 = f32::EPSILON as f64 * 0.5;
+    const ROUNDOFF: f64 = UNIT_ROUNDOFF_F32;
     fn of(x: f64) -> Self {
         x as f32
     }
@@ -83,7 +84,7 @@ impl Real for f32 {
 }
 
 impl Real for f64 {
-    const ROUNDOFF: f64 = f64::EPSILON * 0.5;
+    const ROUNDOFF: f64 = UNIT_ROUNDOFF;
     fn of(x: f64) -> Self {
         x
     }

@@ -13,7 +13,7 @@ use super::shading::inputs;
 use super::shading::to_film;
 use super::shading::{NoShadows, Real, Shader};
 use super::shadows::{On, ShadowTest};
-use super::{adaptive, cancelled, sample_pattern, Cancelled, RenderOptions};
+use super::{cancelled, Cancelled, RenderOptions};
 use crate::colour::view::Transform;
 #[cfg(test)]
 use crate::geometry::Ray;
@@ -21,10 +21,7 @@ use crate::geometry::Ray;
 use crate::geometry::{nearest, Surface};
 use crate::geometry::{Floor, LaneHits, Shape};
 use crate::lanes::{self, Isa, LaneKernel, Vector, VectorMask};
-use crate::scene::{Samples, Scene};
-
-/// Rows of beauty pixels and, for adaptive sampling, the pattern each took.
-pub(super) type RowsAndPatterns = (Vec<[f64; 4]>, Option<Vec<super::adaptive::Taken>>);
+use crate::scene::Scene;
 
 /// surface each ray met first.
 #[derive(Clone, Copy, Debug)]
@@ -263,28 +260,6 @@ impl<T: Real> Tracer<T> {
         }
         let inv = 1.0 / offsets.len() as f64;
         (acc.map(|v| v * inv), seen)
-    }
-
-    /// Rows `rows` of the film, and for adaptive sampling which of their
-    /// pixels took the full pattern.
-    pub(super) fn run_rows(
-        &self,
-        scene: &Scene,
-        rows: Range<usize>,
-        cancel: Option<&AtomicBool>,
-    ) -> Result<RowsAndPatterns, Cancelled> {
-        match scene.samples {
-            Samples::Fixed(n) => Ok((
-                self.run_fixed(scene, rows, &sample_pattern(n), cancel)?,
-                None,
-            )),
-            Samples::Auto {
-                tolerance,
-                max,
-                refinement,
-            } => adaptive::run(self, scene, rows, tolerance, max, refinement, cancel)
-                .map(|(pixels, taken)| (pixels, Some(taken))),
-        }
     }
 
     /// Rows `rows` of the film at fixed sampling.

@@ -76,9 +76,9 @@ fn crate_map() -> BTreeMap<String, Vec<String>> {
 }
 
 /// A source file: its path under `src/` (with `/`) and its code.
-struct Source {
-    path: String,
-    code: String,
+pub(crate) struct Source {
+    pub(crate) path: String,
+    pub(crate) code: String,
 }
 
 impl Source {
@@ -120,7 +120,7 @@ fn rust_files(dir: &Path, src: &Path, out: &mut Vec<Source>) {
     }
 }
 
-fn sources() -> Vec<Source> {
+pub(crate) fn sources() -> Vec<Source> {
     let src = support::root().join("src");
     let mut files = Vec::new();
     rust_files(&src, &src, &mut files);
@@ -129,14 +129,14 @@ fn sources() -> Vec<Source> {
 }
 
 /// The code lines of a file: comments and string-only lines left out.
-fn code_lines(code: &str) -> impl Iterator<Item = &str> {
+pub(crate) fn code_lines(code: &str) -> impl Iterator<Item = &str> {
     code.lines()
         .map(str::trim_start)
         .filter(|line| !line.starts_with("//"))
 }
 
 /// The identifier that starts `piece`.
-fn ident(piece: &str) -> String {
+pub(crate) fn ident(piece: &str) -> String {
     piece
         .chars()
         .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')

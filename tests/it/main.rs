@@ -13,6 +13,7 @@ mod bytes;
 mod cli;
 mod defaults;
 mod docs;
+mod layout;
 mod memory;
 mod reference;
 mod render_many;

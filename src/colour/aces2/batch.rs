@@ -133,7 +133,7 @@ pub fn encode_batch(
     out: &mut [[f32; 3]],
 ) {
     assert_eq!(ap0.len(), out.len(), "one output per colour");
-    let transform = crate::colour::view::aces2(preset);
+    let transform = Aces2::shared(preset);
     lanes::dispatch(
         isa,
         Encode {
@@ -144,4 +144,133 @@ pub fn encode_batch(
             out,
         },
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::display::ocio_srgb_encode;
+    use super::*;
+    use crate::lanes::for_each_isa;
+    use crate::test_rng::XorShift;
+
+    /// Colours over 14 decades and every hue, negatives, the edges.
+    fn colours() -> Vec<[f32; 3]> {
+        let mut rng = XorShift::new(25);
+        let mut out: Vec<[f32; 3]> = (0..30_000)
+            .map(|_| {
+                let scale = 10f64.powf(rng.signed_unit() * 7.0);
+                [0, 1, 2].map(|_| ((rng.signed_unit() * 0.6 + 0.4) * scale) as f32)
+            })
+            .collect();
+        for v in [0.0, 1e-30, 0.18, 1.0, 100.0, 1e30, f32::MAX, -1.0, f32::NAN] {
+            out.push([v; 3]);
+            out.push([v, 0.0, 0.0]);
+            out.push([0.0, v, 1.0]);
+        }
+        out
+    }
+
+    #[test]
+    fn lanes_match_the_scalar_transform_and_encoding() {
+        let colours = colours();
+        for preset in [
+            Aces2Preset::Sdr100Rec709,
+            Aces2Preset::Sdr100P3D65,
+            Aces2Preset::Hdr1000Rec2020,
+        ] {
+            let scalar = Aces2::shared(preset);
+            let exact: Vec<[f32; 3]> = colours
+                .iter()
+                .map(|&c| {
+                    scalar.apply(c).map(|v| match preset {
+                        Aces2Preset::Hdr1000Rec2020 => ocio_pq_encode(v),
+                        _ => ocio_srgb_encode(v),
+                    })
+                })
+                .collect();
+            for (isa, fast) in for_each_isa(|isa| {
+                let mut out = vec![[0.0; 3]; colours.len()];
+                encode_batch(preset, isa, Precision::Exact, &colours, &mut out);
+                out
+            }) {
+                let (mut same, mut worst, mut codes_off) = (0usize, 0.0f32, 0usize);
+                for (e, f) in exact.iter().zip(&fast) {
+                    for (a, b) in e.iter().zip(f) {
+                        assert!(b.is_finite(), "{isa:?} {preset:?}");
+                        same += usize::from(a.to_bits() == b.to_bits());
+                        worst = worst.max((a - b).abs());
+                        let code = |v: f32| (f64::from(v).clamp(0.0, 1.0) * 255.0 + 0.5) as u16;
+                        codes_off += usize::from(code(*a) != code(*b));
+                    }
+                }
+                let total = exact.len() * 3;
+                eprintln!(
+                    "{isa:?} {preset:?}: {same} of {total} bit-identical, worst {worst:e}, {codes_off} 8-bit codes differ"
+                );
+                // libm's f32 functions are within 0.82 ulp, not always
+                // correctly rounded: a few per cent of values differ by
+                // an ulp carried through.
+                assert!(
+                    same as f64 >= 0.95 * total as f64,
+                    "{isa:?} {preset:?}: {same}/{total}"
+                );
+                assert!(worst <= 1e-5, "{isa:?} {preset:?}: {worst:e}");
+                assert!(
+                    codes_off <= total / 10_000,
+                    "{isa:?} {preset:?}: {codes_off}"
+                );
+            }
+        }
+    }
+
+    /// The fast lanes against the exact ones: what an 8-bit code can see.
+    /// (PQ answers are 16-bit, so the HDR preset never takes the fast lanes.)
+    #[test]
+    fn fast_lanes_stay_within_a_code_of_the_exact_lanes() {
+        let colours = colours();
+        for preset in [Aces2Preset::Sdr100Rec709, Aces2Preset::Sdr100P3D65] {
+            let mut exact = vec![[0.0; 3]; colours.len()];
+            encode_batch(
+                preset,
+                Isa::detect(),
+                Precision::Exact,
+                &colours,
+                &mut exact,
+            );
+            let runs = for_each_isa(|isa| {
+                let mut out = vec![[0.0; 3]; colours.len()];
+                encode_batch(preset, isa, Precision::Fast, &colours, &mut out);
+                out
+            });
+            for (isa, fast) in &runs {
+                // Every ISA computes the fast lanes' bits alike.
+                let same_bits = fast
+                    .iter()
+                    .zip(&runs[0].1)
+                    .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
+                assert!(same_bits, "{isa:?} {preset:?}: bits differ between ISAs");
+                let (mut worst, mut codes_off, mut worst_code) = (0.0f32, 0usize, 0i32);
+                for (e, f) in exact.iter().zip(fast) {
+                    for (a, b) in e.iter().zip(f) {
+                        assert!(b.is_finite(), "{isa:?} {preset:?}");
+                        worst = worst.max((a - b).abs());
+                        let code = |v: f32| (f64::from(v).clamp(0.0, 1.0) * 255.0 + 0.5) as i32;
+                        let d = (code(*a) - code(*b)).abs();
+                        codes_off += usize::from(d != 0);
+                        worst_code = worst_code.max(d);
+                    }
+                }
+                let total = exact.len() * 3;
+                eprintln!(
+                    "{isa:?} {preset:?} fast: worst {worst:e}, {codes_off} of {total} 8-bit codes differ"
+                );
+                assert!(worst <= 2e-5, "{isa:?} {preset:?}: {worst:e}");
+                assert!(worst_code <= 1, "{isa:?} {preset:?}: {worst_code} codes");
+                assert!(
+                    codes_off <= total / 5_000,
+                    "{isa:?} {preset:?}: {codes_off}"
+                );
+            }
+        }
+    }
 }

@@ -19,6 +19,8 @@
 //! grey anchor; output linear in the limiting primaries, 1.0 = 100 cd/m²,
 //! clamped to [0, peak / 100].
 
+use std::sync::OnceLock;
+
 use super::spaces::{self, Primaries};
 
 mod baked;
@@ -179,6 +181,18 @@ impl Aces2 {
     /// rebuilds them). Microseconds, where the searches take milliseconds.
     pub fn new(preset: Aces2Preset) -> Aces2 {
         Aces2::with_tables(preset, |_| baked::tables(preset))
+    }
+
+    /// The transform of `preset`, made once per process on first use.
+    pub fn shared(preset: Aces2Preset) -> &'static Aces2 {
+        static TRANSFORMS: [OnceLock<Aces2>; 3] =
+            [OnceLock::new(), OnceLock::new(), OnceLock::new()];
+        let slot = match preset {
+            Aces2Preset::Sdr100Rec709 => 0,
+            Aces2Preset::Sdr100P3D65 => 1,
+            Aces2Preset::Hdr1000Rec2020 => 2,
+        };
+        TRANSFORMS[slot].get_or_init(|| Aces2::new(preset))
     }
 
     /// The transform of `preset`, its tables found by their searches
