@@ -17,7 +17,7 @@ use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
 use crate::encode::exr::{lines_per_block, write_exr, write_exr_into, ExrOptions, ExrRows};
-use crate::encode::png::{bytes_per_pixel, quantise_rows, PngFinish, PngRows};
+use crate::encode::png::{bytes_per_pixel, PngFinish, PngRows, RowCoder};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
 use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
 use crate::scene::Scene;
@@ -160,11 +160,12 @@ pub(crate) fn stream_png_rows(
 ) -> Result<(), JobError> {
     let per_row = scene.width as usize * bytes_per_pixel(png);
     let mut failed = None;
+    let coder = RowCoder::new(png);
     render_rows_into(
         scene,
         options,
         per_row,
-        |row, out| quantise_rows(row, png, out),
+        |row, out| coder.code_row(row, out),
         |band| {
             if failed.is_none() {
                 failed = write(band).err();

@@ -379,118 +379,193 @@ fn pbr_neutral_row(coder: &Coder, pixels: &[[f64; 4]], use_values: impl FnOnce(&
 }
 
 /// PNG sample bytes of whole rows `pixels` into `out`: one byte per 8-bit
-/// code, two (big-endian) per 16-bit code.
+/// code, two (big-endian) per 16-bit code. Chooses the row coder for
+/// `options` each call: a job builds its [`RowCoder`] once instead.
 pub fn quantise_rows(pixels: &[[f64; 4]], options: &PngOptions, out: &mut [u8]) {
-    let coder = Coder::of(options);
-    let (q, scale) = (coder.q, coder.scale);
-    if let Transform::Aces2(preset) = coder.transform {
-        coder.aces2_rows(preset, pixels, out);
-    } else if let (Transform::PbrNeutral, Some(eight)) = (coder.transform, coder.eight) {
-        // 8-bit PBR Neutral: each pixel through the view (it couples the
-        // channels) and into the space, then the row through the 8-bit
-        // table on vector lanes at once, alpha too, as the standard view's
-        // common case: exact where alpha is 1 (its OETF code, 255, is its
-        // linear code); other pixels are then coded again one by one.
-        let Some(opaque) = scan_alpha(pixels, out) else {
-            return;
+    RowCoder::new(options).code_row(pixels, out);
+}
+
+/// How a PNG's rows are coded, chosen once per image from its options:
+/// the view, the depth, the space and the exposure decide which path every
+/// row takes, and each path gives the codes [`Coder::view_codes`] (or
+/// [`Coder::codes`]) gives pixel by pixel.
+pub struct RowCoder {
+    coder: Coder,
+    path: RowPath,
+}
+
+/// The paths of [`RowCoder`].
+#[derive(Clone, Copy)]
+enum RowPath {
+    /// ACES 2.0: the row's colours through the lane transform at once.
+    Aces2(Aces2Preset),
+    /// 8-bit PBR Neutral: the view on lanes, then the 8-bit table.
+    PbrNeutralEight(&'static EightBit),
+    /// 16-bit PBR Neutral: the view on lanes, then the quantiser.
+    PbrNeutralSixteen,
+    /// Another view at 8 bits: pixel by pixel through the view.
+    ViewEight,
+    /// The standard view at 16 bits: pixel by pixel through the quantiser.
+    Sixteen,
+    /// 8-bit Display P3: into the space, then the 8-bit table on lanes.
+    SpaceEight(&'static EightBit, Matrix3),
+    /// 8-bit sRGB without exposure: every sample through the 8-bit table.
+    TableEight(&'static EightBit),
+    /// 8-bit with exposure (or no table): pixel by pixel.
+    PixelEight,
+}
+
+impl RowCoder {
+    /// The coder of `options`' rows.
+    pub fn new(options: &PngOptions) -> RowCoder {
+        let coder = Coder::of(options);
+        let sixteen = options.depth() == Bits::Sixteen;
+        let path = match (coder.transform, coder.eight) {
+            (Transform::Aces2(preset), _) => RowPath::Aces2(preset),
+            (Transform::PbrNeutral, Some(eight)) => RowPath::PbrNeutralEight(eight),
+            (Transform::PbrNeutral, None) => RowPath::PbrNeutralSixteen,
+            (Transform::FalseColour, _) if !sixteen => RowPath::ViewEight,
+            _ if sixteen => RowPath::Sixteen,
+            (_, Some(eight)) => match coder.matrix {
+                Some(m) => RowPath::SpaceEight(eight, m),
+                None if coder.scale == 1.0 => RowPath::TableEight(eight),
+                None => RowPath::PixelEight,
+            },
+            _ => RowPath::PixelEight,
         };
-        pbr_neutral_row(&coder, pixels, |shown| {
-            eight.codes(shown.as_flattened(), &mut out[..pixels.len() * 4]);
-        });
-        if !opaque {
-            for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
-                if pixel[3] != 1.0 {
-                    for (slot, code) in o.iter_mut().zip(coder.view_codes(pixel)) {
+        RowCoder { coder, path }
+    }
+
+    /// The sample bytes of whole rows `pixels` into `out` (as long as
+    /// [`super::bytes_per_pixel`] of each pixel).
+    pub fn code_row(&self, pixels: &[[f64; 4]], out: &mut [u8]) {
+        let coder = &self.coder;
+        match self.path {
+            RowPath::Aces2(preset) => coder.aces2_rows(preset, pixels, out),
+            RowPath::PbrNeutralEight(eight) => pbr_neutral_eight(coder, eight, pixels, out),
+            RowPath::PbrNeutralSixteen => pbr_neutral_sixteen(coder, pixels, out),
+            RowPath::ViewEight => view_eight(coder, pixels, out),
+            RowPath::Sixteen => {
+                for (o, &pixel) in out.chunks_exact_mut(8).zip(pixels) {
+                    for (slot, code) in o.chunks_exact_mut(2).zip(coder.codes(pixel)) {
+                        slot.copy_from_slice(&code.to_be_bytes());
+                    }
+                }
+            }
+            RowPath::SpaceEight(eight, m) => space_eight(coder, eight, &m, pixels, out),
+            RowPath::TableEight(eight) => table_eight(coder, eight, pixels, out),
+            RowPath::PixelEight => {
+                for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+                    for (slot, code) in o.iter_mut().zip(coder.codes(pixel)) {
                         *slot = code as u8;
                     }
                 }
             }
         }
-    } else if coder.transform == Transform::PbrNeutral {
-        // 16-bit PBR Neutral: opaque finite pixels (a render's, but for its
-        // edges) through the view and into the space on lanes, as at 8
-        // bits, then each value through the quantiser (PQ's scale first, as
-        // `Coder::neutral_in_space` takes it); any other pixel one by one,
-        // where the scalar view's handling of NaN and infinities holds.
-        pbr_neutral_row(&coder, pixels, |shown| {
-            for ((o, v), &pixel) in out.chunks_exact_mut(8).zip(shown).zip(pixels) {
-                let codes = if pixel[3] == 1.0 && pixel.iter().all(|c| c.is_finite()) {
-                    let [r, g, b] = coder.pq_scaled([v[0], v[1], v[2]]).map(|v| q.code(v));
-                    [r, g, b, q.max() as u16]
-                } else {
-                    coder.view_codes(pixel)
-                };
-                for (slot, code) in o.chunks_exact_mut(2).zip(codes) {
-                    slot.copy_from_slice(&code.to_be_bytes());
+    }
+}
+
+/// 8-bit PBR Neutral: each pixel through the view (it couples the channels)
+/// and into the space, then the row through the 8-bit table on vector lanes
+/// at once, alpha too, as the standard view's common case: exact where
+/// alpha is 1 (its OETF code, 255, is its linear code); other pixels are
+/// then coded again one by one.
+fn pbr_neutral_eight(coder: &Coder, eight: &EightBit, pixels: &[[f64; 4]], out: &mut [u8]) {
+    let Some(opaque) = scan_alpha(pixels, out) else {
+        return;
+    };
+    pbr_neutral_row(coder, pixels, |shown| {
+        eight.codes(shown.as_flattened(), &mut out[..pixels.len() * 4]);
+    });
+    if !opaque {
+        for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+            if pixel[3] != 1.0 {
+                for (slot, code) in o.iter_mut().zip(coder.view_codes(pixel)) {
+                    *slot = code as u8;
                 }
             }
-        });
-    } else if coder.transform != Transform::Standard && options.depth() == Bits::Eight {
-        // A view couples the channels: each pixel through it, one by one;
-        // a run of equal pixels (a background, an unlit side's ambient)
-        // takes the codes of the first, which are the same.
-        let mut last: Option<([f64; 4], [u16; 4])> = None;
-        for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
-            let codes = match last {
-                Some((p, codes)) if p == pixel => codes,
-                _ => coder.view_codes(pixel),
-            };
-            last = Some((pixel, codes));
-            for (slot, code) in o.iter_mut().zip(codes) {
-                *slot = code as u8;
-            }
         }
-    } else if options.depth() == Bits::Sixteen {
-        for (o, &pixel) in out.chunks_exact_mut(8).zip(pixels) {
-            for (slot, code) in o.chunks_exact_mut(2).zip(coder.codes(pixel)) {
+    }
+}
+
+/// 16-bit PBR Neutral: opaque finite pixels (a render's, but for its edges)
+/// through the view and into the space on lanes, as at 8 bits, then each
+/// value through the quantiser (PQ's scale first, as
+/// `Coder::neutral_in_space` takes it); any other pixel one by one, where
+/// the scalar view's handling of NaN and infinities holds.
+fn pbr_neutral_sixteen(coder: &Coder, pixels: &[[f64; 4]], out: &mut [u8]) {
+    let q = coder.q;
+    pbr_neutral_row(coder, pixels, |shown| {
+        for ((o, v), &pixel) in out.chunks_exact_mut(8).zip(shown).zip(pixels) {
+            let codes = if pixel[3] == 1.0 && pixel.iter().all(|c| c.is_finite()) {
+                let [r, g, b] = coder.pq_scaled([v[0], v[1], v[2]]).map(|v| q.code(v));
+                [r, g, b, q.max() as u16]
+            } else {
+                coder.view_codes(pixel)
+            };
+            for (slot, code) in o.chunks_exact_mut(2).zip(codes) {
                 slot.copy_from_slice(&code.to_be_bytes());
             }
         }
-    } else if let (Some(m), Some(eight)) = (&coder.matrix, coder.eight) {
-        // 8-bit Display P3: every pixel into the space's primaries, then the
-        // row's colour values through the 8-bit table on vector lanes at
-        // once (the same codes as one by one); alpha is coded apart.
-        let mut rgb = vec![0.0; pixels.len() * 3];
-        for (o, &pixel) in rgb.chunks_exact_mut(3).zip(pixels) {
-            // Alpha 0 or NaN: its codes are zeros below, whatever these are.
-            o.copy_from_slice(&coder.in_space(m, pixel).unwrap_or([0.0; 3]));
-        }
-        let mut colour = vec![0u8; rgb.len()];
-        eight.codes(&rgb, &mut colour);
-        for ((o, c), &pixel) in out
-            .chunks_exact_mut(4)
-            .zip(colour.chunks_exact(3))
-            .zip(pixels)
-        {
-            let a = pixel[3];
-            if a.is_nan() || a <= 0.0 {
-                o.fill(0);
-            } else {
-                o[..3].copy_from_slice(c);
-                o[3] = q.linear_code(a) as u8;
-            }
-        }
-    } else if let (Some(eight), None, true) = (coder.eight, &coder.matrix, scale == 1.0) {
-        // The encoder's common case: every sample of the row through the
-        // 8-bit table on vector lanes, alpha too, which is exact where alpha
-        // is 1 (its OETF code, 255, is its linear code); other pixels are
-        // then coded again one by one.
-        let Some(opaque) = scan_alpha(pixels, out) else {
-            return;
+    });
+}
+
+/// A view couples the channels: each pixel through it, one by one; a run of
+/// equal pixels (a background, an unlit side's ambient) takes the codes of
+/// the first, which are the same.
+fn view_eight(coder: &Coder, pixels: &[[f64; 4]], out: &mut [u8]) {
+    let mut last: Option<([f64; 4], [u16; 4])> = None;
+    for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
+        let codes = match last {
+            Some((p, codes)) if p == pixel => codes,
+            _ => coder.view_codes(pixel),
         };
-        eight.codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
-        if !opaque {
-            for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
-                if pixel[3] != 1.0 {
-                    o.copy_from_slice(&codes(q, scale, pixel).map(|c| c as u8));
-                }
-            }
+        last = Some((pixel, codes));
+        for (slot, code) in o.iter_mut().zip(codes) {
+            *slot = code as u8;
         }
-    } else {
-        // Exposure, or no 8-bit table: each pixel through the quantiser.
+    }
+}
+
+/// 8-bit Display P3: every pixel into the space's primaries, then the row's
+/// colour values through the 8-bit table on vector lanes at once (the same
+/// codes as one by one); alpha is coded apart.
+fn space_eight(coder: &Coder, eight: &EightBit, m: &Matrix3, pixels: &[[f64; 4]], out: &mut [u8]) {
+    let mut rgb = vec![0.0; pixels.len() * 3];
+    for (o, &pixel) in rgb.chunks_exact_mut(3).zip(pixels) {
+        // Alpha 0 or NaN: its codes are zeros below, whatever these are.
+        o.copy_from_slice(&coder.in_space(m, pixel).unwrap_or([0.0; 3]));
+    }
+    let mut colour = vec![0u8; rgb.len()];
+    eight.codes(&rgb, &mut colour);
+    for ((o, c), &pixel) in out
+        .chunks_exact_mut(4)
+        .zip(colour.chunks_exact(3))
+        .zip(pixels)
+    {
+        let a = pixel[3];
+        if a.is_nan() || a <= 0.0 {
+            o.fill(0);
+        } else {
+            o[..3].copy_from_slice(c);
+            o[3] = coder.q.linear_code(a) as u8;
+        }
+    }
+}
+
+/// The encoder's common case: every sample of the row through the 8-bit
+/// table on vector lanes, alpha too, which is exact where alpha is 1 (its
+/// OETF code, 255, is its linear code); other pixels are then coded again
+/// one by one.
+fn table_eight(coder: &Coder, eight: &EightBit, pixels: &[[f64; 4]], out: &mut [u8]) {
+    let Some(opaque) = scan_alpha(pixels, out) else {
+        return;
+    };
+    eight.codes(pixels.as_flattened(), &mut out[..pixels.len() * 4]);
+    if !opaque {
         for (o, &pixel) in out.chunks_exact_mut(4).zip(pixels) {
-            for (slot, code) in o.iter_mut().zip(coder.codes(pixel)) {
-                *slot = code as u8;
+            if pixel[3] != 1.0 {
+                o.copy_from_slice(&codes(coder.q, coder.scale, pixel).map(|c| c as u8));
             }
         }
     }

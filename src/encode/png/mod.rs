@@ -13,7 +13,7 @@ mod frame;
 mod rows;
 
 pub use animated::ApngWriter;
-pub use codes::{quantise, quantise_rows};
+pub use codes::{quantise, quantise_rows, RowCoder};
 pub use rows::{PngFinish, PngRows, StoredRows};
 
 use std::sync::OnceLock;
@@ -132,10 +132,11 @@ pub fn bytes_per_pixel(options: &PngOptions) -> usize {
 pub fn sample_bytes(film: &Film, options: &PngOptions) -> Vec<u8> {
     let width = film.width as usize;
     let mut bytes = vec![0u8; film.pixels.len() * bytes_per_pixel(options)];
+    let coder = RowCoder::new(options);
     bytes
         .par_chunks_mut(width * bytes_per_pixel(options))
         .zip(film.pixels.par_chunks(width))
-        .for_each(|(out, row)| quantise_rows(row, options, out));
+        .for_each(|(out, row)| coder.code_row(row, out));
     bytes
 }
 
