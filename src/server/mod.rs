@@ -7,12 +7,14 @@
 //! is answered 503 at once rather than queued without bound.
 
 mod access;
+mod answer;
 mod error;
+mod jobs;
+mod meta;
 mod metrics;
 mod negotiate;
 mod openapi;
 mod presets;
-mod routes;
 mod timers;
 
 use std::future::Future;
@@ -152,25 +154,31 @@ impl Drop for Admission {
 /// fallbacks, the request log and the headers every answer carries.
 pub fn app(state: AppState) -> Router {
     // The key check of contract 7.5, on the keyed routes only.
-    let require_key = || axum::middleware::from_fn_with_state(state.clone(), routes::require_key);
+    let require_key = || axum::middleware::from_fn_with_state(state.clone(), meta::require_key);
     let keyed = Router::new()
-        .route("/v1/render", post(routes::render).get(routes::render_get))
-        .route("/v1/sheet", post(routes::sheet).get(routes::sheet_get))
+        .route(
+            "/v1/render",
+            post(jobs::post::<jobs::Render>).get(jobs::get::<jobs::Render>),
+        )
+        .route(
+            "/v1/sheet",
+            post(jobs::post::<jobs::Sheet>).get(jobs::get::<jobs::Sheet>),
+        )
         .route_layer(require_key());
     let mut presets = Router::new()
-        .route("/v1/presets", get(routes::presets))
-        .route("/v1/presets/{name}", get(routes::preset));
+        .route("/v1/presets", get(meta::presets))
+        .route("/v1/presets/{name}", get(meta::preset));
     if state.presets_private {
         presets = presets.route_layer(require_key());
     }
     let mut router = Router::new()
-        .route("/", get(routes::playground))
-        .route("/playground.js", get(routes::playground_script))
-        .route("/playground.css", get(routes::playground_style))
-        .route("/v1/geometry", get(routes::geometry))
-        .route("/v1/rigs", get(routes::rigs))
-        .route("/v1/openapi.json", get(routes::openapi))
-        .route("/v1/schema/request.json", get(routes::request_schema))
+        .route("/", get(meta::playground))
+        .route("/playground.js", get(meta::playground_script))
+        .route("/playground.css", get(meta::playground_style))
+        .route("/v1/geometry", get(meta::geometry))
+        .route("/v1/rigs", get(meta::rigs))
+        .route("/v1/openapi.json", get(meta::openapi))
+        .route("/v1/schema/request.json", get(meta::request_schema))
         .merge(keyed)
         .merge(presets);
     if !state.admin_apart {
@@ -186,9 +194,9 @@ pub fn admin_app(state: AppState) -> Router {
 
 fn admin_routes() -> Router<AppState> {
     Router::new()
-        .route("/healthz", get(routes::healthz))
-        .route("/readyz", get(routes::readyz))
-        .route("/metrics", get(routes::metrics))
+        .route("/healthz", get(meta::healthz))
+        .route("/readyz", get(meta::readyz))
+        .route("/metrics", get(meta::metrics))
 }
 
 /// The fallbacks, the request log and the common headers around `router`.
@@ -196,11 +204,11 @@ fn finish(router: Router<AppState>, state: AppState) -> Router {
     use axum::http::{header, HeaderValue};
     use tower_http::set_header::SetResponseHeaderLayer;
     router
-        .fallback(routes::not_found)
-        .method_not_allowed_fallback(routes::method_not_allowed)
+        .fallback(meta::not_found)
+        .method_not_allowed_fallback(meta::method_not_allowed)
         .layer(axum::middleware::from_fn_with_state(
             state.clone(),
-            routes::log_request,
+            meta::log_request,
         ))
         // Every answer: no content sniffing (an error's JSON is never run
         // as a script), and no referrer leaves a page of ours (a signed URL
