@@ -420,24 +420,7 @@ mod tests {
         let floor = Floor {
             height: scene.geometry.floor_height(),
         };
-        let mut points = Vec::new();
-        for k in 0..600 {
-            let (u, v) = (f64::from(k % 30) / 29.0, f64::from(k / 30) / 19.0);
-            let origin = DVec3::new(0.3, 2.2, 2.6);
-            let target = DVec3::new(2.4 * u - 1.2, -0.3, 2.4 * v - 1.2);
-            let ray = Ray {
-                origin,
-                direction: (target - origin).normalize(),
-            };
-            if let Some(hit) = shape.intersect(&ray) {
-                points.push((On::Object, hit.point, hit.normal));
-            }
-            points.push((
-                On::Floor,
-                DVec3::new(3.0 * u - 1.5, floor.height, 3.0 * v - 1.5),
-                DVec3::Y,
-            ));
-        }
+        let points = torus_and_floor_points(&shape, &floor);
         let (mut blocked, mut total) = (0, 0);
         for isa in Isa::ALL.into_iter().filter(|isa| isa.effective() == *isa) {
             for on in [On::Object, On::Floor] {
@@ -448,20 +431,7 @@ mod tests {
                 };
                 let on_surface: Vec<_> = points.iter().filter(|p| p.0 == on).collect();
                 for light in 0..scene.lights.len() {
-                    let rays: Vec<(DVec3, DVec3, DVec3, f64)> = on_surface
-                        .iter()
-                        .map(|&&(_, p, n)| {
-                            let (l, d) = match scene.lights[light] {
-                                Light::Point { position, .. } | Light::Spot { position, .. } => {
-                                    ((position - p).normalize(), (position - p).length())
-                                }
-                                Light::Directional { direction, .. } => {
-                                    (-direction.normalize(), f64::INFINITY)
-                                }
-                            };
-                            (p, n, l, d)
-                        })
-                        .collect();
+                    let rays = towards(&scene.lights[light], &on_surface);
                     for chunk in rays.chunks(MAX_LANES) {
                         let mut candidates = [false; MAX_LANES];
                         let (mut p, mut n, mut l) = (
@@ -495,5 +465,46 @@ mod tests {
             blocked > total / 20 && blocked < total - total / 20,
             "{blocked} of {total}"
         );
+    }
+
+    /// Points on the torus (where camera rays from above meet it) and on the
+    /// floor, with their normals.
+    fn torus_and_floor_points(shape: &Shape, floor: &Floor) -> Vec<(On, DVec3, DVec3)> {
+        let mut points = Vec::new();
+        for k in 0..600 {
+            let (u, v) = (f64::from(k % 30) / 29.0, f64::from(k / 30) / 19.0);
+            let origin = DVec3::new(0.3, 2.2, 2.6);
+            let target = DVec3::new(2.4 * u - 1.2, -0.3, 2.4 * v - 1.2);
+            let ray = Ray {
+                origin,
+                direction: (target - origin).normalize(),
+            };
+            if let Some(hit) = shape.intersect(&ray) {
+                points.push((On::Object, hit.point, hit.normal));
+            }
+            points.push((
+                On::Floor,
+                DVec3::new(3.0 * u - 1.5, floor.height, 3.0 * v - 1.5),
+                DVec3::Y,
+            ));
+        }
+        points
+    }
+
+    /// Each point's shadow ray towards `light`: point, normal, direction
+    /// to the light and distance.
+    fn towards(light: &Light, points: &[&(On, DVec3, DVec3)]) -> Vec<(DVec3, DVec3, DVec3, f64)> {
+        points
+            .iter()
+            .map(|&&(_, p, n)| {
+                let (l, d) = match *light {
+                    Light::Point { position, .. } | Light::Spot { position, .. } => {
+                        ((position - p).normalize(), (position - p).length())
+                    }
+                    Light::Directional { direction, .. } => (-direction.normalize(), f64::INFINITY),
+                };
+                (p, n, l, d)
+            })
+            .collect()
     }
 }

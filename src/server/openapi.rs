@@ -232,248 +232,299 @@ fn json_body(description: &str, schema: Value) -> Value {
     json!({ "description": description, "content": { "application/json": { "schema": schema } } })
 }
 
-/// The rendering routes: POST and GET `/v1/render`, and the shapes they name.
-fn render_paths() -> Map<String, Value> {
-    let if_none_match = json!({
+/// The `If-None-Match` parameter of every rendering operation.
+fn if_none_match() -> Value {
+    json!({
         "name": "If-None-Match", "in": "header", "required": false,
         "description": "an ETag of an earlier answer: 304 if it is this request's",
         "schema": { "type": "string" }
-    });
-    let paths = json!({
-        "/v1/render": {
-            "post": {
-                "operationId": "render",
-                "summary": "Render a scene",
-                "description": "The answer's format is output.format, else the Accept header's choice between the 200 response's media types (image/png, image/x-exr), else PNG; an Accept that excludes both is 406.",
-                "parameters": [if_none_match],
-                "security": keyed_security(false),
-                ACCESS: "keys",
-                "requestBody": {
-                    "required": true,
-                    "content": { "application/json": { "schema": reference("RenderRequest") } }
+    })
+}
+
+/// What a rendering route's POST and GET pair says of itself.
+struct JobPair {
+    /// The POST's operation id; the GET's is it with `ByUrl`.
+    id: &'static str,
+    summary: &'static str,
+    get_summary: &'static str,
+    description: &'static str,
+    /// The request body's schema, in `components`.
+    schema: &'static str,
+    /// The GET's query parameter, and what it carries.
+    parameter: &'static str,
+    carries: &'static str,
+    /// The route's responses, for the GET (`true`) or the POST.
+    responses: fn(bool) -> Value,
+}
+
+/// A rendering route's POST and its GET twin (the body in the URL).
+fn job_pair(pair: &JobPair) -> Value {
+    let body = json!({ "application/json": { "schema": reference(pair.schema) } });
+    json!({
+        "post": {
+            "operationId": pair.id,
+            "summary": pair.summary,
+            "description": pair.description,
+            "parameters": [if_none_match()],
+            "security": keyed_security(false),
+            ACCESS: "keys",
+            "requestBody": { "required": true, "content": body },
+            "responses": (pair.responses)(false)
+        },
+        "get": {
+            "operationId": format!("{}ByUrl", pair.id),
+            "summary": pair.get_summary,
+            "description": format!("The POST of the {} parameter: the same validation, bytes, ETag and Accept handling.", pair.parameter),
+            "security": keyed_security(true),
+            ACCESS: "keys",
+            "parameters": [
+                {
+                    "name": pair.parameter, "in": "query", "required": true,
+                    "description": pair.carries,
+                    "content": body
                 },
-                "responses": render_responses(false)
-            },
-            "get": {
-                "operationId": "renderByUrl",
-                "summary": "Render the scene in the URL (cacheable)",
-                "description": "The POST of the scene parameter: the same validation, bytes, ETag and Accept handling.",
-                "security": keyed_security(true),
-                ACCESS: "keys",
-                "parameters": [
-                    {
-                        "name": "scene", "in": "query", "required": true,
-                        "description": "the request JSON, URL-encoded",
-                        "content": { "application/json": { "schema": reference("RenderRequest") } }
-                    },
-                    if_none_match
-                ],
-                "responses": render_responses(true)
-            }
-        },
-        "/v1/sheet": {
-            "post": {
-                "operationId": "sheet",
-                "summary": "Render a contact sheet: many cells in one image",
-                "description": "Each cell is base with a JSON merge patch (RFC 7396) applied, or one per value of sweep; every cell renders exactly as its own request would. The format is negotiated as for a render, from base's output.",
-                "parameters": [if_none_match],
-                "security": keyed_security(false),
-                ACCESS: "keys",
-                "requestBody": {
-                    "required": true,
-                    "content": { "application/json": { "schema": reference("SheetRequest") } }
-                },
-                "responses": sheet_responses(false)
-            },
-            "get": {
-                "operationId": "sheetByUrl",
-                "summary": "Render the contact sheet in the URL (cacheable)",
-                "description": "The POST of the sheet parameter: the same validation, bytes, ETag and Accept handling.",
-                "security": keyed_security(true),
-                ACCESS: "keys",
-                "parameters": [
-                    {
-                        "name": "sheet", "in": "query", "required": true,
-                        "description": "the sheet request JSON, URL-encoded",
-                        "content": { "application/json": { "schema": reference("SheetRequest") } }
-                    },
-                    if_none_match
-                ],
-                "responses": sheet_responses(true)
-            }
-        },
-        "/v1/presets": {
-            "get": {
-                "operationId": "presets",
-                "summary": "The named presets (--presets DIR)",
-                "security": keyed_security(true),
-                ACCESS: "presets",
-                "responses": preset_list_responses()
-            }
-        },
-        "/v1/presets/{name}": {
-            "get": {
-                "operationId": "preset",
-                "summary": "Render a named preset (cacheable for a year)",
-                "description": "The POST of the preset's file: the same bytes, ETag and Accept handling.",
-                "parameters": [
-                    { "name": "name", "in": "path", "required": true, "schema": { "type": "string" } },
-                    if_none_match
-                ],
-                "security": keyed_security(true),
-                ACCESS: "presets",
-                "responses": preset_responses()
-            }
-        },
-        "/v1/rigs": {
-            "get": {
-                "operationId": "rigs",
-                ACCESS: "public",
-                "summary": "The lighting rigs a request may name as its lights",
-                "responses": { "200": json_body("each rig's name and lights, as a request writes them", json!({
-                    "type": "object",
-                    "properties": {
-                        "rigs": { "type": "array", "items": {
-                            "type": "object",
-                            "properties": {
-                                "name": { "enum": crate::scene::rig_names().collect::<Vec<_>>() },
-                                "lights": { "type": "array", "items": reference("Light") }
-                            },
-                            "required": ["name", "lights"]
-                        } }
-                    },
-                    "required": ["rigs"]
-                })) }
-            }
-        },
-        "/v1/geometry": {
-            "get": {
-                "operationId": "geometry",
-                ACCESS: "public",
-                "summary": "The preview shapes",
-                "responses": { "200": json_body("the presets and their floor heights", json!({
-                    "type": "object",
-                    "properties": {
-                        "presets": { "type": "array", "items": {
-                            "type": "object",
-                            "properties": {
-                                "name": { "type": "string" },
-                                "definition": { "type": "string" },
-                                "floor_y": { "type": "number" }
-                            },
-                            "required": ["name", "definition", "floor_y"]
-                        } },
-                        "units": { "type": "string" }
-                    },
-                    "required": ["presets", "units"]
-                })) }
-            }
+                if_none_match()
+            ],
+            "responses": (pair.responses)(true)
         }
+    })
+}
+
+/// The rendering routes: `/v1/render` and `/v1/sheet` (POST and GET), the
+/// presets, and the shapes and rigs they name.
+fn render_paths() -> Map<String, Value> {
+    let render = JobPair {
+        id: "render",
+        summary: "Render a scene",
+        get_summary: "Render the scene in the URL (cacheable)",
+        description: "The answer's format is output.format, else the Accept header's choice between the 200 response's media types (image/png, image/x-exr), else PNG; an Accept that excludes both is 406.",
+        schema: "RenderRequest",
+        parameter: "scene",
+        carries: "the request JSON, URL-encoded",
+        responses: render_responses,
+    };
+    let sheet = JobPair {
+        id: "sheet",
+        summary: "Render a contact sheet: many cells in one image",
+        get_summary: "Render the contact sheet in the URL (cacheable)",
+        description: "Each cell is base with a JSON merge patch (RFC 7396) applied, or one per value of sweep; every cell renders exactly as its own request would. The format is negotiated as for a render, from base's output.",
+        schema: "SheetRequest",
+        parameter: "sheet",
+        carries: "the sheet request JSON, URL-encoded",
+        responses: sheet_responses,
+    };
+    let mut paths = Map::new();
+    paths.insert("/v1/render".into(), job_pair(&render));
+    paths.insert("/v1/sheet".into(), job_pair(&sheet));
+    paths.insert(
+        "/v1/presets".into(),
+        json!({ "get": {
+        "operationId": "presets",
+        "summary": "The named presets (--presets DIR)",
+        "security": keyed_security(true),
+        ACCESS: "presets",
+        "responses": preset_list_responses()
+    } }),
+    );
+    paths.insert(
+        "/v1/presets/{name}".into(),
+        json!({ "get": {
+        "operationId": "preset",
+        "summary": "Render a named preset (cacheable for a year)",
+        "description": "The POST of the preset's file: the same bytes, ETag and Accept handling.",
+        "parameters": [
+            { "name": "name", "in": "path", "required": true, "schema": { "type": "string" } },
+            if_none_match()
+        ],
+        "security": keyed_security(true),
+        ACCESS: "presets",
+        "responses": preset_responses()
+    } }),
+    );
+    paths.insert("/v1/rigs".into(), rigs_path());
+    paths.insert("/v1/geometry".into(), geometry_path());
+    paths
+}
+
+/// `GET /v1/rigs`.
+fn rigs_path() -> Value {
+    let rigs = json!({
+        "type": "object",
+        "properties": {
+            "rigs": { "type": "array", "items": {
+                "type": "object",
+                "properties": {
+                    "name": { "enum": crate::scene::rig_names().collect::<Vec<_>>() },
+                    "lights": { "type": "array", "items": reference("Light") }
+                },
+                "required": ["name", "lights"]
+            } }
+        },
+        "required": ["rigs"]
     });
-    match paths {
-        Value::Object(map) => map,
-        _ => Map::new(),
-    }
+    json!({ "get": {
+        "operationId": "rigs",
+        ACCESS: "public",
+        "summary": "The lighting rigs a request may name as its lights",
+        "responses": { "200": json_body("each rig's name and lights, as a request writes them", rigs) }
+    } })
+}
+
+/// `GET /v1/geometry`.
+fn geometry_path() -> Value {
+    let presets = json!({
+        "type": "object",
+        "properties": {
+            "presets": { "type": "array", "items": {
+                "type": "object",
+                "properties": {
+                    "name": { "type": "string" },
+                    "definition": { "type": "string" },
+                    "floor_y": { "type": "number" }
+                },
+                "required": ["name", "definition", "floor_y"]
+            } },
+            "units": { "type": "string" }
+        },
+        "required": ["presets", "units"]
+    });
+    json!({ "get": {
+        "operationId": "geometry",
+        ACCESS: "public",
+        "summary": "The preview shapes",
+        "responses": { "200": json_body("the presets and their floor heights", presets) }
+    } })
+}
+
+/// A `GET` that answers 200 with a document of `media` type.
+fn plain_get(
+    id: &str,
+    summary: &str,
+    access: &str,
+    description: &str,
+    media: &str,
+    schema: Value,
+) -> Value {
+    json!({ "get": {
+        "operationId": id,
+        "summary": summary,
+        ACCESS: access,
+        "responses": { "200": {
+            "description": description,
+            "content": { media: { "schema": schema } }
+        } }
+    } })
+}
+
+/// A JSON status object: `{"status": value}`.
+fn status(value: &str) -> Value {
+    json!({ "type": "object", "properties": { "status": { "const": value } }, "required": ["status"] })
 }
 
 /// The service's own routes: the playground, health, metrics, the documents.
 fn service_paths() -> Map<String, Value> {
-    let paths = json!({
-        "/": {
-            "get": {
-                "operationId": "playground",
-                "summary": "The playground: a page to try materials in a browser",
-                ACCESS: "public",
-                "responses": { "200": {
-                    "description": "the page",
-                    "content": { "text/html": { "schema": { "type": "string" } } }
-                } }
-            }
-        },
-        "/playground.js": {
-            "get": {
-                "operationId": "playgroundScript",
-                "summary": "The playground's script",
-                ACCESS: "public",
-                "responses": { "200": {
-                    "description": "JavaScript",
-                    "content": { "text/javascript": { "schema": { "type": "string" } } }
-                } }
-            }
-        },
-        "/playground.css": {
-            "get": {
-                "operationId": "playgroundStyle",
-                "summary": "The playground's style sheet",
-                ACCESS: "public",
-                "responses": { "200": {
-                    "description": "CSS",
-                    "content": { "text/css": { "schema": { "type": "string" } } }
-                } }
-            }
-        },
-        "/readyz": {
-            "get": {
-                "operationId": "readyz",
-                "summary": "Readiness: the render pool runs jobs and the queue has room",
-                "description": "On --admin-addr when that is set (and then 404 on the public address).",
-                ACCESS: "admin",
-                "responses": {
-                    "200": json_body("ready", json!({ "type": "object", "properties": { "status": { "const": "ready" } }, "required": ["status"] })),
-                    "503": {
-                        "description": "not ready: the render pool did not run a job within 1 s, or the queue is full",
-                        "content": { "application/json": { "schema": { "type": "object", "properties": { "status": { "const": "not ready" } }, "required": ["status"] } } }
-                    }
-                }
-            }
-        },
-        "/healthz": {
-            "get": {
-                "operationId": "healthz",
-                "summary": "Liveness: the process serves",
-                "description": "On --admin-addr when that is set (and then 404 on the public address).",
-                ACCESS: "admin",
-                "responses": { "200": json_body("serving", json!({
-                    "type": "object",
-                    "properties": { "status": { "const": "ok" } },
-                    "required": ["status"]
-                })) }
-            }
-        },
-        "/metrics": {
-            "get": {
-                "operationId": "metrics",
-                "summary": "Prometheus / OpenMetrics text",
-                "description": "On --admin-addr when that is set (and then 404 on the public address).",
-                ACCESS: "admin",
-                "responses": { "200": {
-                    "description": "every series",
-                    "content": { "application/openmetrics-text": { "schema": { "type": "string" } } }
-                } }
-            }
-        },
-        "/v1/openapi.json": {
-            "get": {
-                "operationId": "openapi",
-                "summary": "This document",
-                ACCESS: "public",
-                "responses": { "200": json_body("OpenAPI 3.1", json!({ "type": "object" })) }
-            }
-        },
-        "/v1/schema/request.json": {
-            "get": {
-                "operationId": "requestSchema",
-                "summary": "The request's JSON Schema (2020-12)",
-                ACCESS: "public",
-                "responses": { "200": {
-                    "description": "JSON Schema",
-                    "content": { "application/schema+json": { "schema": { "type": "object" } } }
-                } }
-            }
+    let text = json!({ "type": "string" });
+    let object = json!({ "type": "object" });
+    let mut paths = admin_paths();
+    let mut add = |path: &str, item: Value| {
+        paths.insert(path.to_owned(), item);
+    };
+    add(
+        "/",
+        plain_get(
+            "playground",
+            "The playground: a page to try materials in a browser",
+            "public",
+            "the page",
+            "text/html",
+            text.clone(),
+        ),
+    );
+    add(
+        "/playground.js",
+        plain_get(
+            "playgroundScript",
+            "The playground's script",
+            "public",
+            "JavaScript",
+            "text/javascript",
+            text.clone(),
+        ),
+    );
+    add(
+        "/playground.css",
+        plain_get(
+            "playgroundStyle",
+            "The playground's style sheet",
+            "public",
+            "CSS",
+            "text/css",
+            text.clone(),
+        ),
+    );
+    add(
+        "/v1/openapi.json",
+        json!({ "get": {
+        "operationId": "openapi",
+        "summary": "This document",
+        ACCESS: "public",
+        "responses": { "200": json_body("OpenAPI 3.1", object.clone()) }
+    } }),
+    );
+    add(
+        "/v1/schema/request.json",
+        plain_get(
+            "requestSchema",
+            "The request's JSON Schema (2020-12)",
+            "public",
+            "JSON Schema",
+            "application/schema+json",
+            object,
+        ),
+    );
+    paths
+}
+
+/// The admin routes (on `--admin-addr` when that is set): readiness,
+/// liveness, metrics.
+fn admin_paths() -> Map<String, Value> {
+    const ADMIN: &str = "On --admin-addr when that is set (and then 404 on the public address).";
+    let mut paths = Map::new();
+    let mut add = |path: &str, item: Value| {
+        paths.insert(path.to_owned(), item);
+    };
+    add(
+        "/readyz",
+        json!({ "get": {
+        "operationId": "readyz",
+        "summary": "Readiness: the render pool runs jobs and the queue has room",
+        "description": ADMIN,
+        ACCESS: "admin",
+        "responses": {
+            "200": json_body("ready", status("ready")),
+            "503": json_body("not ready: the render pool did not run a job within 1 s, or the queue is full", status("not ready"))
         }
-    });
-    match paths {
-        Value::Object(map) => map,
-        _ => Map::new(),
-    }
+    } }),
+    );
+    add(
+        "/healthz",
+        json!({ "get": {
+        "operationId": "healthz",
+        "summary": "Liveness: the process serves",
+        "description": ADMIN,
+        ACCESS: "admin",
+        "responses": { "200": json_body("serving", status("ok")) }
+    } }),
+    );
+    let mut metrics = plain_get(
+        "metrics",
+        "Prometheus / OpenMetrics text",
+        "admin",
+        "every series",
+        "application/openmetrics-text",
+        json!({ "type": "string" }),
+    );
+    metrics["get"]["description"] = json!(ADMIN);
+    add("/metrics", metrics);
+    paths
 }
