@@ -94,3 +94,93 @@ fn the_docs_name_no_session_and_no_commit() {
         }
     }
 }
+
+/// The rows of the Markdown table under the header line `header` in `page`.
+fn table_rows<'a>(page: &'a str, header: &str) -> Vec<&'a str> {
+    page.split(header)
+        .nth(1)
+        .unwrap_or_else(|| panic!("no table headed {header}"))
+        .lines()
+        .skip(2)
+        .take_while(|line| line.starts_with('|'))
+        .collect()
+}
+
+/// The backticked items of a table row's first cell.
+fn first_cell_items(row: &str) -> Vec<&str> {
+    let cell = row.trim_start_matches('|').split('|').next().unwrap_or("");
+    cell.split('`').skip(1).step_by(2).collect()
+}
+
+/// The README's route table lists each `METHOD /path` of docs/openapi.json
+/// and nothing else, and the router serves exactly those paths: a route
+/// added, moved or dropped in one place fails here until all three agree.
+#[test]
+fn the_readme_route_table_the_router_and_the_openapi_document_agree() {
+    use std::collections::BTreeSet;
+    let readme = text("README.md");
+    let named: BTreeSet<(String, String)> = table_rows(&readme, "| route | what |")
+        .into_iter()
+        .flat_map(first_cell_items)
+        .map(|item| {
+            let (method, target) = item.split_once(' ').expect("METHOD /path");
+            let path = target.split('?').next().unwrap_or(target);
+            (method.to_ascii_lowercase(), path.to_owned())
+        })
+        .collect();
+    let openapi: serde_json::Value =
+        serde_json::from_str(&text("docs/openapi.json")).expect("docs/openapi.json");
+    let documented: BTreeSet<(String, String)> = openapi["paths"]
+        .as_object()
+        .expect("paths")
+        .iter()
+        .flat_map(|(path, item)| {
+            let methods = item.as_object().expect("a path item");
+            methods.keys().map(move |m| (m.clone(), path.clone()))
+        })
+        .collect();
+    assert!(documented.len() >= 14, "{documented:?}");
+    assert_eq!(
+        named, documented,
+        "README.md's route table against docs/openapi.json"
+    );
+    // The router's paths: the first string after each `.route(` of server/mod.rs.
+    let router = text("src/server/mod.rs");
+    let routed: BTreeSet<String> = router
+        .split(".route(")
+        .skip(1)
+        .filter_map(|rest| rest.split('"').nth(1).map(str::to_owned))
+        .collect();
+    let paths: BTreeSet<String> = documented.into_iter().map(|(_, p)| p).collect();
+    assert_eq!(
+        routed, paths,
+        "src/server/mod.rs's routes against docs/openapi.json"
+    );
+}
+
+/// The README's layout table names each top-level entry of `src/` (a
+/// folder as `src/name/`), and only those.
+#[test]
+fn the_readme_layout_table_is_the_top_level_of_src() {
+    use std::collections::BTreeSet;
+    let readme = text("README.md");
+    let named: BTreeSet<String> = table_rows(&readme, "| path | what |")
+        .into_iter()
+        .flat_map(first_cell_items)
+        .filter_map(|item| item.strip_prefix("src/"))
+        .map(str::to_owned)
+        .collect();
+    let present: BTreeSet<String> = std::fs::read_dir(support::root().join("src"))
+        .expect("src/")
+        .map(|entry| {
+            let entry = entry.expect("entry");
+            let name = entry.file_name().to_string_lossy().into_owned();
+            if entry.path().is_dir() {
+                format!("{name}/")
+            } else {
+                name
+            }
+        })
+        .collect();
+    assert_eq!(named, present, "README.md's layout table against src/");
+}
