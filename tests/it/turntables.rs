@@ -199,7 +199,11 @@ fn frames_are_png_only_in_range_and_count_against_the_ray_budget() {
     assert!(swatch::scene::parse(br#"{"output":{"frames":360}}"#).is_ok());
     let e = error(json!({ "samples": 4, "output": { "frames": 360 } }));
     assert_eq!(e.kind, ErrorKind::OverLimit, "{e}");
-    assert!(e.message.contains("output.frames"), "{e}");
+    assert_eq!(
+        e.message,
+        "the turntable would take 377,487,360 rays (360 frames of width x height x samples = 1,048,576), \
+         over the budget of 268,435,456: at most 256 output.frames at this size and sampling"
+    );
     // A negotiated EXR answer is refused where the answer is known.
     let scene = swatch::scene::parse(br#"{"output":{"frames":3}}"#).expect("valid");
     let exr = scene

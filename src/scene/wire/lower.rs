@@ -612,20 +612,29 @@ fn within_ray_budget(
     images: u32,
     limits: &Limits,
 ) -> Result<(), Error> {
-    let rays = u64::from(width)
-        * u64::from(height)
-        * u64::from(samples.max_per_pixel())
-        * u64::from(images);
+    let per_image = u64::from(width) * u64::from(height) * u64::from(samples.max_per_pixel());
+    let rays = per_image * u64::from(images);
     if rays <= limits.max_rays {
         return Ok(());
     }
+    let budget = super::sheet::thousands(limits.max_rays);
+    let message = if images > 1 {
+        // A turntable: name the frames, and how many fit at this size.
+        format!(
+            "the turntable would take {} rays ({images} frames of width x height x samples = {}), over the budget of {budget}: at most {} output.frames at this size and sampling",
+            super::sheet::thousands(rays),
+            super::sheet::thousands(per_image),
+            limits.max_rays / per_image.max(1)
+        )
+    } else {
+        format!(
+            "width x height x samples = {} is over the budget of {budget} rays",
+            super::sheet::thousands(rays)
+        )
+    };
     Err(Error {
         kind: ErrorKind::OverLimit,
         path: None,
-        message: format!(
-            "width x height x samples{} = {rays} is over the budget of {} rays",
-            if images > 1 { " x output.frames" } else { "" },
-            limits.max_rays
-        ),
+        message,
     })
 }

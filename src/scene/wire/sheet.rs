@@ -135,6 +135,13 @@ pub fn parse_sheet(body: &[u8], limits: &Limits) -> Result<Sheet, Error> {
 
 impl WireSheet {
     fn lower(self, limits: &Limits) -> Result<Sheet, Error> {
+        // Each cell is a render request with the server's limits, but for
+        // the ray budget: the cells' rays add up to the sheet's, which
+        // `within_limits` holds to it (and names the sheet's rule).
+        let cell_limits = &Limits {
+            max_rays: u64::MAX,
+            ..*limits
+        };
         let base = match self.base {
             None | Some(Value::Null) => Value::Object(Map::new()),
             Some(base @ Value::Object(_)) => base,
@@ -145,7 +152,17 @@ impl WireSheet {
                 ))
             }
         };
-        let first = parse_cell(&base, limits).map_err(|e| prefixed(e, "base", ""))?;
+        let first = parse_cell(&base, cell_limits).map_err(|e| {
+            let side = matches!(e.path.as_deref(), Some("width" | "height"));
+            let mut e = prefixed(e, "base", "");
+            if side && e.kind == ErrorKind::Invalid {
+                e.message.push_str(
+                    ": the server's dimension limit bounds each cell, and the whole sheet \
+                     (columns x cell + gaps, rows likewise) must fit in it too",
+                );
+            }
+            e
+        })?;
         if first.turntable.is_some() {
             return Err(Error::invalid(
                 "base.output.frames",
@@ -162,8 +179,8 @@ impl WireSheet {
                     "a sheet needs cells (merge patches of base) or a sweep",
                 ))
             }
-            (Some(cells), None) => patched_cells(&base, &first, cells, limits)?,
-            (None, Some(sweep)) => swept_cells(&base, &first, sweep, limits)?,
+            (Some(cells), None) => patched_cells(&base, &first, cells, cell_limits)?,
+            (None, Some(sweep)) => swept_cells(&base, &first, sweep, cell_limits)?,
         };
         let n = cells.len();
         let columns = match self.columns {
@@ -451,37 +468,85 @@ fn sets(patch: &Value, path: &str) -> bool {
     true
 }
 
-/// The sheet's pixels and rays within the server's limits: 413, as every budget.
+/// The sheet's pixels and rays within the server's limits: 413, as every
+/// budget, with a message that names the sheet's rule (its cells are
+/// lowered without the per-request bounds on size and rays, so a cell that
+/// is too big for the sheet is reported as the sheet's size, not as a field
+/// bound the contract does not give a sheet's cells).
 fn within_limits(sheet: &Sheet, limits: &Limits) -> Result<(), Error> {
     let over = |message: String| Error {
         kind: ErrorKind::OverLimit,
         path: None,
         message,
     };
-    let (width, height) = (sheet.width(), sheet.height());
-    if width > u64::from(limits.max_dimension) || height > u64::from(limits.max_dimension) {
-        return Err(over(format!(
-            "the sheet is {width} x {height} pixels ({} columns, {} rows of {} x {} cells, gap {}): over the limit of {} pixels a side",
+    let max = u64::from(limits.max_dimension);
+    let sides = [
+        (
+            sheet.width(),
+            "wide",
             sheet.columns,
+            "columns",
+            sheet.first().width,
+        ),
+        (
+            sheet.height(),
+            "tall",
             sheet.rows(),
-            sheet.cells[0].width,
-            sheet.cells[0].height,
-            sheet.gap,
-            limits.max_dimension
+            "rows",
+            sheet.first().height,
+        ),
+    ];
+    for (size, word, count, counted, cell) in sides {
+        if size <= max {
+            continue;
+        }
+        let gaps = u64::from(count - 1) * u64::from(sheet.gap);
+        let fits = max.saturating_sub(gaps) / u64::from(count);
+        let advice = if fits == 0 {
+            format!("with {count} {counted} and gap {} no cell fits", sheet.gap)
+        } else {
+            format!(
+                "with {count} {counted} and gap {} a cell may be at most {} px {word} (these are {cell})",
+                sheet.gap,
+                thousands(fits)
+            )
+        };
+        return Err(over(format!(
+            "the sheet would be {} px {word} (over {}): {advice}",
+            thousands(size),
+            thousands(max)
         )));
     }
-    let rays: u64 = sheet
+    let per_cell: Vec<u64> = sheet
         .cells
         .iter()
         .map(|c| u64::from(c.width) * u64::from(c.height) * u64::from(c.samples.max_per_pixel()))
-        .sum();
+        .collect();
+    let rays: u64 = per_cell.iter().sum();
     if rays > limits.max_rays {
+        let n = per_cell.len() as u64;
         return Err(over(format!(
-            "the cells' width x height x samples add up to {rays}, over the budget of {} rays",
-            limits.max_rays
+            "the sheet's {n} cells would take {} rays (width x height x samples each, {} the largest), over the budget of {}: at most {} rays a cell on average",
+            thousands(rays),
+            thousands(per_cell.iter().copied().max().unwrap_or(0)),
+            thousands(limits.max_rays),
+            thousands(limits.max_rays / n.max(1))
         )));
     }
     Ok(())
+}
+
+/// `n` with a comma between each group of three digits: `20,808`.
+pub(super) fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -635,5 +700,54 @@ mod tests {
             &limits
         )
         .is_ok());
+    }
+
+    #[test]
+    fn a_sheet_over_a_limit_says_which_rule_and_what_would_fit() {
+        let limits = Limits {
+            max_dimension: 4096,
+            max_rays: 1 << 20,
+            ..Limits::default()
+        };
+        let over = |body: &str| {
+            let e = parse_sheet(body.as_bytes(), &limits)
+                .map(|_| ())
+                .unwrap_err();
+            assert_eq!(e.kind, ErrorKind::OverLimit, "{body}: {e}");
+            e.message
+        };
+        // 40 columns of 512 and 39 gaps of 8: 20,792 px; (4096 - 312) / 40 = 94.
+        let wide = over(
+            r#"{"base":{"width":512,"height":8,"samples":1},"sweep":{"field":"material.ns","values":[1,2,3,4,5,6,7,8,9,10,11,12,13,14,15,16,17,18,19,20,21,22,23,24,25,26,27,28,29,30,31,32,33,34,35,36,37,38,39,40]},"columns":40}"#,
+        );
+        assert_eq!(
+            wide,
+            "the sheet would be 20,792 px wide (over 4,096): with 40 columns and gap 8 a cell may be at most 94 px wide (these are 512)"
+        );
+        let tall = over(r#"{"base":{"width":8,"height":3000},"cells":[{},{}],"columns":1}"#);
+        assert!(
+            tall.starts_with("the sheet would be 6,008 px tall (over 4,096): with 2 rows"),
+            "{tall}"
+        );
+        // Two cells of 600,000 rays: each fits the budget, both do not.
+        let rays = over(r#"{"base":{"width":1000,"height":600},"cells":[{},{}],"gap":0}"#);
+        assert_eq!(
+            rays,
+            "the sheet's 2 cells would take 1,200,000 rays (width x height x samples each, 600,000 the largest), over the budget of 1,048,576: at most 524,288 rays a cell on average"
+        );
+        // A cell over the dimension limit alone is its field's 422, which
+        // says the sheet is held to the limit too.
+        let e = parse_sheet(br#"{"base":{"width":5000},"cells":[{}]}"#, &limits)
+            .map(|_| ())
+            .unwrap_err();
+        assert_eq!(
+            (e.kind, e.path.as_deref()),
+            (ErrorKind::Invalid, Some("base.width"))
+        );
+        assert!(e.message.contains("the whole sheet"), "{}", e.message);
+        assert_eq!(thousands(0), "0");
+        assert_eq!(thousands(999), "999");
+        assert_eq!(thousands(1000), "1,000");
+        assert_eq!(thousands(20_808), "20,808");
     }
 }
