@@ -35,6 +35,27 @@ pub struct Rendered {
     pub encode_time: Duration,
 }
 
+impl Rendered {
+    /// The file of `format`, its render timed from `start` to `rendered` and
+    /// its encode from `rendered` to now: the one timing record of every
+    /// answer (still, sheet, turntable). Rows are coded and compressed while
+    /// later rows render, so the render's time holds most of the encode's
+    /// work and the encode's is what is left after the last row.
+    pub(crate) fn timed(
+        bytes: Vec<u8>,
+        format: Format,
+        start: Instant,
+        rendered: Instant,
+    ) -> Rendered {
+        Rendered {
+            bytes,
+            content_type: format.media_type(),
+            render_time: rendered - start,
+            encode_time: rendered.elapsed(),
+        }
+    }
+}
+
 /// Why a job produced no file.
 #[derive(Debug, thiserror::Error)]
 pub enum JobError {
@@ -141,12 +162,7 @@ fn streamed_png(
             stored.finish()?
         }
     };
-    Ok(Rendered {
-        bytes,
-        content_type: Format::Png.media_type(),
-        render_time: rendered - start,
-        encode_time: rendered.elapsed(),
-    })
+    Ok(Rendered::timed(bytes, Format::Png, start, rendered))
 }
 
 /// Renders `scene` into `write` as PNG sample rows, top to bottom; the
@@ -191,12 +207,7 @@ fn run_exr(scene: &Scene, exr: &ExrOptions, options: &RenderOptions) -> Result<R
     let bytes = write_exr(scene.width, scene.height, exr, |file| {
         exr_bands(scene, exr, options, file, &mut last_write)
     })?;
-    Ok(Rendered {
-        bytes,
-        content_type: Format::Exr.media_type(),
-        render_time: last_write - start,
-        encode_time: last_write.elapsed(),
-    })
+    Ok(Rendered::timed(bytes, Format::Exr, start, last_write))
 }
 
 /// The bands of an EXR job into its open file, each written while the next
@@ -301,7 +312,27 @@ pub(crate) const LAYER_BYTES: u64 = 104;
 /// Bytes per pixel adaptive sampling holds beside its film: the coarse
 /// verdicts of pass 1 and the refine mask (measured: 36 B/px for a PNG
 /// with "auto", of which 32 are the film).
-const ADAPTIVE_BYTES: u64 = 16;
+pub(crate) const ADAPTIVE_BYTES: u64 = 16;
+
+/// An EXR answer's bytes per pixel, for the estimates of stills and sheets.
+pub(crate) struct ExrPixel {
+    /// In the file, uncompressed: `channels x` 4 (f32) or 2 (half).
+    pub(crate) file: u64,
+    /// In the films a banded render holds: [`FILM_BYTES`], and
+    /// [`LAYER_BYTES`] beside it when the answer has layers.
+    pub(crate) film: u64,
+}
+
+impl ExrPixel {
+    pub(crate) fn of(exr: &crate::encode::ExrOptions) -> ExrPixel {
+        let sample = exr.precision.bytes_per_sample() as u64;
+        let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
+        ExrPixel {
+            file: exr.layers.channel_count() as u64 * sample,
+            film: FILM_BYTES + layers,
+        }
+    }
+}
 
 /// An honest upper estimate of the memory a job holds at its peak, bytes,
 /// from the request alone (the service reserves it before rendering):
@@ -336,11 +367,9 @@ pub fn estimated_peak_bytes(scene: &Scene, encoding: &Encoding) -> u64 {
             pixels * 2 * samples + png_render_bytes(scene)
         }
         Encoding::Exr(exr) => {
-            let sample = exr.precision.bytes_per_sample() as u64;
-            let file = exr.layers.channel_count() as u64 * sample;
-            let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
+            let ExrPixel { file, film } = ExrPixel::of(exr);
             let (band, films) = banded(scene, band_rows(scene.width, exr));
-            pixels * file + band * (films * (FILM_BYTES + layers) + file + pass_one)
+            pixels * file + band * (films * film + file + pass_one)
         }
     }
 }

@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use super::{
     band_rows, banded, content_hash, exr_into_file, png_render_bytes, render_options,
-    stream_png_rows, streamed_png, JobError, Options, Rendered, FILM_BYTES, LAYER_BYTES,
+    stream_png_rows, streamed_png, ExrPixel, JobError, Options, Rendered, ADAPTIVE_BYTES,
 };
 use crate::encode::exr::{lines_per_block, write_exr, ExrOptions, ExrRows};
 use crate::encode::png::{bytes_per_pixel, quantise_rows};
@@ -230,12 +230,7 @@ fn run_exr(sheet: &Sheet, exr: &ExrOptions, options: &RenderOptions) -> Result<R
     let bytes = write_exr(layout.width as u32, layout.height as u32, exr, |file| {
         sheet_bands(sheet, &layout, exr, options, file, &mut last_write)
     })?;
-    Ok(Rendered {
-        bytes,
-        content_type: Format::Exr.media_type(),
-        render_time: last_write - start,
-        encode_time: last_write.elapsed(),
-    })
+    Ok(Rendered::timed(bytes, Format::Exr, start, last_write))
 }
 
 /// The sheet's bands into its open EXR file, a row of cells at a time;
@@ -340,16 +335,16 @@ pub fn estimated_sheet_peak_bytes(sheet: &Sheet, encoding: &Encoding) -> u64 {
             sheet_pixels * 2 * samples + 2 * row_pixels * samples + png_render_bytes(first)
         }
         Encoding::Exr(exr) => {
-            let sample = exr.precision.bytes_per_sample() as u64;
-            let file = exr.layers.channel_count() as u64 * sample;
-            let layers = if exr.layers.any() { LAYER_BYTES } else { 0 };
-            let per_pixel = FILM_BYTES + layers;
+            let ExrPixel {
+                file,
+                film: per_pixel,
+            } = ExrPixel::of(exr);
             let lines = lines_per_block(exr.compression);
             let flush = ((band_rows(layout.width as u32, exr) / lines).max(1) * lines) as u64;
             let band = flush * layout.width as u64;
             let (cell_band, films) = banded(first, crate::render::band_rows(first.width));
             let adaptive = if matches!(first.samples, crate::scene::Samples::Auto { .. }) {
-                16
+                ADAPTIVE_BYTES
             } else {
                 0
             };

@@ -45,12 +45,7 @@ pub(super) fn run_apng(
     let rendered = Instant::now();
     writer.write_frame(&current)?;
     writer.finish()?;
-    Ok(Rendered {
-        bytes: file,
-        content_type: Format::Png.media_type(),
-        render_time: rendered - start,
-        encode_time: rendered.elapsed(),
-    })
+    Ok(Rendered::timed(file, Format::Png, start, rendered))
 }
 
 /// One frame's PNG samples, row-major, as the still's encoder sees them.
