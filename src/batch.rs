@@ -262,12 +262,9 @@ pub fn render_one(item: &Item, out_dir: &Path, force: bool) -> Outcome {
     // The request's format, else the one its space has (PNG first), as the
     // service's negotiation picks without an Accept.
     let format = output.format.unwrap_or_else(|| output.space.first_format());
-    let Some(encoding) = output.encoding(format) else {
-        return Outcome::Invalid(format!(
-            "output.space: {} has no {} form",
-            output.space.name(),
-            format.name()
-        ));
+    let encoding = match output.encoding(format) {
+        Ok(encoding) => encoding,
+        Err(no) => return Outcome::Invalid(no.error().to_string()),
     };
     let file = format!("{}.{}", item.name, format.name());
     let output = out_dir.join(&file);

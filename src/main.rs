@@ -229,13 +229,14 @@ fn file_encoding(
     output: &Path,
 ) -> Result<swatch::encode::Encoding, Failure> {
     let format = cli_format(scene_output.format, output)?;
-    scene_output.encoding(format).ok_or_else(|| {
-        Failure::Invalid(format!(
+    scene_output.encoding(format).map_err(|no| match no {
+        swatch::scene::NoAnswer::Space { space, format } => Failure::Invalid(format!(
             "output.space: {} has no {} form: name the file .{} or pick another space",
-            scene_output.space.name(),
+            space.name(),
             format.name(),
-            scene_output.space.first_format().name()
-        ))
+            space.first_format().name()
+        )),
+        swatch::scene::NoAnswer::Animated => Failure::Invalid(no.error().to_string()),
     })
 }
 
@@ -255,9 +256,6 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     let body = read_request(request)?;
     let scene = swatch::scene::parse(&body).map_err(|e| Failure::Invalid(e.to_string()))?;
     let encoding = file_encoding(&scene.output, output)?;
-    scene
-        .check_encoding(&encoding)
-        .map_err(|e| Failure::Invalid(e.to_string()))?;
     // Straight into the temporary that replaces `output`: an EXR's blocks
     // reach the file as they are encoded, never all held in memory.
     swatch::batch::replace_atomically(output, |file| {

@@ -99,7 +99,6 @@ pub fn pool_share(running: usize) -> NonZeroUsize {
 /// transform ([`Encoding::display_exposure`]), so a PNG's exposure shapes
 /// where it refines and an EXR's rays do not depend on a PNG-only field.
 pub fn run(scene: &Scene, encoding: &Encoding, options: &Options) -> Result<Rendered, JobError> {
-    scene.check_encoding(encoding)?;
     let options = &render_options(encoding, options);
     match (encoding, &scene.turntable) {
         (Encoding::Png(png), Some(turntable)) => {
@@ -245,7 +244,6 @@ pub fn run_into_file(
 ) -> Result<(), JobError> {
     match (encoding, &scene.turntable) {
         (Encoding::Exr(exr), None) => {
-            scene.check_encoding(encoding)?;
             let options = &render_options(encoding, options);
             let mut last_write = Instant::now();
             exr_into_file(file, scene.width, scene.height, exr, |rows| {

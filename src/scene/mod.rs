@@ -16,6 +16,7 @@ use crate::geometry::Preset;
 
 pub use canonical::{canonical_json, canonical_sheet_json};
 pub use error::{Error, ErrorKind};
+
 pub use wire::{
     parse, parse_sheet, parse_with_limits, request_schema, rig_names, rigs_json, sheet_schema,
     Limits, MAX_CELLS, RULES_BEYOND_THE_SCHEMA,
@@ -180,23 +181,61 @@ pub struct Output {
     /// The colour space asked for (its PNG and EXR forms are in `png.space`
     /// and `exr.space` where it has them).
     pub space: Space,
+    /// `output.frames` is set: the answer is a turntable, an animated PNG
+    /// (contract 7.4), and has no EXR form.
+    pub animated: bool,
+}
+
+/// Why a request has no answer in a format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, thiserror::Error)]
+pub enum NoAnswer {
+    /// The request's space has no form in that format.
+    #[error("{} has no {} form", .space.name(), .format.name())]
+    Space {
+        /// The request's space.
+        space: Space,
+        /// The format it lacks.
+        format: Format,
+    },
+    /// A turntable is an animated PNG: an EXR answer has no frames.
+    #[error("a turntable is an animated PNG: an EXR answer has no frames")]
+    Animated,
+}
+
+impl NoAnswer {
+    /// The request's error: 422 at the field that rules the format out.
+    pub fn error(self) -> Error {
+        match self {
+            NoAnswer::Space { .. } => Error::invalid("output.space", self.to_string()),
+            NoAnswer::Animated => Error::invalid("output.frames", self.to_string()),
+        }
+    }
 }
 
 impl Output {
-    /// The encoding of an answer in `format`, or `None` where the request's
-    /// space does not exist in that format (negotiation and the CLI decide
-    /// the format, see `server::negotiate` and `main.rs`; the parser already
-    /// refused a named format the space lacks).
-    pub fn encoding(&self, format: Format) -> Option<Encoding> {
+    /// The encoding of an answer in `format`: the one place a format the
+    /// request cannot have is refused, where its space does not exist in
+    /// that format or the request is a turntable and the format is EXR
+    /// (negotiation and the CLI decide the format, see `server::negotiate`
+    /// and `main.rs`; the parser already refused a named format either rules
+    /// out). Every job takes an encoding resolved here.
+    pub fn encoding(&self, format: Format) -> Result<Encoding, NoAnswer> {
+        let lacks = NoAnswer::Space {
+            space: self.space,
+            format,
+        };
         match format {
             Format::Png => self
                 .space
                 .png()
-                .map(|space| Encoding::Png(PngOptions { space, ..self.png })),
+                .map(|space| Encoding::Png(PngOptions { space, ..self.png }))
+                .ok_or(lacks),
+            Format::Exr if self.animated => Err(NoAnswer::Animated),
             Format::Exr => self
                 .space
                 .exr()
-                .map(|space| Encoding::Exr(ExrOptions { space, ..self.exr })),
+                .map(|space| Encoding::Exr(ExrOptions { space, ..self.exr }))
+                .ok_or(lacks),
         }
     }
 }
@@ -337,19 +376,6 @@ impl Scene {
             }
         }
         frame
-    }
-
-    /// Refuses an answer the request cannot have: a turntable is an
-    /// animated PNG, so `output.frames` with an EXR answer is invalid
-    /// (contract 7.4).
-    pub fn check_encoding(&self, encoding: &Encoding) -> Result<(), Error> {
-        match (self.turntable, encoding) {
-            (Some(_), Encoding::Exr(_)) => Err(Error::invalid(
-                "output.frames",
-                "a turntable is an animated PNG: an EXR answer has no frames",
-            )),
-            _ => Ok(()),
-        }
     }
 
     /// Images this request renders: its frames, or 1.

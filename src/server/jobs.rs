@@ -81,9 +81,7 @@ impl JobRoute for Render {
         body: &[u8],
     ) -> Result<(Answer, Work), AppError> {
         let scene = scene::parse_with_limits(body, &state.limits)?;
-        let encoding =
-            negotiate::encoding(&scene.output, accept).map_err(AppError::NotAcceptable)?;
-        scene.check_encoding(&encoding)?;
+        let encoding = negotiate::encoding(&scene.output, accept)?;
         let answer = Answer {
             tag: job::request_hash(&scene, &encoding),
             estimate: job::estimated_peak_bytes(&scene, &encoding),
@@ -113,8 +111,7 @@ impl JobRoute for Sheet {
         body: &[u8],
     ) -> Result<(Answer, Work), AppError> {
         let sheet = scene::parse_sheet(body, &state.limits)?;
-        let encoding =
-            negotiate::encoding(&sheet.first().output, accept).map_err(AppError::NotAcceptable)?;
+        let encoding = negotiate::encoding(&sheet.first().output, accept)?;
         let answer = Answer {
             tag: job::sheet_hash(&sheet, &encoding),
             estimate: job::estimated_sheet_peak_bytes(&sheet, &encoding),

@@ -1,21 +1,21 @@
 //! Choosing the response format from `output.format`, `output.space` and the
 //! `Accept` header.
 
+use super::error::AppError;
 use crate::encode::{Encoding, Format, Space};
-use crate::scene::Output;
+use crate::scene::{NoAnswer, Output};
 
 /// The encoding of the answer to a request with `output` and `accept`: the
-/// one place the service decides it (the CLI's rule is in `main.rs`).
-pub fn encoding(output: &Output, accept: Option<&str>) -> Result<Encoding, String> {
-    let format = choose(output.format, output.space, accept)?;
+/// one place the service decides it (the CLI's rule is in `main.rs`). 406
+/// for an Accept that excludes every format the space has; 422 at
+/// `output.frames` for a turntable whose Accept asks for an EXR.
+pub fn encoding(output: &Output, accept: Option<&str>) -> Result<Encoding, AppError> {
+    let format = choose(output.format, output.space, accept).map_err(AppError::NotAcceptable)?;
     // `choose` picks only a format the space has (and the parser refused a
-    // named format it lacks), so this is always an encoding.
-    output.encoding(format).ok_or_else(|| {
-        format!(
-            "output.space {} has no {} form",
-            output.space.name(),
-            format.name()
-        )
+    // named format it lacks), so only a turntable's EXR is refused here.
+    output.encoding(format).map_err(|no| match no {
+        NoAnswer::Space { .. } => AppError::NotAcceptable(format!("output.space {no}")),
+        NoAnswer::Animated => no.error().into(),
     })
 }
 

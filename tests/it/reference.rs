@@ -260,7 +260,7 @@ fn png_codes_equal_colour_science_on_999_per_mille_and_never_differ_by_more_than
     for (name, body) in valid_scenes() {
         let scene = scene::parse(&body).expect("valid");
         // A space with no PNG form (rec2020, acescg) has no PNG reference.
-        let Some(encoding) = scene.output.encoding(Format::Png) else {
+        let Ok(encoding) = scene.output.encoding(Format::Png) else {
             continue;
         };
         let Encoding::Png(options) = encoding else {
@@ -344,7 +344,7 @@ fn exr_round_trip_keeps_values_channels_and_chromaticities() {
     for (name, body) in valid_scenes() {
         let scene = scene::parse(&body).expect("valid");
         // rec2100-pq has no EXR form.
-        let Some(encoding) = scene.output.encoding(Format::Exr) else {
+        let Ok(encoding) = scene.output.encoding(Format::Exr) else {
             continue;
         };
         let swatch::encode::Encoding::Exr(options) = encoding else {
@@ -546,8 +546,7 @@ fn exr_layers_equal_the_reference_and_add_up_to_the_beauty() {
     let mut layered = 0;
     for (name, body) in valid_scenes() {
         let scene = scene::parse(&body).expect("valid");
-        let Some(swatch::encode::Encoding::Exr(options)) = scene.output.encoding(Format::Exr)
-        else {
+        let Ok(swatch::encode::Encoding::Exr(options)) = scene.output.encoding(Format::Exr) else {
             continue;
         };
         if !options.layers.any() {

@@ -204,14 +204,15 @@ fn frames_are_png_only_in_range_and_count_against_the_ray_budget() {
         "the turntable would take 377,487,360 rays (360 frames of width x height x samples = 1,048,576), \
          over the budget of 268,435,456: at most 256 output.frames at this size and sampling"
     );
-    // A negotiated EXR answer is refused where the answer is known.
+    // A negotiated EXR answer is refused where the answer is resolved.
     let scene = swatch::scene::parse(br#"{"output":{"frames":3}}"#).expect("valid");
-    let exr = scene
+    let no = scene
         .output
         .encoding(swatch::encode::Format::Exr)
-        .expect("exr");
-    let e = scene.check_encoding(&exr).expect_err("no EXR turntable");
-    assert_eq!(e.path.as_deref(), Some("output.frames"));
+        .expect_err("no EXR turntable");
+    assert_eq!(no, swatch::scene::NoAnswer::Animated);
+    assert_eq!(no.error().path.as_deref(), Some("output.frames"));
+    assert!(scene.output.encoding(swatch::encode::Format::Png).is_ok());
     // fps alone is accepted (it has no effect on a still) but still checked.
     assert!(swatch::scene::parse(br#"{"output":{"fps":30}}"#).is_ok());
     let e = error(json!({ "output": { "fps": 0 } }));

@@ -85,7 +85,7 @@ fn view_codes_agree_with_the_references_within_the_contracts_bounds() {
     println!("| fixture | view | space | bits | identical | within 1 | worst |");
     for (name, body) in scenes {
         let scene = scene::parse(&body).unwrap_or_else(|e| panic!("{name}: {e}"));
-        let Some(Encoding::Png(options)) = scene.output.encoding(Format::Png) else {
+        let Ok(Encoding::Png(options)) = scene.output.encoding(Format::Png) else {
             panic!("{name}: a PNG answer");
         };
         let film = swatch::render::render(&scene).expect("film");
@@ -200,7 +200,7 @@ fn auto_sampling_refines_under_aces_a_highlight_that_standard_clips() {
         )
         .expect("film")
     };
-    let Some(Encoding::Png(options)) = adaptive.output.encoding(Format::Png) else {
+    let Ok(Encoding::Png(options)) = adaptive.output.encoding(Format::Png) else {
         panic!("a PNG answer");
     };
     let truth = film(&reference, view::Transform::Standard);

@@ -118,3 +118,16 @@ pub(super) fn non_negative(path: &str, v: f64) -> Result<f64, Error> {
     }
     Ok(v)
 }
+
+/// `n` with a comma between each group of three digits: `20,808`.
+pub(super) fn thousands(n: u64) -> String {
+    let digits = n.to_string();
+    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i).is_multiple_of(3) {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}

@@ -304,6 +304,7 @@ impl WireOutput {
             ));
         }
         Ok(Output {
+            animated: self.frames.is_some(),
             format,
             png: PngOptions {
                 exposure,
@@ -617,19 +618,19 @@ fn within_ray_budget(
     if rays <= limits.max_rays {
         return Ok(());
     }
-    let budget = super::sheet::thousands(limits.max_rays);
+    let budget = super::checks::thousands(limits.max_rays);
     let message = if images > 1 {
         // A turntable: name the frames, and how many fit at this size.
         format!(
             "the turntable would take {} rays ({images} frames of width x height x samples = {}), over the budget of {budget}: at most {} output.frames at this size and sampling",
-            super::sheet::thousands(rays),
-            super::sheet::thousands(per_image),
+            super::checks::thousands(rays),
+            super::checks::thousands(per_image),
             limits.max_rays / per_image.max(1)
         )
     } else {
         format!(
             "width x height x samples = {} is over the budget of {budget} rays",
-            super::sheet::thousands(rays)
+            super::checks::thousands(rays)
         )
     };
     Err(Error {

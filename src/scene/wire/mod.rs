@@ -13,6 +13,7 @@
 mod checks;
 mod defaults;
 mod lower;
+mod paths;
 mod rigs;
 mod schema;
 mod sheet;

@@ -8,6 +8,8 @@ use schemars::JsonSchema;
 use serde::Deserialize;
 use serde_json::{json, Map, Value};
 
+use super::checks::thousands;
+use super::paths::{field_path, set, sets, Step};
 use super::{parse_with_limits, Limits, WireBackground, WireRequest, WireWhole};
 use crate::scene::{Error, ErrorKind, Scene, Sheet};
 
@@ -182,31 +184,7 @@ impl WireSheet {
             (Some(cells), None) => patched_cells(&base, &first, cells, cell_limits)?,
             (None, Some(sweep)) => swept_cells(&base, &first, sweep, cell_limits)?,
         };
-        let n = cells.len();
-        let columns = match self.columns {
-            None => (n as f64).sqrt().ceil() as u32,
-            Some(WireWhole(c)) => match u32::try_from(c) {
-                Ok(c) if (1..=MAX_COLUMNS).contains(&c) => c,
-                _ => {
-                    return Err(Error::invalid(
-                        "columns",
-                        format!("must be in [1, {MAX_COLUMNS}], got {c}"),
-                    ))
-                }
-            },
-        };
-        let gap = match self.gap {
-            None => DEFAULT_GAP,
-            Some(WireWhole(g)) => match u32::try_from(g) {
-                Ok(g) if g <= MAX_GAP => g,
-                _ => {
-                    return Err(Error::invalid(
-                        "gap",
-                        format!("must be in [0, {MAX_GAP}] pixels, got {g}"),
-                    ))
-                }
-            },
-        };
+        let (columns, gap) = layout(self.columns, self.gap, cells.len())?;
         let background = match self.background {
             None => [0.0; 4],
             Some(WireBackground(v)) => super::lower::background_rgba("background", v)?,
@@ -220,6 +198,40 @@ impl WireSheet {
         within_limits(&sheet, limits)?;
         Ok(sheet)
     }
+}
+
+/// The sheet's `columns` (default: the square root of the `n` cells,
+/// rounded up) and `gap` (default 8), each within its range.
+fn layout(
+    columns: Option<WireWhole>,
+    gap: Option<WireWhole>,
+    n: usize,
+) -> Result<(u32, u32), Error> {
+    let columns = match columns {
+        None => (n as f64).sqrt().ceil() as u32,
+        Some(WireWhole(c)) => match u32::try_from(c) {
+            Ok(c) if (1..=MAX_COLUMNS).contains(&c) => c,
+            _ => {
+                return Err(Error::invalid(
+                    "columns",
+                    format!("must be in [1, {MAX_COLUMNS}], got {c}"),
+                ))
+            }
+        },
+    };
+    let gap = match gap {
+        None => DEFAULT_GAP,
+        Some(WireWhole(g)) => match u32::try_from(g) {
+            Ok(g) if g <= MAX_GAP => g,
+            _ => {
+                return Err(Error::invalid(
+                    "gap",
+                    format!("must be in [0, {MAX_GAP}] pixels, got {g}"),
+                ))
+            }
+        },
+    };
+    Ok((columns, gap))
 }
 
 /// The cells of `cells`: each a merge patch of `base`.
@@ -382,92 +394,6 @@ fn shares_the_image(cell: &Scene, first: &Scene) -> Result<(), &'static str> {
     }
 }
 
-/// One step of a field path.
-#[derive(Clone, Debug, PartialEq)]
-enum Step {
-    Key(String),
-    Index(usize),
-}
-
-/// `material.ns` or `lights[0].intensity[1]` as steps; `None` if malformed.
-fn field_path(field: &str) -> Option<Vec<Step>> {
-    let mut steps = Vec::new();
-    for part in field.split('.') {
-        let (key, mut rest) = part.split_at(part.find('[').unwrap_or(part.len()));
-        if key.is_empty() {
-            return None;
-        }
-        steps.push(Step::Key(key.to_owned()));
-        while !rest.is_empty() {
-            let close = rest.find(']')?;
-            let index = rest.get(1..close)?.parse().ok()?;
-            steps.push(Step::Index(index));
-            rest = rest.get(close + 1..)?;
-            if !rest.is_empty() && !rest.starts_with('[') {
-                return None;
-            }
-        }
-    }
-    (!steps.is_empty()).then_some(steps)
-}
-
-/// Sets `path` in `request` to `value`, making the objects on the way that
-/// are absent; an index must name an element the request has.
-fn set(request: &mut Value, path: &[Step], value: Value) -> Result<(), String> {
-    let mut node = request;
-    for (i, step) in path.iter().enumerate() {
-        let last = i + 1 == path.len();
-        node = match step {
-            Step::Key(key) => {
-                if node.is_null() {
-                    *node = Value::Object(Map::new());
-                }
-                let Value::Object(map) = node else {
-                    return Err(format!("base has no object where {key:?} could be set"));
-                };
-                if last {
-                    map.insert(key.clone(), value);
-                    return Ok(());
-                }
-                map.entry(key.clone()).or_insert(Value::Null)
-            }
-            Step::Index(index) => {
-                let Some(element) = node.as_array_mut().and_then(|a| a.get_mut(*index)) else {
-                    return Err(format!(
-                        "base has no element [{index}] there (a sweep sets an element of a list base writes out)"
-                    ));
-                };
-                if last {
-                    *element = value;
-                    return Ok(());
-                }
-                element
-            }
-        };
-    }
-    Ok(())
-}
-
-/// Whether `patch` sets the field at error path `path`, or a value that
-/// holds it (a patch's list replaces base's whole list, RFC 7396).
-fn sets(patch: &Value, path: &str) -> bool {
-    let Some(steps) = field_path(path) else {
-        return true;
-    };
-    let mut node = patch;
-    for step in &steps {
-        match (step, node) {
-            (Step::Key(key), Value::Object(map)) => match map.get(key) {
-                Some(inner) => node = inner,
-                None => return false,
-            },
-            // Past an object: the patch wrote this value whole.
-            _ => return true,
-        }
-    }
-    true
-}
-
 /// The sheet's pixels and rays within the server's limits: 413, as every
 /// budget, with a message that names the sheet's rule (its cells are
 /// lowered without the per-request bounds on size and rays, so a cell that
@@ -534,19 +460,6 @@ fn within_limits(sheet: &Sheet, limits: &Limits) -> Result<(), Error> {
         )));
     }
     Ok(())
-}
-
-/// `n` with a comma between each group of three digits: `20,808`.
-pub(super) fn thousands(n: u64) -> String {
-    let digits = n.to_string();
-    let mut out = String::with_capacity(digits.len() + digits.len() / 3);
-    for (i, c) in digits.chars().enumerate() {
-        if i > 0 && (digits.len() - i).is_multiple_of(3) {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
 }
 
 #[cfg(test)]
