@@ -38,9 +38,10 @@
 //!                                  the CIE observer and black bodies, the
 //!                                  display views; ACES 2.0 and PBR Neutral
 //!                                  also on lanes)
-//! lanes    -> nothing             (N floats at once; run-time SIMD dispatch;
-//!                                  step-table lookups for the quantiser; f64
-//!                                  elementary functions on lanes)
+//! lanes    -> nothing             (N floats at once, one file per instruction
+//!                                  set, run-time dispatch; step-table lookups
+//!                                  for the quantiser; elementary functions on
+//!                                  lanes; the float-error helpers)
 //! test_rng -> nothing             (test builds only: the unit tests' one random
 //!                                  generator, which every module's tests may use)
 //! ```
@@ -82,6 +83,12 @@
 //!   back on [`encode::Space::first_format`]) and consumed by `job` and `encode`.
 //! - Request data never causes a panic: the parser refuses, the renderer guards
 //!   every division that geometry can make zero.
+//! - No file reaches, directly or through others, a file that imports it; no
+//!   file is over 600 code lines (an ACES 2.0 room 400), no function over 80
+//!   (`tests/it/layout.rs`, which also refuses `#[path]` and lane `min`,
+//!   `max` and `abs` outside `lanes`). Tables generated from searches are
+//!   written by `cargo run -p bake` and checked by tests, never by a test
+//!   that writes into `src/`.
 
 #![cfg_attr(
     not(test),

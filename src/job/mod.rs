@@ -19,7 +19,7 @@ use std::time::{Duration, Instant};
 use crate::encode::exr::{lines_per_block, write_exr, write_exr_into, ExrOptions, ExrRows};
 use crate::encode::png::{bytes_per_pixel, PngFinish, PngRows, RowCoder};
 use crate::encode::{EncodeError, Encoding, Format, PngOptions};
-use crate::render::{render_bands, render_rows_into, Cancelled, RenderOptions};
+use crate::render::{render_bands, render_rows_into, Cancelled, Passes, RenderOptions};
 use crate::scene::Scene;
 
 /// An encoded image and what it cost.
@@ -219,7 +219,12 @@ fn exr_bands<W: Write + Seek + Send>(
     last_write: &mut Instant,
 ) -> Result<(), JobError> {
     let rows = band_rows(scene.width, exr);
-    render_bands(scene, options, exr.layers.any(), rows, |band| {
+    let passes = if exr.layers.any() {
+        Passes::WithLayers
+    } else {
+        Passes::Beauty
+    };
+    render_bands(scene, options, passes, rows, |band| {
         *last_write = Instant::now();
         file.write_band(&band.film, band.layers.as_ref().map(|l| &l.pixels[..]))?;
         Ok::<_, JobError>(())

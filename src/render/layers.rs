@@ -26,10 +26,16 @@ pub fn render_with_layers(
     options: &RenderOptions,
 ) -> Result<(Film, LayerFilm), Cancelled> {
     let mut whole = None;
-    super::render_bands(scene, options, true, scene.height as usize, |band| {
-        whole = Some((band.film, band.layers.ok_or(Cancelled)?));
-        Ok::<_, Cancelled>(())
-    })?;
+    super::render_bands(
+        scene,
+        options,
+        super::Passes::WithLayers,
+        scene.height as usize,
+        |band| {
+            whole = Some((band.film, band.layers.ok_or(Cancelled)?));
+            Ok::<_, Cancelled>(())
+        },
+    )?;
     whole.ok_or(Cancelled)
 }
 

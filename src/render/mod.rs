@@ -16,7 +16,9 @@ mod shadows;
 mod tracer;
 
 pub use layers::render_with_layers;
-pub use schedule::{band_rows, render_bands, render_rows_into, Band, BAND_PIXELS, MIN_BAND_ROWS};
+pub use schedule::{
+    band_rows, render_bands, render_rows_into, Band, Passes, BAND_PIXELS, MIN_BAND_ROWS,
+};
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -83,10 +85,16 @@ pub fn render(scene: &Scene) -> Result<Film, Cancelled> {
 /// Renders `scene`, honouring `options`.
 pub fn render_with(scene: &Scene, options: &RenderOptions) -> Result<Film, Cancelled> {
     let mut film = None;
-    render_bands(scene, options, false, scene.height as usize, |band| {
-        film = Some(band.film);
-        Ok::<_, Cancelled>(())
-    })?;
+    render_bands(
+        scene,
+        options,
+        Passes::Beauty,
+        scene.height as usize,
+        |band| {
+            film = Some(band.film);
+            Ok::<_, Cancelled>(())
+        },
+    )?;
     film.ok_or(Cancelled)
 }
 
@@ -402,7 +410,12 @@ mod tests {
                 for rows in [1, 5, 7] {
                     for with_layers in [false, true] {
                         let mut next = 0;
-                        render_bands(&scene, &options, with_layers, rows, |band| {
+                        let passes = if with_layers {
+                            Passes::WithLayers
+                        } else {
+                            Passes::Beauty
+                        };
+                        render_bands(&scene, &options, passes, rows, |band| {
                             assert_eq!(band.first, next);
                             let at = band.first as usize * 23;
                             let range = at..at + band.film.pixels.len();

@@ -2,6 +2,7 @@
 //! on. Bands for an EXR and for adaptive sampling (each consumed beside the
 //! next one's render), a queue of single rows for a PNG at fixed sampling.
 
+use std::marker::PhantomData;
 use std::ops::Range;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -52,15 +53,15 @@ pub struct Band {
 /// MiB at 4096²).
 ///
 /// Each band's pixels are the rows of the whole film [`render_with`] (or,
-/// with `layers`, [`render_with_layers`]) gives, bit for bit: fixed patterns
+/// with [`Passes::WithLayers`], [`render_with_layers`]) gives, bit for bit: fixed patterns
 /// make every pixel independent of the others, and adaptive sampling, whose
 /// verdicts look one pixel beyond a row, takes its first pass over the band
 /// plus one row above and below (6 % more coarse rays for 32-row bands).
-/// With `layers`, shading is f64 whatever `options.precision` says.
+/// With layers, shading is f64 whatever `options.precision` says.
 pub fn render_bands<E: From<Cancelled> + Send>(
     scene: &Scene,
     options: &RenderOptions,
-    layers: bool,
+    passes: Passes,
     rows: usize,
     mut consume: impl FnMut(Band) -> Result<(), E> + Send,
 ) -> Result<(), E> {
@@ -104,7 +105,7 @@ pub fn render_bands<E: From<Cancelled> + Send>(
             None => Ok(()),
         }
     };
-    if layers {
+    if passes == Passes::WithLayers {
         let options = RenderOptions {
             precision: ShadingPrecision::Double,
             ..*options
@@ -115,26 +116,58 @@ pub fn render_bands<E: From<Cancelled> + Send>(
             Ok((pixels, Some(layers)))
         });
     }
+    with_tracer(
+        scene,
+        options,
+        BandsOf {
+            scene,
+            cancel: options.cancel,
+            each: &mut each,
+        },
+    )
+}
+
+/// The one place the shading precision is matched: `work` runs with the
+/// tracer of the float type `options.precision` names.
+fn with_tracer<W: WithTracer>(scene: &Scene, options: &RenderOptions, work: W) -> W::Output {
     match options.precision {
-        ShadingPrecision::Double => {
-            let tracer = Tracer::<f64>::new(scene, options);
-            each(&|range| {
-                Ok((
-                    sampling::band_rows(&tracer, scene, range, options.cancel)?.0,
-                    None,
-                ))
-            })
-        }
-        ShadingPrecision::Single => {
-            let tracer = Tracer::<f32>::new(scene, options);
-            each(&|range| {
-                Ok((
-                    sampling::band_rows(&tracer, scene, range, options.cancel)?.0,
-                    None,
-                ))
-            })
-        }
+        ShadingPrecision::Double => work.with(&Tracer::<f64>::new(scene, options)),
+        ShadingPrecision::Single => work.with(&Tracer::<f32>::new(scene, options)),
     }
+}
+
+/// Work that runs with a tracer of either shading precision.
+trait WithTracer {
+    type Output;
+    fn with<T: Real>(self, tracer: &Tracer<T>) -> Self::Output;
+}
+
+/// A render's bands handed to `each` (see [`render_bands`]).
+type EachBand<'a, E> = dyn FnMut(&(dyn Fn(Range<usize>) -> Result<BandPixels, Cancelled> + Sync)) -> Result<(), E>
+    + 'a;
+
+/// [`render_bands`]' beauty bands at the scene's sampling.
+struct BandsOf<'a, 'b, E> {
+    scene: &'a Scene,
+    cancel: Option<&'a AtomicBool>,
+    each: &'a mut EachBand<'b, E>,
+}
+
+impl<E> WithTracer for BandsOf<'_, '_, E> {
+    type Output = Result<(), E>;
+    fn with<T: Real>(self, tracer: &Tracer<T>) -> Result<(), E> {
+        let (scene, cancel) = (self.scene, self.cancel);
+        (self.each)(&|range| Ok((sampling::band_rows(tracer, scene, range, cancel)?.0, None)))
+    }
+}
+
+/// What each band of [`render_bands`] holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Passes {
+    /// The beauty film alone.
+    Beauty,
+    /// The beauty and the AOV layers (contract 6.2), shaded in f64.
+    WithLayers,
 }
 
 /// A band's beauty pixels and, when asked for, its layer pixels.
@@ -171,7 +204,7 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     let Samples::Fixed(n) = scene.samples else {
         let rows = band_rows(scene.width);
         let mut out = vec![O::default(); per_row * rows.min(height)];
-        return render_bands(scene, options, false, rows, |band| {
+        return render_bands(scene, options, Passes::Beauty, rows, |band| {
             let here = &mut out[..per_row * band.film.height as usize];
             here.par_chunks_mut(per_row)
                 .zip(band.film.pixels.par_chunks(width.max(1)))
@@ -190,30 +223,38 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
         cancel: options.cancel,
         workers: options.workers.map_or(pool, |w| w.get().min(pool)),
     };
-    queue_rows(scene, options, &queue, &consume, &mut emit)
+    with_tracer(
+        scene,
+        options,
+        QueuedRows {
+            queue: &queue,
+            consume: &consume,
+            emit: &mut emit,
+            out: PhantomData,
+        },
+    )
 }
 
-/// [`render_rows_into`] at fixed sampling through `queue`, in the shading
-/// precision `options` asks for.
-fn queue_rows<O: Copy + Default + Send + Sync>(
-    scene: &Scene,
-    options: &RenderOptions,
-    queue: &RowQueue,
-    consume: &(impl Fn(&[[f64; 4]], &mut [O]) + Sync),
-    emit: &mut (impl FnMut(&[O]) + Send),
-) -> Result<(), Cancelled> {
-    let (offsets, cancel) = (queue.offsets, queue.cancel);
-    match options.precision {
-        ShadingPrecision::Double => {
-            let tracer = Tracer::<f64>::new(scene, options);
-            let row = traced(&tracer, offsets, cancel, consume);
-            queue.render(&row, emit)
-        }
-        ShadingPrecision::Single => {
-            let tracer = Tracer::<f32>::new(scene, options);
-            let row = traced(&tracer, offsets, cancel, consume);
-            queue.render(&row, emit)
-        }
+/// [`render_rows_into`]'s rows at fixed sampling through a [`RowQueue`],
+/// each coded by `consume` and emitted in order through `emit`.
+struct QueuedRows<'a, O, C, M> {
+    queue: &'a RowQueue<'a>,
+    consume: &'a C,
+    emit: &'a mut M,
+    /// The rows' element type, which `consume` writes and `emit` takes.
+    out: PhantomData<fn(&mut [O])>,
+}
+
+impl<O, C, M> WithTracer for QueuedRows<'_, O, C, M>
+where
+    O: Copy + Default + Send + Sync,
+    C: Fn(&[[f64; 4]], &mut [O]) + Sync,
+    M: FnMut(&[O]) + Send,
+{
+    type Output = Result<(), Cancelled>;
+    fn with<T: Real>(self, tracer: &Tracer<T>) -> Result<(), Cancelled> {
+        let row = traced(tracer, self.queue.offsets, self.queue.cancel, self.consume);
+        self.queue.render(&row, self.emit)
     }
 }
 
