@@ -65,9 +65,6 @@ pub enum JobError {
     /// The encoder failed.
     #[error(transparent)]
     Encode(#[from] EncodeError),
-    /// The request cannot have this answer (a turntable as an EXR).
-    #[error(transparent)]
-    Refused(#[from] crate::scene::Error),
     /// Writing the file failed ([`run_into_file`]); the caller names the file.
     #[error(transparent)]
     Write(#[from] std::io::Error),
@@ -505,15 +502,13 @@ mod tests {
             let written = std::fs::read(&path).expect("read");
             assert!(written == answer.bytes, "{body}: {} bytes against {}", written.len(), answer.bytes.len());
         }
-        // A turntable as an EXR is refused before anything is written.
+        // A turntable has no EXR encoding, so no job can be asked for one.
         let scene = crate::scene::parse(br#"{"width":16,"height":16,"output":{"frames":4}}"#)
             .expect("valid");
-        let encoding = scene.output.encoding(Format::Exr).expect("srgb has an EXR");
-        let path = dir.join("turntable.exr");
-        let mut file = std::fs::File::create(&path).expect("create");
-        let refused = run_into_file(&scene, &encoding, &Options::default(), &mut file);
-        assert!(matches!(refused, Err(JobError::Refused(_))), "{refused:?}");
-        assert_eq!(std::fs::metadata(&path).expect("file").len(), 0);
+        assert_eq!(
+            scene.output.encoding(Format::Exr),
+            Err(crate::scene::NoAnswer::Animated)
+        );
         std::fs::remove_dir_all(&dir).expect("clean up");
     }
 

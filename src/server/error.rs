@@ -88,7 +88,6 @@ impl From<JobError> for AppError {
         match e {
             JobError::Cancelled(_) => AppError::Timeout { ms: None },
             e @ (JobError::Encode(_) | JobError::Write(_)) => AppError::Internal(e.into()),
-            JobError::Refused(e) => e.into(),
         }
     }
 }

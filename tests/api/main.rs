@@ -12,5 +12,4 @@ mod rigs;
 mod sheets;
 mod shutdown;
 mod slow;
-#[path = "../it/support.rs"]
-mod support;
+use swatch_test_support as support;

@@ -387,14 +387,33 @@ fn no_path_attribute_no_test_writing_into_src_no_lane_min_max_abs_outside_lanes(
             }
         }
     }
-    for test in std::fs::read_dir(crate::support::root().join("tests/it")).expect("tests/it") {
-        let path = test.expect("entry").path();
+    // And none in the tests, benches and tools.
+    let root = crate::support::root();
+    let mut others = Vec::new();
+    for dir in ["tests", "benches", "tools"] {
+        rust_files_below(&root.join(dir), &mut others);
+    }
+    assert!(others.len() >= 30, "only {} files read", others.len());
+    for path in others {
         let code = String::from_utf8(crate::support::read(&path)).expect("utf-8");
-        for line in code_lines(&code) {
-            if line.trim_start().starts_with("#[path") {
-                broken.push(format!("{}: a #[path] attribute", path.display()));
-            }
+        if code_lines(&code).any(|l| l.trim_start().starts_with("#[path")) {
+            broken.push(format!("{}: a #[path] attribute", path.display()));
         }
     }
     assert!(broken.is_empty(), "{}", broken.join("\n"));
+}
+
+/// Every `.rs` file below `dir` (build output left out).
+fn rust_files_below(dir: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries {
+        let path = entry.expect("entry").path();
+        if path.is_dir() && !path.ends_with("target") {
+            rust_files_below(&path, out);
+        } else if path.extension().is_some_and(|e| e == "rs") {
+            out.push(path);
+        }
+    }
 }

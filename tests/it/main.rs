@@ -1,10 +1,11 @@
 //! The integration tests, one binary (ripgrep's `tests/tests.rs` is the
-//! model): each file a module, `support` their shared helpers. The service's
-//! tests are a binary of their own (`tests/api`): they time slow clients,
-//! deadlines and load shedding, so they run in a process that does not share
-//! the cores with these render-heavy tests.
+//! model): each file a module, `support` (the crate `tests/support`) their
+//! shared helpers. The service's tests are a binary of their own
+//! (`tests/api`): they time slow clients, deadlines and load shedding, so
+//! they run in a process that does not share the cores with these
+//! render-heavy tests.
 
-mod support;
+use swatch_test_support as support;
 
 mod adaptive;
 mod architecture;

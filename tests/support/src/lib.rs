@@ -1,14 +1,15 @@
 //! Helpers shared by the integration-test binaries (ripgrep's `tests/util.rs`
 //! is the model): fixture paths and loaders, and the EXR read-back chain.
-//! Each binary includes this with `mod support;` and uses what it needs.
-
-#![allow(dead_code)]
+//! A crate of its own (a dev-dependency), so that `tests/it` and
+//! `tests/api` share it without a `#[path]`; each binary names it
+//! `support` (`use swatch_test_support as support;`).
 
 use std::path::{Path, PathBuf};
 
 /// The repository root.
 pub fn root() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    // This crate sits at tests/support.
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
 }
 
 /// `fixtures/` under the root.
