@@ -13,12 +13,12 @@ use std::sync::atomic::AtomicBool;
 use glam::DVec3;
 
 use super::adaptive::{Taken, MIDDLE_RAYS};
-use super::sampling;
+use super::sampling::{self, Sampling};
 use super::shading::{to_film, NoShadows, Terms};
 use super::{cancelled, sample_pattern, Cancelled, RenderOptions, Seen, Tracer};
 use crate::film::{par_rows, par_rows_beside, Film, LayerFilm, LayerPixel, RowWriter};
 use crate::lanes::{self, LaneKernel, Vector, VectorMask};
-use crate::scene::{Samples, Scene};
+use crate::scene::Scene;
 
 /// Renders the beauty and its layers over the same samples.
 pub fn render_with_layers(
@@ -43,14 +43,15 @@ pub fn render_with_layers(
 pub(super) fn band(
     tracer: &Tracer<f64>,
     scene: &Scene,
+    sampling: &Sampling,
     rows: Range<usize>,
     cancel: Option<&AtomicBool>,
 ) -> Result<(Vec<[f64; 4]>, Vec<LayerPixel>), Cancelled> {
-    if let Samples::Fixed(n) = scene.samples {
-        return fixed(tracer, scene, rows, &sample_pattern(n), cancel);
+    if let Sampling::Fixed(offsets) = sampling {
+        return fixed(tracer, scene, rows, offsets, cancel);
     }
     let first = rows.start;
-    let (beauty, taken) = sampling::band_rows(tracer, scene, rows.clone(), cancel)?;
+    let (beauty, taken) = sampling::band_rows(tracer, scene, sampling, rows.clone(), cancel)?;
     let max = scene.samples.max_per_pixel();
     let patterns = Patterns {
         coarse: sample_pattern(4),

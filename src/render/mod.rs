@@ -278,8 +278,10 @@ mod tests {
         let mut tracer = Tracer::<T>::new(scene, &RenderOptions::default());
         lanes::for_each_isa(|isa| {
             tracer.isa = isa;
-            let (pixels, _) = sampling::band_rows(&tracer, scene, 0..scene.height as usize, None)
-                .expect("not cancelled");
+            let fixed = sampling::Sampling::Fixed(offsets.clone());
+            let rows = 0..scene.height as usize;
+            let (pixels, _) =
+                sampling::band_rows(&tracer, scene, &fixed, rows, None).expect("not cancelled");
             let film = Film {
                 width: scene.width,
                 height: scene.height,

@@ -9,12 +9,12 @@ use std::sync::{Mutex, PoisonError};
 
 use rayon::prelude::*;
 
-use super::sampling;
+use super::sampling::{self, Sampling};
 use super::shading::Real;
 use super::tracer::Tracer;
-use super::{cancelled, layers, sample_pattern, Cancelled, RenderOptions, ShadingPrecision};
+use super::{cancelled, layers, Cancelled, RenderOptions, ShadingPrecision};
 use crate::film::{Film, LayerFilm, LayerPixel};
-use crate::scene::{Samples, Scene};
+use crate::scene::Scene;
 
 /// Pixels in one band where a job renders by bands (EXR, and PNG with
 /// adaptive sampling): 2^15, a 1 MiB f64 film, 64 rows at 512 wide. A
@@ -105,6 +105,7 @@ pub fn render_bands<E: From<Cancelled> + Send>(
             None => Ok(()),
         }
     };
+    let sampling = &Sampling::of(scene);
     if passes == Passes::WithLayers {
         let options = RenderOptions {
             precision: ShadingPrecision::Double,
@@ -112,7 +113,7 @@ pub fn render_bands<E: From<Cancelled> + Send>(
         };
         let tracer = Tracer::<f64>::new(scene, &options);
         return each(&|range| {
-            let (pixels, layers) = layers::band(&tracer, scene, range, options.cancel)?;
+            let (pixels, layers) = layers::band(&tracer, scene, sampling, range, options.cancel)?;
             Ok((pixels, Some(layers)))
         });
     }
@@ -121,6 +122,7 @@ pub fn render_bands<E: From<Cancelled> + Send>(
         options,
         BandsOf {
             scene,
+            sampling,
             cancel: options.cancel,
             each: &mut each,
         },
@@ -149,6 +151,7 @@ type EachBand<'a, E> = dyn FnMut(&(dyn Fn(Range<usize>) -> Result<BandPixels, Ca
 /// [`render_bands`]' beauty bands at the scene's sampling.
 struct BandsOf<'a, 'b, E> {
     scene: &'a Scene,
+    sampling: &'a Sampling,
     cancel: Option<&'a AtomicBool>,
     each: &'a mut EachBand<'b, E>,
 }
@@ -156,8 +159,13 @@ struct BandsOf<'a, 'b, E> {
 impl<E> WithTracer for BandsOf<'_, '_, E> {
     type Output = Result<(), E>;
     fn with<T: Real>(self, tracer: &Tracer<T>) -> Result<(), E> {
-        let (scene, cancel) = (self.scene, self.cancel);
-        (self.each)(&|range| Ok((sampling::band_rows(tracer, scene, range, cancel)?.0, None)))
+        let (scene, sampling, cancel) = (self.scene, self.sampling, self.cancel);
+        (self.each)(&|range| {
+            Ok((
+                sampling::band_rows(tracer, scene, sampling, range, cancel)?.0,
+                None,
+            ))
+        })
     }
 }
 
@@ -201,7 +209,7 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     let width = scene.width as usize;
     let height = scene.height as usize;
     let per_row = per_row.max(1);
-    let Samples::Fixed(n) = scene.samples else {
+    let Sampling::Fixed(offsets) = Sampling::of(scene) else {
         let rows = band_rows(scene.width);
         let mut out = vec![O::default(); per_row * rows.min(height)];
         return render_bands(scene, options, Passes::Beauty, rows, |band| {
@@ -213,7 +221,6 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
             Ok(())
         });
     };
-    let offsets = sample_pattern(n);
     let pool = rayon::current_num_threads();
     let queue = RowQueue {
         width,
