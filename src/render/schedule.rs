@@ -63,6 +63,18 @@ pub fn render_bands<E: From<Cancelled> + Send>(
     options: &RenderOptions,
     passes: Passes,
     rows: usize,
+    consume: impl FnMut(Band) -> Result<(), E> + Send,
+) -> Result<(), E> {
+    bands_of(scene, &Sampling::of(scene), options, passes, rows, consume)
+}
+
+/// [`render_bands`] with the scene's sampling already resolved.
+fn bands_of<E: From<Cancelled> + Send>(
+    scene: &Scene,
+    sampling: &Sampling,
+    options: &RenderOptions,
+    passes: Passes,
+    rows: usize,
     mut consume: impl FnMut(Band) -> Result<(), E> + Send,
 ) -> Result<(), E> {
     let (width, height) = (scene.width, scene.height as usize);
@@ -105,7 +117,6 @@ pub fn render_bands<E: From<Cancelled> + Send>(
             None => Ok(()),
         }
     };
-    let sampling = &Sampling::of(scene);
     if passes == Passes::WithLayers {
         let options = RenderOptions {
             precision: ShadingPrecision::Double,
@@ -209,10 +220,11 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
     let width = scene.width as usize;
     let height = scene.height as usize;
     let per_row = per_row.max(1);
-    let Sampling::Fixed(offsets) = Sampling::of(scene) else {
+    let sampling = Sampling::of(scene);
+    let Sampling::Fixed(offsets) = &sampling else {
         let rows = band_rows(scene.width);
         let mut out = vec![O::default(); per_row * rows.min(height)];
-        return render_bands(scene, options, Passes::Beauty, rows, |band| {
+        return bands_of(scene, &sampling, options, Passes::Beauty, rows, |band| {
             let here = &mut out[..per_row * band.film.height as usize];
             here.par_chunks_mut(per_row)
                 .zip(band.film.pixels.par_chunks(width.max(1)))
@@ -226,7 +238,7 @@ pub fn render_rows_into<O: Copy + Default + Send + Sync>(
         width,
         height,
         per_row,
-        offsets: &offsets,
+        offsets,
         cancel: options.cancel,
         workers: options.workers.map_or(pool, |w| w.get().min(pool)),
     };
