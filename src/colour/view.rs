@@ -4,7 +4,7 @@
 
 use std::sync::OnceLock;
 
-use super::aces2::{ocio_pq_encode, ocio_srgb_encode, Aces2, Aces2Preset, ACES_AP0};
+use super::aces2::{Aces2, Aces2Preset, ACES_AP0};
 use super::spaces::{self, Matrix3};
 use crate::lanes::{Vector, VectorMask};
 
@@ -172,17 +172,15 @@ pub fn aces2_display(preset: Aces2Preset, c: [f64; 3]) -> [f32; 3] {
 }
 
 /// ACES 2.0 of exposed linear Rec.709 `c` through the preset's display
-/// encoding, as OCIO's processor computes it: the encoded value in [0, 1]
-/// that section 5 quantises. OCIO's XYZ step between the limiting primaries
-/// and the display's (the same primaries) composes to the identity, so the
-/// curve takes the display-linear value as it is.
+/// encoding: the exact encoding (contract 8.2) of the display-linear value,
+/// in [0, 1], that section 5 quantises (the sRGB OETF, or PQ of cd/m²).
 pub fn aces2_encoded(preset: Aces2Preset, c: [f64; 3]) -> [f64; 3] {
     aces2_display(preset, c).map(|v| {
-        let e = match preset {
-            Aces2Preset::Hdr1000Rec2020 => ocio_pq_encode(v),
-            Aces2Preset::Sdr100Rec709 | Aces2Preset::Sdr100P3D65 => ocio_srgb_encode(v),
-        };
-        f64::from(e).clamp(0.0, 1.0)
+        let x = preset.curve_input(v).clamp(0.0, 1.0);
+        match preset {
+            Aces2Preset::Hdr1000Rec2020 => super::pq_encode(x),
+            Aces2Preset::Sdr100Rec709 | Aces2Preset::Sdr100P3D65 => super::srgb_encode(x),
+        }
     })
 }
 

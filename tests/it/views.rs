@@ -1,8 +1,8 @@
 //! Display views (contract 7.1) against references that none of our code
 //! computes: `fixtures/generate.py` renders the view scenes
 //! (`fixtures/scenes/views`) in numpy and codes them with PBR Neutral's
-//! formula in numpy, ACES 2.0 through OpenColorIO 2.6's built-in transforms,
-//! and the false-colour table.
+//! formula in numpy, ACES 2.0 through OpenColorIO 2.6's built-in transforms
+//! (its lossless processor, contract 8.2), and the false-colour table.
 
 use crate::support::{f64s, fixtures, json_files, read, u16s};
 
@@ -24,42 +24,65 @@ const PRESETS: [(Aces2Preset, &str); 3] = [
     (Aces2Preset::Hdr1000Rec2020, "rec2100-pq"),
 ];
 
+/// The transform against OCIO's lossless processor (contract 8.2) at chosen
+/// colours, twice: display-linear against OCIO's ops without the display
+/// curve, and the exact encoding of ours against OCIO's encoded value.
 #[test]
 fn aces2_display_values_agree_with_opencolorio_within_2e_5() {
     let dir = fixtures().join("reference");
     let rgb = f64s(&read(&dir.join("aces2_points.rgb.f64")));
-    let display = f32s(&read(&dir.join("aces2_points.display.f32")));
+    let encoded = f32s(&read(&dir.join("aces2_points.display.f32")));
+    let linear = f32s(&read(&dir.join("aces2_points.linear.f32")));
     let count = rgb.len() / 3;
-    assert!(count > 1500 && display.len() == count * 9);
+    assert!(count > 1500 && encoded.len() == count * 9 && linear.len() == count * 9);
     for (p, (preset, name)) in PRESETS.into_iter().enumerate() {
-        let (mut worst, mut at, mut over) = (0.0f64, 0, 0usize);
+        let peak = f64::from(preset.peak_luminance()) / 100.0;
+        let (mut worst_linear, mut worst_encoded, mut at, mut over) = (0.0f64, 0.0f64, 0, 0usize);
         for i in 0..count {
             let input = [rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]];
+            let display = view::aces2_display(preset, input);
             let ours = view::aces2_encoded(preset, input);
             for c in 0..3 {
-                let theirs = f64::from(display[9 * i + 3 * p + c]).clamp(0.0, 1.0);
+                let k = 9 * i + 3 * p + c;
                 assert!(ours[c].is_finite(), "{name}: {input:?} gives {ours:?}");
-                let e = (ours[c] - theirs).abs();
+                // Relative to the peak: an HDR value of 10 is display white.
+                let e = (f64::from(display[c]) - f64::from(linear[k])).abs() / peak;
                 over += usize::from(e > 1e-6);
-                if e > worst {
-                    (worst, at) = (e, i);
+                if e > worst_linear {
+                    (worst_linear, at) = (e, i);
                 }
+                let theirs = f64::from(encoded[k]).clamp(0.0, 1.0);
+                worst_encoded = worst_encoded.max((ours[c] - theirs).abs());
             }
         }
         let input = &rgb[3 * at..3 * at + 3];
         println!(
-            "ACES 2.0 {name:10}: {count} colours, max |ours - OCIO| {worst:.2e} (at {input:?}), \
-             {over} of {} values more than 1e-6 apart",
+            "ACES 2.0 {name:10}: {count} colours, display-linear max |ours - OCIO| / peak \
+             {worst_linear:.2e} (at {input:?}), {over} of {} values more than 1e-6 apart; \
+             encoded max {worst_encoded:.2e}",
             3 * count
         );
         // Contract 7.1 expects an implementation to agree to about 1e-4; this
         // one follows OCIO's own operations, and what remains is rounding in
         // the gamut compressor's steep region (saturated colours).
-        assert!(worst <= 2e-5, "{name}: {worst:e} at {input:?}");
+        assert!(
+            worst_linear <= 2e-5,
+            "{name}: {worst_linear:e} at {input:?}"
+        );
         assert!(
             over * 100 <= 3 * count,
             "{name}: {over} values more than 1e-6 apart"
         );
+        // Beside the transform's rounding: the contract's sRGB curve against
+        // OCIO's moncurve, whose linear segment's slope is 12.923, not 12.92
+        // (1e-5 apart near its break), and the exact PQ against OCIO's, a
+        // table at every half float interpolated linearly (6.7e-5 apart at
+        // worst, 4.4 16-bit codes: contract 7.1 allows 32).
+        let bound = match preset {
+            Aces2Preset::Hdr1000Rec2020 => 1e-4,
+            _ => 2e-5,
+        };
+        assert!(worst_encoded <= bound, "{name}: encoded {worst_encoded:e}");
     }
 }
 

@@ -1,6 +1,5 @@
-//! The ACES 2.0 output transform and its display encoding on vector lanes:
-//! [`Aces2::apply`] and `ocio_srgb_encode` rewritten with masks instead of
-//! branches, in one of two [`Precision`]s.
+//! The ACES 2.0 output transform on vector lanes: [`Aces2::apply`]
+//! rewritten with masks instead of branches, in one of two [`Precision`]s.
 //!
 //! The same f32 operations in the same order as the scalar code, so the
 //! same roundings, with two differences in kind:
@@ -18,8 +17,8 @@
 //! per lane, the very functions the scalar transform calls.
 //!
 //! So the exact lanes give the scalar transform's bits except where a
-//! narrowed f64 function and libm round differently, and the fast lanes an
-//! encoded value within about 1e-5 of it (the tests of `batch.rs` measure both).
+//! narrowed f64 function and libm round differently, and the fast lanes a
+//! value whose encoding is within about 2e-5 of theirs (the tests of `batch.rs` measure both).
 
 use std::marker::PhantomData;
 

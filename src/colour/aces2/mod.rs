@@ -27,15 +27,13 @@ mod baked;
 mod batch;
 mod cam;
 mod chroma;
-mod display;
 mod gamut;
 mod hues;
 mod lanes;
 mod tables;
 mod tonescale;
 
-pub use batch::encode_batch;
-pub use display::{ocio_pq_encode, ocio_srgb_encode};
+pub use batch::display_batch;
 pub use lanes::Precision;
 pub use tables::searched_tables;
 
@@ -46,7 +44,6 @@ use cam::{
 use chroma::{
     chroma_compress_fwd, chroma_compress_norm, init_chroma_compress, ChromaCompress, Resolved,
 };
-use display::clamp;
 use gamut::{gamut_compress_fwd, reach_m_from_table, GamutCompress};
 use tables::{TableSetup, Tables};
 use tonescale::{init_tonescale, tonescale_a_to_j, ToneScale};
@@ -139,6 +136,20 @@ impl Aces2Preset {
         match self {
             Aces2Preset::Sdr100Rec709 | Aces2Preset::Sdr100P3D65 => 100.0,
             Aces2Preset::Hdr1000Rec2020 => 1000.0,
+        }
+    }
+
+    /// A display-linear value of the transform (1.0 = 100 cd/m²) as the
+    /// encoding's quantiser takes it, for contract 8.2's exact encoding: SDR
+    /// the value itself (display white is 1.0), HDR `L / 10000 cd/m²`
+    /// (cd/m² first, then divided: the order every PQ code is defined with).
+    #[inline]
+    pub fn curve_input(self, v: f32) -> f64 {
+        match self {
+            Aces2Preset::Sdr100Rec709 | Aces2Preset::Sdr100P3D65 => f64::from(v),
+            Aces2Preset::Hdr1000Rec2020 => {
+                f64::from(v) * f64::from(REFERENCE_LUMINANCE) / super::PQ_PEAK_NITS
+            }
         }
     }
 
@@ -291,6 +302,16 @@ impl Aces2 {
         let aab_out = jmh_to_aab_trig(compressed, cos_hr, sin_hr, &self.p_out);
         let rgb = aab_to_rgb(aab_out, &self.p_out);
         rgb.map(|v| clamp(v, 0.0, self.peak_norm))
+    }
+}
+
+/// OCIO's range op: NaN to the lower bound.
+#[inline]
+fn clamp(v: f32, lo: f32, hi: f32) -> f32 {
+    if v > lo {
+        v.min(hi)
+    } else {
+        lo
     }
 }
 

@@ -87,19 +87,19 @@ impl Coder {
     /// The codes of a row of premultiplied pixels under ACES 2.0, into `out`
     /// (one byte per 8-bit code, two big-endian per 16-bit one): the row's
     /// visible colours through the lane transform at once
-    /// ([`aces2::encode_batch`]), then section 5's rounding of each encoded
-    /// value, the codes [`Coder::view_codes`] gives one by one with the
-    /// scalar transform. Only colours a code depends on are transformed:
-    /// alpha 0 or NaN codes to zeros whatever the colour, and a run of equal
-    /// pixels (a background, an unlit side's ambient) shares its first
-    /// pixel's colour.
+    /// ([`aces2::display_batch`]), then each display-linear value through
+    /// the exact quantiser (contract 8.2), the codes [`Coder::view_codes`]
+    /// gives one by one with the scalar transform. Only colours a code
+    /// depends on are transformed: alpha 0 or NaN codes to zeros whatever
+    /// the colour, and a run of equal pixels (a background, an unlit side's
+    /// ambient) shares its first pixel's colour.
     fn aces2_rows(&self, preset: Aces2Preset, pixels: &[[f64; 4]], out: &mut [u8]) {
         /// A pixel that no colour codes.
         const HIDDEN: u32 = u32::MAX;
         #[derive(Default)]
         struct Batch {
             ap0: Vec<[f32; 3]>,
-            encoded: Vec<[f32; 3]>,
+            display: Vec<[f32; 3]>,
             /// Per pixel, its colour's place in `ap0`, or [`HIDDEN`].
             slot: Vec<u32>,
         }
@@ -107,7 +107,7 @@ impl Coder {
             static BATCH: std::cell::RefCell<Batch> = std::cell::RefCell::default();
         }
         BATCH.with_borrow_mut(|batch| {
-            let Batch { ap0, encoded, slot } = batch;
+            let Batch { ap0, display, slot } = batch;
             ap0.clear();
             slot.clear();
             let to_ap0 = view::rec709_to_ap0();
@@ -123,25 +123,28 @@ impl Coder {
                 }
                 slot.push(ap0.len() as u32 - 1);
             }
-            encoded.resize(ap0.len(), [0.0; 3]);
+            display.resize(ap0.len(), [0.0; 3]);
             let wide = self.q.max() > 255;
             // An 8-bit code's step (3.9e-3) is hundreds of times the fast
-            // lanes' error (at most 1.1e-5 measured); a 16-bit one's
+            // lanes' error (at most 2e-5 measured); a 16-bit one's
             // (1.5e-5) is not.
             let precision = if wide {
                 Precision::Exact
             } else {
                 Precision::Fast
             };
-            aces2::encode_batch(preset, Isa::detect(), precision, ap0, encoded);
-            let max = f64::from(self.q.max());
+            aces2::display_batch(preset, Isa::detect(), precision, ap0, display);
+            let code = |v: f32| {
+                let x = preset.curve_input(v);
+                self.eight
+                    .map_or_else(|| self.q.code(x), |t| u16::from(t.code(x)))
+            };
             let per_pixel = if wide { 8 } else { 4 };
             for ((o, &at), pixel) in out.chunks_exact_mut(per_pixel).zip(&*slot).zip(pixels) {
                 let codes = if at == HIDDEN {
                     [0; 4]
                 } else {
-                    let e = encoded[at as usize];
-                    let [r, g, b] = e.map(|v| (f64::from(v).clamp(0.0, 1.0) * max + 0.5) as u16);
+                    let [r, g, b] = display[at as usize].map(code);
                     [r, g, b, self.q.linear_code(pixel[3])]
                 };
                 if wide {
@@ -168,12 +171,9 @@ impl Coder {
         let rgb = match self.transform {
             Transform::Standard | Transform::PbrNeutral => self.neutral_in_space(straight),
             Transform::Aces2(preset) => {
-                // Encoded by OCIO's display transform itself (contract
-                // 7.1): the code is section 5's rounding of that value
-                // (e in [0, 1], so truncating e max + 0.5 is its floor).
-                let max = f64::from(self.q.max());
-                let [r, g, b] =
-                    view::aces2_encoded(preset, straight).map(|e| (e * max + 0.5) as u16);
+                // The display-linear value's exact code (contract 8.2).
+                let [r, g, b] = view::aces2_display(preset, straight)
+                    .map(|v| self.q.code(preset.curve_input(v)));
                 return [r, g, b, alpha];
             }
             Transform::FalseColour => {

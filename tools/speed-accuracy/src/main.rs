@@ -195,8 +195,8 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
                 Encoder::Aces2Lanes => aces2::Precision::Fast,
                 _ => aces2::Precision::Exact,
             };
-            // Each row's colours through the lanes at once, then section 5's
-            // rounding: the service's row path without its skipping of
+            // Each row's colours through the lanes at once, then the exact
+            // quantiser: the service's row path without its skipping of
             // hidden pixels and runs, so the two precisions do the same work.
             use rayon::prelude::*;
             let to_ap0 = view::rec709_to_ap0();
@@ -215,21 +215,21 @@ fn encode_codes(film: &Film, encoder: Encoder) -> Vec<u16> {
                             swatch::colour::spaces::apply(to_ap0, straight).map(|v| v as f32)
                         })
                         .collect();
-                    let mut encoded = vec![[0.0f32; 3]; ap0.len()];
-                    aces2::encode_batch(
+                    let mut display = vec![[0.0f32; 3]; ap0.len()];
+                    aces2::display_batch(
                         Aces2Preset::Sdr100Rec709,
                         swatch::lanes::Isa::detect(),
                         precision,
                         &ap0,
-                        &mut encoded,
+                        &mut display,
                     );
-                    for ((o, e), &[.., a]) in out.chunks_exact_mut(4).zip(&encoded).zip(row) {
+                    let q = swatch::encode::quantise::Quantiser::eight();
+                    for ((o, d), &[.., a]) in out.chunks_exact_mut(4).zip(&display).zip(row) {
                         if a.is_nan() || a <= 0.0 {
                             o.fill(0);
                             continue;
                         }
-                        let [cr, cg, cb] =
-                            e.map(|e| (f64::from(e).clamp(0.0, 1.0) * 255.0 + 0.5) as u16);
+                        let [cr, cg, cb] = d.map(|v| q.code(f64::from(v)));
                         let ca = (a.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u16;
                         o.copy_from_slice(&[cr, cg, cb, ca]);
                     }
