@@ -23,8 +23,8 @@
 
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
-/// The most lanes any [`Vector`] has (AVX-512's 8).
-pub const MAX_LANES: usize = 8;
+/// The most lanes any [`Simd`] type has (AVX-512's 16 f32 lanes).
+pub const MAX_LANES: usize = 16;
 
 /// The float types lanes hold: f64 (geometry and the default shading) and f32
 /// (the shading variant of the speed-accuracy chart).
@@ -174,7 +174,7 @@ pub trait Simd:
 pub trait Vector: Simd<Scalar = f64> {
     /// As many f32 lanes, in the same instruction set: the f32 shading variant.
     type Narrow: Single;
-    /// The widest f32 lanes of the same instruction set (8 on AVX2 and on
+    /// The widest f32 lanes of the same instruction set (8 on AVX2, 16 on
     /// AVX-512, as many as the f64 lanes in the portable fallback): for f32
     /// kernels that never meet an f64.
     type Single: Single;
@@ -229,6 +229,17 @@ pub trait Single: Simd<Scalar = f32> {
     /// bits: exact), +infinity for 128; other lanes get values without
     /// meaning.
     fn exp2_int(self) -> Self;
+    /// `table[i]` for each lane holding an integer-valued `i` (truncated
+    /// and clamped into the table, so that no lane reads outside it): a
+    /// gather, for tables of 1 ..= 2^24 entries.
+    fn gather(table: &[f32], index: Self) -> Self;
+}
+
+/// A gather's index of a lane, clamped into a table of `len` entries.
+#[inline(always)]
+fn gather_index(i: f32, len: usize) -> usize {
+    // `as` saturates (NaN to 0).
+    (i as usize).min(len - 1)
 }
 
 /// An f32's mantissa bits.
@@ -248,6 +259,10 @@ impl<const N: usize> Single for Lanes<f32, N> {
     #[inline(always)]
     fn exp2_int(self) -> Self {
         Lanes(self.0.map(|n| f32::from_bits(((n + 127.0) as u32) << 23)))
+    }
+    #[inline(always)]
+    fn gather(table: &[f32], index: Self) -> Self {
+        Lanes(index.0.map(|i| table[gather_index(i, table.len())]))
     }
 }
 

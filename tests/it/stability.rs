@@ -772,6 +772,81 @@ fn every_view_is_monotone_in_exposure_on_greys() {
     }
 }
 
+/// ACES 2.0 through the whole PNG encoder (the lane transform, both
+/// precisions, and the exact quantisers of contract 8.2) on a grey ramp
+/// over 48 stops and the colours where tone mappers fail: every code in
+/// range, and on the greys never falling as exposure rises.
+#[test]
+fn aces_codes_from_the_lanes_are_monotone_on_greys_and_in_range() {
+    use swatch::colour::view::View;
+    use swatch::encode::{encode_png, Bits, PngOptions, PngSpace};
+    let mut pixels: Vec<[f64; 4]> = (-192..=192)
+        .map(|step| {
+            let grey = 0.18 * f64::exp2(f64::from(step) / 8.0);
+            [grey, grey, grey, 1.0]
+        })
+        .collect();
+    let greys = pixels.len();
+    let kelvin = swatch::colour::kelvin_rgb(1000.0, 1.0).map(|v| v * 1024.0);
+    for c in [
+        [0.0; 3],
+        [1e-30; 3],
+        [1e30; 3],
+        [f64::from(f32::MAX); 3],
+        [1e6, 0.0, 0.0],
+        [0.0, 1e6, 0.0],
+        [0.0, 0.0, 1e6],
+        [1e6, 0.0, 1e6],
+        kelvin,
+    ] {
+        pixels.push([c[0], c[1], c[2], 1.0]);
+    }
+    let film = swatch::film::Film {
+        width: pixels.len() as u32,
+        height: 1,
+        pixels,
+    };
+    for space in [PngSpace::Srgb, PngSpace::DisplayP3, PngSpace::Rec2100Pq] {
+        for bits in [Bits::Eight, Bits::Sixteen] {
+            let options = PngOptions {
+                exposure: 0.0,
+                bits,
+                space,
+                view: View::Aces2,
+            };
+            let png = encode_png(&film, &options).expect("a PNG");
+            let codes = image::load_from_memory(&png).expect("decodes").to_rgba16();
+            let row: Vec<[u16; 4]> = codes.pixels().map(|p| p.0).collect();
+            assert!(row.iter().all(|p| p[3] == u16::MAX), "{space:?} {bits:?}");
+            for (k, pair) in row[..greys].windows(2).enumerate() {
+                for c in 0..3 {
+                    assert!(
+                        pair[1][c] >= pair[0][c],
+                        "{space:?} {bits:?}: grey {k} codes {:?} then {:?}",
+                        pair[0],
+                        pair[1]
+                    );
+                }
+            }
+            // Black is black; the top grey is the display's white.
+            assert_eq!(row[greys][..3], [0; 3], "{space:?} {bits:?}");
+            let top = row[greys - 1];
+            let white = if space == PngSpace::Rec2100Pq {
+                // 1000 cd/m² in PQ.
+                (swatch::colour::pq_encode(0.1) * 65535.0).round() as i32
+            } else {
+                65535
+            };
+            for c in 0..3 {
+                assert!(
+                    (i32::from(top[c]) - white).abs() <= 300,
+                    "{space:?} {bits:?}: the top grey is {top:?}"
+                );
+            }
+        }
+    }
+}
+
 /// HSV hue in degrees of display RGB.
 fn hue([r, g, b]: [f32; 3]) -> f32 {
     let (max, min) = (r.max(g).max(b), r.min(g).min(b));

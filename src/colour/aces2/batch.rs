@@ -43,9 +43,23 @@ impl Display<'_> {
     #[inline(always)]
     fn apply<M: LaneMath>(self) {
         let n = M::S::N;
-        for (ap0, out) in self.ap0.chunks(n).zip(self.out.chunks_mut(n)) {
-            let display = self.transform.apply_lanes::<M>(load_colours::<M::S>(ap0));
-            store_colours(&display.map(Simd::to_array), out);
+        // Two vectors of colours at a time (see Aces2::apply_lanes_pair).
+        let mut pairs = self.ap0.chunks(2 * n).zip(self.out.chunks_mut(2 * n));
+        for (ap0, out) in pairs.by_ref() {
+            if ap0.len() <= n {
+                for (ap0, out) in ap0.chunks(n).zip(out.chunks_mut(n)) {
+                    let display = self.transform.apply_lanes::<M>(load_colours::<M::S>(ap0));
+                    store_colours(&display.map(Simd::to_array), out);
+                }
+                continue;
+            }
+            let (x, y) = ap0.split_at(n);
+            let (out_x, out_y) = out.split_at_mut(n);
+            let [dx, dy] = self
+                .transform
+                .apply_lanes_pair::<M>(load_colours::<M::S>(x), load_colours::<M::S>(y));
+            store_colours(&dx.map(Simd::to_array), out_x);
+            store_colours(&dy.map(Simd::to_array), out_y);
         }
     }
 }
@@ -107,6 +121,93 @@ mod tests {
         out
     }
 
+    /// The hue lookups of every hue in `hues` on `V::Single`: the bits of
+    /// the cusp J, M, upper gamma, focus J, threshold and reach M.
+    struct HueLookups<'a> {
+        transform: &'a Aces2,
+        hues: &'a [f32],
+    }
+
+    impl LaneKernel for HueLookups<'_> {
+        type Output = Vec<[u32; 6]>;
+        #[inline(always)]
+        fn run<V: Vector>(self) -> Vec<[u32; 6]> {
+            let t = self.transform;
+            let mut out = Vec::new();
+            for chunk in self.hues.chunks(V::Single::N) {
+                let h = V::Single::from_fn(|i| chunk.get(i).copied().unwrap_or(0.0));
+                let p = super::super::lanes::hue_lanes(h, t.limit_j_max, &t.gamut);
+                let reach = super::super::lanes::reach_m_lanes(h, &t.reach_m_table);
+                let values = [
+                    p.cusp_j,
+                    p.cusp_m,
+                    p.gamma_top_inv,
+                    p.focus_j,
+                    p.analytical_threshold,
+                    reach,
+                ]
+                .map(Simd::to_array);
+                out.extend((0..chunk.len()).map(|i| values.map(|v| v[i].to_bits())));
+            }
+            out
+        }
+    }
+
+    /// The lanes' hue lookups (a masked search and gathers) give the scalar
+    /// lookups' bits on every ISA: every hundredth of a degree, and each
+    /// table hue with its f32 neighbours (the intervals' edges).
+    #[test]
+    fn hue_lookups_on_lanes_are_the_scalar_ones() {
+        use super::super::chroma::Resolved;
+        use super::super::gamut::{hue_params, reach_m_from_table};
+        for preset in [
+            Aces2Preset::Sdr100Rec709,
+            Aces2Preset::Sdr100P3D65,
+            Aces2Preset::Hdr1000Rec2020,
+        ] {
+            let t = Aces2::shared(preset);
+            let mut hues: Vec<f32> = (0..36_000).map(|k| k as f32 / 100.0).collect();
+            for &h in &t.gamut.hue_table {
+                hues.extend([h.next_down(), h, h.next_up()]);
+            }
+            hues.retain(|h| (0.0..360.0).contains(h));
+            hues.push(360.0);
+            let r = Resolved {
+                limit_j_max: t.limit_j_max,
+                model_gamma_inv: t.model_gamma_inv,
+                reach_max_m: 0.0,
+            };
+            let scalar: Vec<[u32; 6]> = hues
+                .iter()
+                .map(|&h| {
+                    let p = hue_params(h, &r, &t.gamut);
+                    [
+                        p.jm_cusp[0],
+                        p.jm_cusp[1],
+                        p.gamma_top_inv,
+                        p.focus_j,
+                        p.analytical_threshold,
+                        reach_m_from_table(h, &t.reach_m_table),
+                    ]
+                    .map(f32::to_bits)
+                })
+                .collect();
+            for (isa, lanes) in for_each_isa(|isa| {
+                lanes::dispatch(
+                    isa,
+                    HueLookups {
+                        transform: t,
+                        hues: &hues,
+                    },
+                )
+            }) {
+                for ((a, b), h) in lanes.iter().zip(&scalar).zip(&hues) {
+                    assert_eq!(a, b, "{isa:?} {preset:?}: hue {h}");
+                }
+            }
+        }
+    }
+
     /// Contract 8.2's encoded value of a display-linear `v`, in f64.
     fn encoded(preset: Aces2Preset, v: f32) -> f64 {
         let x = preset.curve_input(v).clamp(0.0, 1.0);
@@ -156,7 +257,8 @@ mod tests {
                     same as f64 >= 0.95 * total as f64,
                     "{isa:?} {preset:?}: {same}/{total}"
                 );
-                assert!(worst <= 1e-5, "{isa:?} {preset:?}: {worst:e}");
+                // Under one 16-bit step (1.5e-5).
+                assert!(worst <= 1.5e-5, "{isa:?} {preset:?}: {worst:e}");
                 assert!(
                     codes_off <= total / 1_000,
                     "{isa:?} {preset:?}: {codes_off}"
@@ -165,12 +267,22 @@ mod tests {
         }
     }
 
-    /// The fast lanes against the exact ones: what an 8-bit code can see.
-    /// (16-bit answers, and so PQ, never take the fast lanes.)
+    /// The fast lanes against the exact ones: what the 8-bit codes that take
+    /// them can see, and what 16-bit PQ codes would (why those take the
+    /// exact lanes: PQ's steep stretches turn the fast lanes' few ulps into
+    /// up to 9 codes).
     #[test]
     fn fast_lanes_stay_within_a_code_of_the_exact_lanes() {
         let colours = colours();
-        for preset in [Aces2Preset::Sdr100Rec709, Aces2Preset::Sdr100P3D65] {
+        for preset in [
+            Aces2Preset::Sdr100Rec709,
+            Aces2Preset::Sdr100P3D65,
+            Aces2Preset::Hdr1000Rec2020,
+        ] {
+            let (max, bound) = match preset {
+                Aces2Preset::Hdr1000Rec2020 => (65535.0, 12),
+                _ => (255.0, 1),
+            };
             let mut exact = vec![[0.0; 3]; colours.len()];
             display_batch(
                 preset,
@@ -197,21 +309,28 @@ mod tests {
                         assert!(b.is_finite(), "{isa:?} {preset:?}");
                         let (x, y) = (encoded(preset, a), encoded(preset, b));
                         worst = worst.max((x - y).abs());
-                        let d = (code(x, 255.0) - code(y, 255.0)).abs();
+                        let d = (code(x, max) - code(y, max)).abs();
                         codes_off += usize::from(d != 0);
                         worst_code = worst_code.max(d);
                     }
                 }
                 let total = exact.len() * 3;
                 eprintln!(
-                    "{isa:?} {preset:?} fast: worst encoded {worst:e}, {codes_off} of {total} 8-bit codes differ"
+                    "{isa:?} {preset:?} fast: worst encoded {worst:e}, {codes_off} of {total} codes differ (worst {worst_code})"
                 );
-                assert!(worst <= 2e-5, "{isa:?} {preset:?}: {worst:e}");
-                assert!(worst_code <= 1, "{isa:?} {preset:?}: {worst_code} codes");
+                if max < 256.0 {
+                    assert!(worst <= 2e-5, "{isa:?} {preset:?}: {worst:e}");
+                }
                 assert!(
-                    codes_off <= total / 5_000,
-                    "{isa:?} {preset:?}: {codes_off}"
+                    worst_code <= bound,
+                    "{isa:?} {preset:?}: {worst_code} codes"
                 );
+                if max < 256.0 {
+                    assert!(
+                        codes_off <= total / 5_000,
+                        "{isa:?} {preset:?}: {codes_off}"
+                    );
+                }
             }
         }
     }

@@ -3,7 +3,7 @@
 
 use super::tonescale::ToneScale;
 use super::{
-    CHROMA_COMPRESS, CHROMA_COMPRESS_FACT, CHROMA_EXPAND, CHROMA_EXPAND_FACT, CHROMA_EXPAND_THR, F3,
+    CHROMA_COMPRESS, CHROMA_COMPRESS_FACT, CHROMA_EXPAND, CHROMA_EXPAND_FACT, CHROMA_EXPAND_THR,
 };
 
 #[derive(Clone, Copy, Debug)]
@@ -59,31 +59,38 @@ pub(super) struct Resolved {
     pub(super) reach_max_m: f32,
 }
 
+/// Chroma compression's M of a colour of chroma `m` whose tonescaled J is
+/// `j_ts`. OCIO raises `J_ts / J` and `J_ts / J_limit` to `1 / model_gamma`;
+/// `model_gamma` is the CAM's `cz` and `J = J_SCALE A^cz`, so those powers
+/// are ratios of achromatic responses: `a_ratio = A_ts / A` and
+/// `limit_ratio = A_ts / A_limit` (equal in exact arithmetic, apart by the
+/// roundings of a division instead of a power's).
 #[inline]
+#[allow(clippy::too_many_arguments)]
 pub(super) fn chroma_compress_fwd(
-    jmh: F3,
+    m: f32,
     j_ts: f32,
+    a_ratio: f32,
+    limit_ratio: f32,
     m_norm: f32,
     r: &Resolved,
     c: &ChromaCompress,
-) -> F3 {
-    let [j, m, h] = jmh;
-    let mut m_cp = m;
-    if m != 0.0 {
-        let nj = j_ts / r.limit_j_max;
-        let snj = (1.0 - nj).max(0.0);
-        let limit = nj.powf(r.model_gamma_inv) * r.reach_max_m / m_norm;
-        m_cp = m * (j_ts / j).powf(r.model_gamma_inv);
-        m_cp /= m_norm;
-        m_cp = limit
-            - toe_fwd(
-                limit - m_cp,
-                limit - 0.001,
-                snj * c.sat,
-                (nj * nj + c.sat_thr).sqrt(),
-            );
-        m_cp = toe_fwd(m_cp, limit, nj * c.compr, snj);
-        m_cp *= m_norm;
+) -> f32 {
+    if m == 0.0 {
+        return m;
     }
-    [j_ts, m_cp, h]
+    let nj = j_ts / r.limit_j_max;
+    let snj = (1.0 - nj).max(0.0);
+    let limit = limit_ratio * r.reach_max_m / m_norm;
+    let mut m_cp = m * a_ratio;
+    m_cp /= m_norm;
+    m_cp = limit
+        - toe_fwd(
+            limit - m_cp,
+            limit - 0.001,
+            snj * c.sat,
+            (nj * nj + c.sat_thr).sqrt(),
+        );
+    m_cp = toe_fwd(m_cp, limit, nj * c.compr, snj);
+    m_cp * m_norm
 }

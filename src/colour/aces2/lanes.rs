@@ -4,7 +4,7 @@
 //! The same f32 operations in the same order as the scalar code, so the
 //! same roundings, with two differences in kind:
 //!
-//! - `powf`, `atan2f`, `sinf`/`cosf` and `log10f` are the precision's: for
+//! - `powf`, `atan2f` and `log10f` are the precision's: for
 //!   [`Precision::Exact`], `crate::lanes::math`'s f64 functions narrowed to
 //!   f32 (the correctly rounded f32, as libm's almost always is too; where
 //!   the two differ, by one f32 ulp), `V::Narrow` pixels at a time (4 on
@@ -23,16 +23,18 @@
 use std::marker::PhantomData;
 
 use super::cam::JMhParams;
-use super::chroma::{ChromaCompress, Resolved};
-use super::gamut::{hue_params, reach_m_from_table, GamutCompress};
+use super::chroma::ChromaCompress;
+use super::gamut::GamutCompress;
 use super::tonescale::ToneScale;
 use super::{
-    Aces2, CAM_NL_OFFSET, COMPRESSION_THRESHOLD, HUE_LIMIT, J_SCALE, M33, PI, SMOOTH_CUSPS,
+    Aces2, Table1, CAM_NL_OFFSET, COMPRESSION_THRESHOLD, CUSP_MID_BLEND, FIRST_NOMINAL_INDEX,
+    FOCUS_GAIN_BLEND, HUE_LIMIT, J_SCALE, LOWER_WRAP_INDEX, M33, PI, SMOOTH_CUSPS,
+    UPPER_WRAP_INDEX,
 };
 
-use crate::lanes::{math, math32, Simd, Single, Vector, MAX_LANES};
+use crate::lanes::{math, math32, Simd, Single, Vector, VectorMask};
 
-/// How the lanes evaluate `powf`, `atan2f`, `sinf`/`cosf` and `log10f`.
+/// How the lanes evaluate `powf`, `atan2f` and `log10f`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Precision {
     /// `crate::lanes::math`'s f64 functions narrowed to f32, on as many f32
@@ -52,8 +54,6 @@ pub(super) trait LaneMath {
     fn pow(x: Self::S, e: Self::S) -> Self::S;
     fn log10(x: Self::S) -> Self::S;
     fn atan2(y: Self::S, x: Self::S) -> Self::S;
-    /// `(sin, cos)` of a hue in degrees.
-    fn sin_cos_degrees(h: Self::S) -> (Self::S, Self::S);
 }
 
 /// [`Precision::Exact`] on `V`'s ISA.
@@ -73,13 +73,6 @@ impl<V: Vector> LaneMath for Exact<V> {
     fn atan2(y: V::Narrow, x: V::Narrow) -> V::Narrow {
         math::atan2(V::widen(y), V::widen(x)).narrow()
     }
-    #[inline(always)]
-    fn sin_cos_degrees(h: V::Narrow) -> (V::Narrow, V::Narrow) {
-        // The scalar transform's radians (one f32 rounding), then sin, cos.
-        let h_rad = sp::<V::Narrow>(PI) * h / sp(180.0);
-        let (sin, cos) = math::sin_cos(V::widen(h_rad));
-        (sin.narrow(), cos.narrow())
-    }
 }
 
 /// [`Precision::Fast`] on lanes `S`.
@@ -98,10 +91,6 @@ impl<S: Single> LaneMath for Fast<S> {
     #[inline(always)]
     fn atan2(y: S, x: S) -> S {
         math32::atan2(y, x)
-    }
-    #[inline(always)]
-    fn sin_cos_degrees(h: S) -> (S, S) {
-        math32::sin_cos_degrees(h)
     }
 }
 
@@ -178,13 +167,13 @@ fn achromatic_to_j<M: LaneMath>(a: M::S, cz: f32) -> M::S {
     sp::<M::S>(J_SCALE) * powf_c::<M>(a, cz)
 }
 
+/// `tonescale_a`: the tonescaled achromatic response's magnitude.
 #[inline(always)]
-fn tonescale_a_to_j<M: LaneMath>(a: M::S, p: &JMhParams, t: &ToneScale) -> M::S {
+fn tonescale_a<M: LaneMath>(a: M::S, p: &JMhParams, t: &ToneScale) -> M::S {
     let y = decompress_cone::<M>(sp::<M::S>(p.a_w_j) * a) / sp(p.f_l_n);
     let f = sp::<M::S>(t.m_2) * powf_c::<M>(y / (y + sp(t.s_2)), t.g);
     let y_out = (f * f / (f + sp(t.t_1))).max(sp(0.0)) * sp(t.n_r);
-    let ra = compress_cone::<M>(y_out * sp(p.f_l_n));
-    achromatic_to_j::<M>(ra * sp(p.inv_a_w_j), p.cz).copysign(a)
+    compress_cone::<M>(y_out * sp(p.f_l_n)) * sp(p.inv_a_w_j)
 }
 
 #[inline(always)]
@@ -214,23 +203,23 @@ fn chroma_compress_norm<S: Simd<Scalar = f32>>(cos_hr1: S, sin_hr1: S, scale: f3
     m * sp(scale)
 }
 
-/// `chroma_compress_fwd`'s M (its J is `j_ts`).
+/// `chroma_compress_fwd`'s M (its J is `j_ts`; the ratios are its).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn chroma_compress_m<M: LaneMath>(
-    j: M::S,
-    m: M::S,
-    j_ts: M::S,
-    m_norm: M::S,
-    reach_max_m: M::S,
+fn chroma_compress_m<S: Simd<Scalar = f32>>(
+    m: S,
+    j_ts: S,
+    a_ratio: S,
+    limit_ratio: S,
+    m_norm: S,
+    reach_max_m: S,
     limit_j_max: f32,
-    model_gamma_inv: f32,
     c: &ChromaCompress,
-) -> M::S {
+) -> S {
     let nj = j_ts / sp(limit_j_max);
-    let snj = (sp::<M::S>(1.0) - nj).max(sp(0.0));
-    let limit = powf_c::<M>(nj, model_gamma_inv) * reach_max_m / m_norm;
-    let mut m_cp = m * powf_c::<M>(j_ts / j, model_gamma_inv);
+    let snj = (sp::<S>(1.0) - nj).max(sp(0.0));
+    let limit = limit_ratio * reach_max_m / m_norm;
+    let mut m_cp = m * a_ratio;
     m_cp = m_cp / m_norm;
     m_cp = limit
         - toe_fwd(
@@ -241,7 +230,7 @@ fn chroma_compress_m<M: LaneMath>(
         );
     m_cp = toe_fwd(m_cp, limit, nj * sp(c.compr), snj);
     m_cp = m_cp * m_norm;
-    M::S::select(m.equals(sp(0.0)), m, m_cp)
+    S::select(m.equals(sp(0.0)), m, m_cp)
 }
 
 #[inline(always)]
@@ -302,43 +291,80 @@ fn remap_m<S: Simd<Scalar = f32>>(m: S, gamut_boundary_m: S, reach_boundary_m: S
     S::select(m.le(threshold) | proportion.ge(sp(1.0)), m, remapped)
 }
 
-/// The per-hue parameters of [`hue_params`], lane by lane.
-struct HueLanes<S> {
-    cusp_j: S,
-    cusp_m: S,
-    gamma_top_inv: S,
-    focus_j: S,
-    analytical_threshold: S,
+/// The per-hue parameters of `hue_params`, lane by lane.
+pub(super) struct HueLanes<S> {
+    pub(super) cusp_j: S,
+    pub(super) cusp_m: S,
+    pub(super) gamma_top_inv: S,
+    pub(super) focus_j: S,
+    pub(super) analytical_threshold: S,
 }
 
+/// `lookup_hue_interval` of each lane: the same probes in the same order,
+/// as masks (every lane steps until the last one's interval is found),
+/// indices held as integer-valued f32 (exact: the table has 363 entries).
 #[inline(always)]
-fn hue_lanes<S: Simd<Scalar = f32>>(
-    h: S,
-    limit_j_max: f32,
-    model_gamma_inv: f32,
-    g: &GamutCompress,
-) -> HueLanes<S> {
-    let hs = h.to_array();
-    let mut out = [[0.0f32; MAX_LANES]; 5];
-    let r = Resolved {
-        limit_j_max,
-        model_gamma_inv,
-        reach_max_m: 0.0, // not read by hue_params
-    };
-    for i in 0..S::N {
-        let p = hue_params(hs[i], &r, g);
-        out[0][i] = p.jm_cusp[0];
-        out[1][i] = p.jm_cusp[1];
-        out[2][i] = p.gamma_top_inv;
-        out[3][i] = p.focus_j;
-        out[4][i] = p.analytical_threshold;
+fn hue_interval<S: Single>(h: S, hues: &Table1, range: [i32; 2]) -> S {
+    let mut i = sp::<S>(FIRST_NOMINAL_INDEX as f32) + math32::floor(h);
+    let mut lo = (i + sp(range[0] as f32)).max(sp(LOWER_WRAP_INDEX as f32));
+    let mut hi = (i + sp(range[1] as f32)).min(sp(UPPER_WRAP_INDEX as f32));
+    loop {
+        let searching = (lo + sp(1.0)).lt(hi);
+        if !searching.any() {
+            break;
+        }
+        let above = h.gt(S::gather(hues, i));
+        lo = S::select(searching & above, i, lo);
+        hi = S::select(searching & !above, i, hi);
+        i = S::select(searching, math32::floor((lo + hi) * sp(0.5)), i);
     }
+    hi.max(sp(1.0))
+}
+
+/// `reach_m_from_table` of each lane.
+#[inline(always)]
+pub(super) fn reach_m_lanes<S: Single>(h: S, table: &Table1) -> S {
+    let base = math32::floor(h);
+    let t = h - base;
+    let lo = base + sp(FIRST_NOMINAL_INDEX as f32);
+    lerp(S::gather(table, lo), S::gather(table, lo + sp(1.0)), t)
+}
+
+/// `lerpf`: `(b - a) z + a`.
+#[inline(always)]
+fn lerp<S: Simd<Scalar = f32>>(a: S, b: S, z: S) -> S {
+    (b - a) * z + a
+}
+
+/// [`hue_params`] of each lane: the interval's cusp (J, M, upper gamma)
+/// interpolated, the focus J and the analytical threshold.
+#[inline(always)]
+pub(super) fn hue_lanes<S: Single>(h: S, limit_j_max: f32, g: &GamutCompress) -> HueLanes<S> {
+    let hi = hue_interval(h, &g.hue_table, g.search_range);
+    let lo = hi - sp(1.0);
+    let (h_lo, h_hi) = (S::gather(&g.hue_table, lo), S::gather(&g.hue_table, hi));
+    let t = (h - h_lo) / (h_hi - h_lo);
+    // The cusp table's rows are (J, M, gamma) in a row of f32.
+    let cusps = g.cusp_table.as_flattened();
+    let (row_lo, row_hi) = (lo * sp(3.0), hi * sp(3.0));
+    let cusp_j = lerp(S::gather(cusps, row_lo), S::gather(cusps, row_hi), t);
+    let cusp_m = lerp(
+        S::gather(cusps, row_lo + sp(1.0)),
+        S::gather(cusps, row_hi + sp(1.0)),
+        t,
+    );
+    let gamma_top_inv = lerp(
+        S::gather(cusps, row_lo + sp(2.0)),
+        S::gather(cusps, row_hi + sp(2.0)),
+        t,
+    );
+    let blend = (sp::<S>(CUSP_MID_BLEND) - cusp_j / sp(limit_j_max)).min(sp(1.0));
     HueLanes {
-        cusp_j: S::from_fn(|i| out[0][i]),
-        cusp_m: S::from_fn(|i| out[1][i]),
-        gamma_top_inv: S::from_fn(|i| out[2][i]),
-        focus_j: S::from_fn(|i| out[3][i]),
-        analytical_threshold: S::from_fn(|i| out[4][i]),
+        cusp_j,
+        cusp_m,
+        gamma_top_inv,
+        focus_j: lerp(cusp_j, sp(g.mid_j), blend),
+        analytical_threshold: lerp(cusp_j, sp(limit_j_max), sp(FOCUS_GAIN_BLEND)),
     }
 }
 
@@ -355,7 +381,7 @@ fn gamut_compress<M: LaneMath>(
     let g = &t.gamut;
     let limit = t.limit_j_max;
     let zero = sp::<S<M>>(0.0);
-    let hp = hue_lanes::<S<M>>(h, limit, t.model_gamma_inv, g);
+    let hp = hue_lanes::<S<M>>(h, limit, g);
 
     let mut slope_gain = sp::<S<M>>(limit * g.focus_dist);
     let ratio = sp::<S<M>>(limit) - hp.analytical_threshold;
@@ -422,10 +448,55 @@ fn gamut_compress<M: LaneMath>(
     )
 }
 
+/// A colour in the model: its Aab, chroma M and hue h in degrees.
+struct Front<S> {
+    aab: L3<S>,
+    m: S,
+    h: S,
+}
+
+/// The tonescaled achromatic response's magnitude and J.
+struct Toned<S> {
+    a_ts: S,
+    j_ts: S,
+}
+
+/// The compressed J and M, and the hue's cosine and sine.
+struct Compressed<S> {
+    j: S,
+    m: S,
+    cos_hr: S,
+    sin_hr: S,
+}
+
 impl Aces2 {
     /// [`Aces2::apply`] of `M::S::N` colours at once.
     #[inline(always)]
     pub(super) fn apply_lanes<M: LaneMath>(&self, ap0: L3<M::S>) -> L3<M::S> {
+        let front = self.front::<M>(ap0);
+        let toned = self.toned::<M>(&front);
+        let compressed = self.compressed::<M>(&front, &toned);
+        self.back::<M>(&compressed)
+    }
+
+    /// [`Aces2::apply_lanes`] of two sets of colours, stage by stage in
+    /// turn: each stage is a long chain of dependent operations (the
+    /// tonescale is four powers in a row), and two independent chains side
+    /// by side keep the vector units busy where one would wait on each
+    /// result. The same operations on each lane as `apply_lanes`.
+    #[inline(always)]
+    pub(super) fn apply_lanes_pair<M: LaneMath>(&self, x: L3<M::S>, y: L3<M::S>) -> [L3<M::S>; 2] {
+        let (fx, fy) = (self.front::<M>(x), self.front::<M>(y));
+        let (tx, ty) = (self.toned::<M>(&fx), self.toned::<M>(&fy));
+        let cx = self.compressed::<M>(&fx, &tx);
+        let cy = self.compressed::<M>(&fy, &ty);
+        [self.back::<M>(&cx), self.back::<M>(&cy)]
+    }
+
+    /// The input clamp, then JMh without J (see Aces2::apply): A <= 0 to
+    /// M = h = 0.
+    #[inline(always)]
+    fn front<M: LaneMath>(&self, ap0: L3<M::S>) -> Front<M::S> {
         type S<M> = <M as LaneMath>::S;
         let ap1 = mul_v(ap0, &self.ap0_to_ap1);
         let ap1 = [
@@ -434,41 +505,62 @@ impl Aces2 {
             clamp(ap1[2], 0.0, self.upper_bound),
         ];
         let rgb_in = mul_v(ap1, &self.ap1_to_ap0);
-        let p = &self.p_in;
-        let aab = rgb_to_aab::<M>(rgb_in, p);
-
-        // aab_to_jmh, A <= 0 to (0, 0, 0).
+        let aab = rgb_to_aab::<M>(rgb_in, &self.p_in);
         let lit = aab[0].gt(sp(0.0));
         let zero = sp::<S<M>>(0.0);
-        let j = S::<M>::select(lit, achromatic_to_j::<M>(aab[0], p.cz), zero);
         let m = S::<M>::select(lit, (aab[1] * aab[1] + aab[2] * aab[2]).sqrt(), zero);
         let radians = M::atan2(aab[2], aab[1]);
         let degrees = sp::<S<M>>(180.0) * radians / sp(PI);
         let degrees = S::<M>::select(degrees.lt(zero), degrees + sp(HUE_LIMIT), degrees);
         let h = S::<M>::select(lit, degrees, zero);
+        Front { aab, m, h }
+    }
 
-        let hs = h.to_array();
-        let reach_max_m = S::<M>::from_fn(|i| reach_m_from_table(hs[i], &self.reach_m_table));
-        let (sin_hr, cos_hr) = M::sin_cos_degrees(h);
+    #[inline(always)]
+    fn toned<M: LaneMath>(&self, front: &Front<M::S>) -> Toned<M::S> {
+        let p = &self.p_in;
+        let a_ts = tonescale_a::<M>(front.aab[0], p, &self.tonescale);
+        let j_ts = achromatic_to_j::<M>(a_ts, p.cz).copysign(front.aab[0]);
+        Toned { a_ts, j_ts }
+    }
+
+    /// Chroma compression, then gamut compression.
+    #[inline(always)]
+    fn compressed<M: LaneMath>(&self, f: &Front<M::S>, t: &Toned<M::S>) -> Compressed<M::S> {
+        type S<M> = <M as LaneMath>::S;
+        let zero = sp::<S<M>>(0.0);
+        let reach_max_m = reach_m_lanes(f.h, &self.reach_m_table);
+        let chromatic = f.m.gt(zero);
+        let cos_hr = S::<M>::select(chromatic, f.aab[1] / f.m, sp(1.0));
+        let sin_hr = S::<M>::select(chromatic, f.aab[2] / f.m, zero);
         let m_norm = chroma_compress_norm(cos_hr, sin_hr, self.chroma.scale);
-        let j_ts = tonescale_a_to_j::<M>(aab[0], p, &self.tonescale);
-        let m_cp = chroma_compress_m::<M>(
-            j,
-            m,
-            j_ts,
+        let m_cp = chroma_compress_m(
+            f.m,
+            t.j_ts,
+            t.a_ts / f.aab[0],
+            t.a_ts / sp(self.limit_a),
             m_norm,
             reach_max_m,
             self.limit_j_max,
-            self.model_gamma_inv,
             &self.chroma,
         );
-        let (j_out, m_out) = gamut_compress::<M>(self, j_ts, m_cp, h, reach_max_m);
+        let (j, m) = gamut_compress::<M>(self, t.j_ts, m_cp, f.h, reach_max_m);
+        Compressed {
+            j,
+            m,
+            cos_hr,
+            sin_hr,
+        }
+    }
 
+    /// JMh back to display-linear RGB, and the output clamp.
+    #[inline(always)]
+    fn back<M: LaneMath>(&self, c: &Compressed<M::S>) -> L3<M::S> {
         let q = &self.p_out;
         let aab_out = [
-            powf_c::<M>(j_out * sp(1.0 / J_SCALE), q.inv_cz),
-            m_out * cos_hr,
-            m_out * sin_hr,
+            powf_c::<M>(c.j * sp(1.0 / J_SCALE), q.inv_cz),
+            c.m * c.cos_hr,
+            c.m * c.sin_hr,
         ];
         let rgb = aab_to_rgb::<M>(aab_out, q);
         [

@@ -38,15 +38,15 @@ pub use lanes::Precision;
 pub use tables::searched_tables;
 
 use cam::{
-    aab_to_jmh, aab_to_rgb, init_jmh_params, jmh_to_aab_trig, model_gamma, mul_v, rgb_to_aab,
-    through_f32, to_f32, to_radians, y_to_j, JMhParams,
+    aab_to_rgb, achromatic_to_j, compress_cone, from_radians_unwrapped, init_jmh_params,
+    jmh_to_aab_trig, model_gamma, mul_v, rgb_to_aab, through_f32, to_f32, y_to_j, JMhParams,
 };
 use chroma::{
     chroma_compress_fwd, chroma_compress_norm, init_chroma_compress, ChromaCompress, Resolved,
 };
 use gamut::{gamut_compress_fwd, reach_m_from_table, GamutCompress};
 use tables::{TableSetup, Tables};
-use tonescale::{init_tonescale, tonescale_a_to_j, ToneScale};
+use tonescale::{init_tonescale, tonescale_a, ToneScale};
 
 type F3 = [f32; 3];
 /// Row-major: `out[i] = sum_j m[3 i + j] * v[j]`.
@@ -172,6 +172,8 @@ pub struct Aces2 {
     p_out: JMhParams,
     tonescale: ToneScale,
     limit_j_max: f32,
+    /// The achromatic response at `limit_j_max` (`J = J_SCALE A^cz`).
+    limit_a: f32,
     model_gamma_inv: f32,
     reach_m_table: Table1,
     chroma: ChromaCompress,
@@ -219,6 +221,7 @@ impl Aces2 {
         let p_out = init_jmh_params(&limiting);
         let tonescale = init_tonescale(peak);
         let limit_j_max = y_to_j(peak, &p_in);
+        let limit_a = compress_cone(peak * p_in.f_l_n) * p_in.inv_a_w_j;
         let model_gamma_inv = 1.0 / model_gamma();
         let chroma = init_chroma_compress(peak, &tonescale);
 
@@ -250,6 +253,7 @@ impl Aces2 {
             p_out,
             tonescale,
             limit_j_max,
+            limit_a,
             model_gamma_inv,
             reach_m_table,
             chroma,
@@ -286,18 +290,41 @@ impl Aces2 {
         let ap1 = mul_v(ap0, &self.ap0_to_ap1).map(|v| clamp(v, 0.0, self.upper_bound));
         let rgb_in = mul_v(ap1, &self.ap1_to_ap0);
 
-        let aab = rgb_to_aab(rgb_in, &self.p_in);
-        let jmh = aab_to_jmh(aab, &self.p_in);
+        let p = &self.p_in;
+        let aab = rgb_to_aab(rgb_in, p);
+        // JMh without J, which only chroma compression's ratios read (see
+        // chroma_compress_fwd); A <= 0 is M = h = 0.
+        let (m, h) = if aab[0] > 0.0 {
+            let m = (aab[1] * aab[1] + aab[2] * aab[2]).sqrt();
+            (m, from_radians_unwrapped(aab[2].atan2(aab[1])))
+        } else {
+            (0.0, 0.0)
+        };
         let resolved = Resolved {
             limit_j_max: self.limit_j_max,
             model_gamma_inv: self.model_gamma_inv,
-            reach_max_m: reach_m_from_table(jmh[2], &self.reach_m_table),
+            reach_max_m: reach_m_from_table(h, &self.reach_m_table),
         };
-        let h_rad = to_radians(jmh[2]);
-        let (cos_hr, sin_hr) = (h_rad.cos(), h_rad.sin());
+        // The hue's cosine and sine are a / M and b / M (no trigonometry);
+        // where M = 0 (greys, black) h = 0, whose cosine is 1.
+        let (cos_hr, sin_hr) = if m > 0.0 {
+            (aab[1] / m, aab[2] / m)
+        } else {
+            (1.0, 0.0)
+        };
         let m_norm = chroma_compress_norm(cos_hr, sin_hr, self.chroma.scale);
-        let j_ts = tonescale_a_to_j(aab[0], &self.p_in, &self.tonescale);
-        let tonemapped = chroma_compress_fwd(jmh, j_ts, m_norm, &resolved, &self.chroma);
+        let a_ts = tonescale_a(aab[0], p, &self.tonescale);
+        let j_ts = achromatic_to_j(a_ts, p.cz).copysign(aab[0]);
+        let m_cp = chroma_compress_fwd(
+            m,
+            j_ts,
+            a_ts / aab[0],
+            a_ts / self.limit_a,
+            m_norm,
+            &resolved,
+            &self.chroma,
+        );
+        let tonemapped = [j_ts, m_cp, h];
         let compressed = gamut_compress_fwd(tonemapped, &resolved, &self.gamut);
         let aab_out = jmh_to_aab_trig(compressed, cos_hr, sin_hr, &self.p_out);
         let rgb = aab_to_rgb(aab_out, &self.p_out);

@@ -1,6 +1,6 @@
 //! The Daniele tonescale of ACES 2.0 on the achromatic response.
 
-use super::cam::{a_to_y, y_to_j_abs, JMhParams};
+use super::cam::{a_to_y, compress_cone, JMhParams};
 use super::REFERENCE_LUMINANCE;
 
 #[derive(Clone, Copy, Debug)]
@@ -60,8 +60,11 @@ pub(super) fn aces_tonescale(y_in: f32, t: &ToneScale) -> f32 {
     (f * f / (f + t.t_1)).max(0.0) * t.n_r
 }
 
+/// The tonescaled achromatic response of `a`, its magnitude (`a`'s sign is
+/// the tonescaled J's): `J_ts = J_SCALE A_ts^cz`, so chroma compression's
+/// `(J_ts / J)^(1 / cz)` is `A_ts / A`, a division instead of two powers.
 #[inline]
-pub(super) fn tonescale_a_to_j(a: f32, p: &JMhParams, t: &ToneScale) -> f32 {
+pub(super) fn tonescale_a(a: f32, p: &JMhParams, t: &ToneScale) -> f32 {
     let y_out = aces_tonescale(a_to_y(a, p), t);
-    y_to_j_abs(y_out, p).copysign(a)
+    compress_cone(y_out * p.f_l_n) * p.inv_a_w_j
 }

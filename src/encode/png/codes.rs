@@ -127,7 +127,8 @@ impl Coder {
             let wide = self.q.max() > 255;
             // An 8-bit code's step (3.9e-3) is hundreds of times the fast
             // lanes' error (at most 2e-5 measured); a 16-bit one's
-            // (1.5e-5) is not.
+            // (1.5e-5) is not (and PQ's steep stretches make the fast
+            // lanes' worst 9 codes: batch.rs).
             let precision = if wide {
                 Precision::Exact
             } else {

@@ -211,7 +211,8 @@ f32_vector!(
 
 macro_rules! single {
     ($ty:ident, $int:ident, $cast_in:ident, $cast_out:ident, $set1:ident, $and:ident, $or:ident,
-     $srli:ident, $slli:ident, $add:ident, $sub:ident, $to_f32:ident, $to_i32:ident) => {
+     $srli:ident, $slli:ident, $add:ident, $sub:ident, $to_f32:ident, $to_i32:ident,
+     $truncate:ident, $max:ident, $min:ident, $gather:ident) => {
         impl Single for $ty {
             #[inline(always)]
             fn split_exponent(self) -> (Self, Self) {
@@ -232,6 +233,19 @@ macro_rules! single {
                     $ty($cast_out($slli::<23>(n)))
                 }
             }
+            #[inline(always)]
+            fn gather(table: &[f32], index: Self) -> Self {
+                let last = i32::try_from(table.len() - 1).expect("a table of at most 2^24 entries");
+                // SAFETY: see the module comment (these lanes exist only inside
+                // AVX2 or AVX-512 kernels, so the CPU has AVX2's gathers); the
+                // index is clamped to 0 ..= last (truncation gives i32::MIN
+                // for NaN and out-of-range lanes), so every load is inside
+                // `table`.
+                $ty(unsafe {
+                    let i = $min($max($truncate(index.0), $set1(0)), $set1(last));
+                    $gather::<4>(table.as_ptr(), i)
+                })
+            }
         }
     };
 }
@@ -249,7 +263,11 @@ single!(
     _mm_add_epi32,
     _mm_sub_epi32,
     _mm_cvtepi32_ps,
-    _mm_cvtps_epi32
+    _mm_cvtps_epi32,
+    _mm_cvttps_epi32,
+    _mm_max_epi32,
+    _mm_min_epi32,
+    _mm_i32gather_ps
 );
 single!(
     F32x8,
@@ -264,5 +282,9 @@ single!(
     _mm256_add_epi32,
     _mm256_sub_epi32,
     _mm256_cvtepi32_ps,
-    _mm256_cvtps_epi32
+    _mm256_cvtps_epi32,
+    _mm256_cvttps_epi32,
+    _mm256_max_epi32,
+    _mm256_min_epi32,
+    _mm256_i32gather_ps
 );

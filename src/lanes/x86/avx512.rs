@@ -1,6 +1,6 @@
-//! AVX-512F: 8 f64 lanes ([`F64x8`]) and their one-bit-per-lane
-//! conditions, and AVX-512F's kernels for the quantiser's step tables and
-//! the 1-D lookup tables (16 f32 lanes).
+//! AVX-512F: 8 f64 lanes ([`F64x8`]), 16 f32 lanes ([`F32x16`], the widest
+//! f32 kernels') and their one-bit-per-lane conditions, and AVX-512F's
+//! kernels for the quantiser's step tables and the 1-D lookup tables.
 
 use std::arch::x86_64::*;
 use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
@@ -8,7 +8,10 @@ use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 use super::avx::{F32x8, M32x8};
 use crate::lanes::lerp::lerp_bits_scalar;
 use crate::lanes::step::{BUCKETS, CODE_SHIFT, OFFSET};
-use crate::lanes::{Simd, StepTable, Vector, VectorMask, MANTISSA, MAX_LANES, ONE, TWO_52};
+use crate::lanes::{
+    Simd, Single, StepTable, Vector, VectorMask, MANTISSA, MANTISSA32, MAX_LANES, ONE, ONE32,
+    TWO_52,
+};
 
 /// 8 f64 lanes in an AVX-512 register.
 #[derive(Clone, Copy, Debug)]
@@ -165,7 +168,7 @@ impl Simd for F64x8 {
 
 impl Vector for F64x8 {
     type Narrow = F32x8;
-    type Single = F32x8;
+    type Single = F32x16;
     #[inline(always)]
     fn narrow(self) -> F32x8 {
         // Rounds to nearest, ties to even (the default MXCSR), as `as f32`.
@@ -299,4 +302,202 @@ unsafe fn step_codes_avx512(table: &StepTable, xs: &[f64], out: &mut [u8]) {
         }
     }
     table.codes_scalar(&xs[whole..], &mut out[whole..]);
+}
+
+/// 16 f32 lanes in an AVX-512 register (the widest f32 kernels: the ACES
+/// 2.0 fast lanes).
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct F32x16(__m512);
+
+/// [`F32x16`] lane conditions: one bit per lane.
+#[derive(Clone, Copy, Debug)]
+#[repr(transparent)]
+pub struct M32x16(__mmask16);
+
+binary!(F32x16, Add, add, _mm512_add_ps);
+binary!(F32x16, Sub, sub, _mm512_sub_ps);
+binary!(F32x16, Mul, mul, _mm512_mul_ps);
+binary!(F32x16, Div, div, _mm512_div_ps);
+
+impl Neg for F32x16 {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        // Flip the sign bit, as `-x` does (also for zeros and NaN).
+        // SAFETY: see the module comment.
+        F32x16(unsafe {
+            _mm512_castsi512_ps(_mm512_xor_si512(
+                _mm512_castps_si512(self.0),
+                _mm512_set1_epi32(i32::MIN),
+            ))
+        })
+    }
+}
+
+impl BitAnd for M32x16 {
+    type Output = Self;
+    #[inline(always)]
+    fn bitand(self, other: Self) -> Self {
+        M32x16(self.0 & other.0)
+    }
+}
+
+impl BitOr for M32x16 {
+    type Output = Self;
+    #[inline(always)]
+    fn bitor(self, other: Self) -> Self {
+        M32x16(self.0 | other.0)
+    }
+}
+
+impl Not for M32x16 {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        M32x16(!self.0)
+    }
+}
+
+impl VectorMask for M32x16 {
+    #[inline(always)]
+    fn splat(b: bool) -> Self {
+        M32x16(if b { 0xFFFF } else { 0 })
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> bool {
+        (self.0 >> i) & 1 != 0
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0 != 0
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0 == 0xFFFF
+    }
+}
+
+impl F32x16 {
+    #[inline(always)]
+    fn compare<const PREDICATE: i32>(self, other: Self) -> M32x16 {
+        // SAFETY: see the module comment.
+        M32x16(unsafe { _mm512_cmp_ps_mask::<PREDICATE>(self.0, other.0) })
+    }
+}
+
+impl Simd for F32x16 {
+    type Scalar = f32;
+    type Mask = M32x16;
+    const N: usize = 16;
+
+    #[inline(always)]
+    fn splat(x: f32) -> Self {
+        // SAFETY: see the module comment.
+        F32x16(unsafe { _mm512_set1_ps(x) })
+    }
+    #[inline(always)]
+    fn from_fn(f: impl FnMut(usize) -> f32) -> Self {
+        let lanes: [f32; 16] = std::array::from_fn(f);
+        // SAFETY: see the module comment; the load reads the 16 f32 of `lanes`.
+        F32x16(unsafe { _mm512_loadu_ps(lanes.as_ptr()) })
+    }
+    #[inline(always)]
+    fn lane(self, i: usize) -> f32 {
+        self.to_array()[i]
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f32; MAX_LANES] {
+        let mut lanes = [0.0; MAX_LANES];
+        // SAFETY: see the module comment; the store writes 16 (= MAX_LANES) f32.
+        unsafe { _mm512_storeu_ps(lanes.as_mut_ptr(), self.0) };
+        lanes
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        // SAFETY: see the module comment.
+        F32x16(unsafe { _mm512_sqrt_ps(self.0) })
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        // SAFETY: see the module comment.
+        F32x16(unsafe {
+            let bit = _mm512_set1_epi32(i32::MIN);
+            _mm512_castsi512_ps(_mm512_or_si512(
+                _mm512_andnot_si512(bit, _mm512_castps_si512(self.0)),
+                _mm512_and_si512(bit, _mm512_castps_si512(sign.0)),
+            ))
+        })
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> M32x16 {
+        self.compare::<_CMP_LT_OQ>(other)
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> M32x16 {
+        self.compare::<_CMP_LE_OQ>(other)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> M32x16 {
+        self.compare::<_CMP_GT_OQ>(other)
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> M32x16 {
+        self.compare::<_CMP_GE_OQ>(other)
+    }
+    #[inline(always)]
+    fn equals(self, other: Self) -> M32x16 {
+        self.compare::<_CMP_EQ_OQ>(other)
+    }
+    #[inline(always)]
+    fn select(mask: M32x16, yes: Self, no: Self) -> Self {
+        // SAFETY: see the module comment.
+        F32x16(unsafe { _mm512_mask_blend_ps(mask.0, no.0, yes.0) })
+    }
+}
+
+impl Single for F32x16 {
+    #[inline(always)]
+    fn split_exponent(self) -> (Self, Self) {
+        // SAFETY: see the module comment; as F32x8's, 16 lanes wide.
+        unsafe {
+            let bits = _mm512_castps_si512(self.0);
+            let m = _mm512_or_si512(
+                _mm512_and_si512(bits, _mm512_set1_epi32(MANTISSA32 as i32)),
+                _mm512_set1_epi32(ONE32 as i32),
+            );
+            let e = _mm512_sub_epi32(
+                _mm512_and_si512(_mm512_srli_epi32::<23>(bits), _mm512_set1_epi32(0xFF)),
+                _mm512_set1_epi32(127),
+            );
+            (
+                F32x16(_mm512_castsi512_ps(m)),
+                F32x16(_mm512_cvtepi32_ps(e)),
+            )
+        }
+    }
+    #[inline(always)]
+    fn exp2_int(self) -> Self {
+        // SAFETY: see the module comment. The conversion of an
+        // integer-valued lane is exact in any rounding mode.
+        unsafe {
+            let n = _mm512_add_epi32(_mm512_cvtps_epi32(self.0), _mm512_set1_epi32(127));
+            F32x16(_mm512_castsi512_ps(_mm512_slli_epi32::<23>(n)))
+        }
+    }
+    #[inline(always)]
+    fn gather(table: &[f32], index: Self) -> Self {
+        let last = i32::try_from(table.len() - 1).expect("a table of at most 2^24 entries");
+        // SAFETY: see the module comment; the index is clamped to
+        // 0 ..= last (truncation gives i32::MIN for NaN and out-of-range
+        // lanes), so every load is inside `table`.
+        F32x16(unsafe {
+            let i = _mm512_cvttps_epi32(index.0);
+            let i = _mm512_min_epi32(
+                _mm512_max_epi32(i, _mm512_setzero_si512()),
+                _mm512_set1_epi32(last),
+            );
+            _mm512_i32gather_ps::<4>(i, table.as_ptr().cast())
+        })
+    }
 }

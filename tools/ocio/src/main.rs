@@ -4,13 +4,15 @@
 //! the exact quantiser of contract 8.2), timed on the calling thread only.
 //!
 //! ```text
-//! ocio-yardstick COLOURS.f32 PRESET ROUNDS CODES_OUT
+//! ocio-yardstick COLOURS.f32 PRESET ROUNDS CODES_OUT [avx2]
 //! ```
 //!
 //! `COLOURS.f32` holds ACES2065-1 colours (3 x f32 LE each); `PRESET` is
 //! `srgb`, `display-p3` (8-bit codes, fast lanes) or `rec2100-pq` (16-bit,
-//! exact lanes). Prints the median ns per colour over `ROUNDS` and writes
-//! the last round's codes (3 x u16 LE per colour) to `CODES_OUT`.
+//! exact lanes), as the encoder takes them. Prints the median ns per colour over `ROUNDS` and writes
+//! the last round's codes (3 x u16 LE per colour) to `CODES_OUT`. With
+//! `avx2`, the lanes of AVX2 (on a CPU that has them) instead of the best
+//! instruction set.
 
 use std::time::Instant;
 
@@ -21,8 +23,12 @@ use swatch::lanes::Isa;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let [colours, preset, rounds, codes_out] = args.as_slice() else {
-        bail!("usage: ocio-yardstick COLOURS.f32 PRESET ROUNDS CODES_OUT");
+    let (args, isa) = match args.as_slice() {
+        [rest @ .., last] if last == "avx2" => (rest, Isa::Avx2.effective()),
+        all => (all, Isa::detect()),
+    };
+    let [colours, preset, rounds, codes_out] = args else {
+        bail!("usage: ocio-yardstick COLOURS.f32 PRESET ROUNDS CODES_OUT [avx2]");
     };
     let bytes = std::fs::read(colours).with_context(|| format!("reading {colours}"))?;
     let ap0: Vec<[f32; 3]> = bytes
@@ -38,7 +44,6 @@ fn main() -> anyhow::Result<()> {
         other => bail!("unknown preset {other}"),
     };
     let rounds: usize = rounds.parse().context("ROUNDS")?;
-    let isa = Isa::detect();
     let mut display = vec![[0.0f32; 3]; ap0.len()];
     let mut codes = vec![[0u16; 3]; ap0.len()];
     // The quantiser the answer's depth takes, its tables built before the
