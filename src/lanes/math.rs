@@ -1,5 +1,5 @@
 //! Elementary functions on f64 lanes, for f32 kernels that want the
-//! correctly rounded f32 result of `powf`, `atan2f`, `sinf`, `cosf`, `log10f`
+//! correctly rounded f32 result of `powf`, `atan2f`, `log10f`
 //! at vector speed (ACES 2.0's lane kernel).
 //!
 //! Each function is accurate to about 1e-14 relative in f64 (the bounds are
@@ -123,58 +123,6 @@ pub fn log10<V: Vector>(x: V) -> V {
     log2(x) * V::splat(std::f64::consts::LOG10_2)
 }
 
-/// `(sin x, cos x)` for `|x| <= 16`.
-///
-/// `x = k π/2 + r`, `|r| <= π/4`, with π/2 in two parts (`k π/2`'s first
-/// part is exact for `|k| < 8`: the f64 π/2 ends in three zero bits); then
-/// Taylor to r^17 and r^16, leaving under 1e-17 and 5e-16.
-#[inline(always)]
-pub fn sin_cos<V: Vector>(x: V) -> (V, V) {
-    const PI_2_HI: f64 = std::f64::consts::FRAC_PI_2;
-    const PI_2_LO: f64 = 6.123_233_995_736_766e-17;
-    let k = round(x * V::splat(std::f64::consts::FRAC_2_PI));
-    let r = (x - k * V::splat(PI_2_HI)) - k * V::splat(PI_2_LO);
-    let u = r * r;
-    // sin r = r (1 − u/3! + u²/5! − …), cos r = 1 − u/2! + u²/4! − …
-    let mut s = V::splat(1.0 / 355_687_428_096_000.0);
-    for c in [
-        -1.0 / 1_307_674_368_000.0,
-        1.0 / 6_227_020_800.0,
-        -1.0 / 39_916_800.0,
-        1.0 / 362_880.0,
-        -1.0 / 5_040.0,
-        1.0 / 120.0,
-        -1.0 / 6.0,
-        1.0,
-    ] {
-        s = s * u + V::splat(c);
-    }
-    let s = s * r;
-    let mut c = V::splat(1.0 / 20_922_789_888_000.0);
-    for k in [
-        -1.0 / 87_178_291_200.0,
-        1.0 / 479_001_600.0,
-        -1.0 / 3_628_800.0,
-        1.0 / 40_320.0,
-        -1.0 / 720.0,
-        1.0 / 24.0,
-        -1.0 / 2.0,
-        1.0,
-    ] {
-        c = c * u + V::splat(k);
-    }
-    // The quadrant k mod 4 rotates (s, c).
-    let q = k - floor(k * V::splat(0.25)) * V::splat(4.0);
-    let (q1, q2, q3) = (
-        q.equals(V::splat(1.0)),
-        q.equals(V::splat(2.0)),
-        q.equals(V::splat(3.0)),
-    );
-    let sin = V::select(q1, c, V::select(q2, -s, V::select(q3, -c, s)));
-    let cos = V::select(q1, -s, V::select(q2, -c, V::select(q3, s, c)));
-    (sin, cos)
-}
-
 /// `atan2(y, x)` in (−π, π], with IEEE's signs at zeros (`atan2(±0, −0) =
 /// ±π`), for finite lanes.
 ///
@@ -253,8 +201,6 @@ mod tests {
                     0 => log2(a),
                     1 => exp2(a),
                     2 => pow(a, b),
-                    3 => sin_cos(a).0,
-                    4 => sin_cos(a).1,
                     _ => atan2(a, b),
                 };
                 out.extend((0..chunk.len()).map(|i| r.lane(i)));
@@ -342,15 +288,8 @@ mod tests {
     }
 
     #[test]
-    fn sin_cos_and_atan2_are_within_their_bounds() {
+    fn atan2_is_within_its_bound() {
         let mut rng = XorShift::new(11);
-        let xs: Vec<[f64; 2]> = (0..20_000)
-            .map(|_| [uniform(&mut rng) * 14.0 - 7.0, 0.0])
-            .collect();
-        // Relative to 1: sin and cos pass through 0.
-        let s = worst_above(3, &xs, |x| x[0].sin(), 1.0);
-        let c = worst_above(4, &xs, |x| x[0].cos(), 1.0);
-        assert!(s < 1e-15 && c < 1e-15, "{s:e} {c:e}");
         let mut ps: Vec<[f64; 2]> = (0..20_000)
             .map(|_| {
                 let r = uniform(&mut rng).powi(3) * 100.0;
@@ -368,7 +307,7 @@ mod tests {
             [1.0, 1.0],
             [-1.0, -1.0],
         ]);
-        let a = worst(5, &ps, |p| p[0].atan2(p[1]));
+        let a = worst(3, &ps, |p| p[0].atan2(p[1]));
         assert!(a < 4e-15, "atan2 {a:e}");
     }
 

@@ -148,38 +148,6 @@ pub fn pow<S: Single>(x: S, p: S) -> S {
     )
 }
 
-/// `(sin, cos)` of `degrees` in [-720, 720]: within about 2 ulps, or 1e-8
-/// absolute near a zero.
-///
-/// `degrees = 90 k + r` exactly (`|r| <= 45`: `r` is a multiple of the
-/// ulp of `degrees`, and small); `r` to radians (one rounding), then Taylor
-/// to r^9 and r^10 (`(π/4)^11/11! < 2e-9`).
-#[inline(always)]
-pub fn sin_cos_degrees<S: Single>(degrees: S) -> (S, S) {
-    let k = round(degrees * sp(1.0 / 90.0));
-    let r = (degrees - k * sp(90.0)) * sp(std::f32::consts::PI / 180.0);
-    let u = r * r;
-    let mut s = sp::<S>(1.0 / 362_880.0);
-    for c in [-1.0 / 5_040.0, 1.0 / 120.0, -1.0 / 6.0, 1.0] {
-        s = s * u + sp(c);
-    }
-    let s = s * r;
-    let mut c = sp::<S>(-1.0 / 3_628_800.0);
-    for k in [1.0 / 40_320.0, -1.0 / 720.0, 1.0 / 24.0, -0.5, 1.0] {
-        c = c * u + sp(k);
-    }
-    // The quadrant: k mod 4, from k - 4 floor(k / 4) (exact).
-    let q = k - sp::<S>(4.0) * floor(k * sp(0.25));
-    let odd = q.equals(sp(1.0)) | q.equals(sp(3.0));
-    let (sin, cos) = (S::select(odd, c, s), S::select(odd, s, c));
-    let sin_negative = q.ge(sp(2.0));
-    let cos_negative = q.equals(sp(1.0)) | q.equals(sp(2.0));
-    (
-        S::select(sin_negative, -sin, sin),
-        S::select(cos_negative, -cos, cos),
-    )
-}
-
 /// `atan2(y, x)` in radians, as `atan2f` (the signs of zeros included):
 /// within about 3 ulps.
 ///
@@ -242,8 +210,6 @@ mod tests {
                 let r = match self.which {
                     0 => pow(a, b),
                     1 => log10(a),
-                    2 => sin_cos_degrees(a).0,
-                    3 => sin_cos_degrees(a).1,
                     _ => atan2(a, b),
                 }
                 .to_array();
@@ -332,7 +298,7 @@ mod tests {
     }
 
     #[test]
-    fn log10_sin_cos_and_atan2_are_within_their_bounds() {
+    fn log10_and_atan2_are_within_their_bounds() {
         let mut rng = XorShift::new(3233);
         // Every finite positive f32, subnormals included.
         let positive: Vec<[f32; 2]> = (0..200_000)
@@ -341,17 +307,6 @@ mod tests {
         let w = worst(1, &positive, |x, _| x.log10(), 2e-8);
         eprintln!("log10: worst {w:.2} ulps");
         assert!(w <= 4.0, "log10 {w}");
-
-        let degrees: Vec<[f32; 2]> = (0..200_000)
-            .map(|_| [(rng.signed_unit() * 400.0) as f32, 1.0])
-            .chain((0..=16).map(|k| [k as f32 * 45.0, 1.0]))
-            .collect();
-        let w = worst(2, &degrees, |d, _| d.to_radians().sin(), 1e-8);
-        eprintln!("sin: worst {w:.2} ulps");
-        assert!(w <= 3.0, "sin {w}");
-        let w = worst(3, &degrees, |d, _| d.to_radians().cos(), 1e-8);
-        eprintln!("cos: worst {w:.2} ulps");
-        assert!(w <= 3.0, "cos {w}");
 
         let pairs: Vec<[f32; 2]> = (0..200_000)
             .map(|_| {
@@ -367,7 +322,7 @@ mod tests {
                 [1.0, 1.0],
             ])
             .collect();
-        let w = worst(4, &pairs, f64::atan2, 0.0);
+        let w = worst(2, &pairs, f64::atan2, 0.0);
         eprintln!("atan2: worst {w:.2} ulps");
         assert!(w <= 4.0, "atan2 {w}");
     }

@@ -267,10 +267,11 @@ mod tests {
         }
     }
 
-    /// The fast lanes against the exact ones: what the 8-bit codes that take
-    /// them can see, and what 16-bit PQ codes would (why those take the
-    /// exact lanes: PQ's steep stretches turn the fast lanes' few ulps into
-    /// up to 9 codes).
+    /// The fast lanes against the exact ones in the codes that take them:
+    /// 8-bit sRGB, and 16-bit PQ (where over these 14 decades, every hue and
+    /// the edges, PQ's steep stretches turn the fast lanes' few ulps into up
+    /// to 9 codes: contract 7.1 allows 32 from the reference, whose own PQ
+    /// table is up to 4 codes off).
     #[test]
     fn fast_lanes_stay_within_a_code_of_the_exact_lanes() {
         let colours = colours();

@@ -126,10 +126,14 @@ impl Coder {
             display.resize(ap0.len(), [0.0; 3]);
             let wide = self.q.max() > 255;
             // An 8-bit code's step (3.9e-3) is hundreds of times the fast
-            // lanes' error (at most 2e-5 measured); a 16-bit one's
-            // (1.5e-5) is not (and PQ's steep stretches make the fast
-            // lanes' worst 9 codes: batch.rs).
-            let precision = if wide {
+            // lanes' error (at most 2e-5 measured); a 16-bit sRGB one's
+            // (1.5e-5) is not, and there the exact lanes agree with OCIO's
+            // lossless curve on 99 % of codes. PQ's reference is itself a
+            // half-float table up to 4 codes off the exact curve: against
+            // it the fast lanes agree as well as the exact ones (97.7 and
+            // 97.8 % identical, both within 5: tools/ocio/run; contract 7.1
+            // allows 32), at half the cost.
+            let precision = if wide && preset != Aces2Preset::Hdr1000Rec2020 {
                 Precision::Exact
             } else {
                 Precision::Fast

@@ -8,8 +8,8 @@
 //! ```
 //!
 //! `COLOURS.f32` holds ACES2065-1 colours (3 x f32 LE each); `PRESET` is
-//! `srgb`, `display-p3` (8-bit codes, fast lanes) or `rec2100-pq` (16-bit,
-//! exact lanes), as the encoder takes them. Prints the median ns per colour over `ROUNDS` and writes
+//! `srgb`, `display-p3` (8-bit codes) or `rec2100-pq` (16-bit PQ codes),
+//! each on the fast lanes, as the encoder takes them. Prints the median ns per colour over `ROUNDS` and writes
 //! the last round's codes (3 x u16 LE per colour) to `CODES_OUT`. With
 //! `avx2`, the lanes of AVX2 (on a CPU that has them) instead of the best
 //! instruction set.
@@ -40,7 +40,7 @@ fn main() -> anyhow::Result<()> {
     let (preset, precision) = match preset.as_str() {
         "srgb" => (Aces2Preset::Sdr100Rec709, Precision::Fast),
         "display-p3" => (Aces2Preset::Sdr100P3D65, Precision::Fast),
-        "rec2100-pq" => (Aces2Preset::Hdr1000Rec2020, Precision::Exact),
+        "rec2100-pq" => (Aces2Preset::Hdr1000Rec2020, Precision::Fast),
         other => bail!("unknown preset {other}"),
     };
     let rounds: usize = rounds.parse().context("ROUNDS")?;
