@@ -102,12 +102,18 @@ impl Coder {
             display: Vec<[f32; 3]>,
             /// Per pixel, its colour's place in `ap0`, or [`HIDDEN`].
             slot: Vec<u32>,
+            codes: ColourCodes,
         }
         thread_local! {
             static BATCH: std::cell::RefCell<Batch> = std::cell::RefCell::default();
         }
         BATCH.with_borrow_mut(|batch| {
-            let Batch { ap0, display, slot } = batch;
+            let Batch {
+                ap0,
+                display,
+                slot,
+                codes,
+            } = batch;
             ap0.clear();
             slot.clear();
             let to_ap0 = view::rec709_to_ap0();
@@ -139,17 +145,13 @@ impl Coder {
                 Precision::Fast
             };
             aces2::display_batch(preset, Isa::detect(), precision, ap0, display);
-            let code = |v: f32| {
-                let x = preset.curve_input(v);
-                self.eight
-                    .map_or_else(|| self.q.code(x), |t| u16::from(t.code(x)))
-            };
+            let colours = codes.of(self, preset, display);
             let per_pixel = if wide { 8 } else { 4 };
             for ((o, &at), pixel) in out.chunks_exact_mut(per_pixel).zip(&*slot).zip(pixels) {
                 let codes = if at == HIDDEN {
                     [0; 4]
                 } else {
-                    let [r, g, b] = display[at as usize].map(code);
+                    let [r, g, b] = colours[at as usize];
                     [r, g, b, self.q.linear_code(pixel[3])]
                 };
                 if wide {
@@ -239,6 +241,43 @@ impl Coder {
             [r / a * self.scale, g / a * self.scale, b / a * self.scale]
         };
         Some(self.pq_scaled(spaces::apply(m, straight)))
+    }
+}
+
+/// The exact codes of a row's display-linear ACES 2.0 colours, and the
+/// buffers they are made in (kept per thread with the row's batch).
+#[derive(Default)]
+struct ColourCodes {
+    values: Vec<f64>,
+    eight: Vec<u8>,
+    codes: Vec<[u16; 3]>,
+}
+
+impl ColourCodes {
+    /// Each colour's three codes: at 8 bits by the step table's vector
+    /// kernel over the row's values at once, otherwise one by one.
+    fn of(&mut self, coder: &Coder, preset: Aces2Preset, display: &[[f32; 3]]) -> &[[u16; 3]] {
+        self.codes.clear();
+        let Some(table) = coder.eight else {
+            let code = |v: f32| coder.q.code(preset.curve_input(v));
+            self.codes.extend(display.iter().map(|c| c.map(code)));
+            return &self.codes;
+        };
+        self.values.clear();
+        self.values.extend(
+            display
+                .as_flattened()
+                .iter()
+                .map(|&v| preset.curve_input(v)),
+        );
+        self.eight.resize(self.values.len(), 0);
+        table.codes(&self.values, &mut self.eight);
+        self.codes.extend(
+            self.eight
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]].map(u16::from)),
+        );
+        &self.codes
     }
 }
 
