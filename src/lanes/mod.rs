@@ -231,7 +231,7 @@ pub trait Single: Simd<Scalar = f32> {
     fn exp2_int(self) -> Self;
     /// `table[i]` for each lane holding an integer-valued `i` (truncated
     /// and clamped into the table, so that no lane reads outside it): a
-    /// gather, for tables of 1 ..= 2^24 entries.
+    /// gather, for tables of 1 ..= 2^24 entries (NaN from an empty one).
     fn gather(table: &[f32], index: Self) -> Self;
 }
 
@@ -239,7 +239,7 @@ pub trait Single: Simd<Scalar = f32> {
 #[inline(always)]
 fn gather_index(i: f32, len: usize) -> usize {
     // `as` saturates (NaN to 0).
-    (i as usize).min(len - 1)
+    (i as usize).min(len.saturating_sub(1))
 }
 
 /// An f32's mantissa bits.
@@ -262,7 +262,12 @@ impl<const N: usize> Single for Lanes<f32, N> {
     }
     #[inline(always)]
     fn gather(table: &[f32], index: Self) -> Self {
-        Lanes(index.0.map(|i| table[gather_index(i, table.len())]))
+        Lanes(index.0.map(|i| {
+            table
+                .get(gather_index(i, table.len()))
+                .copied()
+                .unwrap_or(f32::NAN)
+        }))
     }
 }
 

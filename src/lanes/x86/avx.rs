@@ -235,7 +235,11 @@ macro_rules! single {
             }
             #[inline(always)]
             fn gather(table: &[f32], index: Self) -> Self {
-                let last = i32::try_from(table.len() - 1).expect("a table of at most 2^24 entries");
+                // An empty table has nothing to read; past i32, every index is inside.
+                let Some(last) = table.len().checked_sub(1) else {
+                    return Self::splat(f32::NAN);
+                };
+                let last = i32::try_from(last).unwrap_or(i32::MAX);
                 // SAFETY: see the module comment (these lanes exist only inside
                 // AVX2 or AVX-512 kernels, so the CPU has AVX2's gathers); the
                 // index is clamped to 0 ..= last (truncation gives i32::MIN
