@@ -454,7 +454,15 @@ mod tests {
                                 }
                             }
                         }
-                        if view == View::Aces2 {
+                        if view == View::Aces2 && space == PngSpace::Rec2100Pq {
+                            // PQ takes the fast lanes (f32 functions within a
+                            // few ulps): a 16-bit PQ code may move by one
+                            // (0.4 % of these pixels).
+                            assert!(
+                                worst <= 1 && differ * 100 <= total,
+                                "{options:?}: {differ} of {total} differ, worst {worst}"
+                            );
+                        } else if view == View::Aces2 {
                             // The lanes' transcendentals are correctly
                             // rounded, libm's within 0.82 ulp: a value on a
                             // rounding tie may take the other code.
