@@ -18,12 +18,13 @@
 //!                                 (HTTP: routes, negotiation of the answer's
 //!                                  Encoding, limits, metrics, the async runtime)
 //! config   -> scene               (limits and addresses, flags and SWATCH_* env)
-//! job      -> scene, render, encode, film
+//! job      -> scene, render, encode, film, colour
 //!                                 (scene + Encoding to file bytes, for CLI and
 //!                                  server: their one door to the renderer; a PNG
 //!                                  streams rows into its samples, an EXR and an
 //!                                  adaptive PNG render by bands; turntables'
-//!                                  frames, contact sheets' cells)
+//!                                  frames, contact sheets' cells; comparisons
+//!                                  of two previews' codes in Delta E)
 //! render   -> scene, geometry, film, colour, lanes
 //!                                 (camera, the lighting model once as a lane
 //!                                  kernel, the row schedule, adaptive sampling)
@@ -37,7 +38,7 @@
 //! colour   -> lanes               (transfer functions, primaries and matrices,
 //!                                  the CIE observer and black bodies, the
 //!                                  display views; ACES 2.0 and PBR Neutral
-//!                                  also on lanes)
+//!                                  also on lanes; CIEDE2000 and Delta E ITP)
 //! lanes    -> nothing             (N floats at once, one file per instruction
 //!                                  set, run-time dispatch; step-table lookups
 //!                                  for the quantiser; elementary functions on
@@ -74,8 +75,9 @@
 //!   synchronous: the same scene gives the same bytes, whatever the thread count.
 //! - Colour is linear Rec.709 until `encode` converts it, once, into the
 //!   answer's space (P3, Rec.2020, ACES AP1); a transfer function of `colour`
-//!   is applied only in hex decoding (`scene`), quantisation (`encode`) and
-//!   adaptive sampling's display-space error estimate (`render`).
+//!   is applied only in hex decoding (`scene`), quantisation (`encode`),
+//!   adaptive sampling's display-space error estimate (`render`) and the
+//!   decoding of compared codes (`job::compare`).
 //! - Domain types in `scene` hold validated values only; nothing downstream
 //!   re-checks a range.
 //! - The answer's format and its settings are one [`encode::Encoding`], decided

@@ -11,6 +11,7 @@
 //! by one code on about 1% of inputs relative to `floor(V * 255 + 0.5)`.
 
 pub mod aces2;
+pub mod delta_e;
 mod kelvin;
 pub mod spaces;
 pub mod view;

@@ -5,6 +5,7 @@
 //! takes beside others. A still is made here, a turntable's APNG in
 //! `turntable.rs`, a contact sheet in `sheet.rs`.
 
+pub mod compare;
 mod file;
 mod sheet;
 mod turntable;
@@ -33,6 +34,8 @@ pub struct Rendered {
     pub render_time: Duration,
     /// Wall time of the encode.
     pub encode_time: Duration,
+    /// A header the answer carries beside it (a comparison's `Delta-E`).
+    pub header: Option<(&'static str, String)>,
 }
 
 impl Rendered {
@@ -52,6 +55,7 @@ impl Rendered {
             content_type: format.media_type(),
             render_time: rendered - start,
             encode_time: rendered.elapsed(),
+            header: None,
         }
     }
 }
@@ -68,6 +72,9 @@ pub enum JobError {
     /// Writing the file failed ([`run_into_file`]); the caller names the file.
     #[error(transparent)]
     Write(#[from] std::io::Error),
+    /// The job was given what its parser refuses (a bug of the caller).
+    #[error("{0}")]
+    Unanswerable(&'static str),
 }
 
 /// What the caller of a job decides about its render; everything else of

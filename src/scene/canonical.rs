@@ -8,7 +8,9 @@
 use glam::DVec3;
 use serde_json::{json, Value};
 
-use super::{Attenuation, Camera, Light, Material, Refinement, Samples, Scene, Sheet, Turntable};
+use super::{
+    Attenuation, Camera, Comparison, Light, Material, Refinement, Samples, Scene, Sheet, Turntable,
+};
 use crate::colour::view::View;
 use crate::encode::{
     Bits, Compression, Encoding, ExrOptions, ExrSpace, Layers, PngOptions, PngSpace, Precision,
@@ -47,6 +49,26 @@ pub fn canonical_sheet_json(sheet: &Sheet, encoding: &Encoding) -> String {
     json!({
         "sheet": { "columns": columns, "gap": gap, "background": background, "cells": cells },
         "encoding": encoding_json(encoding),
+    })
+    .to_string()
+}
+
+/// The canonical form of a comparison: both sides as [`canonical_json`]
+/// has them (with their PNG encodings), the tolerance, and which answer
+/// (`"summary"` or `"heat-map"`), since the two are different files.
+pub fn canonical_compare_json(
+    comparison: &Comparison,
+    encodings: [&Encoding; 2],
+    answer: &str,
+) -> String {
+    json!({
+        "compare": {
+            "a": canonical_value(&comparison.a, encodings[0]),
+            "b": canonical_value(&comparison.b, encodings[1]),
+            "threshold": comparison.threshold,
+            "allow": comparison.allow,
+        },
+        "answer": answer,
     })
     .to_string()
 }

@@ -14,12 +14,12 @@ use glam::DVec3;
 use crate::encode::{Encoding, ExrOptions, Format, PngOptions, Space};
 use crate::geometry::Preset;
 
-pub use canonical::{canonical_json, canonical_sheet_json};
+pub use canonical::{canonical_compare_json, canonical_json, canonical_sheet_json};
 pub use error::{Error, ErrorKind};
 
 pub use wire::{
-    parse, parse_sheet, parse_with_limits, request_schema, rig_names, rigs_json, sheet_schema,
-    Limits, MAX_CELLS, RULES_BEYOND_THE_SCHEMA,
+    compare_schema, parse, parse_compare, parse_sheet, parse_with_limits, request_schema,
+    rig_names, rigs_json, sheet_schema, Limits, COMPARE_RULES, MAX_CELLS, RULES_BEYOND_THE_SCHEMA,
 };
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).
@@ -433,6 +433,20 @@ impl Sheet {
             self.gap
         )
     }
+}
+
+/// A validated comparison (contract 8.1): two stills of one width, height
+/// and display class, each answered as its PNG, and the tolerance.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Comparison {
+    /// The first image's request.
+    pub a: Scene,
+    /// The second's.
+    pub b: Scene,
+    /// Delta E above which a pixel is over: finite, > 0.
+    pub threshold: f64,
+    /// The fraction of pixels that may be over, in [0, 1].
+    pub allow: f64,
 }
 
 /// The presets a request's `geometry` may name, each with its definition and

@@ -118,6 +118,11 @@ impl Answer {
         if let Some(layout) = layout {
             response.headers_mut().insert(SHEET_LAYOUT, layout);
         }
+        if let Some((name, value)) = &rendered.header {
+            if let Ok(value) = HeaderValue::from_str(value) {
+                response.headers_mut().insert(*name, value);
+            }
+        }
         response.extensions_mut().insert(stats);
         Ok(response)
     }

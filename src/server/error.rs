@@ -87,7 +87,9 @@ impl From<JobError> for AppError {
     fn from(e: JobError) -> Self {
         match e {
             JobError::Cancelled(_) => AppError::Timeout { ms: None },
-            e @ (JobError::Encode(_) | JobError::Write(_)) => AppError::Internal(e.into()),
+            e @ (JobError::Encode(_) | JobError::Write(_) | JobError::Unanswerable(_)) => {
+                AppError::Internal(e.into())
+            }
         }
     }
 }

@@ -127,6 +127,40 @@ impl JobRoute for Sheet {
     }
 }
 
+/// `/v1/compare` (contract 8.1): two render requests compared in Delta E,
+/// answered with the summary (JSON) or the heat map (PNG, `Delta-E` header).
+pub(super) struct Compare;
+
+impl JobRoute for Compare {
+    const PATH: &'static str = "/v1/compare";
+    const PARAMETER: &'static str = "compare";
+
+    fn prepare(
+        state: &AppState,
+        accept: Option<&str>,
+        body: &[u8],
+    ) -> Result<(Answer, Work), AppError> {
+        let comparison = scene::parse_compare(body, &state.limits)?;
+        let answer = negotiate::compare_answer(accept)?;
+        let pixels = u64::from(comparison.a.width) * u64::from(comparison.a.height);
+        let prepared = Answer {
+            tag: job::compare::compare_hash(&comparison, answer),
+            estimate: job::compare::estimated_compare_peak_bytes(&comparison),
+            pixels: 2 * pixels,
+            format: match answer {
+                job::compare::CompareAnswer::Summary => "json",
+                job::compare::CompareAnswer::HeatMap => "png",
+            },
+            route: Self::PATH,
+            layout: None,
+        };
+        Ok((
+            prepared,
+            Box::new(move |options| job::compare::run_compare(&comparison, answer, options)),
+        ))
+    }
+}
+
 /// The longest URL `GET /v1/render` takes, bytes: a preview scene is a few
 /// hundred bytes URL-encoded; past this, clients and caches start to differ
 /// in what they pass on, and the POST takes any body up to `--max-body-bytes`.

@@ -164,6 +164,10 @@ pub fn app(state: AppState) -> Router {
             "/v1/sheet",
             post(jobs::post::<jobs::Sheet>).get(jobs::get::<jobs::Sheet>),
         )
+        .route(
+            "/v1/compare",
+            post(jobs::post::<jobs::Compare>).get(jobs::get::<jobs::Compare>),
+        )
         .route_layer(require_key());
     let mut presets = Router::new()
         .route("/v1/presets", get(meta::presets))

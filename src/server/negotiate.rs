@@ -3,6 +3,7 @@
 
 use super::error::AppError;
 use crate::encode::{Encoding, Format, Space};
+use crate::job::compare::CompareAnswer;
 use crate::scene::{NoAnswer, Output};
 
 /// The encoding of the answer to a request with `output` and `accept`: the
@@ -19,6 +20,28 @@ pub fn encoding(output: &Output, accept: Option<&str>) -> Result<Encoding, AppEr
     })
 }
 
+/// The answer of a comparison for `accept` (contract 8.1): the summary's
+/// JSON without one or on a tie, the heat map when `image/png` is
+/// preferred; 406 when neither is acceptable.
+pub fn compare_answer(accept: Option<&str>) -> Result<CompareAnswer, AppError> {
+    let Some(accept) = accept.map(str::trim).filter(|a| !a.is_empty()) else {
+        return Ok(CompareAnswer::Summary);
+    };
+    let (json, png) = (
+        quality(accept, "application/json"),
+        quality(accept, Format::Png.media_type()),
+    );
+    if json > 0.0 && json >= png {
+        Ok(CompareAnswer::Summary)
+    } else if png > 0.0 {
+        Ok(CompareAnswer::HeatMap)
+    } else {
+        Err(AppError::NotAcceptable(format!(
+            "a comparison answers application/json (the summary) or image/png (the heat map), which the Accept header ({accept}) excludes"
+        )))
+    }
+}
+
 /// The quality the `Accept` header gives `media` (RFC 9110 §12.5.1: the most
 /// specific matching range decides; no match is 0).
 fn quality(accept: &str, media: &str) -> f32 {
@@ -33,7 +56,7 @@ fn quality(accept: &str, media: &str) -> f32 {
             .clamp(0.0, 1.0);
         let specificity = if name == media {
             2
-        } else if name == "image/*" {
+        } else if name.strip_suffix("/*") == media.split('/').next() {
             1
         } else if name == "*/*" {
             0

@@ -10,7 +10,7 @@
 use serde_json::{json, Map, Value};
 
 use super::error::Body;
-use crate::scene::{request_schema, sheet_schema, Limits};
+use crate::scene::{compare_schema, request_schema, sheet_schema, Limits};
 
 /// Where the OpenAPI document keeps its schemas.
 const COMPONENTS: &str = "/components/schemas/";
@@ -111,6 +111,59 @@ fn sheet_responses(get: bool) -> Value {
     responses
 }
 
+/// The answers of a comparison, POST or GET: a render's, with the summary
+/// (JSON) or the heat map (PNG, with the `Delta-E` header) for 200.
+fn compare_responses(get: bool) -> Value {
+    let mut responses = render_responses(get);
+    let ok = &mut responses["200"];
+    ok["description"] = json!("the summary (application/json, the default), or the heat map (image/png: an opaque 8-bit sRGB image of the bands) when Accept prefers it");
+    ok["content"] = json!({
+        "application/json": { "schema": reference("CompareSummary") },
+        "image/png": { "schema": { "type": "string", "contentMediaType": "image/png" } }
+    });
+    ok["headers"]["Delta-E"] = json!({
+        "description": "with the heat map: metric=ciede2000|itp; mean=...; p95=...; max=...; over=...; pass=true|false",
+        "schema": { "type": "string" }
+    });
+    responses["406"] = error("Accept allows neither application/json nor image/png");
+    responses["413"] = error(
+        "over a budget: the rays of both renders together, the memory budget, or the body size",
+    );
+    responses["422"] = error("JSON that does not fit the compare schema, or a side that is not a valid render request or not comparable (path: a.<field>, b.<field>, threshold, allow)");
+    responses
+}
+
+/// The summary of a comparison (contract 8.1).
+fn compare_summary_schema() -> Value {
+    let number =
+        |description: &str| json!({ "type": "number", "minimum": 0, "description": description });
+    let count =
+        |description: &str| json!({ "type": "integer", "minimum": 0, "description": description });
+    let properties = json!({
+        "metric": { "enum": ["ciede2000", "itp"], "description": "CIEDE2000 (SDR) or Delta E ITP (HDR)" },
+        "width": count("pixels per row"),
+        "height": count("rows"),
+        "pixels": count("width x height"),
+        "mean": number("mean Delta E"),
+        "p50": number("the Delta E at rank ceil(50 pixels / 100) of the ascending list (1-based)"),
+        "p95": number("likewise at rank ceil(95 pixels / 100)"),
+        "p99": number("likewise at rank ceil(99 pixels / 100)"),
+        "max": number("the largest Delta E"),
+        "max_at": { "type": "array", "items": { "type": "integer", "minimum": 0 }, "minItems": 2, "maxItems": 2,
+                    "description": "[x, y] of the first pixel (row-major, top-left origin) with max" },
+        "threshold": { "type": "number", "exclusiveMinimum": 0, "description": "the request's threshold" },
+        "allow": { "type": "number", "minimum": 0, "maximum": 1, "description": "the request's allow" },
+        "over": count("pixels with Delta E > threshold"),
+        "pass": { "type": "boolean", "description": "over <= floor(allow x pixels)" },
+        "alpha_mismatch": count("pixels whose alphas differ by more than 1/255")
+    });
+    let required: Vec<&String> = properties
+        .as_object()
+        .map(|m| m.keys().collect())
+        .unwrap_or_default();
+    json!({ "type": "object", "title": "CompareSummary", "properties": properties, "required": required, "additionalProperties": false })
+}
+
 /// The answers of `GET /v1/presets/{name}`: a render's, and 404.
 fn preset_responses() -> Value {
     let mut responses = render_responses(true);
@@ -168,6 +221,11 @@ pub fn document(limits: &Limits) -> Value {
         "SheetRequest".into(),
         sheet_schema(&format!("#{COMPONENTS}RenderRequest")),
     );
+    schemas.insert(
+        "CompareRequest".into(),
+        compare_schema(&format!("#{COMPONENTS}RenderRequest")),
+    );
+    schemas.insert("CompareSummary".into(), compare_summary_schema());
     schemas.insert("Error".into(), error_schema());
     let mut paths = render_paths();
     paths.extend(service_paths());
@@ -290,8 +348,8 @@ fn job_pair(pair: &JobPair) -> Value {
     })
 }
 
-/// The rendering routes: `/v1/render` and `/v1/sheet` (POST and GET), the
-/// presets, and the shapes and rigs they name.
+/// The rendering routes: `/v1/render`, `/v1/sheet` and `/v1/compare` (POST
+/// and GET), the presets, and the shapes and rigs they name.
 fn render_paths() -> Map<String, Value> {
     let render = JobPair {
         id: "render",
@@ -313,9 +371,20 @@ fn render_paths() -> Map<String, Value> {
         carries: "the sheet request JSON, URL-encoded",
         responses: sheet_responses,
     };
+    let compare = JobPair {
+        id: "compare",
+        summary: "Compare two previews in Delta E",
+        get_summary: "Compare the two previews in the URL (cacheable)",
+        description: "a and b are rendered exactly as POST /v1/render answers them with a PNG and compared pixel by pixel from their codes (decoded, display-linear, over black): CIEDE2000 for SDR, Delta E ITP for HDR (contract 8.1). Both renders count against the ray budget.",
+        schema: "CompareRequest",
+        parameter: "compare",
+        carries: "the compare request JSON, URL-encoded",
+        responses: compare_responses,
+    };
     let mut paths = Map::new();
     paths.insert("/v1/render".into(), job_pair(&render));
     paths.insert("/v1/sheet".into(), job_pair(&sheet));
+    paths.insert("/v1/compare".into(), job_pair(&compare));
     paths.insert(
         "/v1/presets".into(),
         json!({ "get": {

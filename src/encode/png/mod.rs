@@ -10,10 +10,12 @@
 mod animated;
 mod codes;
 mod frame;
+mod read;
 mod rows;
 
 pub use animated::ApngWriter;
 pub use codes::{quantise, quantise_rows, RowCoder};
+pub use read::{encode_opaque_srgb8, read_png, PngCodes, ReadError};
 pub use rows::{PngFinish, PngRows, StoredRows};
 
 use std::sync::OnceLock;

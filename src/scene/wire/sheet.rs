@@ -361,14 +361,14 @@ fn check_count(path: &str, n: usize) -> Result<(), Error> {
 }
 
 /// A cell's request, parsed as its own JSON text would be.
-fn parse_cell(request: &Value, limits: &Limits) -> Result<Scene, Error> {
+pub(super) fn parse_cell(request: &Value, limits: &Limits) -> Result<Scene, Error> {
     let body = serde_json::to_vec(request).map_err(|e| Error::invalid("", e.to_string()))?;
     parse_with_limits(&body, limits)
 }
 
 /// `error` with its path under `prefix` (`cells[3].material.ns`) and
 /// `note` before its message; an error of no field is the prefix's.
-fn prefixed(error: Error, prefix: &str, note: &str) -> Error {
+pub(super) fn prefixed(error: Error, prefix: &str, note: &str) -> Error {
     Error {
         path: Some(match error.path {
             Some(p) if p.starts_with('[') => format!("{prefix}{p}"),
