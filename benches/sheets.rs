@@ -115,7 +115,7 @@ fn main() {
                 }
             });
             let many_time = timed(|| {
-                let summary = swatch::batch::render_many(&items, &dir, true, &|_, _| {});
+                let summary = swatch::batch::render_many(&items, &dir, true, None, &|_, _, _| {});
                 assert_eq!(summary.rendered, n);
             });
             // Round 0 warms the pool, the tables and the page cache.

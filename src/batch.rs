@@ -16,7 +16,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use rayon::prelude::*;
 use sha2::{Digest, Sha256};
 
-use crate::job;
+use crate::encode::png::read_png;
+use crate::job::{self, compare};
 use crate::scene;
 
 /// One request of the library.
@@ -89,7 +90,7 @@ pub enum Outcome {
 }
 
 /// What a batch did.
-#[derive(Clone, Debug, Default, PartialEq, Eq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Summary {
     /// Requests rendered.
     pub rendered: usize,
@@ -99,6 +100,85 @@ pub struct Summary {
     pub invalid: Vec<(String, String)>,
     /// Failed requests: source and message.
     pub failed: Vec<(String, String)>,
+    /// With a baseline: each entry's comparison (its name, and the summary
+    /// or why there is none), in library order.
+    pub compared: Vec<(String, Result<compare::Summary, String>)>,
+}
+
+impl Summary {
+    /// Entries whose comparison did not pass (no summary, or over the
+    /// tolerance).
+    pub fn compare_failures(&self) -> usize {
+        self.compared
+            .iter()
+            .filter(|(_, c)| !c.as_ref().is_ok_and(|s| s.pass))
+            .count()
+    }
+}
+
+/// The regression test of `render-many --baseline` (contract 8.1): each
+/// entry's PNG against `dir/NAME.png`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Baseline {
+    /// The directory of the baseline PNGs.
+    pub dir: PathBuf,
+    /// What passes.
+    pub tolerance: compare::Tolerance,
+}
+
+/// The file of each entry's comparison, in the output directory.
+pub const COMPARE_FILE: &str = "compare.jsonl";
+
+/// An entry's output PNG against its baseline: the summary, or why there
+/// is none (`"missing"` without a baseline file).
+fn compare_with(
+    name: &str,
+    out_dir: &Path,
+    baseline: &Baseline,
+) -> Result<compare::Summary, String> {
+    let file = format!("{name}.png");
+    let base = match std::fs::read(baseline.dir.join(&file)) {
+        Ok(bytes) => bytes,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Err("missing".to_owned()),
+        Err(e) => return Err(format!("reading the baseline: {e}")),
+    };
+    let output = std::fs::read(out_dir.join(&file))
+        .map_err(|_| "no PNG output to compare (an EXR entry, or none rendered)".to_owned())?;
+    let limit = scene::Limits::default().max_dimension;
+    let base = read_png(&base, limit).map_err(|e| format!("the baseline: {e}"))?;
+    let output = read_png(&output, limit).map_err(|e| format!("the output: {e}"))?;
+    compare::compare_codes(&output, &base, baseline.tolerance)
+        .map(|c| c.summary)
+        .map_err(|m| {
+            format!(
+                "not comparable with the baseline: a different {}",
+                match m {
+                    compare::Mismatch::Width => "width",
+                    compare::Mismatch::Height => "height",
+                    compare::Mismatch::DisplayClass => "display class",
+                }
+            )
+        })
+}
+
+/// `compare.jsonl`'s text: a line per entry, `name` and the summary's
+/// fields, or `name` and `error`.
+fn compare_lines(compared: &[(String, Result<compare::Summary, String>)]) -> String {
+    let mut text = String::new();
+    for (name, result) in compared {
+        let mut line = match result {
+            Ok(summary) => summary.to_json(),
+            Err(e) => serde_json::json!({ "error": e }),
+        };
+        let mut object = serde_json::Map::new();
+        object.insert("name".into(), name.clone().into());
+        if let Some(fields) = line.as_object_mut() {
+            object.append(fields);
+        }
+        text.push_str(&serde_json::Value::Object(object).to_string());
+        text.push('\n');
+    }
+    text
 }
 
 /// The longest file stem a request may name.
@@ -213,29 +293,56 @@ pub fn select(items: Vec<Item>, shard: Option<Shard>) -> Vec<Item> {
 }
 
 /// Renders `items` into `out_dir`, several at once (each render also uses
-/// every core), calling `progress(done, total)` after each.
+/// every core), calling `progress(done, total, failed)` after each; with
+/// a `baseline`, compares each PNG with it and writes [`COMPARE_FILE`]
+/// (`failed` then counts comparisons that did not pass too).
 pub fn render_many(
     items: &[Item],
     out_dir: &Path,
     force: bool,
-    progress: &(dyn Fn(usize, usize) + Sync),
+    baseline: Option<&Baseline>,
+    progress: &(dyn Fn(usize, usize, usize) + Sync),
 ) -> Summary {
-    let done = AtomicUsize::new(0);
-    let outcomes: Vec<Outcome> = items
+    let (done, failed) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let outcomes: Vec<(Outcome, Option<Result<compare::Summary, String>>)> = items
         .par_iter()
         .map(|item| {
             let outcome = render_one(item, out_dir, force);
-            progress(done.fetch_add(1, Ordering::Relaxed) + 1, items.len());
-            outcome
+            let compared = baseline.map(|baseline| match &outcome {
+                Outcome::Rendered | Outcome::Skipped => compare_with(&item.name, out_dir, baseline),
+                Outcome::Invalid(e) | Outcome::Failed(e) => Err(e.clone()),
+            });
+            let bad = matches!(outcome, Outcome::Invalid(_) | Outcome::Failed(_))
+                || compared
+                    .as_ref()
+                    .is_some_and(|c| !c.as_ref().is_ok_and(|s| s.pass));
+            let failed = failed.fetch_add(usize::from(bad), Ordering::Relaxed) + usize::from(bad);
+            progress(
+                done.fetch_add(1, Ordering::Relaxed) + 1,
+                items.len(),
+                failed,
+            );
+            (outcome, compared)
         })
         .collect();
     let mut summary = Summary::default();
-    for (item, outcome) in items.iter().zip(outcomes) {
+    for (item, (outcome, compared)) in items.iter().zip(outcomes) {
         match outcome {
             Outcome::Rendered => summary.rendered += 1,
             Outcome::Skipped => summary.skipped += 1,
             Outcome::Invalid(e) => summary.invalid.push((item.source.clone(), e)),
             Outcome::Failed(e) => summary.failed.push((item.source.clone(), e)),
+        }
+        if let Some(compared) = compared {
+            summary.compared.push((item.name.clone(), compared));
+        }
+    }
+    if baseline.is_some() {
+        let path = out_dir.join(COMPARE_FILE);
+        if let Err(e) = write_atomically(&path, compare_lines(&summary.compared).as_bytes()) {
+            summary
+                .failed
+                .push((path.display().to_string(), format!("writing: {e}")));
         }
     }
     summary

@@ -63,6 +63,40 @@ enum Command {
         /// `$(JOB_COMPLETION_INDEX)/4` in a Kubernetes Indexed Job.
         #[arg(long, env = "SWATCH_SHARD")]
         shard: Option<swatch::batch::Shard>,
+        /// Compare each entry's PNG with `BASE/NAME.png` in Delta E
+        /// (contract 8.1), one line each in `DIR/compare.jsonl`; a
+        /// difference over the tolerance, or a missing baseline, fails.
+        #[arg(long, value_name = "BASE")]
+        baseline: Option<PathBuf>,
+        /// With --baseline: Delta E above which a pixel is over.
+        #[arg(long, default_value_t = 1.0, requires = "baseline")]
+        threshold: f64,
+        /// With --baseline: the fraction of pixels that may be over, in [0, 1].
+        #[arg(long, default_value_t = 0.0, requires = "baseline")]
+        allow: f64,
+    },
+    /// Compare two previews in Delta E (contract 8.1): CIEDE2000 for SDR,
+    /// Delta E ITP for HDR, from the codes a viewer sees. Prints one line
+    /// (or the summary as JSON); exit 0 on pass, 1 on fail, 2 on invalid
+    /// input (naming the file), with nothing written.
+    Compare {
+        /// A request file (JSON, `-` for standard input) or a PNG file (its
+        /// cICP chunk, or none, names its space).
+        a: PathBuf,
+        /// The other image, of A's width, height and display class.
+        b: PathBuf,
+        /// Delta E above which a pixel is over.
+        #[arg(long, default_value_t = 1.0)]
+        threshold: f64,
+        /// The fraction of pixels that may be over and still pass, in [0, 1].
+        #[arg(long, default_value_t = 0.0)]
+        allow: f64,
+        /// Write the heat map (an opaque 8-bit sRGB PNG of the bands) here.
+        #[arg(long, value_name = "OUT.png")]
+        heatmap: Option<PathBuf>,
+        /// Print the summary as JSON instead of the line.
+        #[arg(long)]
+        json: bool,
     },
     /// Print the OpenAPI 3.1 document the service serves with its default
     /// limits (`docs/openapi.json` is this output).
@@ -123,7 +157,27 @@ fn main() -> ExitCode {
             out_dir,
             force,
             shard,
-        }) => render_many(&library, &out_dir, force, shard),
+            baseline,
+            threshold,
+            allow,
+        }) => match tolerance(threshold, allow) {
+            Ok(tolerance) => {
+                let baseline = baseline.map(|dir| swatch::batch::Baseline { dir, tolerance });
+                render_many(&library, &out_dir, force, shard, baseline.as_ref())
+            }
+            Err(message) => {
+                eprintln!("swatch: render-many: {message}");
+                ExitCode::from(2)
+            }
+        },
+        Some(Command::Compare {
+            a,
+            b,
+            threshold,
+            allow,
+            heatmap,
+            json,
+        }) => compare(&a, &b, threshold, allow, heatmap.as_deref(), json),
         Some(Command::Openapi) => {
             let document = swatch::server::openapi_document(&ServeConfig::defaults().limits());
             match serde_json::to_string_pretty(&document) {
@@ -265,6 +319,102 @@ fn render(request: &Path, output: &Path) -> Result<(), Failure> {
     Ok(())
 }
 
+/// `--threshold` and `--allow` as a tolerance, or what is wrong with them.
+fn tolerance(threshold: f64, allow: f64) -> Result<swatch::job::compare::Tolerance, String> {
+    if !(threshold.is_finite() && threshold > 0.0) {
+        return Err(format!(
+            "--threshold must be finite and > 0, got {threshold}"
+        ));
+    }
+    if !(0.0..=1.0).contains(&allow) {
+        return Err(format!("--allow must be in [0, 1], got {allow}"));
+    }
+    Ok(swatch::job::compare::Tolerance { threshold, allow })
+}
+
+/// The codes of a compare argument: a PNG file read back, or a request
+/// file rendered as its PNG answer; an error names the file.
+fn compared_codes(path: &Path) -> Result<swatch::encode::png::PngCodes, String> {
+    let name = path.display();
+    let bytes = match read_request(path) {
+        Ok(bytes) => bytes,
+        Err(Failure::Invalid(e)) => return Err(format!("{name}: {e}")),
+        Err(Failure::Other(e)) => return Err(format!("{e:#}")),
+    };
+    let limits = swatch::scene::Limits::default();
+    if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        return swatch::encode::png::read_png(&bytes, limits.max_dimension)
+            .map_err(|e| format!("{name}: {e}"));
+    }
+    let scene = swatch::scene::parse_compared_request(&bytes, &limits)
+        .map_err(|e| format!("{name}: invalid request: {e}"))?;
+    swatch::job::compare::render_codes(&scene, &swatch::job::Options::default())
+        .map_err(|e| format!("{name}: {e}"))
+}
+
+/// `swatch compare`: 0 on pass, 1 on fail, 2 when the comparison cannot be
+/// made (and then nothing is written).
+fn compare(
+    a: &Path,
+    b: &Path,
+    threshold: f64,
+    allow: f64,
+    heatmap: Option<&Path>,
+    json: bool,
+) -> ExitCode {
+    use swatch::job::compare;
+    let result = (|| {
+        let tolerance = tolerance(threshold, allow)?;
+        let (codes_a, codes_b) = (compared_codes(a)?, compared_codes(b)?);
+        let compared = compare::compare_codes(&codes_a, &codes_b, tolerance).map_err(|m| {
+            let why = match m {
+                compare::Mismatch::Width => format!(
+                    "its width, {}, is not {}'s, {}",
+                    codes_b.width,
+                    a.display(),
+                    codes_a.width
+                ),
+                compare::Mismatch::Height => format!(
+                    "its height, {}, is not {}'s, {}",
+                    codes_b.height,
+                    a.display(),
+                    codes_a.height
+                ),
+                compare::Mismatch::DisplayClass => format!(
+                    "it is not of {}'s display class (SDR: srgb, display-p3; HDR: rec2100-pq)",
+                    a.display()
+                ),
+            };
+            format!("{}: {why}", b.display())
+        })?;
+        if let Some(out) = heatmap {
+            let file =
+                compare::heat_map(codes_a.width, &compared.delta_e).map_err(|e| e.to_string())?;
+            swatch::batch::write_atomically(out, &file)
+                .map_err(|e| format!("writing {}: {e}", out.display()))?;
+        }
+        Ok::<_, String>(compared.summary)
+    })();
+    match result {
+        Ok(summary) => {
+            if json {
+                println!("{}", summary.to_json());
+            } else {
+                println!("{}", summary.line());
+            }
+            if summary.pass {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+        Err(message) => {
+            eprintln!("swatch: compare: {message}");
+            ExitCode::from(2)
+        }
+    }
+}
+
 /// `swatch render-many`: exit 2 when any request is invalid, 1 when any
 /// failed otherwise, 0 when all are there.
 fn render_many(
@@ -272,6 +422,7 @@ fn render_many(
     out_dir: &Path,
     force: bool,
     shard: Option<swatch::batch::Shard>,
+    baseline: Option<&swatch::batch::Baseline>,
 ) -> ExitCode {
     use swatch::batch;
     let items = if library.is_dir() {
@@ -294,20 +445,25 @@ fn render_many(
     let summary = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         let bar = indicatif::ProgressBar::new(items.len() as u64).with_style(
             indicatif::ProgressStyle::with_template(
-                "{elapsed_precise} [{bar:40}] {pos}/{len} ({per_sec}, {eta} left)",
+                "{elapsed_precise} [{bar:40}] {pos}/{len} {msg}({per_sec}, {eta} left)",
             )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
         );
-        let summary = batch::render_many(&items, out_dir, force, &|_, _| bar.inc(1));
+        let summary = batch::render_many(&items, out_dir, force, baseline, &|_, _, failed| {
+            if failed > 0 {
+                bar.set_message(format!("{failed} failed "));
+            }
+            bar.inc(1);
+        });
         bar.finish_and_clear();
         summary
     } else {
         // Not a terminal (a log, CI): a plain line every two seconds.
         let last = std::sync::Mutex::new(std::time::Instant::now());
-        batch::render_many(&items, out_dir, force, &|done, total| {
+        batch::render_many(&items, out_dir, force, baseline, &|done, total, failed| {
             if let Ok(mut last) = last.lock() {
                 if last.elapsed().as_secs_f64() >= 2.0 && done < total {
-                    eprintln!("swatch: render-many: {done}/{total}");
+                    eprintln!("swatch: render-many: {done}/{total}, {failed} failed");
                     *last = std::time::Instant::now();
                 }
             }
@@ -325,9 +481,24 @@ fn render_many(
     for (source, error) in summary.invalid.iter().chain(&summary.failed) {
         eprintln!("  {source}: {error}");
     }
+    if baseline.is_some() {
+        eprintln!(
+            "swatch: render-many: {} of {} compared with the baseline did not pass ({})",
+            summary.compare_failures(),
+            summary.compared.len(),
+            out_dir.join(batch::COMPARE_FILE).display()
+        );
+        for (name, result) in &summary.compared {
+            match result {
+                Ok(s) if s.pass => {}
+                Ok(s) => eprintln!("  {name}: {}", s.line()),
+                Err(e) => eprintln!("  {name}: {e}"),
+            }
+        }
+    }
     if !summary.invalid.is_empty() {
         ExitCode::from(2)
-    } else if !summary.failed.is_empty() {
+    } else if !summary.failed.is_empty() || summary.compare_failures() > 0 {
         ExitCode::FAILURE
     } else {
         ExitCode::SUCCESS

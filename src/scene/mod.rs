@@ -18,8 +18,9 @@ pub use canonical::{canonical_compare_json, canonical_json, canonical_sheet_json
 pub use error::{Error, ErrorKind};
 
 pub use wire::{
-    compare_schema, parse, parse_compare, parse_sheet, parse_with_limits, request_schema,
-    rig_names, rigs_json, sheet_schema, Limits, COMPARE_RULES, MAX_CELLS, RULES_BEYOND_THE_SCHEMA,
+    compare_schema, parse, parse_compare, parse_compared_request, parse_sheet, parse_with_limits,
+    request_schema, rig_names, rigs_json, sheet_schema, Limits, COMPARE_RULES, MAX_CELLS,
+    RULES_BEYOND_THE_SCHEMA,
 };
 
 /// A linear Rec.709 RGB triple, one value per channel (no transfer function).

@@ -90,8 +90,8 @@ pub fn parse_compare(body: &[u8], limits: &Limits) -> Result<Comparison, Error> 
         max_rays: u64::MAX,
         ..*limits
     };
-    let a = side(&wire.a, "a", side_limits)?;
-    let b = side(&wire.b, "b", side_limits)?;
+    let a = side(&wire.a, side_limits).map_err(|e| prefixed(e, "a", ""))?;
+    let b = side(&wire.b, side_limits).map_err(|e| prefixed(e, "b", ""))?;
     if b.width != a.width {
         return Err(Error::invalid(
             "b.width",
@@ -161,27 +161,34 @@ fn hdr(scene: &Scene) -> bool {
     scene.output.space.png() == Some(PngSpace::Rec2100Pq)
 }
 
-/// One side, parsed as a render request with a PNG answer.
-fn side(request: &Value, name: &str, limits: &Limits) -> Result<Scene, Error> {
+/// One side of a comparison on its own (the CLI's request file): a render
+/// request whose answer is a still PNG, its errors at the request's paths.
+pub fn parse_compared_request(body: &[u8], limits: &Limits) -> Result<Scene, Error> {
+    side(&super::read::<Value>(body)?, limits)
+}
+
+/// One side, parsed as a render request with a PNG answer; errors at the
+/// request's own paths (the caller names the side).
+fn side(request: &Value, limits: &Limits) -> Result<Scene, Error> {
     if !request.is_object() {
-        return Err(Error::invalid(name, "must be a render request (an object)"));
+        return Err(Error::invalid("", "must be a render request (an object)"));
     }
-    let scene = parse_cell(request, limits).map_err(|e| prefixed(e, name, ""))?;
+    let scene = parse_cell(request, limits)?;
     if scene.output.format == Some(Format::Exr) {
         return Err(Error::invalid(
-            format!("{name}.output.format"),
+            "output.format",
             "a comparison is of PNG answers (the codes a viewer sees): leave it out or set png",
         ));
     }
     if scene.turntable.is_some() {
         return Err(Error::invalid(
-            format!("{name}.output.frames"),
+            "output.frames",
             "a comparison is of still images: leave output.frames out",
         ));
     }
     if scene.output.space.png().is_none() {
         return Err(Error::invalid(
-            format!("{name}.output.space"),
+            "output.space",
             format!(
                 "{} has no PNG answer to compare: use srgb, display-p3 or rec2100-pq",
                 scene.output.space.name()

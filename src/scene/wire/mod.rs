@@ -27,7 +27,7 @@ use super::hex::decode_hex;
 use super::{Error, ErrorKind, Scene};
 use crate::colour::{KELVIN_RANGE, KELVIN_SCALE_RANGE};
 
-pub use compare::{compare_schema, parse_compare, COMPARE_RULES};
+pub use compare::{compare_schema, parse_compare, parse_compared_request, COMPARE_RULES};
 pub use rigs::{rig_names, rigs_json};
 pub use schema::{request_schema, RULES_BEYOND_THE_SCHEMA};
 pub use sheet::{parse_sheet, sheet_schema, MAX_CELLS};
