@@ -365,7 +365,9 @@ fn compare(
     use swatch::job::compare;
     let result = (|| {
         let tolerance = tolerance(threshold, allow)?;
-        let (codes_a, codes_b) = (compared_codes(a)?, compared_codes(b)?);
+        // Side by side: each render's serial start and end overlap the other's rows.
+        let (codes_a, codes_b) = rayon::join(|| compared_codes(a), || compared_codes(b));
+        let (codes_a, codes_b) = (codes_a?, codes_b?);
         let compared = compare::compare_codes(&codes_a, &codes_b, tolerance).map_err(|m| {
             let why = match m {
                 compare::Mismatch::Width => format!(

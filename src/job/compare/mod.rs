@@ -113,8 +113,12 @@ pub fn run_compare(
     options: &Options,
 ) -> Result<Rendered, JobError> {
     let start = Instant::now();
-    let a = render_codes(&comparison.a, options)?;
-    let b = render_codes(&comparison.b, options)?;
+    // Side by side: each render's serial start and end overlap the other's rows.
+    let (a, b) = rayon::join(
+        || render_codes(&comparison.a, options),
+        || render_codes(&comparison.b, options),
+    );
+    let (a, b) = (a?, b?);
     let tolerance = Tolerance {
         threshold: comparison.threshold,
         allow: comparison.allow,

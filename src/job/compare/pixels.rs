@@ -121,11 +121,18 @@ pub fn delta_e(a: &PngCodes, b: &PngCodes) -> Result<Vec<f64>, Mismatch> {
     out.par_chunks_mut(width)
         .zip(a.rgba.par_chunks(width).zip(b.rgba.par_chunks(width)))
         .for_each(|(out, (row_a, row_b))| {
+            // Neighbours often have the same codes (8 bits, flat regions):
+            // the last pair's answer is reused rather than recomputed.
+            let mut last: Option<([u16; 4], [u16; 4], f64)> = None;
             for ((d, &pa), &pb) in out.iter_mut().zip(row_a).zip(row_b) {
                 if (same_coding && pa == pb) || (pa[3] == 0 && pb[3] == 0) {
                     continue;
                 }
-                *d = metric.difference(side_a.coordinates(pa), side_b.coordinates(pb));
+                *d = match last {
+                    Some((la, lb, value)) if la == pa && lb == pb => value,
+                    _ => metric.difference(side_a.coordinates(pa), side_b.coordinates(pb)),
+                };
+                last = Some((pa, pb, *d));
             }
         });
     Ok(out)
