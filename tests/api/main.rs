@@ -1,6 +1,7 @@
 //! The HTTP service, spoken to over real sockets on loopback.
 
 mod access;
+mod compare;
 mod errors;
 mod get;
 mod helpers;

@@ -195,3 +195,85 @@ fn openapi_prints_the_default_limits_whatever_the_environment() {
         "docs/openapi.json is stale"
     );
 }
+
+/// `swatch compare` (contract 8.1): PNG files and request files, the line
+/// and the JSON, exit 0 on pass, 1 on fail, 2 on invalid input naming the
+/// file, and no heat map written on an error.
+#[test]
+fn compare_exits_by_the_verdict_and_2_on_invalid_input() {
+    let pairs = crate::support::fixtures().join("compare");
+    let dir = temp_dir("compare");
+    let heat = dir.join("heat.png");
+    let run = |args: &[&std::ffi::OsStr]| swatch().arg("compare").args(args).output().expect("run");
+    let a = pairs.join("srgb_material.a.png");
+    let b = pairs.join("srgb_material.b.json");
+    // Over the default tolerance: FAIL, exit 1, the heat map written.
+    let out = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--heatmap".as_ref(),
+        heat.as_os_str(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(String::from_utf8_lossy(&out.stdout)
+        .trim_end()
+        .ends_with("FAIL"));
+    assert!(heat.exists());
+    // The pair's tolerance: PASS, and the JSON is colour-science's summary.
+    let out = run(&[
+        a.as_os_str(),
+        b.as_os_str(),
+        "--json".as_ref(),
+        "--threshold".as_ref(),
+        "2".as_ref(),
+        "--allow".as_ref(),
+        "0.5".as_ref(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let expected = crate::support::json(
+        &crate::support::fixtures().join("reference/compare_srgb_material.json"),
+    );
+    assert!((summary["mean"].as_f64().unwrap() - expected["mean"].as_f64().unwrap()).abs() < 1e-6);
+    assert_eq!(summary["over"], expected["over"]);
+    // Invalid input: exit 2, the file named, nothing written.
+    std::fs::remove_file(&heat).unwrap();
+    let pq = pairs.join("pq_exposure.a.png");
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"material":{"ns":-1}}"#).unwrap();
+    let small = dir.join("small.json");
+    std::fs::write(&small, r#"{"width":8,"height":8}"#).unwrap();
+    for (other, named) in [
+        (&pq, "pq_exposure.a.png"),
+        (&bad, "material.ns"),
+        (&small, "small.json"),
+    ] {
+        let out = run(&[
+            a.as_os_str(),
+            other.as_os_str(),
+            "--heatmap".as_ref(),
+            heat.as_os_str(),
+        ]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{stderr}");
+        assert!(stderr.contains(named), "{stderr}");
+        assert!(!heat.exists(), "a heat map was written on an error");
+    }
+    let out = run(&[
+        a.as_os_str(),
+        a.as_os_str(),
+        "--threshold".as_ref(),
+        "0".as_ref(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -12,6 +12,7 @@ mod architecture;
 mod boundaries;
 mod bytes;
 mod cli;
+mod compare;
 mod defaults;
 mod docs;
 mod layout;

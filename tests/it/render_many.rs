@@ -302,3 +302,87 @@ fn render_many_takes_sheets_and_turntables() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// `render-many --baseline` (contract 8.1): each entry against
+/// `BASE/NAME.png`, a line each in `compare.jsonl` (the summary, or
+/// `"missing"`), exit 1 when any fails, 0 when all pass.
+#[test]
+fn a_baseline_compares_every_entry_and_fails_on_a_difference() {
+    let dir = temp("baseline");
+    let manifest = dir.join("library.jsonl");
+    let lines = [
+        r#"{"name": "same", "width": 24, "height": 16}"#,
+        r#"{"name": "changed", "width": 24, "height": 16, "material": {"kd": [0.2, 0.6, 0.2]}}"#,
+        r#"{"name": "new", "width": 24, "height": 16, "geometry": "cube"}"#,
+    ];
+    std::fs::write(&manifest, lines.join("\n") + "\n").unwrap();
+    let base = dir.join("base");
+    std::fs::create_dir_all(&base).unwrap();
+    let base_lines: Vec<String> = lines[..2]
+        .iter()
+        .map(|l| l.replace(r#", "material": {"kd": [0.2, 0.6, 0.2]}"#, ""))
+        .collect();
+    let base_manifest = dir.join("base.jsonl");
+    std::fs::write(&base_manifest, base_lines.join("\n") + "\n").unwrap();
+    let out = swatch(&[
+        "render-many",
+        base_manifest.to_str().unwrap(),
+        "--out-dir",
+        base.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out_dir = dir.join("out");
+    let args = [
+        "render-many",
+        manifest.to_str().unwrap(),
+        "--out-dir",
+        out_dir.to_str().unwrap(),
+        "--baseline",
+        base.to_str().unwrap(),
+    ];
+    let out = swatch(&args);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = std::fs::read_to_string(out_dir.join("compare.jsonl")).expect("compare.jsonl");
+    let entries: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(entries.len(), 3);
+    let by_name = |name: &str| {
+        entries
+            .iter()
+            .find(|e| e["name"] == name)
+            .expect(name)
+            .clone()
+    };
+    assert_eq!(
+        (
+            by_name("same")["max"].as_f64(),
+            by_name("same")["pass"].as_bool()
+        ),
+        (Some(0.0), Some(true))
+    );
+    assert_eq!(by_name("changed")["pass"], false);
+    assert!(by_name("changed")["over"].as_u64().unwrap() > 0);
+    assert_eq!(by_name("new")["error"], "missing");
+    // A tolerance everything changed fits in, and no new entry: exit 0.
+    std::fs::write(&manifest, lines[..2].join("\n") + "\n").unwrap();
+    let mut args = args.to_vec();
+    args.extend(["--threshold", "100"]);
+    let out = swatch(&args);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
