@@ -93,6 +93,39 @@ def main():
         assert after == post(body)
         print("material.ns moved: a new image, still the POST of #request")
 
+        # "Compare with the last render": the heat map of the previous request
+        # against this one is POST /v1/compare's, its summary line under it.
+        page.check("#compare-last")
+        page.fill('[name="material.ns"]', "12")
+        src = wait_for_new_image(page, src)
+        page.wait_for_function(
+            "() => { const i = document.getElementById('heat-map'); return i.src && i.complete && i.naturalWidth > 0; }",
+            timeout=15000,
+        )
+        previous = page.eval_on_selector("#heat-map", "i => i.dataset.a")
+        current = page.eval_on_selector("#heat-map", "i => i.dataset.b")
+        assert current == shown_image(page)[1], "the heat map is not of the shown preview"
+        heat = base64.b64decode(page.evaluate(
+            """async () => {
+                const buf = await (await fetch(document.getElementById('heat-map').src)).arrayBuffer();
+                let s = ''; for (const b of new Uint8Array(buf)) s += String.fromCharCode(b);
+                return btoa(s);
+            }"""))
+        request = urllib.request.Request(
+            BASE + "/v1/compare",
+            data=('{"a":' + previous + ',"b":' + current + '}').encode(),
+            headers={"Content-Type": "application/json", "Accept": "image/png"},
+        )
+        with urllib.request.urlopen(request, timeout=30) as reply:
+            assert heat == reply.read(), "the heat map is not POST /v1/compare's"
+            header = reply.headers["Delta-E"]
+        summary = page.text_content("#compare-summary")
+        assert summary == header.replace("; ", ", ") and "metric=ciede2000" in summary, summary
+        assert page.is_visible("#heat-map")
+        page.uncheck("#compare-last")
+        assert not page.is_visible("#compare-box")
+        print("compare with the last render:", summary)
+
         # Keyboard: the focused preview orbits the camera.
         before = json.loads(page.input_value("#request"))["camera"]["position"]
         page.focus("#preview")

@@ -190,7 +190,9 @@ async function render() {
     const url = URL.createObjectURL(blob);
     preview.onload = () => { if (shown) URL.revokeObjectURL(shown); shown = url; };
     preview.src = url;
+    const last = preview.dataset.body;
     preview.dataset.body = body;
+    if (last && last !== body) compareWith(last, body);
     errorBox.textContent = ""; markErrors(null);
     statusBox.textContent = `rendered in ${ms.toFixed(1)} ms (Server-Timing: ${timing})`;
   } catch (e) {
@@ -199,6 +201,34 @@ async function render() {
     if (inFlight === controller) inFlight = null;
   }
 }
+
+// "Compare with the last render" (contract 8.1): the previous request
+// against this one, the heat map beside the preview and the Delta-E
+// header's summary under it.
+let shownHeat = null;
+async function compareWith(previous, current) {
+  if (!$("compare-last").checked) return;
+  const summary = $("compare-summary");
+  const response = await fetch("/v1/compare", {
+    method: "POST", headers: renderHeaders("image/png"),
+    body: `{"a":${previous},"b":${current}}`
+  });
+  if (!response.ok) {
+    let e = { error: response.statusText };
+    try { e = await response.json(); } catch (_) {}
+    summary.textContent = `not compared: ${e.path ? e.path + ": " : ""}${e.error}`;
+    $("compare-box").hidden = false;
+    return;
+  }
+  const url = URL.createObjectURL(await response.blob());
+  const heat = $("heat-map");
+  heat.onload = () => { if (shownHeat) URL.revokeObjectURL(shownHeat); shownHeat = url; };
+  heat.src = url;
+  heat.dataset.a = previous; heat.dataset.b = current;
+  summary.textContent = (response.headers.get("delta-e") || "").replaceAll("; ", ", ");
+  $("compare-box").hidden = false;
+}
+$("compare-last").addEventListener("change", (e) => { if (!e.target.checked) $("compare-box").hidden = true; });
 
 // The camera orbits its target: drag, or arrow keys on the focused preview.
 function orbit(dAzimuth, dElevation) {
