@@ -471,13 +471,24 @@ fn render_many(
             }
         })
     };
+    report_many(&summary, items.len(), start, out_dir, baseline)
+}
+
+/// What `render-many` did, on standard error, and its exit code.
+fn report_many(
+    summary: &swatch::batch::Summary,
+    total: usize,
+    start: std::time::Instant,
+    out_dir: &Path,
+    baseline: Option<&swatch::batch::Baseline>,
+) -> ExitCode {
     eprintln!(
         "swatch: render-many: {} rendered, {} skipped (already there), {} invalid, {} failed, of {} in {:.2} s",
         summary.rendered,
         summary.skipped,
         summary.invalid.len(),
         summary.failed.len(),
-        items.len(),
+        total,
         start.elapsed().as_secs_f64()
     );
     for (source, error) in summary.invalid.iter().chain(&summary.failed) {
@@ -488,7 +499,7 @@ fn render_many(
             "swatch: render-many: {} of {} compared with the baseline did not pass ({})",
             summary.compare_failures(),
             summary.compared.len(),
-            out_dir.join(batch::COMPARE_FILE).display()
+            out_dir.join(swatch::batch::COMPARE_FILE).display()
         );
         for (name, result) in &summary.compared {
             match result {
