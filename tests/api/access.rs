@@ -60,6 +60,10 @@ fn bearer(key: &str) -> String {
 /// A small contact sheet, for the sheet routes.
 const SHEET: &str = r#"{"base": {"width": 8, "height": 8}, "cells": [{}, {}]}"#;
 
+/// A small comparison, for the compare routes.
+const COMPARE: &str =
+    r#"{"a": {"width": 8, "height": 8}, "b": {"width": 8, "height": 8, "geometry": "cube"}}"#;
+
 /// One request to an operation of the document, with `auth` headers.
 async fn call(addr: SocketAddr, method: &str, path: &str, auth: &[(&str, &str)]) -> Reply {
     let path = path.replace("{name}", "red");
@@ -72,6 +76,15 @@ async fn call(addr: SocketAddr, method: &str, path: &str, auth: &[(&str, &str)])
         ("GET", "/v1/sheet") => {
             let query: String = form_urlencoded::byte_serialize(SHEET.as_bytes()).collect();
             let url = format!("/v1/sheet?sheet={query}");
+            send(addr, method, &url, &headers, "").await
+        }
+        ("POST", "/v1/compare") => {
+            headers.push(("content-type", "application/json"));
+            send(addr, method, &path, &headers, COMPARE).await
+        }
+        ("GET", "/v1/compare") => {
+            let query: String = form_urlencoded::byte_serialize(COMPARE.as_bytes()).collect();
+            let url = format!("/v1/compare?compare={query}");
             send(addr, method, &url, &headers, "").await
         }
         ("POST", _) => {
