@@ -135,6 +135,7 @@ fn main() {
     } else {
         println!("(no target/release/swatch: the CLI and HTTP tables are skipped)");
     }
+    in_process(rounds, &a, &b);
     decode(rounds, &dir);
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -211,6 +212,51 @@ fn pngs(binary: &Path, rounds: usize, dir: &Path) {
             "swatch render a.json",
             "swatch compare a.png b.png (every pixel differs)",
             "swatch compare a.png a.png",
+        ],
+        &times,
+    );
+}
+
+/// The comparison's parts in this process: one render (as `POST
+/// /v1/render` makes it), one side's codes, the comparison of two sides'
+/// codes, and the whole job.
+fn in_process(rounds: usize, a: &serde_json::Value, b: &serde_json::Value) {
+    use swatch::job::{self, compare};
+    let options = job::Options::default();
+    let scene = swatch::scene::parse(a.to_string().as_bytes()).unwrap();
+    let encoding = scene.output.encoding(swatch::encode::Format::Png).unwrap();
+    let pair = serde_json::json!({ "a": a, "b": b }).to_string();
+    let comparison =
+        swatch::scene::parse_compare(pair.as_bytes(), &swatch::scene::Limits::default()).unwrap();
+    let (ca, cb) = (
+        compare::render_codes(&comparison.a, &options).unwrap(),
+        compare::render_codes(&comparison.b, &options).unwrap(),
+    );
+    let times = alternate(
+        rounds,
+        &mut [
+            Box::new(|| {
+                std::hint::black_box(job::run(&scene, &encoding, &options).unwrap());
+            }),
+            Box::new(|| {
+                std::hint::black_box(compare::render_codes(&comparison.a, &options).unwrap());
+            }),
+            Box::new(|| {
+                std::hint::black_box(compare_codes(&ca, &cb, Tolerance::default()).unwrap());
+            }),
+            Box::new(|| {
+                let answer = compare::CompareAnswer::Summary;
+                std::hint::black_box(compare::run_compare(&comparison, answer, &options).unwrap());
+            }),
+        ],
+    );
+    table(
+        "In process, 512² requests",
+        &[
+            "job::run of a (render + PNG)",
+            "render_codes of a",
+            "compare_codes of a and b",
+            "run_compare (both renders, the summary)",
         ],
         &times,
     );

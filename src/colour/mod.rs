@@ -31,11 +31,11 @@ pub fn srgb_encode(linear: f64) -> f64 {
 }
 
 /// SMPTE ST 2084 (PQ) constants, exact binary fractions as the standard gives them.
-const PQ_M1: f64 = 2610.0 / 16384.0;
-const PQ_M2: f64 = 2523.0 / 4096.0 * 128.0;
-const PQ_C1: f64 = 3424.0 / 4096.0;
-const PQ_C2: f64 = 2413.0 / 4096.0 * 32.0;
-const PQ_C3: f64 = 2392.0 / 4096.0 * 32.0;
+pub(crate) const PQ_M1: f64 = 2610.0 / 16384.0;
+pub(crate) const PQ_M2: f64 = 2523.0 / 4096.0 * 128.0;
+pub(crate) const PQ_C1: f64 = 3424.0 / 4096.0;
+pub(crate) const PQ_C2: f64 = 2413.0 / 4096.0 * 32.0;
+pub(crate) const PQ_C3: f64 = 2392.0 / 4096.0 * 32.0;
 
 /// The PQ peak, cd/m²: an encoded 1.0.
 pub const PQ_PEAK_NITS: f64 = 10000.0;

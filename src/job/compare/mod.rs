@@ -79,22 +79,24 @@ pub fn render_codes(scene: &Scene, options: &Options) -> Result<PngCodes, JobErr
     let png = png_options(scene)?;
     let encoding = Encoding::Png(png);
     let render = render_options(&encoding, options);
-    let mut samples =
-        Vec::with_capacity(scene.width as usize * scene.height as usize * bytes_per_pixel(&png));
+    // Each band of sample rows straight into the codes: no copy of the
+    // samples is kept (at 512², a MiB less to fault in and copy per side).
+    let mut rgba: Vec<[u16; 4]> = Vec::with_capacity(scene.width as usize * scene.height as usize);
+    let sixteen = png.depth() == Bits::Sixteen;
     stream_png_rows(scene, &png, &render, |rows| {
-        samples.extend_from_slice(rows);
+        if sixteen {
+            rgba.extend(
+                rows.chunks_exact(8)
+                    .map(|p| [0, 2, 4, 6].map(|i| u16::from_be_bytes([p[i], p[i + 1]]))),
+            );
+        } else {
+            rgba.extend(
+                rows.chunks_exact(4)
+                    .map(|p| [p[0], p[1], p[2], p[3]].map(u16::from)),
+            );
+        }
         Ok(())
     })?;
-    let rgba = match png.depth() {
-        Bits::Eight => samples
-            .chunks_exact(4)
-            .map(|p| [p[0], p[1], p[2], p[3]].map(u16::from))
-            .collect(),
-        Bits::Sixteen => samples
-            .chunks_exact(8)
-            .map(|p| [0, 2, 4, 6].map(|i| u16::from_be_bytes([p[i], p[i + 1]])))
-            .collect(),
-    };
     Ok(PngCodes {
         width: scene.width,
         height: scene.height,

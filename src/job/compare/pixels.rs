@@ -6,7 +6,7 @@ use std::sync::OnceLock;
 
 use rayon::prelude::*;
 
-use crate::colour::delta_e::Metric;
+use crate::colour::delta_e::{self, Metric, Pairs};
 use crate::colour::spaces::{self, Matrix3};
 use crate::colour::{pq_decode, srgb_decode, PQ_PEAK_NITS};
 use crate::encode::png::PngCodes;
@@ -56,7 +56,6 @@ struct Side {
     /// RGB to XYZ for CIELAB; unused for ITP (PQ's RGB is Rec.2020 already).
     to_xyz: Matrix3,
     alpha_scale: f64,
-    metric: Metric,
 }
 
 impl Side {
@@ -70,17 +69,15 @@ impl Side {
             linear: linear_table(codes.space == PngSpace::Rec2100Pq, codes.bits),
             to_xyz,
             alpha_scale: 1.0 / f64::from(max_code(codes.bits)),
-            metric: metric_of(codes.space),
         }
     }
 
-    /// The metric's coordinates of a pixel composited over black.
+    /// A pixel's display-linear colour composited over black.
     #[inline]
-    fn coordinates(&self, [r, g, b, a]: [u16; 4]) -> [f64; 3] {
+    fn light(&self, [r, g, b, a]: [u16; 4]) -> [f64; 3] {
         let alpha = f64::from(a) * self.alpha_scale;
         let light = |c: u16| self.linear[usize::from(c)] * alpha;
-        self.metric
-            .coordinates(&self.to_xyz, [light(r), light(g), light(b)])
+        [light(r), light(g), light(b)]
     }
 }
 
@@ -109,7 +106,7 @@ pub fn comparable(a: &PngCodes, b: &PngCodes) -> Result<Metric, Mismatch> {
 }
 
 /// Per-pixel Delta E of `a` against `b`, row-major, rows on the render
-/// pool. A pixel with the same codes on both sides (the same depth and
+/// pool, on vector lanes. A pixel with the same codes on both sides (the same depth and
 /// space), or transparent on both, is 0 without computing: that is what the
 /// formula gives, and most of a preview is background.
 pub fn delta_e(a: &PngCodes, b: &PngCodes) -> Result<Vec<f64>, Mismatch> {
@@ -121,18 +118,35 @@ pub fn delta_e(a: &PngCodes, b: &PngCodes) -> Result<Vec<f64>, Mismatch> {
     out.par_chunks_mut(width)
         .zip(a.rgba.par_chunks(width).zip(b.rgba.par_chunks(width)))
         .for_each(|(out, (row_a, row_b))| {
-            // Neighbours often have the same codes (8 bits, flat regions):
-            // the last pair's answer is reused rather than recomputed.
-            let mut last: Option<([u16; 4], [u16; 4], f64)> = None;
-            for ((d, &pa), &pb) in out.iter_mut().zip(row_a).zip(row_b) {
+            // The row's pixels to compute, as colours for the lanes; a pair
+            // equal to the one before it (neighbours often are, at 8 bits)
+            // takes its answer instead of a place.
+            let (mut colours_a, mut colours_b) =
+                (Vec::with_capacity(width), Vec::with_capacity(width));
+            let mut places: Vec<(usize, usize)> = Vec::with_capacity(width);
+            let mut last: Option<([u16; 4], [u16; 4])> = None;
+            for (x, (&pa, &pb)) in row_a.iter().zip(row_b).enumerate() {
                 if (same_coding && pa == pb) || (pa[3] == 0 && pb[3] == 0) {
                     continue;
                 }
-                *d = match last {
-                    Some((la, lb, value)) if la == pa && lb == pb => value,
-                    _ => metric.difference(side_a.coordinates(pa), side_b.coordinates(pb)),
-                };
-                last = Some((pa, pb, *d));
+                if last != Some((pa, pb)) {
+                    colours_a.push(side_a.light(pa));
+                    colours_b.push(side_b.light(pb));
+                    last = Some((pa, pb));
+                }
+                places.push((x, colours_a.len() - 1));
+            }
+            let mut differences = vec![0.0; colours_a.len()];
+            let pairs = Pairs {
+                metric,
+                to_xyz_a: &side_a.to_xyz,
+                to_xyz_b: &side_b.to_xyz,
+                a: &colours_a,
+                b: &colours_b,
+            };
+            delta_e::differences(&pairs, &mut differences);
+            for (x, k) in places {
+                out[x] = differences[k];
             }
         });
     Ok(out)
@@ -143,7 +157,7 @@ pub fn delta_e(a: &PngCodes, b: &PngCodes) -> Result<Vec<f64>, Mismatch> {
 pub fn alpha_mismatches(a: &PngCodes, b: &PngCodes) -> u64 {
     let (ma, mb) = (u64::from(max_code(a.bits)), u64::from(max_code(b.bits)));
     a.rgba
-        .iter()
+        .par_iter()
         .zip(&b.rgba)
         .filter(|(pa, pb)| {
             let (x, y) = (u64::from(pa[3]) * mb, u64::from(pb[3]) * ma);

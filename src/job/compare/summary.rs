@@ -1,6 +1,7 @@
 //! What a comparison says (contract 8.1): the summary of the per-pixel
 //! Delta E, its one-line and header forms, and the heat map's bands.
 
+use rayon::prelude::*;
 use serde_json::{json, Value};
 
 use crate::colour::delta_e::Metric;
@@ -61,13 +62,15 @@ pub struct Summary {
 }
 
 /// The value at 1-based `rank` of the ascending order of `zeros` zeros and
-/// the positive `rest` (which it reorders).
-fn at_rank(zeros: usize, rest: &mut [f64], rank: usize) -> f64 {
+/// the positive `rest` (which it reorders), given as their bits: positive
+/// floats order as their bit patterns do, and integer comparisons make the
+/// selection about a third faster than `total_cmp`'s.
+fn at_rank(zeros: usize, rest: &mut [u64], rank: usize) -> f64 {
     if rank <= zeros || rest.is_empty() {
         return 0.0;
     }
     let index = (rank - zeros - 1).min(rest.len() - 1);
-    *rest.select_nth_unstable_by(index, f64::total_cmp).1
+    f64::from_bits(*rest.select_nth_unstable(index).1)
 }
 
 /// The summary of `delta_e` (row-major, `width` a row, none negative or
@@ -80,17 +83,38 @@ pub fn summarise(
     alpha_mismatch: u64,
 ) -> Summary {
     let pixels = delta_e.len();
-    // In order, one pass: the same sum (and so the same mean, to the bit)
-    // whatever the pool's size.
+    let width_us = (width as usize).max(1);
+    // Each row's sum, maximum and count on the pool, then the rows in order:
+    // the same sum (and so the same mean, to the bit) whatever the pool's
+    // size, since the rows, not the threads, split the work.
+    let rows: Vec<(f64, f64, usize, u64)> = delta_e
+        .par_chunks(width_us)
+        .enumerate()
+        .map(|(y, row)| {
+            let (mut sum, mut max, mut max_index, mut over) = (0.0, 0.0, y * width_us, 0u64);
+            for (x, &d) in row.iter().enumerate() {
+                sum += d;
+                if d > max {
+                    (max, max_index) = (d, y * width_us + x);
+                }
+                over += u64::from(d > tolerance.threshold);
+            }
+            (sum, max, max_index, over)
+        })
+        .collect();
     let (mut sum, mut max, mut max_index, mut over) = (0.0, 0.0, 0, 0u64);
-    for (i, &d) in delta_e.iter().enumerate() {
-        sum += d;
-        if d > max {
-            (max, max_index) = (d, i);
+    for (row_sum, row_max, row_index, row_over) in rows {
+        sum += row_sum;
+        if row_max > max {
+            (max, max_index) = (row_max, row_index);
         }
-        over += u64::from(d > tolerance.threshold);
+        over += row_over;
     }
-    let mut rest: Vec<f64> = delta_e.iter().copied().filter(|&d| d > 0.0).collect();
+    let mut rest: Vec<u64> = delta_e
+        .par_iter()
+        .filter(|&&d| d > 0.0)
+        .map(|d| d.to_bits())
+        .collect();
     let zeros = pixels - rest.len();
     let rank = |p: usize| (p * pixels).div_ceil(100);
     // Highest first: each selection leaves the lower ranks to its left.
@@ -99,7 +123,6 @@ pub fn summarise(
     let p95 = at_rank(zeros, &mut rest[..below], rank(95));
     let below = rank(95).saturating_sub(zeros).min(below);
     let p50 = at_rank(zeros, &mut rest[..below], rank(50));
-    let width_us = (width as usize).max(1);
     let allowed = (tolerance.allow * pixels as f64).floor() as u64;
     Summary {
         metric,

@@ -10,6 +10,10 @@
 //! straddle 0 with a sum over 360 gets a mean hue 360 too high and the
 //! wrong rotation term. The transfer functions are the crate's own.
 
+mod pairs;
+
+pub use pairs::{differences, Pairs};
+
 use super::spaces::{apply, xy_to_xyz, Matrix3, D65};
 use super::{pq_encode, PQ_PEAK_NITS};
 
