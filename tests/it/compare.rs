@@ -155,6 +155,11 @@ fn comparisons_are_symmetric_and_exactly_zero_for_the_same_image() {
                 ),
                 (0.0, 0, 0)
             );
+            // The shortcut for equal images says what the whole path says.
+            let computed = compare::delta_e(image, image).unwrap();
+            let metric = compare::metric_of(image.space);
+            let whole = compare::summarise(metric, image.width, &computed, Tolerance::default(), 0);
+            assert_eq!(same.summary, whole, "{name}");
         }
     }
 }

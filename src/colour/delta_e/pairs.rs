@@ -55,12 +55,7 @@ impl LaneKernel for Kernel<'_, '_> {
         // (a pair computed apart, by the scalar functions, could differ from
         // its equal in the last bits and move `max_at` between exact ties).
         for start in (0..a.len()).step_by(V::N) {
-            let at = |i: usize| (start + i).min(a.len() - 1);
-            let side = |colours: &[[f64; 3]], k: usize| V::from_fn(|i| colours[at(i)][k]);
-            let (ca, cb) = (
-                [side(a, 0), side(a, 1), side(a, 2)],
-                [side(b, 0), side(b, 1), side(b, 2)],
-            );
+            let (ca, cb) = (load::<V>(a, start), load::<V>(b, start));
             let d = match metric {
                 Metric::Ciede2000 => ciede2000(lab(to_xyz_a, ca), lab(to_xyz_b, cb)),
                 Metric::Itp => itp(ictcp(ca), ictcp(cb)),
@@ -73,10 +68,27 @@ impl LaneKernel for Kernel<'_, '_> {
     }
 }
 
+/// The colours from `start` as three vectors of channels, the last colour
+/// repeated past the end (a function, not a closure: vector code in a
+/// closure is compiled without the kernel's target features).
+#[inline(always)]
+fn load<V: Vector>(colours: &[[f64; 3]], start: usize) -> [V; 3] {
+    let last = colours.len() - 1;
+    [
+        V::from_fn(|i| colours[(start + i).min(last)][0]),
+        V::from_fn(|i| colours[(start + i).min(last)][1]),
+        V::from_fn(|i| colours[(start + i).min(last)][2]),
+    ]
+}
+
 #[inline(always)]
 fn apply<V: Vector>(m: &Matrix3, [r, g, b]: [V; 3]) -> [V; 3] {
-    let row = |k: usize| V::splat(m[k][0]) * r + V::splat(m[k][1]) * g + V::splat(m[k][2]) * b;
-    [row(0), row(1), row(2)]
+    // Written out, not a closure over the rows (see `load`).
+    [
+        V::splat(m[0][0]) * r + V::splat(m[0][1]) * g + V::splat(m[0][2]) * b,
+        V::splat(m[1][0]) * r + V::splat(m[1][1]) * g + V::splat(m[1][2]) * b,
+        V::splat(m[2][0]) * r + V::splat(m[2][1]) * g + V::splat(m[2][2]) * b,
+    ]
 }
 
 /// CIELAB's `f` on lanes: the cube root as `2^(log2 t / 3)` and one Halley
@@ -241,11 +253,17 @@ fn hue_weight<V: Vector>(h: V) -> V {
     let (s2, c2) = (two * s1 * c1, two * c1 * c1 - one);
     let (s3, c3) = (s1 * (three - four * s1 * s1), c1 * (four * c1 * c1 - three));
     let (s4, c4) = (two * s2 * c2, two * c2 * c2 - one);
-    let k = |degrees: f64| {
-        let (s, c) = degrees.to_radians().sin_cos();
-        (V::splat(s), V::splat(c))
-    };
-    let ((sin30, cos30), (sin6, cos6), (sin63, cos63)) = (k(30.0), k(6.0), k(63.0));
+    let (sin30, cos30) = 30f64.to_radians().sin_cos();
+    let (sin6, cos6) = 6f64.to_radians().sin_cos();
+    let (sin63, cos63) = 63f64.to_radians().sin_cos();
+    let (sin30, cos30, sin6, cos6, sin63, cos63) = (
+        V::splat(sin30),
+        V::splat(cos30),
+        V::splat(sin6),
+        V::splat(cos6),
+        V::splat(sin63),
+        V::splat(cos63),
+    );
     one - V::splat(0.17) * (c1 * cos30 + s1 * sin30)
         + V::splat(0.24) * c2
         + V::splat(0.32) * (c3 * cos6 - s3 * sin6)

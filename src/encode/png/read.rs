@@ -29,6 +29,9 @@ pub enum ReadError {
     /// The png crate could not read it.
     #[error("not a readable PNG: {0}")]
     Decode(#[from] ::png::DecodingError),
+    /// Fewer rows than the header says.
+    #[error("the image data ends before its last row")]
+    Truncated,
     /// An APNG (acTL chunk).
     #[error("an animated PNG: compare takes still images")]
     Animated,
@@ -109,9 +112,15 @@ pub fn read_png(bytes: &[u8], max_dimension: u32) -> Result<PngCodes, ReadError>
         ::png::BitDepth::Sixteen => Bits::Sixteen,
         other => return Err(ReadError::Depth(other as u8)),
     };
-    let mut samples = vec![0u8; reader.output_buffer_size().unwrap_or(0)];
-    let frame = reader.next_frame(&mut samples)?;
-    let rgba = codes(&samples[..frame.buffer_size()], colour, bits);
+    // Row by row into the codes: the decoded samples are never all held
+    // (at 1024², 4 MiB less to fault in beside the codes' 8).
+    let mut rgba = Vec::with_capacity(width as usize * height as usize);
+    while let Some(row) = reader.next_row()? {
+        extend_codes(&mut rgba, row.data(), colour, bits);
+    }
+    if rgba.len() != width as usize * height as usize {
+        return Err(ReadError::Truncated);
+    }
     Ok(PngCodes {
         width,
         height,
@@ -121,35 +130,32 @@ pub fn read_png(bytes: &[u8], max_dimension: u32) -> Result<PngCodes, ReadError>
     })
 }
 
-/// Sample bytes of `colour` at `bits` as RGBA codes.
-fn codes(samples: &[u8], colour: ::png::ColorType, bits: Bits) -> Vec<[u16; 4]> {
-    let values: Vec<u16> = match bits {
-        Bits::Eight => samples.iter().map(|&b| u16::from(b)).collect(),
-        Bits::Sixteen => samples
-            .chunks_exact(2)
-            .map(|b| u16::from_be_bytes([b[0], b[1]]))
-            .collect(),
-    };
-    let opaque = match bits {
-        Bits::Eight => 255,
-        Bits::Sixteen => u16::MAX,
-    };
-    match colour {
-        ::png::ColorType::Rgba => values
-            .chunks_exact(4)
-            .map(|p| [p[0], p[1], p[2], p[3]])
-            .collect(),
-        ::png::ColorType::Rgb => values
-            .chunks_exact(3)
-            .map(|p| [p[0], p[1], p[2], opaque])
-            .collect(),
-        ::png::ColorType::GrayscaleAlpha => values
-            .chunks_exact(2)
-            .map(|p| [p[0], p[0], p[0], p[1]])
-            .collect(),
+/// Sample bytes of `colour` at `bits` as RGBA codes onto `out`, each
+/// pixel read straight from its bytes.
+fn extend_codes(out: &mut Vec<[u16; 4]>, samples: &[u8], colour: ::png::ColorType, bits: Bits) {
+    let channels = match colour {
+        ::png::ColorType::Rgba => 4,
+        ::png::ColorType::Rgb => 3,
+        ::png::ColorType::GrayscaleAlpha => 2,
         // Grey; an indexed image is RGB(A) after EXPAND.
-        _ => values.iter().map(|&v| [v, v, v, opaque]).collect(),
-    }
+        _ => 1,
+    };
+    let (size, opaque) = match bits {
+        Bits::Eight => (1, 255),
+        Bits::Sixteen => (2, u16::MAX),
+    };
+    out.extend(samples.chunks_exact(channels * size).map(|pixel| {
+        let value = |c: usize| match bits {
+            Bits::Eight => u16::from(pixel[c]),
+            Bits::Sixteen => u16::from_be_bytes([pixel[2 * c], pixel[2 * c + 1]]),
+        };
+        match channels {
+            4 => [value(0), value(1), value(2), value(3)],
+            3 => [value(0), value(1), value(2), opaque],
+            2 => [value(0), value(0), value(0), value(1)],
+            _ => [value(0), value(0), value(0), opaque],
+        }
+    }));
 }
 
 /// An opaque 8-bit sRGB PNG (an sRGB chunk, no alpha) of `rgb`, three bytes

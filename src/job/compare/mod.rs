@@ -50,6 +50,23 @@ pub fn compare_codes(
     b: &PngCodes,
     tolerance: Tolerance,
 ) -> Result<Compared, Mismatch> {
+    // The same image twice (a regression test that passes): every pixel is
+    // 0 without a look at any of them, and the summary follows (one compare
+    // of the codes, a fifth of decoding the two files, instead of four
+    // passes over them).
+    if a.bits == b.bits && a.space == b.space && a.width == b.width && a.rgba == b.rgba {
+        let delta_e = vec![0.0; a.rgba.len()];
+        let summary = summarise(metric_of(a.space), a.width, &[], tolerance, 0);
+        let pixels = a.rgba.len() as u64;
+        let summary = Summary {
+            width: a.width,
+            height: a.height,
+            pixels,
+            pass: true,
+            ..summary
+        };
+        return Ok(Compared { delta_e, summary });
+    }
     let delta_e = delta_e(a, b)?;
     let summary = summarise(
         metric_of(a.space),

@@ -61,16 +61,74 @@ pub struct Summary {
     pub alpha_mismatch: u64,
 }
 
-/// The value at 1-based `rank` of the ascending order of `zeros` zeros and
-/// the positive `rest` (which it reorders), given as their bits: positive
-/// floats order as their bit patterns do, and integer comparisons make the
-/// selection about a third faster than `total_cmp`'s.
-fn at_rank(zeros: usize, rest: &mut [u64], rank: usize) -> f64 {
-    if rank <= zeros || rest.is_empty() {
-        return 0.0;
+/// Bits of a value's bucket: its top 16 (exponent and 4 bits of mantissa,
+/// sixteenth-octave buckets), which order as the values do (none negative).
+const BUCKET_SHIFT: u32 = 48;
+
+/// The values at the 1-based `ranks` (each in 1..=len) of the ascending
+/// order of `values` (none negative or NaN): a radix selection, exact. One
+/// pass counts the values of each bucket; the buckets that hold a rank give
+/// up their values (few, but for a flat image), and those are selected in.
+/// No copy of the whole list is made or sorted (at 1024², 8 MiB and a third
+/// of the summary's time).
+fn at_ranks<const K: usize>(values: &[f64], ranks: [usize; K]) -> [f64; K] {
+    // Exact zeros (most of a comparison, all of two equal images) come
+    // first and are answered without counting or selecting anything else.
+    let zeros = values.par_iter().filter(|&&v| v == 0.0).count();
+    let mut out = [0.0; K];
+    if ranks.iter().all(|&rank| rank <= zeros) {
+        return out;
     }
-    let index = (rank - zeros - 1).min(rest.len() - 1);
-    f64::from_bits(*rest.select_nth_unstable(index).1)
+    let buckets = 1usize << (64 - BUCKET_SHIFT);
+    let mut counts = values
+        .par_chunks(1 << 18)
+        .map(|chunk| {
+            let mut counts = vec![0u32; buckets];
+            for v in chunk {
+                counts[(v.to_bits() >> BUCKET_SHIFT) as usize] += 1;
+            }
+            counts
+        })
+        .reduce(
+            || vec![0u32; buckets],
+            |mut a, b| {
+                a.iter_mut().zip(b).for_each(|(x, y)| *x += y);
+                a
+            },
+        );
+    // Bucket 0 keeps only the values other than zero below 2^-1018, if any.
+    counts[0] -= zeros as u32;
+    // Each rank's bucket, and the rank within it.
+    let mut targets = [(usize::MAX, 0usize); K];
+    for (target, &rank) in targets.iter_mut().zip(&ranks) {
+        if rank <= zeros {
+            continue;
+        }
+        let mut below = zeros;
+        for (bucket, &count) in counts.iter().enumerate() {
+            if below + count as usize >= rank {
+                *target = (bucket, rank - below - 1);
+                break;
+            }
+            below += count as usize;
+        }
+    }
+    for (o, &(bucket, index)) in out.iter_mut().zip(&targets) {
+        if bucket == usize::MAX {
+            continue;
+        }
+        let mut members: Vec<u64> = values
+            .par_iter()
+            .map(|v| v.to_bits())
+            .filter(|&bits| bits != 0 && (bits >> BUCKET_SHIFT) as usize == bucket)
+            .collect();
+        if members.is_empty() {
+            continue;
+        }
+        let index = index.min(members.len() - 1);
+        *o = f64::from_bits(*members.select_nth_unstable(index).1);
+    }
+    out
 }
 
 /// The summary of `delta_e` (row-major, `width` a row, none negative or
@@ -110,19 +168,12 @@ pub fn summarise(
         }
         over += row_over;
     }
-    let mut rest: Vec<u64> = delta_e
-        .par_iter()
-        .filter(|&&d| d > 0.0)
-        .map(|d| d.to_bits())
-        .collect();
-    let zeros = pixels - rest.len();
-    let rank = |p: usize| (p * pixels).div_ceil(100);
-    // Highest first: each selection leaves the lower ranks to its left.
-    let p99 = at_rank(zeros, &mut rest, rank(99));
-    let below = rank(99).saturating_sub(zeros).min(rest.len());
-    let p95 = at_rank(zeros, &mut rest[..below], rank(95));
-    let below = rank(95).saturating_sub(zeros).min(below);
-    let p50 = at_rank(zeros, &mut rest[..below], rank(50));
+    let rank = |p: usize| (p * pixels).div_ceil(100).max(1);
+    let [p50, p95, p99] = if pixels == 0 {
+        [0.0; 3]
+    } else {
+        at_ranks(delta_e, [rank(50), rank(95), rank(99)])
+    };
     let allowed = (tolerance.allow * pixels as f64).floor() as u64;
     Summary {
         metric,
