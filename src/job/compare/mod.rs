@@ -179,9 +179,11 @@ pub fn compare_hash(comparison: &Comparison, answer: CompareAnswer) -> String {
 }
 
 /// An upper estimate of a comparison's peak memory, bytes: both sides'
-/// samples and codes (8 B/px each), the Delta E (8 B/px) and its sorted
-/// copy (8), the heat map's RGB and its file (3 + 3), and the larger render's
-/// own state beside them (`png_render_bytes`).
+/// samples and codes (8 B/px each), the Delta E (8 B/px) and the members
+/// of a percentile's bucket (at most 8, all of them for a flat image), the
+/// heat map's RGB and its file (3 + 3), and the larger render's own state
+/// beside them (`png_render_bytes`). The samples are no longer held (rows
+/// go straight into the codes), so this is high by their share.
 pub fn estimated_compare_peak_bytes(comparison: &Comparison) -> u64 {
     let (a, b) = (&comparison.a, &comparison.b);
     let pixels = u64::from(a.width) * u64::from(a.height);
